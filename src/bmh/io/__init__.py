@@ -1,0 +1,1 @@
+"""Input/output of bmh results in exchange formats."""

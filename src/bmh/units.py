@@ -1,0 +1,63 @@
+"""Units: SI and radians inside bmh; the conversions at the edges live here only.
+
+The loader converts every parameter once, at load time, from the unit written in the
+file to the SI unit of its dimension. Nothing in the dynamics core converts units.
+"""
+
+from __future__ import annotations
+
+import math
+
+G0 = 9.80665
+"""Standard gravity [m/s^2] (used for g <-> m/s^2 at the edges and as the gravity field)."""
+
+DEG = math.pi / 180.0
+KMH = 1.0 / 3.6
+
+#: dimension -> {unit spelling: factor to SI}
+UNITS: dict[str, dict[str, float]] = {
+    "1": {"1": 1.0, "": 1.0},
+    "length": {"m": 1.0, "mm": 1e-3, "cm": 1e-2},
+    "angle": {"rad": 1.0, "deg": DEG},
+    "mass": {"kg": 1.0, "g": 1e-3},
+    "inertia": {"kg*m^2": 1.0, "kg*mm^2": 1e-6, "kg*cm^2": 1e-4},
+    "time": {"s": 1.0, "ms": 1e-3},
+    "velocity": {"m/s": 1.0, "km/h": KMH},
+    "acceleration": {"m/s^2": 1.0, "g": G0},
+    "torque": {"N*m": 1.0},
+    "rot_stiffness": {"N*m/rad": 1.0, "N*m/deg": 1.0 / DEG},
+    "rot_stiffness2": {"N*m/rad^2": 1.0},
+    "rot_damping": {"N*m*s/rad": 1.0},
+    "pressure": {"Pa": 1.0, "kPa": 1e3},
+    "pressure_per_length": {"Pa/m": 1.0, "kPa/mm": 1e6, "kPa/m": 1e3},
+    "pressure_per_length2": {"Pa/m^2": 1.0, "kPa/mm^2": 1e9},
+    "pressure_damping": {"Pa*s/m": 1.0},
+}
+
+SI_UNIT: dict[str, str] = {
+    "1": "1",
+    "length": "m",
+    "angle": "rad",
+    "mass": "kg",
+    "inertia": "kg*m^2",
+    "time": "s",
+    "velocity": "m/s",
+    "acceleration": "m/s^2",
+    "torque": "N*m",
+    "rot_stiffness": "N*m/rad",
+    "rot_stiffness2": "N*m/rad^2",
+    "rot_damping": "N*m*s/rad",
+    "pressure": "Pa",
+    "pressure_per_length": "Pa/m",
+    "pressure_per_length2": "Pa/m^2",
+    "pressure_damping": "Pa*s/m",
+}
+
+
+def to_si(value: float, unit: str, dimension: str) -> float:
+    """Convert ``value`` given in ``unit`` to the SI unit of ``dimension``.
+
+    Raises KeyError if the unit does not belong to the dimension (the loader turns that
+    into a :class:`~bmh.errors.ModelDefinitionError` naming the key).
+    """
+    return value * UNITS[dimension][unit]
