@@ -1,0 +1,1 @@
+"""Planar multibody dynamics core (Numba). Imports neither plotting nor the CLI."""

@@ -1,0 +1,258 @@
+"""Build the core's arrays from the specs, find the initial static equilibrium, run.
+
+The initial state (issue: "at rest in static equilibrium on the seat under gravity"):
+with every joint held at its initial posture angle, the root pose (x, h, theta) is solved
+so that the whole body is in equilibrium on the seat (contact pressures on their loading
+curves, no friction at rest). Each joint then needs a constant torque to hold the
+posture: this *tone* torque (the posture-holding muscle tone of a seated volunteer) is
+computed from the same equilibrium and added to the joint law. The state then has zero
+acceleration, so a run with a zero pulse stays where it is. The joint laws' deflection is
+measured from the initial posture (ROM and stiffness apply from there).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize
+
+from bmh.core import dynamics as dyn
+from bmh.errors import SimulationError
+from bmh.model.spec import EnvironmentSpec, ModelSpec
+from bmh.units import G0
+
+PULSE_TABLE_DT = 1e-5  # [s] resolution of the pulse table used inside the core
+
+
+@dataclass
+class CoreModel:
+    """Arrays of one (occupant, environment) case, ready for the compiled core."""
+
+    model: ModelSpec
+    env: EnvironmentSpec
+    body_names: list[str]
+    parent: np.ndarray
+    jpos: np.ndarray
+    cgl: np.ndarray
+    mass: np.ndarray
+    inertia: np.ndarray
+    origin_ref: np.ndarray  # reference-posture origin of each body frame (world)
+    jl: np.ndarray
+    pair_names: list[tuple[str, str]]
+    pr_body: np.ndarray
+    pr_a: np.ndarray
+    pr_b: np.ndarray
+    pr_w: np.ndarray
+    pr_law: np.ndarray
+    pr_plane: np.ndarray
+    pl_pt: np.ndarray
+    pl_n: np.ndarray
+    law: np.ndarray
+    tab_dt: float
+    tab_a: np.ndarray
+    g: float = G0
+    q0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    mem_p0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    mem_d0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def ndof(self) -> int:
+        return self.parent.size + 2
+
+    def local(self, body: str, point_xh: tuple[float, float]) -> np.ndarray:
+        b = self.body_names.index(body)
+        return np.asarray(point_xh) - self.origin_ref[b]
+
+    def core_args(self):
+        """The model arrays in the order of dynamics.simulate / assemble."""
+        return (self.parent, self.jpos, self.cgl, self.mass, self.inertia, self.jl)
+
+    def contact_args(self):
+        return (self.pr_body, self.pr_a, self.pr_b, self.pr_w, self.pr_law, self.pr_plane,
+                self.pl_pt, self.pl_n, self.law)
+
+
+def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -> CoreModel:
+    """Arrays for the core; the initial state is not solved yet (see :func:`equilibrate`)."""
+    names = [b.name for b in model.bodies]
+    nb = len(names)
+    parent = np.full(nb, -1, dtype=np.int64)
+    origin = np.zeros((nb, 2))
+    jl = np.zeros((nb, dyn.N_JL))
+    posture = dict(env.posture)
+    for i, j in enumerate(model.joints, start=1):
+        assert j.child == names[i]
+        parent[i] = names.index(j.parent)
+        origin[i] = j.centre
+        jl[i, dyn.JL_K] = j.stiffness
+        jl[i, dyn.JL_LO], jl[i, dyn.JL_HI] = j.rom
+        jl[i, dyn.JL_KEND] = j.end_stiffness
+        jl[i, dyn.JL_KHARD] = j.end_hardening
+        jl[i, dyn.JL_CA], jl[i, dyn.JL_CB], jl[i, dyn.JL_CC] = j.damping
+        jl[i, dyn.JL_T1:dyn.JL_T4 + 1] = j.damping_times
+        jl[i, dyn.JL_QREF] = posture.get(j.name, 0.0)
+    jpos = np.zeros((nb, 2))
+    for i in range(1, nb):
+        jpos[i] = origin[i] - origin[parent[i]]
+    cgl = np.array([np.asarray(b.cg) - origin[i] for i, b in enumerate(model.bodies)])
+    mass = np.array([b.mass for b in model.bodies])
+    inertia = np.array([b.inertia for b in model.bodies])
+
+    surf = {s.name: s for s in model.surfaces}
+    law_names = [lw.name for lw in model.laws]
+    plane_names = [p.name for p in env.planes]
+    pr = env.pairs
+    pr_body = np.array([names.index(surf[s].body) for s, _ in pr], dtype=np.int64)
+    pr_a = np.array([np.asarray(surf[s].top) - origin[names.index(surf[s].body)] for s, _ in pr]).reshape(-1, 2)
+    pr_b = np.array([np.asarray(surf[s].bottom) - origin[names.index(surf[s].body)] for s, _ in pr]).reshape(-1, 2)
+    pr_w = np.array([surf[s].breadth for s, _ in pr], dtype=float)
+    pr_law = np.array([law_names.index(surf[s].law) for s, _ in pr], dtype=np.int64)
+    pr_plane = np.array([plane_names.index(p) for _, p in pr], dtype=np.int64)
+    pl_pt = np.array([p.point for p in env.planes], dtype=float).reshape(-1, 2)
+    pl_n = np.array([[np.cos(p.normal_angle), np.sin(p.normal_angle)] for p in env.planes]).reshape(-1, 2)
+    law = np.array([[lw.loading_linear, lw.loading_quadratic, lw.unloading_ratio, lw.unloading_offset,
+                     lw.hysteresis_slope, lw.damping, lw.friction, lw.friction_velocity] for lw in model.laws])
+    t = np.asarray(env.pulse.time_s)
+    a = np.asarray(env.pulse.accel_m_s2) * pulse_scale
+    nt = int(np.ceil(t[-1] / PULSE_TABLE_DT)) + 2
+    tab_t = np.arange(nt) * PULSE_TABLE_DT
+    tab_a = np.interp(tab_t, t, a, left=0.0, right=0.0)
+    if t[0] == 0.0:
+        tab_a[0] = a[0]
+    return CoreModel(model, env, names, parent, jpos, cgl, mass, inertia, origin, jl,
+                     list(pr), pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law,
+                     PULSE_TABLE_DT, tab_a)
+
+
+def _workspace(cm: CoreModel):
+    nb = cm.parent.size
+    n = nb + 2
+    npr = cm.pr_body.size
+    z2 = lambda: np.zeros((nb, 2))  # noqa: E731
+    return dict(
+        ws=(z2(), np.zeros(nb), np.zeros(nb), z2(), z2(), z2(), z2(), z2()),
+        F=z2(), T=np.zeros(nb), fs=z2(), ms=np.zeros(nb), cmass=np.zeros(nb), cp=z2(), ck=np.zeros(nb),
+        M=np.zeros((n, n)), Q=np.zeros(n), D=np.zeros(n),
+        cn=np.zeros(npr), cf=np.zeros(npr), cx=np.zeros((npr, 2)),
+    )
+
+
+def generalized_forces(cm: CoreModel, q: np.ndarray, v: np.ndarray, t: float = 0.0, *,
+                       a_sled: float = 0.0, mem_p=None, mem_d=None, commit=False,
+                       with_contact=True) -> dict[str, np.ndarray]:
+    """Evaluate M, Q, D and the contact and body forces at one state (Python access)."""
+    w = _workspace(cm)
+    npr = cm.pr_body.size
+    if mem_p is None:
+        mem_p = np.full((npr, 2), 1e300)  # "fresh": pressures on the loading curves
+        mem_d = np.zeros((npr, 2))
+    dyn.assemble(t, q, v, a_sled, cm.g, *cm.core_args(), *cm.contact_args(), mem_p, mem_d, commit,
+                 *w["ws"], w["F"], w["T"], w["fs"], w["ms"], w["cmass"], w["cp"], w["ck"],
+                 w["M"], w["Q"], w["D"], w["cn"], w["cf"], w["cx"], with_contact)
+    return w
+
+
+def equilibrate(cm: CoreModel) -> CoreModel:
+    """Solve the initial static equilibrium and the joint tone; sets q0 and the memory."""
+    n = cm.ndof
+    q = np.zeros(n)
+    for i in range(1, cm.parent.size):
+        q[i + 2] = cm.jl[i, dyn.JL_QREF]
+    cm.jl[:, dyn.JL_TONE] = 0.0
+    v = np.zeros(n)
+    mass = cm.mass.sum()
+    scale = np.array([mass * cm.g, mass * cm.g, mass * cm.g * 0.3])
+
+    def residual(x):
+        qq = q.copy()
+        qq[:3] = x
+        return generalized_forces(cm, qq, v)["Q"][:3] / scale
+
+    sol = optimize.root(residual, np.zeros(3), method="hybr", options={"xtol": 1e-13})
+    res = residual(sol.x)
+    if not sol.success or np.max(np.abs(res)) > 1e-9:
+        raise SimulationError(
+            "initial equilibrium on the seat not found "
+            f"(residual {np.max(np.abs(res)):.3g} of body weight; {sol.message}); "
+            "check the seat planes and contact surfaces of the environment"
+        )
+    q[:3] = sol.x
+    npr = cm.pr_body.size
+    mem_p = np.full((npr, 2), 1e300)
+    mem_d = np.zeros((npr, 2))
+    w = generalized_forces(cm, q, v, mem_p=mem_p, mem_d=mem_d, commit=True)
+    if not np.any(w["cn"] > 0):
+        raise SimulationError("initial equilibrium: the occupant touches no seat surface")
+    # tone: joint torque that holds the posture (Q of the joints with no spring deflection)
+    cm.jl[:, dyn.JL_TONE] = 0.0
+    cm.jl[1:, dyn.JL_TONE] = -w["Q"][3:]
+    cm.q0 = q
+    cm.mem_p0 = mem_p
+    cm.mem_d0 = mem_d
+    return cm
+
+
+@dataclass
+class RawResult:
+    """Recorded samples of one run (internal axes, SI)."""
+
+    cm: CoreModel
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    F: np.ndarray
+    T: np.ndarray
+    cn: np.ndarray
+    cf: np.ndarray
+    cx: np.ndarray
+    a_sled: np.ndarray
+
+
+INTEGRATOR_CODES = {"euler": 0, "rk4": 1}
+
+
+def run(cm: CoreModel, *, duration: float | None = None, dt: float | None = None,
+        output_interval: float | None = None, integrator: str | None = None,
+        q0: np.ndarray | None = None, v0: np.ndarray | None = None,
+        with_contact: bool = True) -> RawResult:
+    """Integrate one case from its equilibrium (or the given state)."""
+    env = cm.env
+    duration = env.duration if duration is None else duration
+    dt = env.dt if dt is None else dt
+    output_interval = env.output_interval if output_interval is None else output_interval
+    integrator = env.integrator if integrator is None else integrator
+    from bmh.model.load import check_sim_settings
+
+    check_sim_settings(duration, dt, output_interval, integrator)
+    nsteps = int(round(duration / dt))
+    out_every = int(round(output_interval / dt))
+    nout = nsteps // out_every + 1
+    n = cm.ndof
+    nb = cm.parent.size
+    npr = cm.pr_body.size
+    q0 = cm.q0 if q0 is None else q0
+    v0 = np.zeros(n) if v0 is None else v0
+    out = dict(
+        q=np.zeros((nout, n)), v=np.zeros((nout, n)), a=np.zeros((nout, n)),
+        F=np.zeros((nout, nb, 2)), T=np.zeros((nout, nb)), cn=np.zeros((nout, npr)),
+        cf=np.zeros((nout, npr)), cx=np.zeros((nout, npr, 2)), t=np.zeros(nout),
+    )
+    mem_p = cm.mem_p0.copy() if cm.mem_p0.size else np.full((npr, 2), 1e300)
+    mem_d = cm.mem_d0.copy() if cm.mem_d0.size else np.zeros((npr, 2))
+    code, step = dyn.simulate(
+        np.asarray(q0, dtype=float), np.asarray(v0, dtype=float), 0.0, dt, nsteps, out_every,
+        INTEGRATOR_CODES[integrator], cm.tab_dt, cm.tab_a, cm.g, *cm.core_args(),
+        *cm.contact_args(), mem_p, mem_d, with_contact,
+        out["q"], out["v"], out["a"], out["F"], out["T"], out["cn"], out["cf"], out["cx"], out["t"],
+    )
+    if code != dyn.ERR_OK:
+        what = "a non-finite state" if code == dyn.ERR_NONFINITE else "a runaway state"
+        raise SimulationError(
+            f"numerical failure: {what} at t = {step * dt * 1e3:.4g} ms (dt = {dt * 1e3:.4g} ms, "
+            f"integrator {integrator}); try a smaller --dt or check the parameters"
+        )
+    a_sled = np.array([dyn.pulse_accel(t, cm.tab_dt, cm.tab_a) for t in out["t"]])
+    return RawResult(cm, out["t"], out["q"], out["v"], out["a"], out["F"], out["T"],
+                     out["cn"], out["cf"], out["cx"], a_sled)

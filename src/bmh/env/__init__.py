@@ -1,0 +1,1 @@
+"""Environments: sled pulses and seats."""

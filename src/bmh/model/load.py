@@ -1,0 +1,590 @@
+"""Load and validate occupant-model and environment TOML files.
+
+Every numeric parameter is written ``{ value = ..., unit = "...", source = "..." }``. The
+loader checks each key against a schema (unknown or missing keys, wrong unit for the
+dimension, out-of-range values, wrong order of ranges, unknown references), converts to SI
+once, and returns frozen specs. Every problem raises :class:`ModelDefinitionError` naming
+the key path, the value and what was expected.
+
+Overrides (``--set KEY=VALUE`` on the CLI) are applied to the raw TOML before validation,
+so an override is validated exactly like a value in the file.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from collections.abc import Mapping, Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from bmh.env import pulse as pulse_mod
+from bmh.errors import ModelDefinitionError
+from bmh.model.spec import (
+    BodySpec,
+    ContactLawSpec,
+    EnvironmentSpec,
+    JointSpec,
+    ModelSpec,
+    Parameter,
+    PlaneSpec,
+    PointSpec,
+    PulseSpec,
+    SurfaceSpec,
+)
+from bmh.units import SI_UNIT, UNITS
+
+BUILTIN_MODELS = {"bmh50m": "models/bmh50m.toml"}
+BUILTIN_ENVIRONMENTS = {"jari": "environments/jari_rigid_seat.toml"}
+
+SOURCE_CLASSES = ("seed", "src", "derived", "estimate", "calibrated", "user")
+
+# schema entries: key -> (dimension, shape, check)
+#   shape: "scalar" | "vec2"; check: ">0", ">=0", "ratio" (0 < x <= 1), "range" (lo<=0<=hi),
+#   "any"
+BODY_SCHEMA = {
+    "mass": ("mass", "scalar", ">0"),
+    "cg": ("length", "vec2", "any"),
+    "inertia": ("inertia", "scalar", ">0"),
+}
+JOINT_LAW_SCHEMA = {
+    "stiffness": ("rot_stiffness", "scalar", ">0"),
+    "rom": ("angle", "vec2", "range"),
+    "end_stiffness": ("rot_stiffness", "scalar", ">0"),
+    "end_hardening": ("rot_stiffness2", "scalar", ">=0"),
+    "damping_a": ("rot_damping", "scalar", ">=0"),
+    "damping_b": ("rot_damping", "scalar", ">=0"),
+    "damping_c": ("rot_damping", "scalar", ">=0"),
+    "damping_t1": ("time", "scalar", ">=0"),
+    "damping_t2": ("time", "scalar", ">=0"),
+    "damping_t3": ("time", "scalar", ">=0"),
+    "damping_t4": ("time", "scalar", ">=0"),
+}
+LAW_SCHEMA = {
+    "loading_linear": ("pressure_per_length", "scalar", ">0"),
+    "loading_quadratic": ("pressure_per_length2", "scalar", ">=0"),
+    "unloading_ratio": ("1", "scalar", "ratio"),
+    "unloading_offset": ("length", "scalar", ">=0"),
+    "hysteresis_slope": ("pressure_per_length", "scalar", ">0"),
+    "damping": ("pressure_damping", "scalar", ">=0"),
+    "friction": ("1", "scalar", ">=0"),
+    "friction_velocity": ("velocity", "scalar", ">0"),
+}
+
+
+# --------------------------------------------------------------------------- helpers
+def _err(path: str, msg: str) -> ModelDefinitionError:
+    return ModelDefinitionError(f"{path}: {msg}")
+
+
+def _table(d: Mapping[str, Any], key: str, path: str) -> Mapping[str, Any]:
+    if key not in d:
+        raise _err(f"{path}.{key}" if path else key, "missing, expected a table")
+    v = d[key]
+    if not isinstance(v, Mapping):
+        raise _err(f"{path}.{key}" if path else key, f"{v!r}, expected a table")
+    return v
+
+
+def _check_keys(d: Mapping[str, Any], path: str, allowed: set[str], required: set[str]) -> None:
+    unknown = sorted(set(d) - allowed)
+    if unknown:
+        raise _err(f"{path}.{unknown[0]}", f"unknown key, expected one of {sorted(allowed)}")
+    missing = sorted(required - set(d))
+    if missing:
+        raise _err(f"{path}.{missing[0]}", "missing")
+
+
+def _str(d: Mapping[str, Any], key: str, path: str) -> str:
+    p = f"{path}.{key}"
+    if key not in d:
+        raise _err(p, "missing, expected a name")
+    v = d[key]
+    if not isinstance(v, str) or not v:
+        raise _err(p, f"{v!r}, expected a non-empty string")
+    return v
+
+
+def _quantity(
+    d: Mapping[str, Any],
+    key: str,
+    path: str,
+    spec: tuple[str, str, str],
+    params: list[Parameter],
+) -> Any:
+    """Validate one ``{value, unit, source}`` entry; return its SI value."""
+    dim, shape, check = spec
+    p = f"{path}.{key}"
+    if key not in d:
+        raise _err(p, f"missing, expected {{ value, unit = {SI_UNIT[dim]!r}, source }}")
+    q = d[key]
+    if not isinstance(q, Mapping):
+        raise _err(p, f"{q!r}, expected a table {{ value, unit, source }}")
+    _check_keys(q, p, {"value", "unit", "source"}, {"value", "unit", "source"})
+    unit, source, value = q["unit"], q["source"], q["value"]
+    if not isinstance(unit, str) or unit not in UNITS[dim]:
+        raise _err(
+            f"{p}.unit", f"{unit!r}, expected a unit of {dim}: {sorted(u for u in UNITS[dim] if u)}"
+        )
+    if not isinstance(source, str) or not source.strip():
+        raise _err(f"{p}.source", f"{source!r}, expected a non-empty source string")
+    cls = source.split(":", 1)[0].strip().lower()
+    if cls not in SOURCE_CLASSES:
+        raise _err(
+            f"{p}.source",
+            f"{source!r}, expected to start with one of "
+            "'SEED:', 'SRC:', 'DERIVED:', 'estimate:', 'calibrated:', 'user:'",
+        )
+    factor = UNITS[dim][unit]
+
+    def num(x: Any, where: str) -> float:
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise _err(where, f"{x!r}, expected a finite number")
+        return float(x)
+
+    if shape == "scalar":
+        v = num(value, f"{p}.value")
+        si: Any = v * factor
+        if check == ">0" and not v > 0:
+            raise _err(f"{p}.value", f"{v!r} {unit}, expected > 0")
+        if check == ">=0" and not v >= 0:
+            raise _err(f"{p}.value", f"{v!r} {unit}, expected >= 0")
+        if check == "ratio" and not 0 < v <= 1:
+            raise _err(f"{p}.value", f"{v!r}, expected 0 < value <= 1")
+    else:
+        if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 2:
+            raise _err(f"{p}.value", f"{value!r}, expected a pair [a, b]")
+        a, b = num(value[0], f"{p}.value[0]"), num(value[1], f"{p}.value[1]")
+        if check == "range" and not (a < b and a <= 0 <= b):
+            raise _err(
+                f"{p}.value",
+                f"[{a!r}, {b!r}] {unit}, expected [lower, upper] with lower <= 0 <= upper "
+                "and lower < upper (lower = flexion side)",
+            )
+        si = (a * factor, b * factor)
+    params.append(Parameter(p, value, unit, source))
+    return si
+
+
+def _xz_to_xh(v: tuple[float, float]) -> tuple[float, float]:
+    """File coordinates (x forward, z down) -> internal (x forward, h up)."""
+    return (v[0], -v[1])
+
+
+# --------------------------------------------------------------------------- overrides
+def apply_overrides(
+    raw: dict[str, Any], overrides: Mapping[str, Any], *, what: str
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Apply ``{path: value}`` overrides to a raw TOML dict.
+
+    A path names a parameter (``joints.t3.stiffness``: its ``value`` is replaced, in the
+    file's unit, and its source becomes ``user: --set``) or a plain entry
+    (``simulation.integrator``). Returns (new raw dict, overrides not found in it).
+    """
+    out = copy.deepcopy(raw)
+    rest: dict[str, Any] = {}
+    for path, value in overrides.items():
+        keys = path.split(".")
+        node: Any = out
+        ok = True
+        for k in keys[:-1]:
+            if isinstance(node, Mapping) and k in node:
+                node = node[k]
+            else:
+                ok = False
+                break
+        if not ok or not isinstance(node, dict) or keys[-1] not in node:
+            rest[path] = value
+            continue
+        target = node[keys[-1]]
+        if isinstance(target, dict) and "value" in target:
+            target["value"] = value
+            target["source"] = f"user: --set {path} (was {target.get('source', '')})"
+        elif isinstance(target, dict):
+            raise _err(path, f"is a table in the {what} file; name a parameter inside it")
+        else:
+            node[keys[-1]] = value
+    return out, rest
+
+
+# --------------------------------------------------------------------------- model
+def _read_toml(path: Path | None, builtin: str | None) -> tuple[dict[str, Any], str]:
+    try:
+        if builtin is not None:
+            text = resources.files("bmh.data").joinpath(builtin).read_text()
+            return tomllib.loads(text), f"bmh:{builtin}"
+        assert path is not None
+        return tomllib.loads(Path(path).read_text()), str(path)
+    except FileNotFoundError:
+        raise ModelDefinitionError(f"{path}: file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelDefinitionError(f"{path or builtin}: not valid TOML ({exc})") from None
+
+
+def _resolve(name_or_path: str | Path, builtins: Mapping[str, str]) -> tuple[Path | None, str | None]:
+    s = str(name_or_path)
+    if s in builtins:
+        return None, builtins[s]
+    p = Path(s)
+    if p.suffix == ".toml" or p.exists():
+        return p, None
+    raise ModelDefinitionError(
+        f"{s!r}: neither a built-in name ({sorted(builtins)}) nor a TOML file"
+    )
+
+
+def load_model(
+    name_or_path: str | Path = "bmh50m", *, overrides: Mapping[str, Any] | None = None
+) -> ModelSpec:
+    """Load an occupant model (built-in name or TOML path) into a :class:`ModelSpec`."""
+    path, builtin = _resolve(name_or_path, BUILTIN_MODELS)
+    raw, src = _read_toml(path, builtin)
+    if overrides:
+        raw, rest = apply_overrides(raw, overrides, what="model")
+        if rest:
+            k = next(iter(rest))
+            raise _err(k, "no such parameter in the model file")
+    return parse_model(raw, src)
+
+
+def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
+    params: list[Parameter] = []
+    allowed_top = {"meta", "bodies", "neck_defaults", "joints", "points", "contact_surfaces", "contact_laws"}
+    for k in raw:
+        if k not in allowed_top:
+            raise _err(k, f"unknown table, expected one of {sorted(allowed_top)}")
+    for k in ("meta", "bodies", "joints", "points", "contact_surfaces", "contact_laws"):
+        _table(raw, k, "")
+    meta = raw["meta"]
+    _check_keys(meta, "meta", {"name", "description", "root"}, {"name", "root"})
+    name = _str(meta, "name", "meta")
+    root = _str(meta, "root", "meta")
+
+    # bodies
+    bodies: dict[str, BodySpec] = {}
+    for bname, b in raw["bodies"].items():
+        p = f"bodies.{bname}"
+        if not isinstance(b, Mapping):
+            raise _err(p, f"{b!r}, expected a table")
+        sides = b.get("sides", 1)
+        if sides not in (1, 2) or isinstance(sides, bool):
+            raise _err(f"{p}.sides", f"{sides!r}, expected 1 or 2")
+        if "parts" in b:
+            _check_keys(b, p, {"sides", "parts"}, {"parts"})
+            parts = b["parts"]
+            if not isinstance(parts, Mapping) or not parts:
+                raise _err(f"{p}.parts", f"{parts!r}, expected a table of parts")
+            items = [(f"{p}.parts.{k}", v) for k, v in parts.items()]
+        else:
+            items = [(p, b)]
+        m_tot, mx, mh, i_tot = 0.0, 0.0, 0.0, 0.0
+        pieces = []
+        for pp, part in items:
+            if not isinstance(part, Mapping):
+                raise _err(pp, f"{part!r}, expected a table")
+            _check_keys(part, pp, set(BODY_SCHEMA) | ({"sides"} if pp == p else set()), set(BODY_SCHEMA))
+            m = _quantity(part, "mass", pp, BODY_SCHEMA["mass"], params)
+            cg = _xz_to_xh(_quantity(part, "cg", pp, BODY_SCHEMA["cg"], params))
+            inertia = _quantity(part, "inertia", pp, BODY_SCHEMA["inertia"], params)
+            pieces.append((m, cg, inertia))
+            m_tot += m
+            mx += m * cg[0]
+            mh += m * cg[1]
+        cgx, cgh = mx / m_tot, mh / m_tot
+        for m, cg, inertia in pieces:  # parallel-axis combination of fixed parts
+            i_tot += inertia + m * ((cg[0] - cgx) ** 2 + (cg[1] - cgh) ** 2)
+        bodies[bname] = BodySpec(bname, sides * m_tot, (cgx, cgh), sides * i_tot, sides)
+    if root not in bodies:
+        raise _err("meta.root", f"{root!r}, expected one of the bodies {sorted(bodies)}")
+
+    # joints
+    neck_defaults = raw.get("neck_defaults", {})
+    if not isinstance(neck_defaults, Mapping):
+        raise _err("neck_defaults", "expected a table")
+    for k in neck_defaults:
+        if k not in JOINT_LAW_SCHEMA:
+            raise _err(f"neck_defaults.{k}", f"unknown key, expected one of {sorted(JOINT_LAW_SCHEMA)}")
+    joints_by_child: dict[str, JointSpec] = {}
+    for jname, j in raw["joints"].items():
+        p = f"joints.{jname}"
+        if not isinstance(j, Mapping):
+            raise _err(p, f"{j!r}, expected a table")
+        neck = j.get("neck", False)
+        if not isinstance(neck, bool):
+            raise _err(f"{p}.neck", f"{neck!r}, expected true or false")
+        allowed = {"parent", "child", "centre", "neck"} | set(JOINT_LAW_SCHEMA)
+        required = {"parent", "child", "centre"} | (set() if neck else set(JOINT_LAW_SCHEMA))
+        _check_keys(j, p, allowed, required)
+        parent, child = _str(j, "parent", p), _str(j, "child", p)
+        for role, bn in (("parent", parent), ("child", child)):
+            if bn not in bodies:
+                raise _err(f"{p}.{role}", f"{bn!r}, expected one of the bodies {sorted(bodies)}")
+        if child == root:
+            raise _err(f"{p}.child", f"{child!r} is the root body, which has no parent joint")
+        if child in joints_by_child:
+            raise _err(
+                f"{p}.child",
+                f"{child!r} already has a parent joint ({joints_by_child[child].name!r})",
+            )
+        centre = _xz_to_xh(_quantity(j, "centre", p, ("length", "vec2", "any"), params))
+        law: dict[str, Any] = {}
+        for key, sch in JOINT_LAW_SCHEMA.items():
+            if key in j:
+                law[key] = _quantity(j, key, p, sch, params)
+            elif neck and key in neck_defaults:
+                law[key] = _quantity(neck_defaults, key, "neck_defaults", sch, [])
+            else:
+                raise _err(f"{p}.{key}", "missing (and no neck_defaults entry)")
+        times = tuple(law[f"damping_t{i}"] for i in range(1, 5))
+        if any(times[i] > times[i + 1] for i in range(3)):
+            raise _err(
+                f"{p}.damping_t1..t4",
+                f"{[round(t * 1e3, 6) for t in times]} ms, expected t1 <= t2 <= t3 <= t4",
+            )
+        joints_by_child[child] = JointSpec(
+            jname, parent, child, centre, law["stiffness"], law["rom"],
+            law["end_stiffness"], law["end_hardening"],
+            (law["damping_a"], law["damping_b"], law["damping_c"]), times, neck,
+        )
+    for k, v in neck_defaults.items():
+        if isinstance(v, Mapping):
+            params.append(Parameter(f"neck_defaults.{k}", v.get("value"), v.get("unit", ""), v.get("source", "")))
+
+    # topology: every non-root body has exactly one parent joint, the tree is connected
+    missing = sorted(set(bodies) - set(joints_by_child) - {root})
+    if missing:
+        raise _err(f"bodies.{missing[0]}", "has no parent joint (no joint names it as child)")
+    order = [root]
+    children: dict[str, list[str]] = {}
+    for c, jj in joints_by_child.items():
+        children.setdefault(jj.parent, []).append(c)
+    i = 0
+    while i < len(order):
+        order.extend(sorted(children.get(order[i], []), key=lambda c: list(raw["joints"]).index(joints_by_child[c].name)))
+        i += 1
+    if len(order) != len(bodies):
+        bad = sorted(set(bodies) - set(order))[0]
+        raise _err(f"joints.{joints_by_child[bad].name}", "forms a loop; the joints must form a tree")
+
+    # points
+    points = []
+    for pname, pt in raw["points"].items():
+        p = f"points.{pname}"
+        if not isinstance(pt, Mapping):
+            raise _err(p, f"{pt!r}, expected a table")
+        _check_keys(pt, p, {"body", "at"}, {"body", "at"})
+        body = _str(pt, "body", p)
+        if body not in bodies:
+            raise _err(f"{p}.body", f"{body!r}, expected one of the bodies {sorted(bodies)}")
+        points.append(PointSpec(pname, body, _xz_to_xh(_quantity(pt, "at", p, ("length", "vec2", "any"), params))))
+    for required in ("t1sp", "ic", "oc", "head_cg"):
+        if required not in {pt.name for pt in points}:
+            raise _err(f"points.{required}", "missing (needed for the responses)")
+
+    # contact laws and surfaces
+    laws = []
+    for lname, law in raw["contact_laws"].items():
+        p = f"contact_laws.{lname}"
+        if not isinstance(law, Mapping):
+            raise _err(p, f"{law!r}, expected a table")
+        _check_keys(law, p, set(LAW_SCHEMA), set(LAW_SCHEMA))
+        vals = {k: _quantity(law, k, p, s, params) for k, s in LAW_SCHEMA.items()}
+        laws.append(ContactLawSpec(lname, **vals))
+    law_names = {law.name for law in laws}
+    surfaces = []
+    for sname, s in raw["contact_surfaces"].items():
+        p = f"contact_surfaces.{sname}"
+        if not isinstance(s, Mapping):
+            raise _err(p, f"{s!r}, expected a table")
+        _check_keys(s, p, {"body", "top", "bottom", "breadth", "law"}, {"body", "top", "bottom", "breadth", "law"})
+        body = _str(s, "body", p)
+        if body not in bodies:
+            raise _err(f"{p}.body", f"{body!r}, expected one of the bodies {sorted(bodies)}")
+        lname = _str(s, "law", p)
+        if lname not in law_names:
+            raise _err(f"{p}.law", f"{lname!r}, expected one of the contact_laws {sorted(law_names)}")
+        top = _xz_to_xh(_quantity(s, "top", p, ("length", "vec2", "any"), params))
+        bottom = _xz_to_xh(_quantity(s, "bottom", p, ("length", "vec2", "any"), params))
+        if math.hypot(top[0] - bottom[0], top[1] - bottom[1]) < 1e-4:
+            raise _err(f"{p}.bottom", "coincides with top, expected a surface of non-zero length")
+        breadth = _quantity(s, "breadth", p, ("length", "scalar", ">0"), params)
+        surfaces.append(SurfaceSpec(sname, body, top, bottom, breadth, lname))
+
+    body_tuple = tuple(bodies[b] for b in order)
+    joint_tuple = tuple(joints_by_child[b] for b in order[1:])
+    return ModelSpec(name, root, body_tuple, joint_tuple, tuple(points), tuple(surfaces), tuple(laws), tuple(params), src)
+
+
+# --------------------------------------------------------------------------- environment
+def load_environment(
+    name_or_path: str | Path = "jari",
+    *,
+    overrides: Mapping[str, Any] | None = None,
+    pulse: tuple[Any, Any] | str | Path | None = None,
+) -> EnvironmentSpec:
+    """Load an environment (seat, pulse, posture, simulation settings).
+
+    ``pulse`` replaces the environment's pulse: a CSV path or a ``(time_s, accel_m_s2)`` pair.
+    """
+    path, builtin = _resolve(name_or_path, BUILTIN_ENVIRONMENTS)
+    raw, src = _read_toml(path, builtin)
+    if overrides:
+        raw, rest = apply_overrides(raw, overrides, what="environment")
+        if rest:
+            k = next(iter(rest))
+            raise _err(k, "no such parameter in the environment file")
+    return parse_environment(raw, src, pulse=pulse)
+
+
+def parse_environment(
+    raw: Mapping[str, Any], src: str = "<dict>", *, pulse: Any = None
+) -> EnvironmentSpec:
+    params: list[Parameter] = []
+    allowed_top = {"meta", "seat", "contacts", "posture", "pulse", "frames", "simulation"}
+    for k in raw:
+        if k not in allowed_top:
+            raise _err(k, f"unknown table, expected one of {sorted(allowed_top)}")
+    for k in ("meta", "seat", "contacts", "pulse", "simulation"):
+        _table(raw, k, "")
+    meta = raw["meta"]
+    _check_keys(meta, "meta", {"name", "description"}, {"name"})
+    name = _str(meta, "name", "meta")
+    seat = raw["seat"]
+    _check_keys(seat, "seat", {"planes"}, {"planes"})
+    planes = []
+    for pname, pl in _table(seat, "planes", "seat").items():
+        p = f"seat.planes.{pname}"
+        if not isinstance(pl, Mapping):
+            raise _err(p, f"{pl!r}, expected a table")
+        _check_keys(pl, p, {"point", "normal_angle"}, {"point", "normal_angle"})
+        pt = _xz_to_xh(_quantity(pl, "point", p, ("length", "vec2", "any"), params))
+        ang = _quantity(pl, "normal_angle", p, ("angle", "scalar", "any"), params)
+        planes.append(PlaneSpec(pname, pt, ang))
+    plane_names = {pl.name for pl in planes}
+    contacts = raw["contacts"]
+    _check_keys(contacts, "contacts", {"pairs"}, {"pairs"})
+    pairs = []
+    for i, pair in enumerate(contacts["pairs"]):
+        if not (isinstance(pair, Sequence) and not isinstance(pair, str) and len(pair) == 2
+                and all(isinstance(x, str) for x in pair)):
+            raise _err(f"contacts.pairs[{i}]", f"{pair!r}, expected [surface, plane]")
+        if pair[1] not in plane_names:
+            raise _err(f"contacts.pairs[{i}]", f"plane {pair[1]!r}, expected one of {sorted(plane_names)}")
+        pairs.append((pair[0], pair[1]))
+    posture = []
+    for jname, q in raw.get("posture", {}).items():
+        posture.append((jname, _quantity(raw["posture"], jname, "posture", ("angle", "scalar", "any"), params)))
+    frames = []
+    for fname in raw.get("frames", {}):
+        if fname not in ("t1_accelerometer", "t1_anatomical", "head"):
+            raise _err(f"frames.{fname}", "unknown frame, expected t1_accelerometer, t1_anatomical or head")
+        frames.append((fname, _quantity(raw["frames"], fname, "frames", ("angle", "scalar", "any"), params)))
+    sim = raw["simulation"]
+    _check_keys(sim, "simulation", {"duration", "dt", "output_interval", "integrator"}, {"duration", "dt", "output_interval", "integrator"})
+    duration = _quantity(sim, "duration", "simulation", ("time", "scalar", ">0"), params)
+    dt = _quantity(sim, "dt", "simulation", ("time", "scalar", ">0"), params)
+    out_dt = _quantity(sim, "output_interval", "simulation", ("time", "scalar", ">0"), params)
+    integrator = sim["integrator"]
+    check_sim_settings(duration, dt, out_dt, integrator)
+
+    pulse_spec = _parse_pulse(raw["pulse"], params, pulse)
+    return EnvironmentSpec(
+        name, tuple(planes), tuple(pairs), tuple(posture), pulse_spec, tuple(frames),
+        duration, dt, out_dt, integrator, tuple(params), src,
+    )
+
+
+INTEGRATORS = ("euler", "rk4")
+
+
+def check_sim_settings(duration: float, dt: float, out_dt: float, integrator: Any) -> None:
+    """Validate simulation settings (also used for CLI overrides)."""
+    if integrator not in INTEGRATORS:
+        raise _err("simulation.integrator", f"{integrator!r}, expected one of {list(INTEGRATORS)}")
+    if not 1e-7 <= dt <= 2e-3:
+        raise _err("simulation.dt", f"{dt * 1e3:.6g} ms, expected 0.0001 ms <= dt <= 2 ms")
+    ratio = out_dt / dt
+    if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+        raise _err(
+            "simulation.output_interval",
+            f"{out_dt * 1e3:.6g} ms, expected a whole multiple of dt = {dt * 1e3:.6g} ms",
+        )
+    if not duration >= 10 * dt:
+        raise _err("simulation.duration", f"{duration * 1e3:.6g} ms, expected at least 10 steps of dt")
+
+
+def _parse_pulse(p: Mapping[str, Any], params: list[Parameter], override: Any) -> PulseSpec:
+    if override is not None:
+        if isinstance(override, (str, Path)):
+            t, a = pulse_mod.read_pulse_csv(override)
+            name = f"csv:{Path(override).name}"
+        else:
+            t, a = (list(map(float, override[0])), list(map(float, override[1])))
+            import numpy as np
+
+            t, a = np.asarray(t), np.asarray(a)
+            pulse_mod.check_pulse(t, a)
+            name = "array"
+        return PulseSpec(name, tuple(map(float, t)), tuple(map(float, a)), "user pulse")
+    shape = p.get("shape")
+    if shape == "power_triangle":
+        keys = {"shape", "delta_v", "peak", "mean", "peak_time_fraction", "start"}
+        _check_keys(p, "pulse", keys, keys)
+        dv = _quantity(p, "delta_v", "pulse", ("velocity", "scalar", ">0"), params)
+        peak = _quantity(p, "peak", "pulse", ("acceleration", "scalar", ">0"), params)
+        mean = _quantity(p, "mean", "pulse", ("acceleration", "scalar", ">0"), params)
+        frac = _quantity(p, "peak_time_fraction", "pulse", ("1", "scalar", "ratio"), params)
+        start = _quantity(p, "start", "pulse", ("time", "scalar", ">=0"), params)
+        try:
+            t, a = pulse_mod.power_triangle(dv, peak, mean, frac, start_s=start)
+        except Exception as exc:  # InputError -> model definition error with the path
+            raise _err("pulse", str(exc)) from None
+        return PulseSpec("power_triangle", tuple(t.tolist()), tuple(a.tolist()), "built-in power_triangle")
+    if shape == "csv":
+        _check_keys(p, "pulse", {"shape", "file"}, {"shape", "file"})
+        t, a = pulse_mod.read_pulse_csv(p["file"])
+        return PulseSpec(f"csv:{p['file']}", tuple(t.tolist()), tuple(a.tolist()), "csv")
+    raise _err("pulse.shape", f"{shape!r}, expected 'power_triangle' or 'csv'")
+
+
+# --------------------------------------------------------------------------- case
+def load_case(
+    model: str | Path = "bmh50m",
+    environment: str | Path = "jari",
+    *,
+    overrides: Mapping[str, Any] | None = None,
+    pulse: Any = None,
+) -> tuple[ModelSpec, EnvironmentSpec]:
+    """Load an occupant model and an environment, splitting ``overrides`` between them.
+
+    A path is looked up in the model file first, then in the environment file; a path in
+    neither is an error.
+    """
+    overrides = dict(overrides or {})
+    mpath, mbuiltin = _resolve(model, BUILTIN_MODELS)
+    mraw, msrc = _read_toml(mpath, mbuiltin)
+    epath, ebuiltin = _resolve(environment, BUILTIN_ENVIRONMENTS)
+    eraw, esrc = _read_toml(epath, ebuiltin)
+    mraw, rest = apply_overrides(mraw, overrides, what="model")
+    eraw, rest = apply_overrides(eraw, rest, what="environment")
+    if rest:
+        k = next(iter(rest))
+        raise _err(k, "no such parameter in the model or environment file (--set KEY=VALUE)")
+    mspec = parse_model(mraw, msrc)
+    espec = parse_environment(eraw, esrc, pulse=pulse)
+    check_case(mspec, espec)
+    return mspec, espec
+
+
+def check_case(model: ModelSpec, env: EnvironmentSpec) -> None:
+    """Cross-checks between occupant and environment (names that must exist)."""
+    snames = {s.name for s in model.surfaces}
+    for i, (s, _pl) in enumerate(env.pairs):
+        if s not in snames:
+            raise _err(f"contacts.pairs[{i}]", f"surface {s!r}, expected one of the model's {sorted(snames)}")
+    jnames = {j.name for j in model.joints}
+    for j, _ in env.posture:
+        if j not in jnames:
+            raise _err(f"posture.{j}", f"unknown joint, expected one of {sorted(jnames)}")

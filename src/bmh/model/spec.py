@@ -1,0 +1,157 @@
+"""Frozen, typed specifications of the occupant model and of the environment.
+
+All values are SI (m, kg, s, rad, N, Pa). Coordinates are 2-vectors ``(x, h)`` in the
+reference posture: x forward, h = -z up (the internal form of the SAE J211 axes; see
+docs/conventions.md). The loader (:mod:`bmh.model.load`) is the only producer of specs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+Vec2 = tuple[float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class Parameter:
+    """One parameter as written in a file, for tables and reports."""
+
+    path: str  # e.g. "joints.t3.stiffness"
+    value: object  # as written (float or list)
+    unit: str
+    source: str
+
+    @property
+    def source_class(self) -> str:
+        return self.source.split(":", 1)[0].strip().lower()
+
+
+@dataclass(frozen=True, slots=True)
+class BodySpec:
+    name: str
+    mass: float  # [kg] total in the sagittal model (both sides for limbs)
+    cg: Vec2  # [m] reference posture
+    inertia: float  # [kg m^2] about the CG, about y (both sides)
+    sides: int
+
+
+@dataclass(frozen=True, slots=True)
+class JointSpec:
+    name: str
+    parent: str
+    child: str
+    centre: Vec2  # [m]
+    stiffness: float  # [N m/rad]
+    rom: Vec2  # [rad] (lower < 0 < upper) range of the joint angle from the initial posture
+    end_stiffness: float  # [N m/rad]
+    end_hardening: float  # [N m/rad^2]
+    damping: tuple[float, float, float]  # A, B, C [N m s/rad]
+    damping_times: tuple[float, float, float, float]  # t1..t4 [s]
+    neck: bool
+
+
+@dataclass(frozen=True, slots=True)
+class PointSpec:
+    name: str
+    body: str
+    at: Vec2  # [m]
+
+
+@dataclass(frozen=True, slots=True)
+class SurfaceSpec:
+    name: str
+    body: str
+    top: Vec2  # [m]
+    bottom: Vec2  # [m]
+    breadth: float  # [m]
+    law: str
+
+
+@dataclass(frozen=True, slots=True)
+class ContactLawSpec:
+    name: str
+    loading_linear: float  # [Pa/m]
+    loading_quadratic: float  # [Pa/m^2]
+    unloading_ratio: float  # [1]
+    unloading_offset: float  # [m]
+    hysteresis_slope: float  # [Pa/m]
+    damping: float  # [Pa s/m]
+    friction: float  # [1]
+    friction_velocity: float  # [m/s]
+
+
+@dataclass(frozen=True, slots=True)
+class ModelSpec:
+    name: str
+    root: str
+    bodies: tuple[BodySpec, ...]  # topological order, root first
+    joints: tuple[JointSpec, ...]  # joints[i] connects bodies[i+1] to its parent
+    points: tuple[PointSpec, ...]
+    surfaces: tuple[SurfaceSpec, ...]
+    laws: tuple[ContactLawSpec, ...]
+    parameters: tuple[Parameter, ...]
+    source_path: str
+
+    @property
+    def total_mass(self) -> float:
+        return sum(b.mass for b in self.bodies)
+
+    def body_index(self, name: str) -> int:
+        for i, b in enumerate(self.bodies):
+            if b.name == name:
+                return i
+        raise KeyError(name)
+
+    def joint(self, name: str) -> JointSpec:
+        for j in self.joints:
+            if j.name == name:
+                return j
+        raise KeyError(name)
+
+    def point(self, name: str) -> PointSpec:
+        for p in self.points:
+            if p.name == name:
+                return p
+        raise KeyError(name)
+
+
+@dataclass(frozen=True, slots=True)
+class PlaneSpec:
+    name: str
+    point: Vec2  # [m]
+    normal_angle: float  # [rad] outward normal, from +x, positive = SAE rotation (toward up)
+
+
+@dataclass(frozen=True, slots=True)
+class PulseSpec:
+    """Sled acceleration, tabulated on a uniform grid (SI)."""
+
+    name: str
+    time_s: tuple[float, ...]
+    accel_m_s2: tuple[float, ...]
+    description: str
+
+
+@dataclass(frozen=True, slots=True)
+class EnvironmentSpec:
+    name: str
+    planes: tuple[PlaneSpec, ...]
+    pairs: tuple[tuple[str, str], ...]  # (surface, plane)
+    posture: tuple[tuple[str, float], ...]  # (joint, angle [rad]) from the reference posture
+    pulse: PulseSpec
+    frames: tuple[tuple[str, float], ...]  # (frame, mounting angle [rad])
+    duration: float  # [s]
+    dt: float  # [s]
+    output_interval: float  # [s]
+    integrator: str
+    parameters: tuple[Parameter, ...]
+    source_path: str
+
+    def frame_angle(self, name: str) -> float:
+        return dict(self.frames).get(name, 0.0)
+
+    def plane(self, name: str) -> PlaneSpec:
+        for p in self.planes:
+            if p.name == name:
+                return p
+        raise KeyError(name)

@@ -1,0 +1,245 @@
+"""Responses of a run: labelled channels (xarray) and the summary.
+
+Pure functions of the recorded samples. Axes, signs and frames: docs/conventions.md.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import xarray as xr
+
+from bmh.core import dynamics as dyn
+from bmh.core.assemble import RawResult
+from bmh.env.pulse import pulse_metrics
+from bmh.units import G0
+
+CHANNELS: dict[str, tuple[str, str]] = {
+    "sled_accel_x_m_s2": ("m/s^2", "sled acceleration, +x forward"),
+    "t1_x_m": ("m", "T1sp x displacement, sled axes"),
+    "t1_z_m": ("m", "T1sp z displacement, sled axes (z down)"),
+    "t1_rot_deg": ("deg", "TS1 rotation vs sled (+ rearward)"),
+    "t1_accel_x_m_s2": ("m/s^2", "T1sp acceleration x, T1 accelerometer frame"),
+    "t1_accel_z_m_s2": ("m/s^2", "T1sp acceleration z, T1 accelerometer frame"),
+    "head_rot_deg": ("deg", "head rotation vs sled (+ rearward/extension)"),
+    "head_rel_t1_rot_deg": ("deg", "head rotation relative to TS1"),
+    "oc_rel_t1_x_m": ("m", "OC displacement relative to T1, T1 anatomical frame, x"),
+    "oc_rel_t1_z_m": ("m", "OC displacement relative to T1, T1 anatomical frame, z"),
+    "head_accel_x_m_s2": ("m/s^2", "head CG acceleration x, head frame"),
+    "head_accel_z_m_s2": ("m/s^2", "head CG acceleration z, head frame"),
+    "ic_x_m": ("m", "IC x displacement, sled axes"),
+    "ic_z_m": ("m", "IC z displacement, sled axes"),
+    "spine_elongation_m": ("m", "change of the IC-T1sp distance"),
+    "ts1_rot_deg": ("deg", "TS1 rotation vs sled"),
+    "ts2_rot_deg": ("deg", "TS2 rotation vs sled"),
+    "ts3_rot_deg": ("deg", "TS3 rotation vs sled"),
+    "ts4_rot_deg": ("deg", "TS4 rotation vs sled"),
+    "ts5_rot_deg": ("deg", "TS5 rotation vs sled"),
+    "upper_neck_fx_n": ("N", "upper neck (OC) force x on the head, head frame"),
+    "upper_neck_fz_n": ("N", "upper neck (OC) force z on the head, head frame (+ tension)"),
+    "upper_neck_my_nm": ("N*m", "upper neck (OC) moment on the head (+ extension)"),
+    "lower_neck_fx_n": ("N", "lower neck (C7-T1) force x on C7, T1 frame"),
+    "lower_neck_fz_n": ("N", "lower neck (C7-T1) force z on C7, T1 frame (+ tension)"),
+    "lower_neck_my_nm": ("N*m", "lower neck (C7-T1) moment on C7 (+ extension)"),
+    "seatback_force_n": ("N", "total normal force of the seat back"),
+    "seatpan_force_n": ("N", "total normal force of the seat pan"),
+    "pelvis_seatback_force_n": ("N", "normal force of the seat back on TS5 (pelvis)"),
+}
+
+#: threshold below which a contact force counts as "no contact" for events [N]
+CONTACT_THRESHOLD_N = 1.0
+
+
+def _nodes(raw: RawResult) -> tuple[list[str], list[int], np.ndarray, list[list[str]]]:
+    cm = raw.cm
+    names, bodies, local = [], [], []
+    for i, j in enumerate(cm.model.joints, start=1):  # hinge centres = body origins
+        names.append(j.name)
+        bodies.append(i)
+        local.append((0.0, 0.0))
+    for p in cm.model.points:
+        names.append(p.name)
+        b = cm.body_names.index(p.body)
+        bodies.append(b)
+        local.append(tuple(np.asarray(p.at) - cm.origin_ref[b]))
+    # draw the tree: every hinge to its parent's hinge, plus landmark points to their hinge
+    edges = []
+    hinge_of = {cm.body_names[i]: j.name for i, j in enumerate(cm.model.joints, start=1)}
+    for j in cm.model.joints:
+        if j.parent in hinge_of:
+            edges.append([hinge_of[j.parent], j.name])
+    for p in cm.model.points:
+        if p.body in hinge_of and p.name not in ("oc",):
+            edges.append([hinge_of[p.body], p.name])
+    return names, bodies, np.array(local), edges
+
+
+def _seat_lines(raw: RawResult) -> list[dict]:
+    env = raw.cm.env
+    lines = []
+    for pl in env.planes:
+        px, ph = pl.point
+        nx, nh = math.cos(pl.normal_angle), math.sin(pl.normal_angle)
+        tx, th = -nh, nx
+        ends = [-0.35, 0.35]
+        for other in env.planes:
+            if other is pl:
+                continue
+            ox, oh = other.point
+            mx, mh = math.cos(other.normal_angle), math.sin(other.normal_angle)
+            den = tx * mx + th * mh
+            if abs(den) < 1e-6:
+                continue
+            s = ((ox - px) * mx + (oh - ph) * mh) / den  # point + s t lies on the other plane
+            if abs(s) < 0.4:
+                # keep the side of the intersection that lies in front of the other plane
+                if (tx * mx + th * mh) * (0.1) > 0:
+                    ends[0] = max(ends[0], s)
+                    ends[1] = max(ends[1], s + 0.5)
+                else:
+                    ends[1] = min(ends[1], s)
+                    ends[0] = min(ends[0], s - 0.5)
+        x0, x1 = px + ends[0] * tx, px + ends[1] * tx
+        h0, h1 = ph + ends[0] * th, ph + ends[1] * th
+        lines.append({"name": pl.name, "x_m": [x0, x1], "z_m": [-h0, -h1]})
+    return lines
+
+
+def _rotate_into(ax: np.ndarray, ah: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World (x, h) components -> frame rotated by phi: returns (x, z-down) components."""
+    c, s = np.cos(phi), np.sin(phi)
+    bx = ax * c + ah * s
+    bup = -ax * s + ah * c
+    return bx, -bup
+
+
+def compute_responses(raw: RawResult) -> xr.Dataset:
+    """Channels of docs/conventions.md from the recorded samples."""
+    cm = raw.cm
+    names, bodies, local, edges = _nodes(raw)
+    react_names = ["head", "c7"]
+    react_body = np.array([cm.body_names.index(b) for b in react_names], dtype=np.int64)
+    ns = raw.t.size
+    pos = np.zeros((ns, len(names), 2))
+    acc = np.zeros((ns, len(names), 2))
+    ang = np.zeros((ns, cm.parent.size))
+    react = np.zeros((ns, react_body.size, 3))
+    dyn.postprocess(raw.q, raw.v, raw.a, raw.F, raw.T, *cm.core_args()[:5],
+                    np.array(bodies, dtype=np.int64), local, react_body, pos, acc, ang, react)
+    idx = {n: i for i, n in enumerate(names)}
+    bi = {n: i for i, n in enumerate(cm.body_names)}
+    env = cm.env
+    a_sled = raw.a_sled
+
+    def disp(p):
+        x, h = pos[:, idx[p], 0], pos[:, idx[p], 1]
+        return x - x[0], -(h - h[0])
+
+    def rot(b):
+        return ang[:, bi[b]] - ang[0, bi[b]]
+
+    ch: dict[str, np.ndarray] = {"sled_accel_x_m_s2": a_sled}
+    ch["t1_x_m"], ch["t1_z_m"] = disp("t1sp")
+    r_ts1 = rot("ts1")
+    ch["t1_rot_deg"] = np.degrees(r_ts1)
+    phi_acc = r_ts1 + env.frame_angle("t1_accelerometer")
+    ch["t1_accel_x_m_s2"], ch["t1_accel_z_m_s2"] = _rotate_into(
+        acc[:, idx["t1sp"], 0] + a_sled, acc[:, idx["t1sp"], 1], phi_acc)
+    r_head = rot("head")
+    ch["head_rot_deg"] = np.degrees(r_head)
+    ch["head_rel_t1_rot_deg"] = np.degrees(r_head - r_ts1)
+    phi_anat = r_ts1 + env.frame_angle("t1_anatomical")
+    rx = pos[:, idx["oc"], 0] - pos[:, idx["c7_t1"], 0]
+    rh = pos[:, idx["oc"], 1] - pos[:, idx["c7_t1"], 1]
+    ox, oz = _rotate_into(rx, rh, phi_anat)
+    ch["oc_rel_t1_x_m"], ch["oc_rel_t1_z_m"] = ox - ox[0], oz - oz[0]
+    phi_head = r_head + env.frame_angle("head")
+    ch["head_accel_x_m_s2"], ch["head_accel_z_m_s2"] = _rotate_into(
+        acc[:, idx["head_cg"], 0] + a_sled, acc[:, idx["head_cg"], 1], phi_head)
+    ch["ic_x_m"], ch["ic_z_m"] = disp("ic")
+    dist = np.hypot(pos[:, idx["ic"], 0] - pos[:, idx["t1sp"], 0], pos[:, idx["ic"], 1] - pos[:, idx["t1sp"], 1])
+    ch["spine_elongation_m"] = dist - dist[0]
+    for i in range(1, 6):
+        ch[f"ts{i}_rot_deg"] = np.degrees(rot(f"ts{i}"))
+    fx, fz = _rotate_into(react[:, 0, 0], react[:, 0, 1], phi_head)
+    ch["upper_neck_fx_n"], ch["upper_neck_fz_n"], ch["upper_neck_my_nm"] = fx, fz, react[:, 0, 2]
+    fx, fz = _rotate_into(react[:, 1, 0], react[:, 1, 1], phi_anat)
+    ch["lower_neck_fx_n"], ch["lower_neck_fz_n"], ch["lower_neck_my_nm"] = fx, fz, react[:, 1, 2]
+    plane_of = [p for _, p in cm.pair_names]
+    root = cm.body_names[0]
+    sb = np.array([p == "seat_back" for p in plane_of])
+    sp = np.array([p == "seat_pan" for p in plane_of])
+    pel = np.array([p == "seat_back" and cm.body_names[b] == root for (s, p), b in zip(cm.pair_names, cm.pr_body)])
+    ch["seatback_force_n"] = raw.cn[:, sb].sum(axis=1) if sb.any() else np.zeros(ns)
+    ch["seatpan_force_n"] = raw.cn[:, sp].sum(axis=1) if sp.any() else np.zeros(ns)
+    ch["pelvis_seatback_force_n"] = raw.cn[:, pel].sum(axis=1) if pel.any() else np.zeros(ns)
+
+    data_vars = {}
+    for k, (unit, long) in CHANNELS.items():
+        data_vars[k] = xr.Variable(("time_s",), np.asarray(ch[k], dtype=float), {"units": unit, "long_name": long})
+    data_vars["node_x_m"] = xr.Variable(("time_s", "node"), pos[:, :, 0], {"units": "m", "long_name": "node x, sled frame"})
+    data_vars["node_z_m"] = xr.Variable(("time_s", "node"), -pos[:, :, 1], {"units": "m", "long_name": "node z (down), sled frame"})
+    ds = xr.Dataset(
+        data_vars,
+        coords={"time_s": xr.Variable(("time_s",), raw.t, {"units": "s", "long_name": "time"}),
+                "node": xr.Variable(("node",), np.array(names, dtype=object))},
+        attrs={
+            "model_name": cm.model.name,
+            "environment_name": env.name,
+            "dt_s": float(raw.t[1] - raw.t[0]) if ns > 1 else 0.0,
+            "stick_edges": json.dumps(edges),
+            "seat_lines": json.dumps(_seat_lines(raw)),
+            "conventions": "SAE J211: x forward, z down, + rotation about y = rearward/extension; docs/conventions.md",
+        },
+    )
+    for k, v in ch.items():
+        if not np.all(np.isfinite(v)):
+            from bmh.errors import SimulationError
+
+            raise SimulationError(f"channel {k}: non-finite values in the responses")
+    return ds
+
+
+def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
+    """The summary object of summary.json (peaks, events, Table 4 rotations, pulse)."""
+    cm = raw.cm
+    t = ds["time_s"].values
+    peaks = {}
+    for k in CHANNELS:
+        y = ds[k].values
+        i_max, i_min = int(np.argmax(y)), int(np.argmin(y))
+        peaks[k] = {"max": float(y[i_max]), "t_max_s": float(t[i_max]),
+                    "min": float(y[i_min]), "t_min_s": float(t[i_min]), "unit": ds[k].attrs["units"]}
+    oc = ds["oc_rel_t1_x_m"].values
+    events = {"max_head_retraction_s": float(t[int(np.argmin(oc))]),
+              "pelvis_seatback_separation_s": pelvis_separation_time(t, ds["pelvis_seatback_force_n"].values)}
+    torso = {}
+    for i in range(1, 6):
+        y = ds[f"ts{i}_rot_deg"].values
+        j = int(np.argmax(np.abs(y)))
+        torso[f"TS{i}"] = float(y[j])
+    pm = pulse_metrics(np.asarray(cm.env.pulse.time_s), np.interp(np.asarray(cm.env.pulse.time_s), np.arange(cm.tab_a.size) * cm.tab_dt, cm.tab_a))
+    return {
+        "model": {"name": cm.model.name, "total_mass_kg": round(float(cm.mass.sum()), 6)},
+        "environment": {"name": cm.env.name},
+        "pulse": {"delta_v_kmh": pm["delta_v"] * 3.6, "peak_accel_g": pm["peak"] / G0,
+                  "mean_accel_g": pm["mean"] / G0, "duration_s": pm["duration"],
+                  "definition": "delta_v = integral of a; mean = delta_v / duration; duration = time a >= 0.1 % of peak"},
+        "peaks": peaks,
+        "events": events,
+        "torso_max_rotation_deg": torso,
+    }
+
+
+def pelvis_separation_time(t: np.ndarray, f: np.ndarray) -> float | None:
+    """First time after the peak of the pelvis seat-back force at which it falls below
+    CONTACT_THRESHOLD_N (the pelvis loses contact with the seat back); None if never."""
+    if f.max() < CONTACT_THRESHOLD_N:
+        return None
+    ip = int(np.argmax(f))
+    below = np.flatnonzero(f[ip:] < CONTACT_THRESHOLD_N)
+    if below.size == 0:
+        return None
+    return float(t[ip + below[0]])
