@@ -73,6 +73,12 @@ def _nodes(raw: RawResult) -> tuple[list[str], list[int], np.ndarray, list[list[
     for p in cm.model.points:
         if p.body in hinge_of and p.name not in ("oc",):
             edges.append([hinge_of[p.body], p.name])
+    # the root body has no hinge of its own: draw it as a ring through its child hinges
+    # and its landmark points
+    root = cm.body_names[0]
+    ring = [j.name for j in cm.model.joints if j.parent == root]
+    ring += [p.name for p in cm.model.points if p.body == root]
+    edges += [[a, b] for a, b in zip(ring, ring[1:] + ring[:1]) if a != b]
     return names, bodies, np.array(local), edges
 
 

@@ -6,6 +6,7 @@ option) ends the program with one line on stderr and exit code 1 -- no traceback
 
 from __future__ import annotations
 
+import os
 import sys
 
 import click
@@ -25,6 +26,8 @@ def _register() -> None:
 
     commands_run.register(cli)
     # -- other command modules register below this line --
+    from bmh.cli import commands_analysis
+    commands_analysis.register(cli)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,6 +46,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         click.echo("bmh: interrupted", err=True)
         return 130
+    except Exception as exc:  # an unexpected failure: still one line, no traceback
+        if os.environ.get("BMH_DEBUG"):
+            raise
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        click.echo(f"bmh: internal error: {type(exc).__name__}: {msg} (set BMH_DEBUG=1 for a traceback)", err=True)
+        return 1
     return 0
 
 

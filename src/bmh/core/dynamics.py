@@ -28,6 +28,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from bmh.laws import contact_pressure_static, damping_coefficient, joint_static_torque
+
 # column layout of the joint-law table jl[nb, :]
 JL_K, JL_LO, JL_HI, JL_KEND, JL_KHARD, JL_CA, JL_CB, JL_CC, JL_T1, JL_T2, JL_T3, JL_T4, JL_QREF, JL_TONE = range(14)
 N_JL = 14
@@ -38,61 +40,6 @@ N_CL = 8
 ERR_OK = 0
 ERR_NONFINITE = 1
 ERR_RUNAWAY = 2
-
-
-@njit(cache=True)
-def joint_static_torque(e, k, lo, hi, kend, khard):
-    """Static resisting torque [N m] at joint deflection e [rad] (see bmh.laws)."""
-    if e > hi:
-        x = e - hi
-        return k * hi + kend * x + khard * x * x
-    if e < lo:
-        x = e - lo
-        return k * lo + kend * x - khard * x * x
-    return k * e
-
-
-@njit(cache=True)
-def damping_coefficient(t, ca, cb, cc, t1, t2, t3, t4):
-    """Piecewise-linear time-varying damping c(t) [N m s/rad] (see bmh.laws)."""
-    if t <= t1:
-        return ca
-    if t < t2:
-        return ca + (cb - ca) * (t - t1) / (t2 - t1)
-    if t <= t3:
-        return cb
-    if t < t4:
-        return cb + (cc - cb) * (t - t3) / (t4 - t3)
-    return cc
-
-
-@njit(cache=True)
-def contact_pressure_static(d, p_prev, d_prev, kl, kq, ur, uo, kh):
-    """Pressure [Pa] at penetration d [m] with hysteresis memory (p_prev, d_prev).
-
-    Loading curve pL(d) = kl d + kq d^2, unloading curve pU(d) = ur pL(max(d - uo, 0)).
-    From the remembered state the pressure moves along the hysteresis slope (at least the
-    local slope of the loading curve) and is held between pU(d) and pL(d).
-    """
-    if d <= 0.0:
-        return 0.0
-    pl = kl * d + kq * d * d
-    du = d - uo
-    pu = 0.0
-    if du > 0.0:
-        pu = ur * (kl * du + kq * du * du)
-    slope = kl + 2.0 * kq * d
-    if kh > slope:
-        slope = kh
-    dp = d_prev
-    if dp < 0.0:
-        dp = 0.0
-    p = p_prev + slope * (d - dp)
-    if p > pl:
-        p = pl
-    if p < pu:
-        p = pu
-    return p
 
 
 @njit(cache=True)

@@ -356,14 +356,20 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
     missing = sorted(set(bodies) - set(joints_by_child) - {root})
     if missing:
         raise _err(f"bodies.{missing[0]}", "has no parent joint (no joint names it as child)")
-    order = [root]
+    # depth-first pre-order (children in file order): parents precede children, and the
+    # DOF order equals that of an MJCF file written in the same order
     children: dict[str, list[str]] = {}
-    for c, jj in joints_by_child.items():
+    joint_order = list(raw["joints"])
+    for c, jj in sorted(joints_by_child.items(), key=lambda kv: joint_order.index(kv[1].name)):
         children.setdefault(jj.parent, []).append(c)
-    i = 0
-    while i < len(order):
-        order.extend(sorted(children.get(order[i], []), key=lambda c: list(raw["joints"]).index(joints_by_child[c].name)))
-        i += 1
+    order: list[str] = []
+    stack = [root]
+    while stack:
+        b = stack.pop()
+        if b in order:
+            break
+        order.append(b)
+        stack.extend(reversed(children.get(b, [])))
     if len(order) != len(bodies):
         bad = sorted(set(bodies) - set(order))[0]
         raise _err(f"joints.{joints_by_child[bad].name}", "forms a loop; the joints must form a tree")
