@@ -1,0 +1,169 @@
+"""Physics invariants of the dynamics core: energy, convergence, equilibrium, loads."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bmh.core import assemble
+from bmh.core import dynamics as dyn
+from bmh.errors import SimulationError
+from bmh.units import G0
+
+
+def _conservative_case(jari_specs, *, gravity=G0):
+    """JARI tree with tone, damping, contact and pulse off (springs and end stops on)."""
+    model, env = jari_specs
+    cm = assemble.build(model, env, pulse_scale=0.0)
+    cm.g = gravity
+    cm.jl[:, dyn.JL_TONE] = 0.0
+    cm.jl[1:, dyn.JL_CA] = cm.jl[1:, dyn.JL_CB] = cm.jl[1:, dyn.JL_CC] = 0.0
+    return cm
+
+
+def _energy(cm, raw):
+    return np.array([dyn.mechanical_energy(q, v, cm.g, *cm.core_args()) for q, v in zip(raw.q, raw.v)])
+
+
+def _kinetic(cm, raw):
+    return np.array([dyn.mechanical_energy(q, v, 0.0, *cm.core_args())
+                     - dyn.mechanical_energy(q, 0 * v, 0.0, *cm.core_args()) for q, v in zip(raw.q, raw.v)])
+
+
+@pytest.mark.parametrize("gravity", [G0, 0.0])
+def test_energy_conserved_rk4(jari_specs, gravity):
+    cm = _conservative_case(jari_specs, gravity=gravity)
+    n = cm.ndof
+    rng = np.random.default_rng(3)
+    q0 = np.zeros(n)
+    q0[3:] = cm.jl[1:, dyn.JL_QREF] + rng.uniform(-0.05, 0.05, n - 3)
+    v0 = rng.uniform(-1.0, 1.0, n)
+    # dt: RK4's energy error falls as dt^4; 15 us resolves the stiffest (neck) modes
+    raw = assemble.run(cm, duration=0.3, dt=1.5e-5, output_interval=1.5e-3, integrator="rk4",
+                       q0=q0, v0=v0, with_contact=False)
+    e, ke = _energy(cm, raw), _kinetic(cm, raw)
+    # the energy really moves between kinetic and potential forms (else the test is void)
+    assert np.ptp(ke) > 0.1 * ke.max()
+    rel = np.abs(e - e[0]).max() / ke.max()
+    assert rel <= 1e-6, rel
+
+
+def test_energy_conserved_through_end_stops(jari_specs):
+    """Joints driven beyond their ROM: the end-stop laws are conservative too (their
+    potential is in mechanical_energy). The torque slope jumps at the ROM limit, so RK4
+    loses its order at each crossing: the test asks for a small error that shrinks with
+    dt, not for 1e-6."""
+    cm = _conservative_case(jari_specs, gravity=0.0)
+    n = cm.ndof
+    v0 = np.zeros(n)
+    q0 = np.zeros(n)
+    # start every joint 30 % beyond one of its ROM limits (alternating sides)
+    over = np.where(np.arange(n - 3) % 2 == 0, 1.3 * cm.jl[1:, dyn.JL_HI], 1.3 * cm.jl[1:, dyn.JL_LO])
+    q0[3:] = cm.jl[1:, dyn.JL_QREF] + over
+    errs = []
+    for dt in (2e-5, 1e-5):
+        raw = assemble.run(cm, duration=0.1, dt=dt, output_interval=1e-4, integrator="rk4",
+                           q0=q0, v0=v0, with_contact=False)
+        defl = raw.q[:, 3:] - cm.jl[1:, dyn.JL_QREF]
+        inside = (defl < cm.jl[1:, dyn.JL_HI]) & (defl > cm.jl[1:, dyn.JL_LO])
+        assert inside.any(axis=0).sum() >= 3, "joints must cross their ROM limits"
+        e, ke = _energy(cm, raw), _kinetic(cm, raw)
+        errs.append(np.abs(e - e[0]).max() / ke.max())
+    assert errs[1] <= 1e-3
+    assert errs[1] < errs[0] / 1.8, errs
+
+
+def test_euler_energy_error_is_first_order(jari_specs):
+    cm = _conservative_case(jari_specs, gravity=0.0)
+    n = cm.ndof
+    rng = np.random.default_rng(5)
+    q0 = np.zeros(n)
+    q0[3:] = cm.jl[1:, dyn.JL_QREF] + rng.uniform(-0.05, 0.05, n - 3)
+    v0 = rng.uniform(-1.0, 1.0, n)
+    errs = []
+    for dt in (1e-4, 5e-5):
+        raw = assemble.run(cm, duration=0.1, dt=dt, output_interval=1e-3, integrator="euler",
+                           q0=q0, v0=v0, with_contact=False)
+        e = _energy(cm, raw)
+        errs.append(np.abs(e - e[0]).max())
+    ratio = errs[0] / errs[1]
+    assert 1.7 < ratio < 2.3, ratio
+
+
+def test_initial_state_is_static_equilibrium(jari_core):
+    cm = jari_core
+    w = assemble.generalized_forces(cm, cm.q0, np.zeros(cm.ndof), mem_p=cm.mem_p0.copy(), mem_d=cm.mem_d0.copy())
+    # every generalised force (root and joints, tone included) balances
+    weight = cm.mass.sum() * cm.g
+    assert np.abs(w["Q"]).max() < 1e-6 * weight
+    # the seat carries the whole weight: vertical contact forces sum to m g
+    fz = 0.0
+    for k, pl in enumerate(cm.pr_plane):
+        fz += w["cn"][k] * cm.pl_n[pl, 1] - w["cf"][k] * cm.pl_n[pl, 0]
+    assert fz == pytest.approx(weight, rel=1e-6)
+    # and the back and the pan both carry load
+    names = [p for _, p in cm.pair_names]
+    assert sum(w["cn"][k] for k, p in enumerate(names) if p == "seat_back") > 50.0
+    assert sum(w["cn"][k] for k, p in enumerate(names) if p == "seat_pan") > 300.0
+
+
+def test_zero_pulse_stays_put(jari_specs):
+    model, env = jari_specs
+    cm = assemble.equilibrate(assemble.build(model, env, pulse_scale=0.0))
+    raw = assemble.run(cm)
+    assert np.abs(raw.q - cm.q0).max() < 1e-9
+    assert np.abs(raw.v).max() < 1e-7
+
+
+def test_joint_loads_equal_joint_torques(jari_core):
+    """The post-processing's hinge moment (Newton-Euler on the subtree) must equal the
+    torque the joint law applied: two independent computations of the same number."""
+    from bmh import responses as resp
+
+    raw = assemble.run(jari_core, duration=0.15)
+    ds = resp.compute_responses(raw)
+    cm = jari_core
+    j = cm.body_names.index("head")
+    t = raw.t
+    e = raw.q[:, j + 2] - cm.jl[j, dyn.JL_QREF]
+    stat = np.array([dyn.joint_static_torque(x, *cm.jl[j, [dyn.JL_K, dyn.JL_LO, dyn.JL_HI, dyn.JL_KEND, dyn.JL_KHARD]]) for x in e])
+    c = np.array([dyn.damping_coefficient(tt, *cm.jl[j, dyn.JL_CA:dyn.JL_T4 + 1]) for tt in t])
+    dt = t[1] - t[0]
+    v_next = raw.v[:, j + 2] + dt * raw.a[:, j + 2]  # implicit damping uses the new velocity
+    tau = -stat + cm.jl[j, dyn.JL_TONE] - c * v_next
+    assert np.abs(ds["upper_neck_my_nm"].values - tau).max() < 1e-6 * max(1.0, np.abs(tau).max())
+
+
+def test_static_neck_loads_are_the_weights_above(jari_core):
+    from bmh import responses as resp
+
+    raw = assemble.run(jari_core, duration=0.01)
+    ds = resp.compute_responses(raw)
+    # at t = 0 (frames aligned with the sled), the neck carries the weight above it as
+    # compression (-z): head 4.6 kg; head + neck 4.6 + 1.63 kg (Table 1)
+    assert ds["upper_neck_fz_n"].values[0] == pytest.approx(-4.6 * G0, rel=1e-6)
+    assert ds["lower_neck_fz_n"].values[0] == pytest.approx(-(4.6 + 1.63) * G0, rel=1e-6)
+    assert abs(ds["upper_neck_fx_n"].values[0]) < 1e-6
+
+
+KEY_PEAKS = ["t1_x_m", "t1_z_m", "t1_rot_deg", "head_rot_deg", "head_rel_t1_rot_deg",
+             "oc_rel_t1_x_m", "ic_x_m", "ts1_rot_deg", "ts2_rot_deg", "ts3_rot_deg",
+             "ts4_rot_deg", "ts5_rot_deg", "t1_accel_x_m_s2", "head_accel_x_m_s2",
+             "upper_neck_fx_n", "upper_neck_my_nm", "seatback_force_n"]
+
+
+def test_halving_dt_changes_peaks_less_than_1_percent(jari_core):
+    from bmh import responses as resp
+
+    ref = resp.compute_responses(assemble.run(jari_core, dt=5e-5, output_interval=1e-4))
+    run = resp.compute_responses(assemble.run(jari_core, dt=1e-4, output_interval=1e-4))
+    for k in KEY_PEAKS:
+        for f in (np.max, np.min):
+            a, b = f(run[k].values), f(ref[k].values)
+            scale = np.abs(ref[k].values).max()
+            assert abs(a - b) <= 0.01 * scale, (k, f.__name__, a, b)
+
+
+def test_blow_up_is_an_error_not_nans(jari_core):
+    with pytest.raises(SimulationError, match="numerical failure"):
+        assemble.run(jari_core, dt=2e-3, output_interval=2e-3, integrator="rk4")
