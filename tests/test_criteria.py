@@ -238,7 +238,7 @@ def test_t_hrc():
 def test_lnl_not_available():
     r = lnl()
     assert r.value is None
-    assert "not found" in r.details["reason"]
+    assert "not sourced" in r.details["reason"]
 
 
 # ---------------------------------------------------------------------------------------

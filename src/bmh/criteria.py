@@ -424,8 +424,7 @@ def ndc(time_s: ArrayLike, oc_rel_t1_x_m: ArrayLike, oc_rel_t1_z_m: ArrayLike,
         source=_SRC_NDC,
         status="channels only: NDC corridors/limits not sourced [MISSING]",
         details={"channels": channels,
-                 "reason": "NDC is a corridor classification; its corridors and limits were "
-                           "not found in the available sources, so no single value is given"})
+                 "reason": "NDC corridors and limits not sourced: channel peaks only"})
 
 
 def channel_peak(time_s: ArrayLike, values: ArrayLike, *, name: str, unit: str,
@@ -573,8 +572,8 @@ def lnl() -> CriterionResult:
     """
     return CriterionResult(name="LNL", value=None, unit=None, t_s=None, cfc={},
                            source=_SRC_LNL, status="not available [MISSING]",
-                           details={"reason": "the LNL formula and normalising values were "
-                                              "not found in the available sources"})
+                           details={"reason": "LNL formula and normalising values not "
+                                              "sourced"})
 
 
 # ---------------------------------------------------------------------------------------
