@@ -1,0 +1,136 @@
+"""`bmh run` / `bmh model show` end to end, through the CLI entry point."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from bmh.cli.main import main
+from bmh.responses import CHANNELS
+
+REQUIRED_COLUMNS = [
+    "time_s", "sled_accel_x_m_s2", "t1_x_m", "t1_z_m", "t1_rot_deg", "t1_accel_x_m_s2",
+    "t1_accel_z_m_s2", "head_rot_deg", "head_rel_t1_rot_deg", "oc_rel_t1_x_m", "oc_rel_t1_z_m",
+    "head_accel_x_m_s2", "head_accel_z_m_s2", "ic_x_m", "ic_z_m", "spine_elongation_m",
+    "ts1_rot_deg", "ts2_rot_deg", "ts3_rot_deg", "ts4_rot_deg", "ts5_rot_deg",
+    "upper_neck_fx_n", "upper_neck_fz_n", "upper_neck_my_nm", "lower_neck_fx_n",
+    "lower_neck_fz_n", "lower_neck_my_nm", "seatback_force_n", "seatpan_force_n",
+]
+
+
+@pytest.fixture(scope="module")
+def jari_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "jari"
+    assert main(["run", "jari", "--out", str(out)]) == 0
+    return out
+
+
+def test_run_writes_everything(jari_run):
+    out = jari_run
+    for f in ["responses.csv", "responses.nc", "summary.json", "parameters.csv", "animation.gif", "motion.png",
+              "plots/fig11_t1.png", "plots/fig12_head.png", "plots/fig13_ic_spine.png", "plots/fig15_torso.png"]:
+        assert (out / f).is_file() and (out / f).stat().st_size > 0, f
+    header = (out / "responses.csv").read_text().splitlines()[0].split(",")
+    assert set(REQUIRED_COLUMNS) <= set(header)
+    data = np.loadtxt(out / "responses.csv", delimiter=",", skiprows=1)
+    t = data[:, 0]
+    assert t[0] == 0.0 and t[-1] == pytest.approx(0.3)
+    assert np.diff(t).max() <= 1e-3 + 1e-12  # 1 kHz or finer
+    assert np.all(np.isfinite(data))
+    ds = xr.open_dataset(out / "responses.nc", engine="h5netcdf")
+    for c in CHANNELS:
+        assert "units" in ds[c].attrs
+    np.testing.assert_allclose(ds["t1_x_m"].values, data[:, header.index("t1_x_m")], rtol=1e-6, atol=1e-9)
+    ds.close()
+
+
+def test_summary_contents(jari_run):
+    s = json.loads((jari_run / "summary.json").read_text())
+    assert s["model"]["total_mass_kg"] == pytest.approx(74.175, abs=1e-9)
+    assert s["pulse"]["delta_v_kmh"] == pytest.approx(9.3, abs=0.1)
+    assert s["pulse"]["peak_accel_g"] == pytest.approx(3.8, abs=0.05)
+    assert set(s["torso_max_rotation_deg"]) == {"TS1", "TS2", "TS3", "TS4", "TS5"}
+    for c in CHANNELS:
+        assert set(s["peaks"][c]) >= {"max", "t_max_s", "min", "t_min_s"}
+    assert 0 < s["events"]["max_head_retraction_s"] < 0.3
+    assert "pelvis_seatback_separation_s" in s["events"]
+
+
+def test_rear_impact_kinematics_are_plausible(jari_run):
+    """First-estimate parameters must already behave like a rear impact (not the paper's
+    numbers -- that is the calibration's job)."""
+    ds = xr.open_dataset(jari_run / "responses.nc", engine="h5netcdf")
+    t = ds.time_s.values
+    early = t <= 0.15
+    # the torso is pressed into the seat back: large seat-back force during the pulse
+    assert ds.seatback_force_n.values[early].max() > 1000
+    # T1 is pushed rearward relative to the sled, then comes forward again
+    t1x = ds.t1_x_m.values
+    assert t1x.min() < -0.02 and t1x[-1] > t1x.min() + 0.01
+    # T1 rotates rearward (positive)
+    assert ds.t1_rot_deg.values.max() > 5
+    # the head lags: it first flexes relative to T1 while the OC moves back (S-shape) ...
+    hrel = ds.head_rel_t1_rot_deg.values
+    i_flex = int(np.argmin(hrel[early]))
+    assert hrel[i_flex] < -0.5
+    # ... then extends relative to T1
+    assert hrel.max() > 20 and t[int(np.argmax(hrel))] > t[i_flex]
+    ds.close()
+
+
+def test_run_with_pulse_csv_and_set(tmp_path):
+    p = tmp_path / "p.csv"
+    t = np.linspace(0, 0.1, 101)
+    a = 2.0 * np.sin(np.pi * t / 0.1)
+    p.write_text("time_s,accel_x_g\n" + "\n".join(f"{x},{y}" for x, y in zip(t, a)) + "\n")
+    out = tmp_path / "r"
+    rc = main(["run", "--pulse", str(p), "--out", str(out), "--set", "joints.t3.stiffness=600",
+               "--duration", "100ms", "--no-plots", "--no-animation"])
+    assert rc == 0
+    s = json.loads((out / "summary.json").read_text())
+    # half-sine 2 g over 100 ms: dV = 2 * 9.80665 * 0.1 * 2/pi = 1.2486 m/s = 4.495 km/h
+    assert s["pulse"]["delta_v_kmh"] == pytest.approx(2 * 9.80665 * 0.1 * 2 / np.pi * 3.6, rel=1e-3)
+    assert s["run"]["overrides"] == {"joints.t3.stiffness": 600}
+
+
+def test_errors_are_one_line_and_leave_results_untouched(tmp_path, capsys):
+    out = tmp_path / "keep"
+    out.mkdir()
+    (out / "marker.txt").write_text("old result")
+    cases = [
+        ["run", "jari", "--out", str(out), "--set", "joints.t3.stiffness=-5"],
+        ["run", "jari", "--out", str(out), "--set", "nonsense.key=1"],
+        ["run", "--pulse", str(tmp_path / "missing.csv"), "--out", str(out)],
+        ["run", "jari", "--out", str(out), "--dt", "0.1"],
+        ["run", "--out", str(out)],
+    ]
+    for argv in cases:
+        rc = main(argv)
+        err = capsys.readouterr().err.strip()
+        assert rc != 0, argv
+        assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+        assert (out / "marker.txt").read_text() == "old result"
+        assert sorted(p.name for p in out.iterdir()) == ["marker.txt"]
+    # no temporary directories are left next to it
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep"]
+
+
+def test_blow_up_run_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "r"
+    rc = main(["run", "jari", "--out", str(out), "--dt", "2ms", "--integrator", "rk4", "--no-plots", "--no-animation"])
+    assert rc == 1
+    assert "numerical failure" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_model_show(capsys):
+    assert main(["model", "show"]) == 0
+    text = capsys.readouterr().out
+    assert "joints.t3.stiffness" in text and "SEED: Table 5" in text
+    assert "bodies.head.mass" in text and "kg" in text
+    assert main(["model", "show", "--source-class", "seed"]) == 0
+    text = capsys.readouterr().out
+    assert "estimate:" not in text
