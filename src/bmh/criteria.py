@@ -277,7 +277,8 @@ def nic(time_s: ArrayLike, head_accel_x_m_s2: ArrayLike, t1_accel_x_m_s2: ArrayL
         tol = 1e-9 * max(1.0, abs(t[-1]))
         if not (math.isfinite(t_end) and t[0] - tol <= t_end <= t[-1] + tol):
             raise InputError(f"NIC t_end_s = {t_end_s!r} s is outside the record "
-                             f"[{t[0]!r}, {t[-1]!r}] s; expected a time inside it")
+                             f"[{float(t[0])!r}, {float(t[-1])!r}] s; expected a time "
+                             "inside it")
         n_use = int(np.searchsorted(t, t_end + tol, side="right"))
     i = int(np.argmax(nic_t[:n_use]))
     return CriterionResult(

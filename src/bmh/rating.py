@@ -318,10 +318,10 @@ def iso18571(time_s: ArrayLike, reference: ArrayLike, comparison: ArrayLike, *,
         t, cmp_ = resample_uniform(t, cmp_, sample_rate_hz, name="comparison")
         dt = 1.0 / sample_rate_hz
         if t.size < MIN_SAMPLES:
-            raise InputError(f"signals span {t[-1] - t[0]!r} s = {t.size} samples at "
+            raise InputError(f"signals span {float(t[-1] - t[0])!r} s = {t.size} samples at "
                              f"{sample_rate_hz:g} Hz; expected at least {MIN_SAMPLES} samples")
     if np.ptp(ref) == 0.0:
-        raise InputError(f"reference signal is constant ({ref[0]!r}); expected a varying "
+        raise InputError(f"reference signal is constant ({float(ref[0])!r}); expected a varying "
                          "reference signal")
     n = ref.size
 

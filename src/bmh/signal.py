@@ -130,8 +130,8 @@ def as_signal(values: ArrayLike, name: str, *, length: int | None = None,
     bad = ~np.isfinite(arr)
     if bad.any():
         i = int(np.argmax(bad))
-        raise InputError(f"signal {name!r}: sample {i} is {float(arr[i])!r}; expected finite values "
-                         f"({int(bad.sum())} non-finite samples)")
+        raise InputError(f"signal {name!r}: sample {i} is {float(arr[i])!r}; expected finite "
+                         f"values ({int(bad.sum())} non-finite samples)")
     return arr
 
 
@@ -164,14 +164,16 @@ def sample_interval_s(time_s: ArrayLike, *, name: str = "time_s", min_length: in
     steps = np.diff(t)
     if np.any(steps <= 0.0):
         i = int(np.argmax(steps <= 0.0))
-        raise InputError(f"time base {name!r}: t[{i + 1}] = {t[i + 1]!r} s is not after "
-                         f"t[{i}] = {t[i]!r} s; expected strictly increasing times")
+        raise InputError(f"time base {name!r}: t[{i + 1}] = {float(t[i + 1])!r} s is not "
+                         f"after t[{i}] = {float(t[i])!r} s; expected strictly increasing "
+                         "times")
     dt = (t[-1] - t[0]) / (t.size - 1)
     dev = np.abs(steps - dt)
     if dev.max() > rtol * dt:
         i = int(np.argmax(dev))
-        raise InputError(f"time base {name!r}: step {i} is {steps[i]!r} s but the mean step is "
-                         f"{dt!r} s; expected a uniform time base (relative tolerance {rtol})")
+        raise InputError(f"time base {name!r}: step {i} is {float(steps[i])!r} s but the mean "
+                         f"step is {float(dt)!r} s; expected a uniform time base (relative "
+                         f"tolerance {rtol})")
     return float(dt)
 
 
@@ -376,10 +378,12 @@ def resample_uniform(time_s: ArrayLike, values: ArrayLike, sample_rate_hz: float
     InputError
         Bad time base, mismatched lengths, NaN, bad rate or a span outside the data.
     """
-    t = as_signal(time_s, "time_s", min_length=2)
+    t = as_signal(time_s, f"{name} time_s", min_length=2)
     y = as_signal(values, name, length=t.size)
     if np.any(np.diff(t) <= 0.0):
-        raise InputError("time base 'time_s' is not strictly increasing; expected increasing "
+        i = int(np.argmax(np.diff(t) <= 0.0))
+        raise InputError(f"time base of {name!r}: t[{i + 1}] = {float(t[i + 1])!r} s is not "
+                         f"after t[{i}] = {float(t[i])!r} s; expected strictly increasing "
                          "sample times")
     if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
         raise InputError(f"sample rate {sample_rate_hz!r} Hz is invalid; expected a positive "
@@ -388,8 +392,9 @@ def resample_uniform(time_s: ArrayLike, values: ArrayLike, sample_rate_hz: float
     t1 = float(t[-1]) if t_end_s is None else float(t_end_s)
     tol = 1e-9 * max(abs(t[-1]), abs(t[0]), 1.0 / sample_rate_hz)
     if t0 < t[0] - tol or t1 > t[-1] + tol or t1 <= t0:
-        raise InputError(f"resampling span [{t0!r}, {t1!r}] s is invalid for data covering "
-                         f"[{t[0]!r}, {t[-1]!r}] s; expected a non-empty span inside the data")
+        raise InputError(f"resampling span [{t0!r}, {t1!r}] s is invalid for {name!r} covering "
+                         f"[{float(t[0])!r}, {float(t[-1])!r}] s; expected a non-empty span "
+                         "inside the data")
     n = int(math.floor((t1 - t0) * sample_rate_hz + 1e-9)) + 1
     new_t = t0 + np.arange(n) / sample_rate_hz
     new_t = np.clip(new_t, t[0], t[-1])
@@ -428,9 +433,9 @@ def common_time_base(time_a_s: ArrayLike, a: ArrayLike, time_b_s: ArrayLike, b: 
     t0 = max(ta[0], tb[0])
     t1 = min(ta[-1], tb[-1])
     if not t1 > t0:
-        raise InputError(f"time spans do not overlap: {names[0]} covers [{ta[0]!r}, "
-                         f"{ta[-1]!r}] s, {names[1]} covers [{tb[0]!r}, {tb[-1]!r}] s; "
-                         "expected a common time span")
+        raise InputError(f"time spans do not overlap: {names[0]} covers [{float(ta[0])!r}, "
+                         f"{float(ta[-1])!r}] s, {names[1]} covers [{float(tb[0])!r}, "
+                         f"{float(tb[-1])!r}] s; expected a common time span")
     t, a_new = resample_uniform(ta, a, sample_rate_hz, t_start_s=t0, t_end_s=t1,
                                 name=names[0])
     _, b_new = resample_uniform(tb, b, sample_rate_hz, t_start_s=t0, t_end_s=t1,
