@@ -334,3 +334,14 @@ def test_criteria_summary_missing_channel_and_node():
 def test_criteria_summary_sample_rate_too_low():
     with pytest.raises(InputError, match="upper_neck_fx_n.*too low for CFC 1000"):
         criteria_summary(make_responses(dt_s=2e-4))
+
+
+def test_criteria_summary_not_strict_reports_instead_of_raising():
+    # 5 kHz output: CFC 60 (NIC, T1) still works, the CFC 1000/600 neck channels do not
+    crit = criteria_summary(make_responses(dt_s=2e-4), strict=False)
+    assert crit["NIC"]["value"] == pytest.approx(110.0, rel=1e-9)  # 10 + (50 * 0.2)^2
+    for key in ("Nkm", "upper_neck_fx", "lower_neck_my"):
+        assert crit[key]["value"] is None
+        assert crit[key]["status"] == "not evaluated"
+        assert "too low for CFC" in crit[key]["reason"]
+    json.dumps(crit, allow_nan=False)

@@ -606,7 +606,8 @@ def _channel(ds: Any, name: str) -> NDArray[np.float64]:
     return as_signal(da.values, name)
 
 
-def criteria_summary(ds: Any, *, nic_t_end_s: float | None = None) -> dict[str, Any]:
+def criteria_summary(ds: Any, *, nic_t_end_s: float | None = None,
+                     strict: bool = True) -> dict[str, Any]:
     """Evaluate all criteria on a responses dataset; return the ``criteria`` object.
 
     Parameters
@@ -618,6 +619,10 @@ def criteria_summary(ds: Any, *, nic_t_end_s: float | None = None) -> dict[str, 
     nic_t_end_s : float, optional
         End of the NIC window [s]; default: T-HRC(end) if there is head-restraint contact,
         else the end of the record.
+    strict : bool
+        If True (default), any bad channel raises. If False, a criterion that cannot be
+        evaluated (missing channel, sample rate too low for its filter class, ...) gets
+        ``value = None``, ``status = "not evaluated"`` and the error message as ``reason``.
 
     Returns
     -------
@@ -630,7 +635,8 @@ def criteria_summary(ds: Any, *, nic_t_end_s: float | None = None) -> dict[str, 
     Raises
     ------
     InputError
-        A required channel or the ``head_cg`` node is missing, or a channel is bad.
+        (``strict`` only) A required channel or the ``head_cg`` node is missing, a channel
+        is bad, or the sample rate is too low for a filter class.
     """
     if "time_s" not in ds.variables:
         raise InputError("responses dataset: coordinate 'time_s' is missing; expected a "
@@ -638,39 +644,59 @@ def criteria_summary(ds: Any, *, nic_t_end_s: float | None = None) -> dict[str, 
     t = as_signal(ds["time_s"].values, "time_s", min_length=MIN_SAMPLES)
     sample_interval_s(t, min_length=MIN_SAMPLES)
     c = CFC_CHOICE
+    out: dict[str, Any] = {}
 
-    if HEAD_RESTRAINT_FORCE_CHANNEL in ds.variables:
-        thrc = t_hrc(t, _channel(ds, HEAD_RESTRAINT_FORCE_CHANNEL))
-    else:
-        thrc = t_hrc()
+    def evaluate(key: str, unit: str | None, compute: Any) -> None:
+        try:
+            out[key] = compute()
+        except InputError as exc:
+            if strict:
+                raise
+            out[key] = {"value": None, "unit": unit, "t_s": None, "cfc": {}, "source": "",
+                        "status": "not evaluated", "reason": str(exc)}
+
+    def thrc_result() -> CriterionResult:
+        if HEAD_RESTRAINT_FORCE_CHANNEL in ds.variables:
+            return t_hrc(t, _channel(ds, HEAD_RESTRAINT_FORCE_CHANNEL))
+        return t_hrc()
+
+    evaluate("T_HRC", "s", lambda: thrc_result().to_dict())
     if nic_t_end_s is not None:
         t_end, basis = float(nic_t_end_s), "given by the caller"
-    elif thrc.details.get("t_end_s") is not None:
-        t_end, basis = float(thrc.details["t_end_s"]), "T-HRC(end)"
+    elif out["T_HRC"].get("t_end_s") is not None:
+        t_end, basis = float(out["T_HRC"]["t_end_s"]), "T-HRC(end)"
     else:
         t_end, basis = None, "end of record (no head-restraint contact)"
-    r_nic = nic(t, _channel(ds, "head_accel_x_m_s2"), _channel(ds, "t1_accel_x_m_s2"),
+
+    def nic_result() -> dict[str, Any]:
+        r = nic(t, _channel(ds, "head_accel_x_m_s2"), _channel(ds, "t1_accel_x_m_s2"),
                 t_end_s=t_end, cfc=c["t1_accel_x_m_s2"])
-    out: dict[str, Any] = {"NIC": {**r_nic.to_dict(), "t_end_basis": basis}}
-    out["Nkm"] = nkm(t, _channel(ds, "upper_neck_fx_n"), _channel(ds, "upper_neck_my_nm"),
-                     cfc_force=c["upper_neck_fx_n"],
-                     cfc_moment=c["upper_neck_my_nm"]).to_dict()
-    out["NDC"] = ndc(t, _channel(ds, "oc_rel_t1_x_m"), _channel(ds, "oc_rel_t1_z_m"),
-                     _channel(ds, "head_rel_t1_rot_deg") * DEG,
-                     cfc=c["oc_rel_t1_x_m"]).to_dict()
+        return {**r.to_dict(), "t_end_basis": basis}
+
+    evaluate("NIC", "m^2/s^2", nic_result)
+    evaluate("Nkm", "1", lambda: nkm(
+        t, _channel(ds, "upper_neck_fx_n"), _channel(ds, "upper_neck_my_nm"),
+        cfc_force=c["upper_neck_fx_n"], cfc_moment=c["upper_neck_my_nm"]).to_dict())
+    evaluate("NDC", None, lambda: ndc(
+        t, _channel(ds, "oc_rel_t1_x_m"), _channel(ds, "oc_rel_t1_z_m"),
+        _channel(ds, "head_rel_t1_rot_deg") * DEG, cfc=c["oc_rel_t1_x_m"]).to_dict())
     for key, (name, unit) in _PEAK_CHANNELS.items():
-        out[key] = channel_peak(t, _channel(ds, name), name=name, unit=unit,
-                                cfc=c[name]).to_dict()
-    if "node_x_m" not in ds.variables or "node" not in ds.dims:
-        raise InputError("responses dataset: 'node_x_m(time_s, node)' is missing; expected "
-                         "node positions with a node 'head_cg'")
-    nodes = [str(n) for n in ds["node"].values]
-    if "head_cg" not in nodes:
-        raise InputError(f"responses dataset: node 'head_cg' is missing (nodes: {nodes}); "
-                         "expected a node named 'head_cg'")
-    x_head = ds["node_x_m"].sel(node="head_cg").transpose("time_s").values
-    out["head_rebound_velocity"] = head_rebound_velocity(
-        t, as_signal(x_head, "node_x_m[head_cg]"), cfc=c["head_cg_vx_m_s"]).to_dict()
-    out["T_HRC"] = thrc.to_dict()
+        evaluate(key, unit, lambda name=name, unit=unit: channel_peak(
+            t, _channel(ds, name), name=name, unit=unit, cfc=c[name]).to_dict())
+
+    def rebound_result() -> dict[str, Any]:
+        if "node_x_m" not in ds.variables or "node" not in ds.dims:
+            raise InputError("responses dataset: 'node_x_m(time_s, node)' is missing; "
+                             "expected node positions with a node 'head_cg'")
+        nodes = [str(n) for n in ds["node"].values]
+        if "head_cg" not in nodes:
+            raise InputError(f"responses dataset: node 'head_cg' is missing (nodes: "
+                             f"{nodes}); expected a node named 'head_cg'")
+        x_head = ds["node_x_m"].sel(node="head_cg").transpose("time_s").values
+        return head_rebound_velocity(t, as_signal(x_head, "node_x_m[head_cg]"),
+                                     cfc=c["head_cg_vx_m_s"]).to_dict()
+
+    evaluate("head_rebound_velocity", "m/s", rebound_result)
     out["LNL"] = lnl().to_dict()
-    return out
+    order = ["NIC", "Nkm", "NDC", *_PEAK_CHANNELS, "head_rebound_velocity", "T_HRC", "LNL"]
+    return {k: out[k] for k in order}
