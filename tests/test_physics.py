@@ -92,14 +92,16 @@ def test_euler_energy_error_is_first_order(jari_specs):
 
 def test_initial_state_is_static_equilibrium(jari_core):
     cm = jari_core
-    w = assemble.generalized_forces(cm, cm.q0, np.zeros(cm.ndof), mem_p=cm.mem_p0.copy(), mem_d=cm.mem_d0.copy())
+    w = assemble.generalized_forces(cm, cm.q0, np.zeros(cm.ndof), mem_p=cm.mem_p0.copy(),
+                                   mem_d=cm.mem_d0.copy(), mem_u=cm.mem_u0.copy())
     # every generalised force (root and joints, tone included) balances
     weight = cm.mass.sum() * cm.g
     assert np.abs(w["Q"]).max() < 1e-6 * weight
     # the seat carries the whole weight: vertical contact forces sum to m g
     fz = 0.0
     for k, pl in enumerate(cm.pr_plane):
-        fz += w["cn"][k] * cm.pl_n[pl, 1] - w["cf"][k] * cm.pl_n[pl, 0]
+        # normal force along n, friction along t = (-n_h, n_x): vertical = N n_h + F n_x
+        fz += w["cn"][k] * cm.pl_n[pl, 1] + w["cf"][k] * cm.pl_n[pl, 0]
     assert fz == pytest.approx(weight, rel=1e-6)
     # and the back and the pan both carry load
     names = [p for _, p in cm.pair_names]

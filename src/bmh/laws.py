@@ -24,7 +24,7 @@ from numba import njit
 
 @njit(cache=True)
 def joint_static_torque(e, k, lo, hi, kend, khard):
-    """Static resisting torque of a joint [N m].
+    r"""Static resisting torque of a joint [N m].
 
     .. math::
         \tau(e) = k e \quad (lo \le e \le hi), \qquad

@@ -83,32 +83,40 @@ def _nodes(raw: RawResult) -> tuple[list[str], list[int], np.ndarray, list[list[
 
 
 def _seat_lines(raw: RawResult) -> list[dict]:
+    """Seat planes as drawable segments: each plane's ``extent`` (default +-0.35 m along
+    its tangent from its point), minus the part lying inside another seat plane."""
     env = raw.cm.env
     lines = []
     for pl in env.planes:
         px, ph = pl.point
         nx, nh = math.cos(pl.normal_angle), math.sin(pl.normal_angle)
         tx, th = -nh, nx
-        ends = [-0.35, 0.35]
+        lo, hi = pl.extent if pl.extent is not None else (-0.35, 0.35)
         for other in env.planes:
             if other is pl:
                 continue
             ox, oh = other.point
             mx, mh = math.cos(other.normal_angle), math.sin(other.normal_angle)
-            den = tx * mx + th * mh
-            if abs(den) < 1e-6:
+            # signed distance from the other plane along our segment: d(s) = d0 + s*dd
+            d0 = (px - ox) * mx + (ph - oh) * mh
+            dd = tx * mx + th * mh
+            if abs(dd) < 1e-9:
                 continue
-            s = ((ox - px) * mx + (oh - ph) * mh) / den  # point + s t lies on the other plane
-            if abs(s) < 0.4:
-                # keep the side of the intersection that lies in front of the other plane
-                if (tx * mx + th * mh) * (0.1) > 0:
-                    ends[0] = max(ends[0], s)
-                    ends[1] = max(ends[1], s + 0.5)
-                else:
-                    ends[1] = min(ends[1], s)
-                    ends[0] = min(ends[0], s - 0.5)
-        x0, x1 = px + ends[0] * tx, px + ends[1] * tx
-        h0, h1 = ph + ends[0] * th, ph + ends[1] * th
+            s_cross = -d0 / dd
+            # only where the crossing lies on the drawn part of the other plane (a corner)
+            cx, ch = px + s_cross * tx, ph + s_cross * th
+            o_lo, o_hi = other.extent if other.extent is not None else (-0.35, 0.35)
+            s_other = (cx - ox) * (-mh) + (ch - oh) * mx
+            if not o_lo <= s_other <= o_hi:
+                continue
+            if dd > 0:  # inside the other seat part for s < s_cross
+                lo = max(lo, s_cross)
+            else:
+                hi = min(hi, s_cross)
+        if hi <= lo:
+            continue
+        x0, x1 = px + lo * tx, px + hi * tx
+        h0, h1 = ph + lo * th, ph + hi * th
         lines.append({"name": pl.name, "x_m": [x0, x1], "z_m": [-h0, -h1]})
     return lines
 

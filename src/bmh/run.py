@@ -93,7 +93,7 @@ def simulate(
         except ImportError:  # pragma: no cover - criteria module is part of the package
             criteria_summary = None
         if criteria_summary is not None:
-            summary["criteria"] = criteria_summary(ds)
+            summary["criteria"] = criteria_summary(ds, strict=False)
     t3 = time.perf_counter()
     return Result(mspec, espec, ds, summary, raw,
                   {"setup": t1 - t0, "integrate": t2 - t1, "responses": t3 - t2})

@@ -55,6 +55,7 @@ class CoreModel:
     q0: np.ndarray = field(default_factory=lambda: np.zeros(0))
     mem_p0: np.ndarray = field(default_factory=lambda: np.zeros(0))
     mem_d0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    mem_u0: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def ndof(self) -> int:
@@ -112,7 +113,8 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
     pl_pt = np.array([p.point for p in env.planes], dtype=float).reshape(-1, 2)
     pl_n = np.array([[np.cos(p.normal_angle), np.sin(p.normal_angle)] for p in env.planes]).reshape(-1, 2)
     law = np.array([[lw.loading_linear, lw.loading_quadratic, lw.unloading_ratio, lw.unloading_offset,
-                     lw.hysteresis_slope, lw.damping, lw.friction, lw.friction_velocity] for lw in model.laws])
+                     lw.hysteresis_slope, lw.damping, lw.friction, lw.friction_velocity,
+                     lw.friction_stick_length] for lw in model.laws])
     t = np.asarray(env.pulse.time_s)
     a = np.asarray(env.pulse.accel_m_s2) * pulse_scale
     nt = int(np.ceil(t[-1] / PULSE_TABLE_DT)) + 2
@@ -138,16 +140,23 @@ def _workspace(cm: CoreModel):
     )
 
 
+def fresh_memory(cm: CoreModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Contact memory of a first touch: pressures on their loading curves, friction
+    anchors taken at the current position (no tangential preload)."""
+    npr = cm.pr_body.size
+    return np.full((npr, 2), 1e300), np.zeros((npr, 2)), np.full(npr, np.nan)
+
+
 def generalized_forces(cm: CoreModel, q: np.ndarray, v: np.ndarray, t: float = 0.0, *,
-                       a_sled: float = 0.0, mem_p=None, mem_d=None, commit=False,
+                       a_sled: float = 0.0, mem_p=None, mem_d=None, mem_u=None, commit=False,
                        with_contact=True) -> dict[str, np.ndarray]:
     """Evaluate M, Q, D and the contact and body forces at one state (Python access)."""
     w = _workspace(cm)
-    npr = cm.pr_body.size
-    if mem_p is None:
-        mem_p = np.full((npr, 2), 1e300)  # "fresh": pressures on the loading curves
-        mem_d = np.zeros((npr, 2))
-    dyn.assemble(t, q, v, a_sled, cm.g, *cm.core_args(), *cm.contact_args(), mem_p, mem_d, commit,
+    fp, fd, fu = fresh_memory(cm)
+    mem_p = fp if mem_p is None else mem_p
+    mem_d = fd if mem_d is None else mem_d
+    mem_u = fu if mem_u is None else mem_u
+    dyn.assemble(t, q, v, a_sled, cm.g, *cm.core_args(), *cm.contact_args(), mem_p, mem_d, mem_u, commit,
                  *w["ws"], w["F"], w["T"], w["fs"], w["ms"], w["cmass"], w["cp"], w["ck"],
                  w["M"], w["Q"], w["D"], w["cn"], w["cf"], w["cx"], with_contact)
     return w
@@ -163,25 +172,29 @@ def equilibrate(cm: CoreModel) -> CoreModel:
     v = np.zeros(n)
     mass = cm.mass.sum()
     scale = np.array([mass * cm.g, mass * cm.g, mass * cm.g * 0.3])
+    # friction anchors at the placement pose (root at the reference position): settling
+    # into equilibrium loads the friction "bristles" like sitting down does
+    _, _, anchors = fresh_memory(cm)
+    generalized_forces(cm, q, v, mem_u=anchors, commit=True)
 
     def residual(x):
         qq = q.copy()
         qq[:3] = x
-        return generalized_forces(cm, qq, v)["Q"][:3] / scale
+        return generalized_forces(cm, qq, v, mem_u=anchors.copy())["Q"][:3] / scale
 
     sol = optimize.root(residual, np.zeros(3), method="hybr", options={"xtol": 1e-13})
     res = residual(sol.x)
     if not sol.success or np.max(np.abs(res)) > 1e-9:
+        why = " ".join(str(sol.message).split())
         raise SimulationError(
             "initial equilibrium on the seat not found "
-            f"(residual {np.max(np.abs(res)):.3g} of body weight; {sol.message}); "
+            f"(residual {np.max(np.abs(res)):.3g} of body weight: {why}); "
             "check the seat planes and contact surfaces of the environment"
         )
     q[:3] = sol.x
-    npr = cm.pr_body.size
-    mem_p = np.full((npr, 2), 1e300)
-    mem_d = np.zeros((npr, 2))
-    w = generalized_forces(cm, q, v, mem_p=mem_p, mem_d=mem_d, commit=True)
+    mem_p, mem_d, _ = fresh_memory(cm)
+    mem_u = anchors.copy()
+    w = generalized_forces(cm, q, v, mem_p=mem_p, mem_d=mem_d, mem_u=mem_u, commit=True)
     if not np.any(w["cn"] > 0):
         raise SimulationError("initial equilibrium: the occupant touches no seat surface")
     # tone: joint torque that holds the posture (Q of the joints with no spring deflection)
@@ -190,6 +203,7 @@ def equilibrate(cm: CoreModel) -> CoreModel:
     cm.q0 = q
     cm.mem_p0 = mem_p
     cm.mem_d0 = mem_d
+    cm.mem_u0 = mem_u
     return cm
 
 
@@ -239,12 +253,14 @@ def run(cm: CoreModel, *, duration: float | None = None, dt: float | None = None
         F=np.zeros((nout, nb, 2)), T=np.zeros((nout, nb)), cn=np.zeros((nout, npr)),
         cf=np.zeros((nout, npr)), cx=np.zeros((nout, npr, 2)), t=np.zeros(nout),
     )
-    mem_p = cm.mem_p0.copy() if cm.mem_p0.size else np.full((npr, 2), 1e300)
-    mem_d = cm.mem_d0.copy() if cm.mem_d0.size else np.zeros((npr, 2))
+    fp, fd, fu = fresh_memory(cm)
+    mem_p = cm.mem_p0.copy() if cm.mem_p0.size else fp
+    mem_d = cm.mem_d0.copy() if cm.mem_d0.size else fd
+    mem_u = cm.mem_u0.copy() if cm.mem_u0.size else fu
     code, step = dyn.simulate(
         np.asarray(q0, dtype=float), np.asarray(v0, dtype=float), 0.0, dt, nsteps, out_every,
         INTEGRATOR_CODES[integrator], cm.tab_dt, cm.tab_a, cm.g, *cm.core_args(),
-        *cm.contact_args(), mem_p, mem_d, with_contact,
+        *cm.contact_args(), mem_p, mem_d, mem_u, with_contact,
         out["q"], out["v"], out["a"], out["F"], out["T"], out["cn"], out["cf"], out["cx"], out["t"],
     )
     if code != dyn.ERR_OK:

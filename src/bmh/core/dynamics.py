@@ -34,8 +34,8 @@ from bmh.laws import contact_pressure_static, damping_coefficient, joint_static_
 JL_K, JL_LO, JL_HI, JL_KEND, JL_KHARD, JL_CA, JL_CB, JL_CC, JL_T1, JL_T2, JL_T3, JL_T4, JL_QREF, JL_TONE = range(14)
 N_JL = 14
 # column layout of the contact-law table law[nl, :]
-CL_KL, CL_KQ, CL_UR, CL_UO, CL_KH, CL_C, CL_MU, CL_V0 = range(8)
-N_CL = 8
+CL_KL, CL_KQ, CL_UR, CL_UO, CL_KH, CL_C, CL_MU, CL_V0, CL_DS = range(9)
+N_CL = 9
 
 ERR_OK = 0
 ERR_NONFINITE = 1
@@ -99,10 +99,18 @@ def forward_kinematics(q, v, parent, jpos, cgl, o, th, om, vo, beta, c, vc, beta
 @njit(cache=True)
 def contact_forces(
     q, v, o, th, om, vo, c, pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law,
-    mem_p, mem_d, commit, F, T, out_n, out_f, out_x
+    mem_p, mem_d, mem_u, commit, F, T, out_n, out_f, out_x
 ):
     """Add the contact forces of all (surface, plane) pairs to F (force) and T (moment
-    about the CG) and report the normal force, friction force and application point."""
+    about the CG) and report the normal force, friction force and application point.
+
+    Friction is elastic-plastic (a "bristle"): the tangential position u of the surface's
+    midpoint along the plane is tied to an anchor mem_u by a spring that reaches the
+    Coulomb limit mu*N at a deflection of the stick length ds, plus a viscous term
+    mu*N*v/v0; the total is limited to mu*N. On commit the anchor is dragged along when the
+    deflection exceeds ds (sliding) and follows u while the pair is out of contact. This
+    gives static friction at rest (the occupant can sit on a flat pan), unlike a purely
+    velocity-regularised law."""
     npairs = pr_body.size
     for k in range(npairs):
         b = pr_body[k]
@@ -147,6 +155,8 @@ def contact_forces(
         if dA <= 0.0 and dB <= 0.0:
             out_x[k, 0] = 0.5 * (Ax + Bx)
             out_x[k, 1] = 0.5 * (Ah + Bh)
+            if commit:
+                mem_u[k] = -(out_x[k, 0] - pl_pt[pl, 0]) * nh + (out_x[k, 1] - pl_pt[pl, 1]) * nx
             continue
         if dA > 0.0:
             pA += cd * ddA
@@ -176,12 +186,33 @@ def contact_forces(
         out_x[k, 0] = Xx
         out_x[k, 1] = Xh
         if N <= 0.0:
+            if commit:
+                mem_u[k] = -(0.5 * (Ax + Bx) - pl_pt[pl, 0]) * nh + (0.5 * (Ah + Bh) - pl_pt[pl, 1]) * nx
             continue
         # friction at the application point, along the plane tangent t = (-nh, nx)
+        mx = 0.5 * (Ax + Bx)
+        mh = 0.5 * (Ah + Bh)
+        u = -(mx - pl_pt[pl, 0]) * nh + (mh - pl_pt[pl, 1]) * nx
         vXx = vo[b, 0] - om[b] * (Xh - o[b, 1])
         vXh = vo[b, 1] + om[b] * (Xx - o[b, 0])
         vt = -vXx * nh + vXh * nx
-        Ff = -law[li, CL_MU] * N * np.tanh(vt / law[li, CL_V0])
+        fmax = law[li, CL_MU] * N
+        ua = mem_u[k]
+        if np.isnan(ua):
+            ua = u
+        ds = law[li, CL_DS]
+        Ff = -fmax * ((u - ua) / ds + vt / law[li, CL_V0])
+        if Ff > fmax:
+            Ff = fmax
+        elif Ff < -fmax:
+            Ff = -fmax
+        if commit:
+            if np.isnan(mem_u[k]):
+                mem_u[k] = u
+            elif u - ua > ds:
+                mem_u[k] = u - ds
+            elif u - ua < -ds:
+                mem_u[k] = u + ds
         fx = N * nx - Ff * nh
         fh = N * nh + Ff * nx
         F[b, 0] += fx
@@ -194,7 +225,7 @@ def contact_forces(
 @njit(cache=True)
 def assemble(
     t, q, v, a_sled, g, parent, jpos, cgl, mass, inertia, jl,
-    pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law, mem_p, mem_d, commit,
+    pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law, mem_p, mem_d, mem_u, commit,
     ws_o, ws_th, ws_om, ws_vo, ws_beta, ws_c, ws_vc, ws_betac, F, T, fs, ms, cm, cp, ck,
     M, Q, D, out_n, out_f, out_x, with_contact
 ):
@@ -213,7 +244,7 @@ def assemble(
     if with_contact:
         contact_forces(
             q, v, ws_o, ws_th, ws_om, ws_vo, ws_c, pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane,
-            pl_pt, pl_n, law, mem_p, mem_d, commit, F, T, out_n, out_f, out_x,
+            pl_pt, pl_n, law, mem_p, mem_d, mem_u, commit, F, T, out_n, out_f, out_x,
         )
     # backward pass: subtree force (with inertial bias), moment about world origin,
     # composite mass, first moment, second moment
@@ -314,7 +345,7 @@ def cholesky_solve(A, b, x, n):
 def simulate(
     q0, v0, t0, dt, nsteps, out_every, integrator, tab_dt, tab_a, g,
     parent, jpos, cgl, mass, inertia, jl,
-    pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law, mem_p, mem_d, with_contact,
+    pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law, mem_p, mem_d, mem_u, with_contact,
     out_q, out_v, out_a, out_F, out_T, out_n, out_f, out_x, out_t
 ):
     """Integrate from (q0, v0) for nsteps steps of dt; record every out_every steps.
@@ -365,7 +396,7 @@ def simulate(
         t = t0 + step * dt
         a_sled = pulse_accel(t, tab_dt, tab_a)
         assemble(t, q, v, a_sled, g, parent, jpos, cgl, mass, inertia, jl,
-                 pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law, mem_p, mem_d, True,
+                 pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law, mem_p, mem_d, mem_u, True,
                  ws_o, ws_th, ws_om, ws_vo, ws_beta, ws_c, ws_vc, ws_betac, F, T, fs, ms, cm, cp, ck,
                  M, Q, D, cn, cf, cx, with_contact)
         if integrator == 0:
@@ -415,7 +446,7 @@ def simulate(
                     qs[i] = q[i] + h * kq[s - 1, i]
                     vs[i] = v[i] + h * kv[s - 1, i]
                 assemble(ts, qs, vs, pulse_accel(ts, tab_dt, tab_a), g, parent, jpos, cgl, mass, inertia, jl,
-                         pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law, mem_p, mem_d, False,
+                         pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law, mem_p, mem_d, mem_u, False,
                          ws_o, ws_th, ws_om, ws_vo, ws_beta, ws_c, ws_vc, ws_betac, F, T, fs, ms, cm, cp, ck,
                          M, Q, D, cn, cf, cx, with_contact)
                 for i in range(n):

@@ -71,6 +71,7 @@ LAW_SCHEMA = {
     "damping": ("pressure_damping", "scalar", ">=0"),
     "friction": ("1", "scalar", ">=0"),
     "friction_velocity": ("velocity", "scalar", ">0"),
+    "friction_stick_length": ("length", "scalar", ">0"),
 }
 
 
@@ -464,10 +465,15 @@ def parse_environment(
         p = f"seat.planes.{pname}"
         if not isinstance(pl, Mapping):
             raise _err(p, f"{pl!r}, expected a table")
-        _check_keys(pl, p, {"point", "normal_angle"}, {"point", "normal_angle"})
+        _check_keys(pl, p, {"point", "normal_angle", "extent"}, {"point", "normal_angle"})
         pt = _xz_to_xh(_quantity(pl, "point", p, ("length", "vec2", "any"), params))
         ang = _quantity(pl, "normal_angle", p, ("angle", "scalar", "any"), params)
-        planes.append(PlaneSpec(pname, pt, ang))
+        ext = None
+        if "extent" in pl:
+            ext = _quantity(pl, "extent", p, ("length", "vec2", "any"), params)
+            if not ext[0] < ext[1]:
+                raise _err(f"{p}.extent.value", f"{list(pl['extent']['value'])}, expected [lower, upper] with lower < upper")
+        planes.append(PlaneSpec(pname, pt, ang, ext))
     plane_names = {pl.name for pl in planes}
     contacts = raw["contacts"]
     _check_keys(contacts, "contacts", {"pairs"}, {"pairs"})

@@ -78,6 +78,7 @@ class ContactLawSpec:
     damping: float  # [Pa s/m]
     friction: float  # [1]
     friction_velocity: float  # [m/s]
+    friction_stick_length: float  # [m]
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,6 +121,7 @@ class PlaneSpec:
     name: str
     point: Vec2  # [m]
     normal_angle: float  # [rad] outward normal, from +x, positive = SAE rotation (toward up)
+    extent: tuple[float, float] | None = None  # [m] drawn part, along the tangent from point
 
 
 @dataclass(frozen=True, slots=True)
