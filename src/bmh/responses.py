@@ -193,12 +193,18 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
     data_vars = {}
     for k, (unit, long) in CHANNELS.items():
         data_vars[k] = xr.Variable(("time_s",), np.asarray(ch[k], dtype=float), {"units": unit, "long_name": long})
+    jn = [j.name for j in cm.model.joints]
+    defl = np.degrees(raw.q[:, 3:] - cm.jl[1:, dyn.JL_QREF])
+    data_vars["joint_deflection_deg"] = xr.Variable(("time_s", "joint"), defl, {"units": "deg", "long_name": "joint angle from the initial posture (+ = child rearward)"})
+    data_vars["joint_rom_lower_deg"] = xr.Variable(("joint",), np.degrees(cm.jl[1:, dyn.JL_LO]), {"units": "deg", "long_name": "lower ROM limit (flexion side)"})
+    data_vars["joint_rom_upper_deg"] = xr.Variable(("joint",), np.degrees(cm.jl[1:, dyn.JL_HI]), {"units": "deg", "long_name": "upper ROM limit (extension side)"})
     data_vars["node_x_m"] = xr.Variable(("time_s", "node"), pos[:, :, 0], {"units": "m", "long_name": "node x, sled frame"})
     data_vars["node_z_m"] = xr.Variable(("time_s", "node"), -pos[:, :, 1], {"units": "m", "long_name": "node z (down), sled frame"})
     ds = xr.Dataset(
         data_vars,
         coords={"time_s": xr.Variable(("time_s",), raw.t, {"units": "s", "long_name": "time"}),
-                "node": xr.Variable(("node",), np.array(names, dtype=object))},
+                "node": xr.Variable(("node",), np.array(names, dtype=object)),
+                "joint": xr.Variable(("joint",), np.array(jn, dtype=object))},
         attrs={
             "model_name": cm.model.name,
             "environment_name": env.name,

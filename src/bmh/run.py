@@ -8,9 +8,6 @@ is written into a temporary sibling directory that replaces the target in one re
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +19,7 @@ import xarray as xr
 from bmh import responses as resp
 from bmh.core import assemble
 from bmh.errors import InputError
+from bmh.fsutil import atomic_directory
 from bmh.model import load_case
 from bmh.model.spec import EnvironmentSpec, ModelSpec
 
@@ -135,17 +133,8 @@ def run_case(
     Files: ``responses.csv`` (+ ``responses_units.csv``), ``responses.nc``, ``summary.json``,
     ``parameters.csv``, ``plots/*.png``, ``animation.gif``, ``motion.png``.
     """
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {str(out)!r}: exists and is not a directory")
     result = simulate(model, environment, **kwargs)
-    parent = out.resolve().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700; a run directory is ordinary
-    try:
+    with atomic_directory(out_dir) as tmp:
         t0 = time.perf_counter()
         write_responses_csv(result.responses, tmp / "responses.csv")
         result.responses.to_netcdf(tmp / "responses.nc", engine="h5netcdf")
@@ -159,32 +148,14 @@ def run_case(
                 plotmod.write_animation(result.responses, tmp / "animation.gif")
                 plotmod.write_motion_strip(result.responses, tmp / "motion.png")
         result.timings_s["write"] = time.perf_counter() - t0
-        (tmp / "summary.json").write_text(json.dumps(result.summary, indent=2, default=_json_default) + "\n")
-        _replace_dir(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        (tmp / "summary.json").write_text(json.dumps(result.summary, indent=2, default=json_default) + "\n")
     return result
 
 
-def _json_default(o: Any) -> Any:
+def json_default(o: Any) -> Any:
+    """JSON encoder for numpy scalars and arrays."""
     if isinstance(o, np.generic):
         return o.item()
     if isinstance(o, np.ndarray):
         return o.tolist()
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-def _replace_dir(tmp: Path, out: Path) -> None:
-    """Move the finished ``tmp`` to ``out``; an old ``out`` is removed only afterwards."""
-    if out.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.resolve().parent))
-        os.rename(out, old / "x")
-        try:
-            os.rename(tmp, out)
-        except BaseException:
-            os.rename(old / "x", out)
-            raise
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.rename(tmp, out)

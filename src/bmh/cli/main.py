@@ -28,6 +28,9 @@ def _register() -> None:
     # -- other command modules register below this line --
     from bmh.cli import commands_analysis
     commands_analysis.register(cli)
+    from bmh.cli import commands_calibrate
+
+    commands_calibrate.register(cli)
 
 
 def main(argv: list[str] | None = None) -> int:

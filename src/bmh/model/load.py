@@ -123,7 +123,7 @@ def _quantity(
     q = d[key]
     if not isinstance(q, Mapping):
         raise _err(p, f"{q!r}, expected a table {{ value, unit, source }}")
-    _check_keys(q, p, {"value", "unit", "source"}, {"value", "unit", "source"})
+    _check_keys(q, p, {"value", "unit", "source", "bounds", "bounds_source"}, {"value", "unit", "source"})
     unit, source, value = q["unit"], q["source"], q["value"]
     if not isinstance(unit, str) or unit not in UNITS[dim]:
         raise _err(
@@ -165,7 +165,25 @@ def _quantity(
                 "and lower < upper (lower = flexion side)",
             )
         si = (a * factor, b * factor)
-    params.append(Parameter(p, value, unit, source))
+    bounds = None
+    if "bounds" in q or "bounds_source" in q:
+        if "bounds" not in q or "bounds_source" not in q:
+            raise _err(p, "bounds and bounds_source go together (physiological bounds need a source or reasoning)")
+        bd = q["bounds"]
+        if shape != "scalar":
+            raise _err(f"{p}.bounds", "bounds are only supported for scalar parameters")
+        if not isinstance(bd, Sequence) or isinstance(bd, str) or len(bd) != 2:
+            raise _err(f"{p}.bounds", f"{bd!r}, expected [lower, upper]")
+        lo, hi = num(bd[0], f"{p}.bounds[0]"), num(bd[1], f"{p}.bounds[1]")
+        if not lo < hi:
+            raise _err(f"{p}.bounds", f"[{lo!r}, {hi!r}], expected lower < upper")
+        if not lo <= float(value) <= hi:
+            raise _err(f"{p}.value", f"{value!r} {unit}, outside its bounds [{lo!r}, {hi!r}]")
+        bs = q["bounds_source"]
+        if not isinstance(bs, str) or not bs.strip():
+            raise _err(f"{p}.bounds_source", f"{bs!r}, expected a non-empty reason or source")
+        bounds = (lo, hi)
+    params.append(Parameter(p, value, unit, source, bounds, q.get("bounds_source", "")))
     return si
 
 
@@ -307,6 +325,7 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
     for k in neck_defaults:
         if k not in JOINT_LAW_SCHEMA:
             raise _err(f"neck_defaults.{k}", f"unknown key, expected one of {sorted(JOINT_LAW_SCHEMA)}")
+        _quantity(neck_defaults, k, "neck_defaults", JOINT_LAW_SCHEMA[k], params)
     joints_by_child: dict[str, JointSpec] = {}
     for jname, j in raw["joints"].items():
         p = f"joints.{jname}"
@@ -349,9 +368,6 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
             law["end_stiffness"], law["end_hardening"],
             (law["damping_a"], law["damping_b"], law["damping_c"]), times, neck,
         )
-    for k, v in neck_defaults.items():
-        if isinstance(v, Mapping):
-            params.append(Parameter(f"neck_defaults.{k}", v.get("value"), v.get("unit", ""), v.get("source", "")))
 
     # topology: every non-root body has exactly one parent joint, the tree is connected
     missing = sorted(set(bodies) - set(joints_by_child) - {root})

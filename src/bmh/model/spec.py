@@ -20,6 +20,8 @@ class Parameter:
     value: object  # as written (float or list)
     unit: str
     source: str
+    bounds: tuple[float, float] | None = None  # as written (file unit), for calibration
+    bounds_source: str = ""
 
     @property
     def source_class(self) -> str:

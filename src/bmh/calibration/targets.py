@@ -1,0 +1,178 @@
+"""Targets as data: what a model run should reproduce, with provenance.
+
+A targets file (TOML, see ``src/bmh/data/targets/``) lists ``[[targets]]`` -- each a
+path into ``summary.json`` (``quantity``), a ``value`` with ``tolerance`` (kind "value") or
+a ``[lower, upper]`` range (kind "range"), a unit and a source -- and optionally a
+``[calibration]`` table (the parameters to identify and the optimiser settings).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from bmh.errors import InputError
+
+BUILTIN_TARGETS = {
+    "himmetoglu2009_bmh": "targets/himmetoglu2009_bmh.toml",
+    "representative_volunteer": "targets/representative_volunteer.toml",
+}
+
+
+@dataclass(frozen=True)
+class Target:
+    name: str
+    quantity: str
+    kind: str  # "value" | "range"
+    value: float | None
+    tolerance: float | None
+    lower: float | None
+    upper: float | None
+    unit: str
+    source: str
+
+
+@dataclass(frozen=True)
+class TargetSet:
+    name: str
+    description: str
+    model: str
+    environment: str
+    targets: tuple[Target, ...]
+    parameters: tuple[tuple[str, ...], ...] = ()
+    settings: Mapping[str, Any] = field(default_factory=dict)
+    source_path: str = ""
+
+
+def _err(path: str, msg: str) -> InputError:
+    return InputError(f"targets {path}: {msg}")
+
+
+def load_targets(name_or_path: str | Path) -> TargetSet:
+    """Load a targets file (built-in name or TOML path) and check it."""
+    s = str(name_or_path)
+    try:
+        if s in BUILTIN_TARGETS:
+            raw = tomllib.loads(resources.files("bmh.data").joinpath(BUILTIN_TARGETS[s]).read_text())
+            src = f"bmh:{BUILTIN_TARGETS[s]}"
+        else:
+            p = Path(s)
+            if not p.is_file():
+                raise InputError(f"targets {s!r}: neither a built-in name ({sorted(BUILTIN_TARGETS)}) nor a file")
+            raw = tomllib.loads(p.read_text())
+            src = str(p)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"targets {s!r}: not valid TOML ({exc})") from None
+    for k in raw:
+        if k not in ("meta", "targets", "calibration"):
+            raise _err(k, "unknown table, expected meta, targets, calibration")
+    meta = raw.get("meta")
+    if not isinstance(meta, Mapping) or not isinstance(meta.get("name"), str):
+        raise _err("meta.name", "missing")
+    targets = []
+    for i, t in enumerate(raw.get("targets", [])):
+        p = f"targets[{i}]"
+        if not isinstance(t, Mapping):
+            raise _err(p, f"{t!r}, expected a table")
+        kind = t.get("kind", "value")
+        allowed = {"name", "quantity", "kind", "unit", "source"} | ({"value", "tolerance"} if kind == "value" else {"lower", "upper"})
+        for k in t:
+            if k not in allowed:
+                raise _err(f"{p}.{k}", f"unknown key for kind {kind!r}, expected one of {sorted(allowed)}")
+        for k in allowed - {"kind"}:
+            if k not in t:
+                raise _err(f"{p}.{k}", "missing")
+        if kind not in ("value", "range"):
+            raise _err(f"{p}.kind", f"{kind!r}, expected 'value' or 'range'")
+
+        def num(k):
+            v = t[k]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise _err(f"{p}.{k}", f"{v!r}, expected a finite number")
+            return float(v)
+
+        if kind == "value":
+            val, tol = num("value"), num("tolerance")
+            if not tol > 0:
+                raise _err(f"{p}.tolerance", f"{tol!r}, expected > 0")
+            targets.append(Target(t["name"], t["quantity"], kind, val, tol, None, None, t["unit"], t["source"]))
+        else:
+            lo, hi = num("lower"), num("upper")
+            if not lo < hi:
+                raise _err(f"{p}", f"[{lo}, {hi}], expected lower < upper")
+            targets.append(Target(t["name"], t["quantity"], kind, None, None, lo, hi, t["unit"], t["source"]))
+    if not targets:
+        raise _err("targets", "no [[targets]] entries")
+    cal = raw.get("calibration", {})
+    params: list[tuple[str, ...]] = []
+    for i, entry in enumerate(cal.get("parameters", [])):
+        if isinstance(entry, str):
+            params.append((entry,))
+        elif isinstance(entry, Sequence) and entry and all(isinstance(x, str) for x in entry):
+            params.append(tuple(entry))
+        else:
+            raise _err(f"calibration.parameters[{i}]", f"{entry!r}, expected a path or a list of paths")
+    settings = {k: v for k, v in cal.items() if k != "parameters"}
+    for k in settings:
+        if k not in ("seed", "max_evaluations", "popsize", "sigma0"):
+            raise _err(f"calibration.{k}", "unknown key, expected seed, max_evaluations, popsize, sigma0, parameters")
+    return TargetSet(meta["name"], meta.get("description", ""), meta.get("model", "bmh50m"),
+                     meta.get("environment", "jari"), tuple(targets), tuple(params), settings, src)
+
+
+def lookup(summary: Mapping[str, Any], quantity: str) -> float | None:
+    """The value at a dotted path of a summary (None if absent or null)."""
+    node: Any = summary
+    for k in quantity.split("."):
+        if not isinstance(node, Mapping) or k not in node:
+            return None
+        node = node[k]
+    if isinstance(node, Mapping) and "value" in node:  # criteria entries
+        node = node["value"]
+    if node is None or isinstance(node, bool) or not isinstance(node, (int, float)):
+        return None
+    return float(node)
+
+
+MISSING_PENALTY = 100.0
+
+
+def score(summary: Mapping[str, Any], targets: TargetSet) -> tuple[float, list[dict[str, Any]]]:
+    """Objective (sum of squared normalised errors) and one row per target.
+
+    value targets: ((model - value) / tolerance)^2, pass if |error| <= tolerance;
+    range targets: 0 inside, ((distance outside) / (0.1 x range width))^2 outside;
+    a quantity the run does not produce (e.g. the pelvis never leaves the seat back)
+    costs MISSING_PENALTY and fails.
+    """
+    total = 0.0
+    rows = []
+    for t in targets.targets:
+        v = lookup(summary, t.quantity)
+        row: dict[str, Any] = {"name": t.name, "quantity": t.quantity, "kind": t.kind, "unit": t.unit,
+                               "source": t.source, "model": v}
+        if t.kind == "value":
+            row.update(target=t.value, tolerance=t.tolerance)
+            if v is None:
+                cost, ok, err = MISSING_PENALTY, False, None
+            else:
+                err = v - t.value
+                cost, ok = (err / t.tolerance) ** 2, abs(err) <= t.tolerance
+            row["error"] = err
+        else:
+            row.update(lower=t.lower, upper=t.upper)
+            if v is None:
+                cost, ok = MISSING_PENALTY, False
+            else:
+                out = max(t.lower - v, 0.0, v - t.upper)
+                cost, ok = (out / (0.1 * (t.upper - t.lower))) ** 2, out == 0.0
+        row["cost"] = cost
+        row["pass"] = bool(ok)
+        total += cost
+        rows.append(row)
+    return total, rows
