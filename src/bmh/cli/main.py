@@ -31,6 +31,8 @@ def _register() -> None:
     from bmh.cli import commands_calibrate
 
     commands_calibrate.register(cli)
+    from bmh.cli import commands_validate
+    commands_validate.register(cli)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,6 @@
+"""Validation of the model: targets, the high-severity check, parameter provenance and a
+sensitivity screening, written as one report folder (``bmh validate``)."""
+
+from bmh.validation.report import DEFAULT_END_STOP_MARGIN_DEG, ValidationReport, end_stop_excursions, validate
+
+__all__ = ["DEFAULT_END_STOP_MARGIN_DEG", "ValidationReport", "end_stop_excursions", "validate"]

@@ -1,0 +1,331 @@
+"""`bmh validate` / bmh.validation.validate and the Morris screening (bmh.study.sensitivity).
+
+Few model runs (each ~40 ms, a validate call ~2 s of plots): one validation with a
+2-trajectory sensitivity shared by most tests, two without sensitivity for the end-stop
+check, two small Morris designs and one CLI run.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from bmh.calibration.calibrate import ParamDef
+from bmh.calibration.targets import load_targets, score
+from bmh.cli.main import main
+from bmh.errors import InputError
+from bmh.model import load_case
+from bmh.run import simulate
+from bmh.study import make_executor
+from bmh.study.sensitivity import morris_screening, param_label
+from bmh.validation import ValidationReport, end_stop_excursions, validate
+
+TARGET_SETS = ("himmetoglu2009_bmh", "representative_volunteer")
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory) -> ValidationReport:
+    out = tmp_path_factory.mktemp("validation") / "report"
+    with make_executor("serial") as ex:
+        return validate(out, sensitivity_trajectories=2, executor=ex)
+
+
+# --------------------------------------------------------------------------- the report folder
+
+
+def test_report_files_exist(report):
+    out = report.out_dir
+    files = ["report.md", "validation.json", "motion.png", "sensitivity.png", "sensitivity_runs.csv",
+             *(f"plots/{n}" for n in ("fig11_t1.png", "fig12_head.png", "fig13_ic_spine.png", "fig15_torso.png", "pulse.png"))]
+    if not report.high_severity["numerical_failure"]:
+        files.append("motion_high_severity.png")
+    for f in files:
+        assert (out / f).is_file() and (out / f).stat().st_size > 0, f
+        if f.endswith(".png"):
+            assert (out / f).read_bytes()[:8] == PNG_MAGIC, f
+    assert not [p.name for p in out.parent.iterdir() if p.name.startswith(".report.tmp-")]
+
+
+def test_report_md_tables_and_images(report):
+    md = (report.out_dir / "report.md").read_text()
+    for name in TARGET_SETS:
+        assert f"### Target set `{name}`" in md
+        for t in load_targets(name).targets:
+            lines = [ln for ln in md.splitlines() if ln.startswith(f"| {t.name} | `{t.quantity}` |")]
+            assert len(lines) == 1, t.name
+            row = next(r for r in report.rows[name] if r["name"] == t.name)
+            assert ("PASS" in lines[0]) == row["pass"] and ("FAIL" in lines[0]) == (not row["pass"])
+            assert t.source in lines[0]
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md)
+    for needed in ("plots/fig11_t1.png", "plots/fig12_head.png", "plots/fig13_ic_spine.png", "plots/fig15_torso.png",
+                   "motion.png", "sensitivity.png"):
+        assert needed in links
+    for link in links:
+        assert (report.out_dir / link).is_file(), link
+    for section in ("## 3. High-severity check", "## 4. Parameters and their sources", "### Parameters with bounds",
+                    "## 5. Sensitivity (Morris screening)"):
+        assert section in md
+    verdict = "**Overall: PASS**" if report.all_pass else "**Overall: FAIL**"
+    assert verdict in md
+
+
+def test_validation_json_rows_agree_with_score(report):
+    doc = json.loads((report.out_dir / "validation.json").read_text())
+    assert doc["report"] == "bmh-validation" and doc["all_pass"] == report.all_pass
+    # the same summary scored again, and an independent rerun of the deterministic model
+    fresh = simulate("bmh50m", "jari").summary
+    for name in TARGET_SETS:
+        ts = load_targets(name)
+        f_json, rows_json = score(doc["summary"], ts)
+        f_run, rows_run = score(fresh, ts)
+        stored = doc["targets"][name]["rows"]
+        assert [r["name"] for r in stored] == [t.name for t in ts.targets]
+        for a, b, c in zip(stored, rows_json, rows_run):
+            assert a["pass"] == b["pass"] == c["pass"], a["name"]
+            for k in ("model", "target", "error", "lower", "upper", "cost"):
+                if a.get(k) is None:
+                    assert b.get(k) is None and c.get(k) is None
+                else:
+                    assert a[k] == pytest.approx(b[k], rel=1e-12, abs=1e-15)
+                    assert a[k] == pytest.approx(c[k], rel=1e-6, abs=1e-9)  # rerun: solver round-off only
+        assert doc["targets"][name]["objective"] == pytest.approx(f_json, rel=1e-9)
+        assert report.objectives[name] == pytest.approx(f_run, rel=1e-6)
+    # the verdict: every target of the first set and the high-severity check
+    first_ok = all(r["pass"] for r in doc["targets"][TARGET_SETS[0]]["rows"])
+    assert doc["all_pass"] == (first_ok and doc["high_severity"]["pass"])
+
+
+def test_parameter_listing_and_counts(report):
+    mspec, espec = load_case("bmh50m", "jari")
+    params = [*mspec.parameters, *espec.parameters]
+    assert sum(report.source_class_counts.values()) == len(params)
+    for c in ("seed", "src", "derived", "estimate", "calibrated"):
+        assert c in report.source_class_counts
+    # every parameter that has bounds or is calibrated is listed, and nothing else
+    expected = {p.path for p in params if p.bounds is not None or p.source.lower().startswith("calibrated")}
+    assert {p["path"] for p in report.parameters} == expected
+    some = next(p for p in report.parameters if p["path"] == "joints.l3_l4.damping_a")
+    assert some["bounds"] == [0.5, 60.0] and some["source"] and some["bounds_source"]
+    md = (report.out_dir / "report.md").read_text()
+    assert "| `joints.l3_l4.damping_a` |" in md
+
+
+# --------------------------------------------------------------------------- high-severity check
+
+
+def test_high_severity_reports_every_joint(report):
+    hs = report.high_severity
+    assert hs["pulse_scale"] == pytest.approx(35.0 / 9.3, rel=1e-6)
+    assert not hs["numerical_failure"]
+    assert hs["delta_v_kmh"] == pytest.approx(35.0, abs=0.1)
+    joints = [j.name for j in load_case("bmh50m", "jari")[0].joints]
+    assert [r["joint"] for r in hs["joints"]] == joints
+    # independent evaluation of the same 35 km/h run
+    ds = simulate("bmh50m", "jari", pulse_scale=35.0 / 9.3, criteria=False).responses
+    for r in hs["joints"]:
+        d = ds["joint_deflection_deg"].sel(joint=r["joint"]).values
+        lo = float(ds["joint_rom_lower_deg"].sel(joint=r["joint"]))
+        hi = float(ds["joint_rom_upper_deg"].sel(joint=r["joint"]))
+        assert r["excursion_deg"] == pytest.approx(max(0.0, d.max() - hi, lo - d.min()), rel=1e-6, abs=1e-6)
+        assert r["pass"] == (r["excursion_deg"] <= 5.0)
+    assert hs["pass"] == all(r["pass"] for r in hs["joints"])
+    md = (report.out_dir / "report.md").read_text()
+    for r in hs["joints"]:
+        assert re.search(rf"^\| `{r['joint']}` \|.*\| {r['excursion_deg']:.2f} \|", md, re.M), r["joint"]
+
+
+def _synthetic(defl: np.ndarray, lo: list[float], hi: list[float]) -> xr.Dataset:
+    t = np.arange(defl.shape[0]) * 0.01
+    return xr.Dataset({"joint_deflection_deg": (("time_s", "joint"), defl),
+                       "joint_rom_lower_deg": (("joint",), np.array(lo)),
+                       "joint_rom_upper_deg": (("joint",), np.array(hi))},
+                      coords={"time_s": t, "joint": ["a", "b", "c"]})
+
+
+def test_end_stop_excursions_by_hand():
+    # joint a: ROM [-5, 10], reaches 13 at t = 0.02 s -> 3 deg beyond, extension side
+    # joint b: stays inside [-5, 10] -> 0
+    # joint c: ROM [-4, 4], reaches -9.5 at t = 0.03 s -> 5.5 deg beyond, flexion side
+    defl = np.array([[0.0, 0.0, 0.0], [8.0, 9.9, -2.0], [13.0, -4.9, -6.0], [11.0, 1.0, -9.5]])
+    rows = end_stop_excursions(_synthetic(defl, [-5, -5, -4], [10, 10, 4]), margin_deg=5.0)
+    a, b, c = rows
+    assert (a["excursion_deg"], a["side"], a["t_excursion_s"], a["pass"]) == (pytest.approx(3.0), "extension", pytest.approx(0.02), True)
+    assert (b["excursion_deg"], b["side"], b["t_excursion_s"], b["pass"]) == (0.0, "inside", None, True)
+    assert (c["excursion_deg"], c["side"], c["t_excursion_s"], c["pass"]) == (pytest.approx(5.5), "flexion", pytest.approx(0.03), False)
+    # only the checked joints count
+    rows = end_stop_excursions(_synthetic(defl, [-5, -5, -4], [10, 10, 4]), margin_deg=2.0, joints=["b"])
+    assert [r["pass"] for r in rows] == [True, True, True] and [r["checked"] for r in rows] == [False, True, False]
+
+
+def test_soft_end_stop_fails_the_high_severity_check(tmp_path):
+    """The same check on one joint: a stiff end stop holds T11-T12 within a few degrees
+    at 35 km/h, a soft one (lowest end stiffness of its bounds, no hardening) lets it
+    bottom out, and the check fails."""
+    stiff = validate(tmp_path / "stiff", sensitivity=False, end_stop_joints=["t11_t12"],
+                     overrides={"joints.t11_t12.end_stiffness": 5000.0, "joints.t11_t12.end_hardening": 1.0e6})
+    soft = validate(tmp_path / "soft", sensitivity=False, end_stop_joints=["t11_t12"],
+                    overrides={"joints.t11_t12.end_stiffness": 200.0, "joints.t11_t12.end_hardening": 0.0})
+    s = next(r for r in stiff.high_severity["joints"] if r["joint"] == "t11_t12")
+    w = next(r for r in soft.high_severity["joints"] if r["joint"] == "t11_t12")
+    assert stiff.high_severity["pass"] and s["pass"]
+    assert not soft.high_severity["pass"] and not soft.all_pass
+    assert soft.high_severity["failed_joints"] == ["t11_t12"]
+    assert w["excursion_deg"] > 5.0 > s["excursion_deg"]
+    assert w["side"] == "extension"  # the torso bends rearward over the seat back
+    md = (tmp_path / "soft" / "report.md").read_text()
+    assert "high-severity check (35 km/h): FAIL" in md
+    assert "Overrides: `joints.t11_t12.end_stiffness = 200.0`" in md
+    assert "Not run (`--no-sensitivity`)" in md
+
+
+def test_bad_input_leaves_the_folder_alone(tmp_path):
+    out = tmp_path / "rep"
+    out.mkdir()
+    (out / "keep.txt").write_text("old")
+    with pytest.raises(InputError, match="no_such_targets"):
+        validate(out, targets=["no_such_targets"], sensitivity=False)
+    with pytest.raises(InputError, match="end_stop_margin_deg"):
+        validate(out, end_stop_margin_deg=-1.0, sensitivity=False)
+    with pytest.raises(InputError, match="not a joint"):
+        validate(out, end_stop_joints=["t99"], sensitivity=False)
+    with pytest.raises(InputError, match="no \\[calibration\\] parameters"):
+        validate(out, targets=["representative_volunteer"])
+    assert [p.name for p in out.iterdir()] == ["keep.txt"]
+
+
+# --------------------------------------------------------------------------- Morris screening
+
+
+def test_sensitivity_section(report):
+    sens = report.sensitivity
+    ts = load_targets("himmetoglu2009_bmh")
+    assert len(sens["parameters"]) == len(ts.parameters)
+    assert sens["runs"] == 2 * (len(ts.parameters) + 1)
+    assert sens["outputs"] == [t.quantity for t in ts.targets if not t.quantity.startswith("pulse.")]
+    f = sens["failed"]
+    assert f["count"] == f["numerical"] + f["invalid"]
+    with open(report.out_dir / "sensitivity_runs.csv") as fh:
+        rows = list(csv.reader(fh))
+    assert len(rows) == sens["runs"] + 1
+    assert sum(r[-1] != "" for r in rows[1:]) == f["count"]
+    md = (report.out_dir / "report.md").read_text()
+    for q in sens["outputs"]:
+        r = sens["results"][q]
+        if r is not None:
+            assert f"### `{q}`" in md
+            assert f"| 1 | `{r['ranking'][0]}` |" in md
+
+
+def test_param_label():
+    assert param_label(["joints.t3.damping_t1"]) == "joints.t3.damping_t1"
+    assert param_label(["joints.t3.damping_t1", "joints.t5.damping_t1"]) == "joints.{t3,t5}.damping_t1"
+    assert param_label(["a.b", "c.d"]) == "a.b+c.d"
+
+
+# the shoulder's damping is constant (A = B = C), so its switching time t2 cannot matter
+CONSTANT_SHOULDER = {"joints.shoulder.damping_a": 0.5, "joints.shoulder.damping_b": 0.5,
+                     "joints.shoulder.damping_c": 0.5}
+
+
+def test_morris_screening_hand_checkable():
+    defs = [
+        ParamDef(("joints.elbow.damping_a", "joints.elbow.damping_b", "joints.elbow.damping_c"),
+                 0.1, 3.0, True, 0.3, "N*m*s/rad", "test"),
+        ParamDef(("joints.l3_l4.damping_a",), 0.5, 60.0, True, 4.0, "N*m*s/rad", "test"),
+        ParamDef(("joints.shoulder.damping_t2",), 110.0, 170.0, False, 130.0, "ms", "test"),
+    ]
+    outputs = ["torso_max_rotation_deg.TS5", "pulse.delta_v_kmh"]
+    with make_executor("serial") as ex:
+        res = morris_screening(defs, outputs, trajectories=4, levels=4, seed=3, executor=ex,
+                               overrides=CONSTANT_SHOULDER)
+    elbow, lumbar, shoulder_t2 = res["parameters"]
+    assert res["runs"] == 4 * (3 + 1) and res["failed"]["count"] == 0
+    ts5, dv = res["results"]["torso_max_rotation_deg.TS5"], res["results"]["pulse.delta_v_kmh"]
+    # the pulse does not depend on the occupant
+    assert all(v == 0.0 for v in dv["mu_star"].values())
+    # constant damping: the switching time has no effect at all
+    assert ts5["mu_star"][shoulder_t2] == 0.0 and ts5["sigma"][shoulder_t2] == 0.0
+    # the lowest torso joint (next to TS5) matters far more for TS5 than the elbow
+    assert ts5["mu_star"][lumbar] > 0.0
+    assert ts5["mu_star"][elbow] < 0.25 * ts5["mu_star"][lumbar]
+    assert ts5["ranking"][0] == lumbar
+    for key in ("mu_star", "sigma", "mu_star_conf"):
+        assert set(ts5[key]) == set(res["parameters"])
+        assert all(math.isfinite(v) and v >= 0 for v in ts5[key].values())
+    assert res["ranking"][0] == lumbar
+
+
+def test_morris_counts_failed_runs():
+    """Sampled damping times out of order (t1 > t2) are rejected by the loader: counted as
+    'invalid' and replaced by the mean, never raised."""
+    fixed = {"joints.l3_l4.damping_t2": 130.0, "joints.l3_l4.damping_t3": 180.0, "joints.l3_l4.damping_t4": 220.0}
+    defs = [ParamDef(("joints.l3_l4.damping_t1",), 50.0, 150.0, False, 100.0, "ms", "test"),
+            ParamDef(("joints.l3_l4.damping_a",), 0.5, 60.0, True, 4.0, "N*m*s/rad", "test")]
+    with make_executor("serial") as ex:
+        res = morris_screening(defs, ["torso_max_rotation_deg.TS5"], trajectories=4, seed=5, executor=ex,
+                               overrides=fixed)
+    u = np.array(res["samples_u"])
+    t1 = 50.0 + 100.0 * u[:, 0]
+    bad = t1 > 130.0
+    assert bad.any() and not bad.all()  # the design (seed 5) has both
+    assert res["failed"]["invalid"] == int(bad.sum()) and res["failed"]["numerical"] == 0
+    assert res["failures"] == ["invalid" if b else None for b in bad]
+    assert res["missing"]["torso_max_rotation_deg.TS5"] == int(bad.sum())
+    assert any("t1 <= t2" in m for m in res["failed"]["messages"])
+    # an elementary effect is valid when both of its runs are: 2 steps per trajectory of 3 runs
+    steps_valid = {lab: 0 for lab in res["parameters"]}
+    for base in range(0, len(u), 3):
+        for s in range(2):
+            a, b = base + s, base + s + 1
+            i = int(np.argmax(np.abs(u[b] - u[a])))
+            steps_valid[res["parameters"][i]] += int(not bad[a] and not bad[b])
+    assert res["results"]["torso_max_rotation_deg.TS5"]["valid_effects"] == steps_valid
+    assert all(v is None for v, b in zip((row[0] for row in res["values"]), bad) if b)
+
+
+def test_morris_rejects_bad_arguments():
+    d = ParamDef(("joints.l3_l4.damping_a",), 0.5, 60.0, True, 4.0, "N*m*s/rad", "test")
+    with pytest.raises(InputError, match="trajectories"):
+        morris_screening([d], ["peaks.t1_x_m.min"], trajectories=1)
+    with pytest.raises(InputError, match="levels"):
+        morris_screening([d], ["peaks.t1_x_m.min"], levels=3)
+    with pytest.raises(InputError, match="twice"):
+        morris_screening([d, d], ["peaks.t1_x_m.min"])
+    with pytest.raises(InputError, match="no outputs"):
+        morris_screening([d], [])
+
+
+# --------------------------------------------------------------------------- CLI
+
+
+def test_cli_validate_exit_code_follows_the_verdict(tmp_path, capsys):
+    out = tmp_path / "val"
+    rc = main(["validate", "--out", str(out), "--no-sensitivity", "--executor", "serial",
+               "--set", "joints.t11_t12.end_stiffness=200", "--set", "joints.t11_t12.end_hardening=0"])
+    doc = json.loads((out / "validation.json").read_text())
+    assert doc["sensitivity"] is None and doc["high_severity"]["pass"] is False
+    assert doc["overrides"] == {"joints.t11_t12.end_stiffness": 200.0, "joints.t11_t12.end_hardening": 0.0}
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1 and len(err) == 1 and err[0].startswith("bmh: validation failed:")
+    assert "high-severity" in err[0]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--targets", "no_such_targets"], "no_such_targets"),
+    (["--end-stop-margin", "-2"], "end_stop_margin_deg"),
+    (["--trajectories", "1"], "--trajectories"),
+    (["--set", "joints.nope.stiffness=3"], "joints.nope"),
+])
+def test_cli_validate_bad_input_one_line(tmp_path, capsys, args, message):
+    out = tmp_path / "val"
+    rc = main(["validate", "--out", str(out), "--executor", "serial", *args])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1 and len(err) == 1 and message in err[0] and err[0].startswith("bmh: error:")
+    assert not out.exists()
