@@ -48,9 +48,9 @@ DEFAULT_END_STOP_MARGIN_DEG = 5.0
 """Largest allowed rotation of a joint beyond its ROM limit in the high-severity run [deg].
 
 Reasoning (``docs/validation.md``): an end stop that works lets the joint run a few degrees
-past its limit while the torque rises steeply -- the neck stops are built to reach the
-paper's 150 N m about 3 deg past the ROM limit (SEED §3.3) -- so 5 deg leaves room for the
-stop's own compliance. More than 5 deg past the limit is more than the whole equivalent ROM
+past its limit while the torque rises steeply -- the neck stops are estimated to reach the
+paper's 150 N m (SEED §3.3) within about 3 deg past the ROM limit -- so 5 deg leaves room for
+the stop's own compliance. More than 5 deg past the limit is more than the whole equivalent ROM
 of T3 or T5 (4.3 deg, 4 deg; SEED Table 3), 40 % of a neck joint's extension range
 (12.5 deg) and a fifth of the widest torso range (T11-T12, 24 deg): the joint is no longer
 held by its stop, it has bottomed out.
