@@ -344,13 +344,14 @@ def write_morris_chart(result: Mapping[str, Any], path: str | Path, *, top: int 
         ax.set_xlabel("mu* [output unit per bounds range]", fontsize=8)
         ax.tick_params(axis="x", labelsize=7)
         ax.grid(True, axis="x", linewidth=0.4, color="0.85")
+        ax.set_xlim(left=0.0)  # mu* >= 0; the error bar is a half-width, not a negative value
     if not outs:
         ax = fig.add_subplot(1, 1, 1)
         ax.text(0.5, 0.5, "no output was produced by any run", ha="center", va="center")
         ax.set_axis_off()
     fig.suptitle(f"Morris screening: {result['runs']} runs, {result['trajectories']} trajectories, "
                  f"{result['failed']['count']} failed (missing values replaced by the mean)", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.45 / fig.get_size_inches()[1]))
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(p, format="png")
