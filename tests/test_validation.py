@@ -62,7 +62,7 @@ def test_report_md_tables_and_images(report):
             assert len(lines) == 1, t.name
             row = next(r for r in report.rows[name] if r["name"] == t.name)
             assert ("PASS" in lines[0]) == row["pass"] and ("FAIL" in lines[0]) == (not row["pass"])
-            assert t.source in lines[0]
+            assert " ".join(t.source.split()).replace("|", "\\|") in lines[0]
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md)
     for needed in ("plots/fig11_t1.png", "plots/fig12_head.png", "plots/fig13_ic_spine.png", "plots/fig15_torso.png",
                    "motion.png", "sensitivity.png"):
