@@ -47,7 +47,7 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.signal import lfilter
+from numba import njit
 
 from bmh.errors import InputError
 
@@ -243,16 +243,26 @@ def _pad_length(n: int, sample_rate_hz: float, cfc: int, design: str) -> int:
     return int(min(n - 1, math.ceil(_PAD_TIME_CONSTANTS * tau_s * sample_rate_hz)))
 
 
+@njit(cache=True)
+def _recursion(b0, b1, b2, a1, a2, x):  # pragma: no cover - compiled
+    n = x.size
+    y = np.empty(n)
+    xm1 = xm2 = ym1 = ym2 = x[0]
+    for i in range(n):
+        yi = b0 * x[i] + b1 * xm1 + b2 * xm2 - a1 * ym1 - a2 * ym2
+        y[i] = yi
+        xm2, xm1 = xm1, x[i]
+        ym2, ym1 = ym1, yi
+    return y
+
+
 def _one_pass(b: NDArray, a: NDArray, x: NDArray) -> NDArray:
     # One pass of the difference equation, started in the steady state of a constant input
-    # x[0]: X[-1] = X[-2] = Y[-1] = Y[-2] = x[0] (the DC gain is 1). scipy's lfilter runs
-    # the same recursion in transposed direct form II; its two state values for that past
-    # are z0 = (b1 + b2 - a1 - a2) x0 and z1 = (b2 - a2) x0.
-    x0 = x[0]
-    z0 = (b[1] + b[2]) * x0 - (a[1] + a[2]) * x0
-    z1 = b[2] * x0 - a[2] * x0
-    y, _ = lfilter(b, a, x, zi=np.array([z0, z1]))
-    return y
+    # x[0]: X[-1] = X[-2] = Y[-1] = Y[-2] = x[0] (the DC gain is 1). Written as a compiled
+    # loop rather than scipy.signal.lfilter only because importing scipy.signal costs
+    # about 1 s per process (it pulls in scipy.stats), which would dominate `bmh run`.
+    return _recursion(float(b[0]), float(b[1]), float(b[2]), float(a[1]), float(a[2]),
+                      np.ascontiguousarray(x, dtype=np.float64))
 
 
 def cfc_filter(x: ArrayLike, sample_rate_hz: float, cfc: int, *,

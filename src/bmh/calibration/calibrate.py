@@ -52,8 +52,10 @@ class ParamDef:
     def value(self, u: float) -> float:
         u = min(max(float(u), 0.0), 1.0)
         if self.log:
-            return float(math.exp(math.log(self.lower) + u * (math.log(self.upper) - math.log(self.lower))))
-        return float(self.lower + u * (self.upper - self.lower))
+            v = math.exp(math.log(self.lower) + u * (math.log(self.upper) - math.log(self.lower)))
+        else:
+            v = self.lower + u * (self.upper - self.lower)
+        return float(min(max(v, self.lower), self.upper))  # exp/log round-off at the bounds
 
     def u(self, value: float) -> float:
         v = min(max(value, self.lower), self.upper)
@@ -125,9 +127,9 @@ class CalibrationResult:
 
 
 def _journal_header(targets: TargetSet, defs: list[ParamDef], seed: int, popsize: int, sigma0: float,
-                    model: str, environment: str) -> dict[str, Any]:
+                    refine: float, max_ev: int, model: str, environment: str) -> dict[str, Any]:
     return {"journal": "bmh-calibration", "targets": targets.name, "model": str(model), "environment": str(environment),
-            "seed": seed, "popsize": popsize, "sigma0": sigma0,
+            "seed": seed, "popsize": popsize, "sigma0": sigma0, "refine": refine, "max_evaluations": max_ev,
             "parameters": [[list(d.paths), d.lower, d.upper, d.log, d.initial] for d in defs]}
 
 
@@ -153,7 +155,7 @@ def _read_journal(path: Path, header: dict[str, Any]) -> dict[tuple[int, int], d
             rec = json.loads(ln)
         except json.JSONDecodeError:
             continue  # a line cut by an interruption: that point is evaluated again
-        done[(rec["generation"], rec["member"])] = rec
+        done[(rec.get("phase", 0), rec["generation"], rec["member"])] = rec
     return done
 
 
@@ -192,47 +194,57 @@ def calibrate(
         raise InputError(f"max_evaluations {max_ev}: expected at least one generation ({popsize})")
     out = Path(out_dir)
     jpath = Path(journal) if journal is not None else out.with_name(out.name + ".journal.jsonl")
-    header = _journal_header(ts, defs, seed, popsize, sigma0, model, environment)
+    refine = float(settings.get("refine", 0.2))
+    header = _journal_header(ts, defs, seed, popsize, sigma0, refine, max_ev, model, environment)
     done = _read_journal(jpath, header)
     jpath.parent.mkdir(parents=True, exist_ok=True)
     fresh = not jpath.exists() or jpath.stat().st_size == 0
     ex = executor or SerialExecutor()
     x0 = [d.u(d.initial) for d in defs]
-    es = cma.CMAEvolutionStrategy(x0, sigma0, {"bounds": [0.0, 1.0], "seed": seed, "popsize": popsize,
-                                               "verbose": -9, "maxfevals": max_ev})
+    refine = float(settings.get("refine", 0.2))
+    # phase 0: global search with sigma0 on 60 % of the budget; phase 1: a local CMA-ES
+    # restarted from the best point with refine*sigma0 on the rest
+    budgets = [int(0.6 * max_ev), max_ev - int(0.6 * max_ev)] if refine > 0 else [max_ev]
     t0 = time.perf_counter()
-    best_f, best_u, n_total, n_now, gen = math.inf, np.array(x0), 0, 0, 0
+    best_f, best_u, n_total, n_now = math.inf, np.array(x0), 0, 0
     init = evaluate_point(model, environment, overrides_for(defs, np.array(x0)), ts)
     with jpath.open("a") as jf:
         if fresh:
             jf.write(json.dumps(header) + "\n")
-        while n_total < max_ev and not es.stop():
-            X = es.ask()
-            F: list[float | None] = [None] * len(X)
-            for i, x in enumerate(X):
-                rec = done.get((gen, i))
-                if rec is not None and np.allclose(rec["u"], x, rtol=0, atol=1e-12):
-                    F[i] = rec["objective"]
-            todo = {ex.submit(evaluate_point, model, environment, overrides_for(defs, X[i]), ts): i
-                    for i in range(len(X)) if F[i] is None}
-            for fut in as_completed(todo):
-                i = todo[fut]
-                r = fut.result()
-                F[i] = r["objective"]
-                rec = {"generation": gen, "member": i, "u": [float(v) for v in X[i]],
-                       "objective": r["objective"], "values": r["values"], "error": r["error"]}
-                jf.write(json.dumps(rec) + "\n")
-                n_now += 1
-            jf.flush()
-            os.fsync(jf.fileno())
-            es.tell(X, [float(f) for f in F])
-            for i, f in enumerate(F):
-                if f < best_f:
-                    best_f, best_u = float(f), np.array(X[i])
-            n_total += len(X)
-            gen += 1
-            if progress is not None:
-                progress(n_total, max_ev, best_f)
+        for phase, budget in enumerate(budgets):
+            start = list(x0) if phase == 0 else [float(v) for v in best_u]
+            sig = sigma0 if phase == 0 else sigma0 * refine
+            es = cma.CMAEvolutionStrategy(start, sig, {"bounds": [0.0, 1.0], "seed": seed + phase, "popsize": popsize,
+                                                       "verbose": -9, "maxfevals": budget})
+            n_phase, gen = 0, 0
+            while n_phase < budget and not es.stop():
+                X = es.ask()
+                F: list[float | None] = [None] * len(X)
+                for i, x in enumerate(X):
+                    rec = done.get((phase, gen, i))
+                    if rec is not None and np.allclose(rec["u"], x, rtol=0, atol=1e-12):
+                        F[i] = rec["objective"]
+                todo = {ex.submit(evaluate_point, model, environment, overrides_for(defs, X[i]), ts): i
+                        for i in range(len(X)) if F[i] is None}
+                for fut in as_completed(todo):
+                    i = todo[fut]
+                    r = fut.result()
+                    F[i] = r["objective"]
+                    rec = {"phase": phase, "generation": gen, "member": i, "u": [float(v) for v in X[i]],
+                           "objective": r["objective"], "values": r["values"], "error": r["error"]}
+                    jf.write(json.dumps(rec) + "\n")
+                    n_now += 1
+                jf.flush()
+                os.fsync(jf.fileno())
+                es.tell(X, [float(f) for f in F])
+                for i, f in enumerate(F):
+                    if f < best_f:
+                        best_f, best_u = float(f), np.array(X[i])
+                n_total += len(X)
+                n_phase += len(X)
+                gen += 1
+                if progress is not None:
+                    progress(n_total, max_ev, best_f)
     best = overrides_for(defs, best_u)
     final = evaluate_point(model, environment, best, ts)
     from bmh.run import simulate

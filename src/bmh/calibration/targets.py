@@ -35,6 +35,7 @@ class Target:
     upper: float | None
     unit: str
     source: str
+    weight: float = 1.0  # factor on the cost in the objective (0: reported, not fitted)
 
 
 @dataclass(frozen=True)
@@ -80,11 +81,11 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
         if not isinstance(t, Mapping):
             raise _err(p, f"{t!r}, expected a table")
         kind = t.get("kind", "value")
-        allowed = {"name", "quantity", "kind", "unit", "source"} | ({"value", "tolerance"} if kind == "value" else {"lower", "upper"})
+        allowed = {"name", "quantity", "kind", "unit", "source", "weight"} | ({"value", "tolerance"} if kind == "value" else {"lower", "upper", "tolerance"})
         for k in t:
             if k not in allowed:
                 raise _err(f"{p}.{k}", f"unknown key for kind {kind!r}, expected one of {sorted(allowed)}")
-        for k in allowed - {"kind"}:
+        for k in allowed - {"kind", "weight"} - ({"tolerance"} if kind == "range" else set()):
             if k not in t:
                 raise _err(f"{p}.{k}", "missing")
         if kind not in ("value", "range"):
@@ -96,16 +97,22 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
                 raise _err(f"{p}.{k}", f"{v!r}, expected a finite number")
             return float(v)
 
+        weight = num("weight") if "weight" in t else 1.0
+        if weight < 0:
+            raise _err(f"{p}.weight", f"{weight!r}, expected >= 0")
         if kind == "value":
             val, tol = num("value"), num("tolerance")
             if not tol > 0:
                 raise _err(f"{p}.tolerance", f"{tol!r}, expected > 0")
-            targets.append(Target(t["name"], t["quantity"], kind, val, tol, None, None, t["unit"], t["source"]))
+            targets.append(Target(t["name"], t["quantity"], kind, val, tol, None, None, t["unit"], t["source"], weight))
         else:
             lo, hi = num("lower"), num("upper")
             if not lo < hi:
                 raise _err(f"{p}", f"[{lo}, {hi}], expected lower < upper")
-            targets.append(Target(t["name"], t["quantity"], kind, None, None, lo, hi, t["unit"], t["source"]))
+            tol = num("tolerance") if "tolerance" in t else 0.1 * (hi - lo)
+            if not tol > 0:
+                raise _err(f"{p}.tolerance", f"{tol!r}, expected > 0")
+            targets.append(Target(t["name"], t["quantity"], kind, None, tol, lo, hi, t["unit"], t["source"], weight))
     if not targets:
         raise _err("targets", "no [[targets]] entries")
     cal = raw.get("calibration", {})
@@ -119,8 +126,8 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
             raise _err(f"calibration.parameters[{i}]", f"{entry!r}, expected a path or a list of paths")
     settings = {k: v for k, v in cal.items() if k != "parameters"}
     for k in settings:
-        if k not in ("seed", "max_evaluations", "popsize", "sigma0"):
-            raise _err(f"calibration.{k}", "unknown key, expected seed, max_evaluations, popsize, sigma0, parameters")
+        if k not in ("seed", "max_evaluations", "popsize", "sigma0", "refine"):
+            raise _err(f"calibration.{k}", "unknown key, expected seed, max_evaluations, popsize, sigma0, refine, parameters")
     return TargetSet(meta["name"], meta.get("description", ""), meta.get("model", "bmh50m"),
                      meta.get("environment", "jari"), tuple(targets), tuple(params), settings, src)
 
@@ -146,9 +153,11 @@ def score(summary: Mapping[str, Any], targets: TargetSet) -> tuple[float, list[d
     """Objective (sum of squared normalised errors) and one row per target.
 
     value targets: ((model - value) / tolerance)^2, pass if |error| <= tolerance;
-    range targets: 0 inside, ((distance outside) / (0.1 x range width))^2 outside;
+    range targets: 0 inside, ((distance outside) / tolerance)^2 outside (tolerance
+    defaults to 0.1 x the range width);
     a quantity the run does not produce (e.g. the pelvis never leaves the seat back)
-    costs MISSING_PENALTY and fails.
+    costs MISSING_PENALTY and fails. Each cost is multiplied by the target's weight
+    (weight 0: the target is reported and judged, but not fitted).
     """
     total = 0.0
     rows = []
@@ -165,14 +174,15 @@ def score(summary: Mapping[str, Any], targets: TargetSet) -> tuple[float, list[d
                 cost, ok = (err / t.tolerance) ** 2, abs(err) <= t.tolerance
             row["error"] = err
         else:
-            row.update(lower=t.lower, upper=t.upper)
+            row.update(lower=t.lower, upper=t.upper, tolerance=t.tolerance)
             if v is None:
                 cost, ok = MISSING_PENALTY, False
             else:
                 out = max(t.lower - v, 0.0, v - t.upper)
-                cost, ok = (out / (0.1 * (t.upper - t.lower))) ** 2, out == 0.0
-        row["cost"] = cost
+                cost, ok = (out / t.tolerance) ** 2, out == 0.0
+        row["cost"] = t.weight * cost
+        row["weight"] = t.weight
         row["pass"] = bool(ok)
-        total += cost
+        total += t.weight * cost
         rows.append(row)
     return total, rows
