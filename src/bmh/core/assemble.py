@@ -184,7 +184,7 @@ def equilibrate(cm: CoreModel) -> CoreModel:
 
     sol = optimize.root(residual, np.zeros(3), method="hybr", options={"xtol": 1e-13})
     res = residual(sol.x)
-    if not sol.success or np.max(np.abs(res)) > 1e-9:
+    if not np.max(np.abs(res)) <= 1e-9:  # judged by the residual (hybr may stop "not converged" at 1e-15)
         why = " ".join(str(sol.message).split())
         raise SimulationError(
             "initial equilibrium on the seat not found "

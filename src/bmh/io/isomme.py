@@ -38,8 +38,6 @@ from __future__ import annotations
 import math
 import os
 import re
-import shutil
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,6 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bmh.errors import InputError
+from bmh.fsutil import atomic_directory
 from bmh.signal import as_signal, sample_interval_s
 from bmh.units import DEG
 
@@ -319,24 +318,8 @@ def write_isomme(ds: Any, out_dir: str | os.PathLike[str], *, test_number: str |
         data.append(as_signal(ds[n].values, n, length=t.size) * CHANNEL_SPECS[n].scale)
     codes = [channel_code(n, position=position) for n in names]
 
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    try:
+    with atomic_directory(out) as tmp:
         _write_folder(tmp, tn, ds, names, codes, data, t, dt)
-        if out.exists():
-            trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-            os.rename(out, trash / out.name)
-            try:
-                os.rename(tmp, out)
-            except BaseException:
-                os.rename(trash / out.name, out)  # put the previous folder back
-                shutil.rmtree(trash, ignore_errors=True)
-                raise
-            shutil.rmtree(trash, ignore_errors=True)
-        else:
-            os.rename(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out
 
 
