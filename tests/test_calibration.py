@@ -40,7 +40,7 @@ def test_score_hand_computed():
                "events": {"max_head_retraction_s": 0.089, "pelvis_seatback_separation_s": None},
                "pulse": {"delta_v_kmh": 9.3, "peak_accel_g": 3.8, "mean_accel_g": 1.8},
                "peaks": {"head_rel_t1_rot_deg": {"max": 63.0}, "t1_x_m": {"min": -0.05}, "t1_z_m": {"min": -0.01}}}
-    f, rows = score(summary, ts)
+    f, rows = score(summary, ts, {"high_severity": {"end_stops": {"max_excursion_deg": 5.5}}})
     r = {row["quantity"]: row for row in rows}
     assert r["torso_max_rotation_deg.TS1"]["cost"] == pytest.approx(1.0) and r["torso_max_rotation_deg.TS1"]["pass"]
     assert r["torso_max_rotation_deg.TS3"]["cost"] == pytest.approx(4.0) and not r["torso_max_rotation_deg.TS3"]["pass"]
@@ -48,7 +48,14 @@ def test_score_hand_computed():
     assert r["events.pelvis_seatback_separation_s"]["cost"] == 100.0
     # range: 63 deg is 3 deg above 60 with a 3 deg tolerance -> cost 1
     assert r["peaks.head_rel_t1_rot_deg.max"]["cost"] == pytest.approx(1.0)
-    assert f == pytest.approx(1.0 + 4.0 + 100.0 + 1.0)
+    # the 35 km/h scenario: 0.5 deg above the 5 deg margin, tolerance 0.5 deg -> cost 1
+    assert r["end_stops.max_excursion_deg"]["cost"] == pytest.approx(1.0)
+    assert r["end_stops.max_excursion_deg"]["scenario"] == "high_severity"
+    # the T1 ramp (min z -10 mm) is inside its range: no cost
+    assert f == pytest.approx(1.0 + 4.0 + 100.0 + 1.0 + 1.0)
+    # without the scenario's summary its target counts as missing
+    f2, _ = score(summary, ts)
+    assert f2 == pytest.approx(f - 1.0 + 100.0)
 
 
 def test_bounds_are_enforced_by_the_loader():

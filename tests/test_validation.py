@@ -83,8 +83,11 @@ def test_validation_json_rows_agree_with_score(report):
     fresh = simulate("bmh50m", "jari").summary
     for name in TARGET_SETS:
         ts = load_targets(name)
-        f_json, rows_json = score(doc["summary"], ts)
-        f_run, rows_run = score(fresh, ts)
+        # targets of a scenario (the 35 km/h run) are scored on that run's summary
+        scen = {n: simulate("bmh50m", "jari", pulse_scale=ts.scenarios[n], criteria=False).summary
+                for n in ts.scenario_names()}
+        f_json, rows_json = score(doc["summary"], ts, scen)
+        f_run, rows_run = score(fresh, ts, scen)
         stored = doc["targets"][name]["rows"]
         assert [r["name"] for r in stored] == [t.name for t in ts.targets]
         for a, b, c in zip(stored, rows_json, rows_run):
@@ -208,7 +211,7 @@ def test_sensitivity_section(report):
     ts = load_targets("himmetoglu2009_bmh")
     assert len(sens["parameters"]) == len(ts.parameters)
     assert sens["runs"] == 2 * (len(ts.parameters) + 1)
-    assert sens["outputs"] == [t.quantity for t in ts.targets if not t.quantity.startswith("pulse.")]
+    assert sens["outputs"] == [t.quantity for t in ts.targets if not t.quantity.startswith("pulse.") and not t.scenario]
     f = sens["failed"]
     assert f["count"] == f["numerical"] + f["invalid"]
     with open(report.out_dir / "sensitivity_runs.csv") as fh:
@@ -273,12 +276,12 @@ def test_morris_counts_failed_runs():
                                overrides=fixed)
     u = np.array(res["samples_u"])
     t1 = 50.0 + 100.0 * u[:, 0]
-    bad = t1 > 130.0
+    bad = t1 > 110.0  # above the file's bounds [50, 110] ms (and above t2 = 130 ms beyond that)
     assert bad.any() and not bad.all()  # the design (seed 5) has both
     assert res["failed"]["invalid"] == int(bad.sum()) and res["failed"]["numerical"] == 0
     assert res["failures"] == ["invalid" if b else None for b in bad]
     assert res["missing"]["torso_max_rotation_deg.TS5"] == int(bad.sum())
-    assert any("t1 <= t2" in m for m in res["failed"]["messages"])
+    assert any("outside its bounds" in m for m in res["failed"]["messages"])
     # an elementary effect is valid when both of its runs are: 2 steps per trajectory of 3 runs
     steps_valid = {lab: 0 for lab in res["parameters"]}
     for base in range(0, len(u), 3):

@@ -240,6 +240,14 @@ def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
         y = ds[f"ts{i}_rot_deg"].values
         j = int(np.argmax(np.abs(y)))
         torso[f"TS{i}"] = float(y[j])
+    d = ds["joint_deflection_deg"].values
+    lo = ds["joint_rom_lower_deg"].values
+    hi = ds["joint_rom_upper_deg"].values
+    exc = np.maximum(np.maximum(d - hi, lo - d), 0.0).max(axis=0)
+    jmax = int(np.argmax(exc))
+    end_stops = {"max_excursion_deg": float(exc[jmax]), "joint": str(ds["joint"].values[jmax]),
+                 "excursion_deg": {str(j): float(x) for j, x in zip(ds["joint"].values, exc)},
+                 "definition": "largest rotation beyond the ROM limit (end stop) of each joint"}
     pm = pulse_metrics(np.asarray(cm.env.pulse.time_s), np.interp(np.asarray(cm.env.pulse.time_s), np.arange(cm.tab_a.size) * cm.tab_dt, cm.tab_a))
     return {
         "model": {"name": cm.model.name, "total_mass_kg": round(float(cm.mass.sum()), 6)},
@@ -250,6 +258,7 @@ def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
         "peaks": peaks,
         "events": events,
         "torso_max_rotation_deg": torso,
+        "end_stops": end_stops,
     }
 
 

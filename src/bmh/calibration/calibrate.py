@@ -99,16 +99,27 @@ def overrides_for(defs: list[ParamDef], u: np.ndarray) -> dict[str, float]:
     return out
 
 
-def evaluate_point(model: str, environment: str, overrides: Mapping[str, float], targets: TargetSet) -> dict[str, Any]:
-    """One model run and its score (top level: runs in worker processes)."""
+def run_and_score(model: str, environment: str, overrides: Mapping[str, float],
+                  targets: TargetSet) -> tuple[float, list[dict[str, Any]], dict[str, Any]]:
+    """Run the case and every scenario its targets need; score them (raises BmhError)."""
     from bmh.run import simulate
 
+    base = simulate(model, environment, overrides=overrides, criteria=False).summary
+    scen = {name: simulate(model, environment, overrides=overrides, criteria=False,
+                           pulse_scale=targets.scenarios[name]).summary
+            for name in targets.scenario_names()}
+    f, rows = score(base, targets, scen)
+    return f, rows, base
+
+
+def evaluate_point(model: str, environment: str, overrides: Mapping[str, float], targets: TargetSet) -> dict[str, Any]:
+    """One model run (and its scenarios) and its score (top level: runs in worker processes)."""
     try:
-        res = simulate(model, environment, overrides=overrides, criteria=False)
+        f, rows, _ = run_and_score(model, environment, overrides, targets)
     except BmhError as exc:
         return {"objective": FAILED_OBJECTIVE, "values": {}, "error": " ".join(str(exc).split())}
-    f, rows = score(res.summary, targets)
-    return {"objective": f, "values": {r["quantity"]: r["model"] for r in rows}, "error": None}
+    return {"objective": f, "values": {(r["scenario"] + ":" if r["scenario"] else "") + r["quantity"]: r["model"] for r in rows},
+            "error": None}
 
 
 @dataclass
@@ -130,6 +141,7 @@ def _journal_header(targets: TargetSet, defs: list[ParamDef], seed: int, popsize
                     refine: float, max_ev: int, model: str, environment: str) -> dict[str, Any]:
     return {"journal": "bmh-calibration", "targets": targets.name, "model": str(model), "environment": str(environment),
             "seed": seed, "popsize": popsize, "sigma0": sigma0, "refine": refine, "max_evaluations": max_ev,
+            "scenarios": dict(targets.scenarios),
             "parameters": [[list(d.paths), d.lower, d.upper, d.log, d.initial] for d in defs]}
 
 
@@ -246,14 +258,10 @@ def calibrate(
                 if progress is not None:
                     progress(n_total, max_ev, best_f)
     best = overrides_for(defs, best_u)
-    final = evaluate_point(model, environment, best, ts)
-    from bmh.run import simulate
-
-    summary = simulate(model, environment, overrides=best, criteria=False).summary
-    f_final, rows = score(summary, ts)
+    f_final, rows, _ = run_and_score(model, environment, best, ts)
     elapsed = time.perf_counter() - t0
     result = CalibrationResult(ts, defs, best_u, best, f_final, init["objective"], rows, n_total, n_now, elapsed, out)
-    _write_outputs(result, model, environment, final)
+    _write_outputs(result, model, environment)
     return result
 
 
@@ -292,7 +300,7 @@ def set_values_in_toml(text: str, values: Mapping[str, float], label: str) -> tu
     return "\n".join(lines), missing
 
 
-def _write_outputs(res: CalibrationResult, model: str, environment: str, final: dict[str, Any]) -> None:
+def _write_outputs(res: CalibrationResult, model: str, environment: str) -> None:
     from bmh.run import json_default
 
     mspec, espec = load_case(model, environment)

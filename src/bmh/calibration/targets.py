@@ -36,6 +36,7 @@ class Target:
     unit: str
     source: str
     weight: float = 1.0  # factor on the cost in the objective (0: reported, not fitted)
+    scenario: str = ""  # "" = the case itself; else a name of [scenarios]
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,10 @@ class TargetSet:
     parameters: tuple[tuple[str, ...], ...] = ()
     settings: Mapping[str, Any] = field(default_factory=dict)
     source_path: str = ""
+    scenarios: Mapping[str, float] = field(default_factory=dict)  # name -> pulse scale
+
+    def scenario_names(self) -> list[str]:
+        return sorted({t.scenario for t in self.targets if t.scenario})
 
 
 def _err(path: str, msg: str) -> InputError:
@@ -70,8 +75,16 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"targets {s!r}: not valid TOML ({exc})") from None
     for k in raw:
-        if k not in ("meta", "targets", "calibration"):
-            raise _err(k, "unknown table, expected meta, targets, calibration")
+        if k not in ("meta", "targets", "calibration", "scenarios"):
+            raise _err(k, "unknown table, expected meta, targets, calibration, scenarios")
+    scenarios: dict[str, float] = {}
+    for name, sc in raw.get("scenarios", {}).items():
+        if not isinstance(sc, Mapping) or set(sc) != {"pulse_scale", "description"}:
+            raise _err(f"scenarios.{name}", "expected a table with pulse_scale and description")
+        ps = sc["pulse_scale"]
+        if isinstance(ps, bool) or not isinstance(ps, (int, float)) or not ps > 0:
+            raise _err(f"scenarios.{name}.pulse_scale", f"{ps!r}, expected a positive number")
+        scenarios[name] = float(ps)
     meta = raw.get("meta")
     if not isinstance(meta, Mapping) or not isinstance(meta.get("name"), str):
         raise _err("meta.name", "missing")
@@ -81,11 +94,11 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
         if not isinstance(t, Mapping):
             raise _err(p, f"{t!r}, expected a table")
         kind = t.get("kind", "value")
-        allowed = {"name", "quantity", "kind", "unit", "source", "weight"} | ({"value", "tolerance"} if kind == "value" else {"lower", "upper", "tolerance"})
+        allowed = {"name", "quantity", "kind", "unit", "source", "weight", "scenario"} | ({"value", "tolerance"} if kind == "value" else {"lower", "upper", "tolerance"})
         for k in t:
             if k not in allowed:
                 raise _err(f"{p}.{k}", f"unknown key for kind {kind!r}, expected one of {sorted(allowed)}")
-        for k in allowed - {"kind", "weight"} - ({"tolerance"} if kind == "range" else set()):
+        for k in allowed - {"kind", "weight", "scenario"} - ({"tolerance"} if kind == "range" else set()):
             if k not in t:
                 raise _err(f"{p}.{k}", "missing")
         if kind not in ("value", "range"):
@@ -98,13 +111,16 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
             return float(v)
 
         weight = num("weight") if "weight" in t else 1.0
+        scen = t.get("scenario", "")
+        if scen and scen not in raw.get("scenarios", {}):
+            raise _err(f"{p}.scenario", f"{scen!r}, expected one of [scenarios] {sorted(raw.get('scenarios', {}))}")
         if weight < 0:
             raise _err(f"{p}.weight", f"{weight!r}, expected >= 0")
         if kind == "value":
             val, tol = num("value"), num("tolerance")
             if not tol > 0:
                 raise _err(f"{p}.tolerance", f"{tol!r}, expected > 0")
-            targets.append(Target(t["name"], t["quantity"], kind, val, tol, None, None, t["unit"], t["source"], weight))
+            targets.append(Target(t["name"], t["quantity"], kind, val, tol, None, None, t["unit"], t["source"], weight, scen))
         else:
             lo, hi = num("lower"), num("upper")
             if not lo < hi:
@@ -112,7 +128,7 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
             tol = num("tolerance") if "tolerance" in t else 0.1 * (hi - lo)
             if not tol > 0:
                 raise _err(f"{p}.tolerance", f"{tol!r}, expected > 0")
-            targets.append(Target(t["name"], t["quantity"], kind, None, tol, lo, hi, t["unit"], t["source"], weight))
+            targets.append(Target(t["name"], t["quantity"], kind, None, tol, lo, hi, t["unit"], t["source"], weight, scen))
     if not targets:
         raise _err("targets", "no [[targets]] entries")
     cal = raw.get("calibration", {})
@@ -129,7 +145,7 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
         if k not in ("seed", "max_evaluations", "popsize", "sigma0", "refine"):
             raise _err(f"calibration.{k}", "unknown key, expected seed, max_evaluations, popsize, sigma0, refine, parameters")
     return TargetSet(meta["name"], meta.get("description", ""), meta.get("model", "bmh50m"),
-                     meta.get("environment", "jari"), tuple(targets), tuple(params), settings, src)
+                     meta.get("environment", "jari"), tuple(targets), tuple(params), settings, src, scenarios)
 
 
 def lookup(summary: Mapping[str, Any], quantity: str) -> float | None:
@@ -149,8 +165,12 @@ def lookup(summary: Mapping[str, Any], quantity: str) -> float | None:
 MISSING_PENALTY = 100.0
 
 
-def score(summary: Mapping[str, Any], targets: TargetSet) -> tuple[float, list[dict[str, Any]]]:
+def score(summary: Mapping[str, Any], targets: TargetSet,
+          scenario_summaries: Mapping[str, Mapping[str, Any]] | None = None) -> tuple[float, list[dict[str, Any]]]:
     """Objective (sum of squared normalised errors) and one row per target.
+
+    ``scenario_summaries`` holds the summaries of the targets' scenarios (e.g. the 35 km/h
+    run); a scenario target without its summary counts as missing.
 
     value targets: ((model - value) / tolerance)^2, pass if |error| <= tolerance;
     range targets: 0 inside, ((distance outside) / tolerance)^2 outside (tolerance
@@ -162,9 +182,10 @@ def score(summary: Mapping[str, Any], targets: TargetSet) -> tuple[float, list[d
     total = 0.0
     rows = []
     for t in targets.targets:
-        v = lookup(summary, t.quantity)
+        src = summary if not t.scenario else (scenario_summaries or {}).get(t.scenario, {})
+        v = lookup(src, t.quantity)
         row: dict[str, Any] = {"name": t.name, "quantity": t.quantity, "kind": t.kind, "unit": t.unit,
-                               "source": t.source, "model": v}
+                               "source": t.source, "model": v, "scenario": t.scenario}
         if t.kind == "value":
             row.update(target=t.value, tolerance=t.tolerance)
             if v is None:

@@ -494,14 +494,26 @@ def validate(
         if sensitivity_outputs is not None:
             sens_outputs = list(sensitivity_outputs)
         else:
-            sens_outputs = list(dict.fromkeys(t.quantity for t in sets[0].targets if not t.quantity.startswith("pulse.")))
+            sens_outputs = list(dict.fromkeys(t.quantity for t in sets[0].targets
+                                              if not t.quantity.startswith("pulse.") and not t.scenario))
 
     # 1. the run in the environment, scored against every target set
     res = simulate(model, environment, overrides=overrides)
     rows: dict[str, list[dict[str, Any]]] = {}
     objectives: dict[str, float] = {}
+    scen_cache: dict[float, Any] = {}
     for ts in sets:
-        objectives[ts.name], rows[ts.name] = score(res.summary, ts)
+        scen = {}
+        for name in ts.scenario_names():  # e.g. the 35 km/h run a target refers to
+            scale = ts.scenarios[name]
+            if scale not in scen_cache:
+                try:
+                    scen_cache[scale] = simulate(model, environment, overrides=overrides, pulse_scale=scale,
+                                                 criteria=False).summary
+                except SimulationError:
+                    scen_cache[scale] = {}
+            scen[name] = scen_cache[scale]
+        objectives[ts.name], rows[ts.name] = score(res.summary, ts, scen)
 
     # 2. the high-severity run
     dv = float(res.summary["pulse"]["delta_v_kmh"])
