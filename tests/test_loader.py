@@ -48,7 +48,7 @@ def test_shipped_model_seed_values(jari_specs):
 def test_every_parameter_has_a_source_class(jari_specs):
     model, env = jari_specs
     classes = {p.source_class for p in model.parameters + env.parameters}
-    assert classes <= {"seed", "src", "derived", "estimate"}
+    assert classes <= {"seed", "src", "derived", "estimate", "calibrated"}
     assert {"seed", "estimate"} <= classes
 
 

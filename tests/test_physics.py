@@ -38,8 +38,8 @@ def test_energy_conserved_rk4(jari_specs, gravity):
     q0 = np.zeros(n)
     q0[3:] = cm.jl[1:, dyn.JL_QREF] + rng.uniform(-0.05, 0.05, n - 3)
     v0 = rng.uniform(-1.0, 1.0, n)
-    # dt: RK4's energy error falls as dt^4; 15 us resolves the stiffest (neck) modes
-    raw = assemble.run(cm, duration=0.3, dt=1.5e-5, output_interval=1.5e-3, integrator="rk4",
+    # dt: RK4's energy error falls as dt^4; 5 us resolves the stiffest (neck) modes
+    raw = assemble.run(cm, duration=0.3, dt=5e-6, output_interval=1e-3, integrator="rk4",
                        q0=q0, v0=v0, with_contact=False)
     e, ke = _energy(cm, raw), _kinetic(cm, raw)
     # the energy really moves between kinetic and potential forms (else the test is void)
@@ -61,7 +61,7 @@ def test_energy_conserved_through_end_stops(jari_specs):
     over = np.where(np.arange(n - 3) % 2 == 0, 1.3 * cm.jl[1:, dyn.JL_HI], 1.3 * cm.jl[1:, dyn.JL_LO])
     q0[3:] = cm.jl[1:, dyn.JL_QREF] + over
     errs = []
-    for dt in (2e-5, 1e-5):
+    for dt in (1e-5, 5e-6):
         raw = assemble.run(cm, duration=0.1, dt=dt, output_interval=1e-4, integrator="rk4",
                            q0=q0, v0=v0, with_contact=False)
         defl = raw.q[:, 3:] - cm.jl[1:, dyn.JL_QREF]
@@ -81,8 +81,9 @@ def test_euler_energy_error_is_first_order(jari_specs):
     q0[3:] = cm.jl[1:, dyn.JL_QREF] + rng.uniform(-0.05, 0.05, n - 3)
     v0 = rng.uniform(-1.0, 1.0, n)
     errs = []
-    for dt in (1e-4, 5e-5):
-        raw = assemble.run(cm, duration=0.1, dt=dt, output_interval=1e-3, integrator="euler",
+    # the energy error of semi-implicit Euler oscillates: take its maximum over every step
+    for dt in (2.5e-5, 1.25e-5):
+        raw = assemble.run(cm, duration=0.05, dt=dt, output_interval=dt, integrator="euler",
                            q0=q0, v0=v0, with_contact=False)
         e = _energy(cm, raw)
         errs.append(np.abs(e - e[0]).max())

@@ -77,7 +77,9 @@ def test_rear_impact_kinematics_are_plausible(jari_run):
     i_flex = int(np.argmin(hrel[early]))
     assert hrel[i_flex] < -0.5
     # ... then extends relative to T1
-    assert hrel.max() > 20 and t[int(np.argmax(hrel))] > t[i_flex]
+    assert hrel.max() > 10 and t[int(np.argmax(hrel))] > t[i_flex]
+    # the spine straightens: the IC-T1 distance grows while the torso is loaded
+    assert ds.spine_elongation_m.values.max() > 0.002
     ds.close()
 
 

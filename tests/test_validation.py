@@ -172,7 +172,7 @@ def test_soft_end_stop_fails_the_high_severity_check(tmp_path):
     at 35 km/h, a soft one (lowest end stiffness of its bounds, no hardening) lets it
     bottom out, and the check fails."""
     stiff = validate(tmp_path / "stiff", sensitivity=False, end_stop_joints=["t11_t12"],
-                     overrides={"joints.t11_t12.end_stiffness": 5000.0, "joints.t11_t12.end_hardening": 1.0e6})
+                     overrides={"joints.t11_t12.end_stiffness": 5000.0, "joints.t11_t12.end_hardening": 5.0e5})
     soft = validate(tmp_path / "soft", sensitivity=False, end_stop_joints=["t11_t12"],
                     overrides={"joints.t11_t12.end_stiffness": 200.0, "joints.t11_t12.end_hardening": 0.0})
     s = next(r for r in stiff.high_severity["joints"] if r["joint"] == "t11_t12")
@@ -240,7 +240,7 @@ CONSTANT_SHOULDER = {"joints.shoulder.damping_a": 0.5, "joints.shoulder.damping_
 def test_morris_screening_hand_checkable():
     defs = [
         ParamDef(("joints.elbow.damping_a", "joints.elbow.damping_b", "joints.elbow.damping_c"),
-                 0.1, 3.0, True, 0.3, "N*m*s/rad", "test"),
+                 0.06, 1.5, True, 0.3, "N*m*s/rad", "test"),  # the file's bounds
         ParamDef(("joints.l3_l4.damping_a",), 0.5, 60.0, True, 4.0, "N*m*s/rad", "test"),
         ParamDef(("joints.shoulder.damping_t2",), 110.0, 170.0, False, 130.0, "ms", "test"),
     ]
