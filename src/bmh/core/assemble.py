@@ -23,6 +23,9 @@ from bmh.model.spec import EnvironmentSpec, ModelSpec
 from bmh.units import G0
 
 PULSE_TABLE_DT = 1e-5  # [s] resolution of the pulse table used inside the core
+#: starting root poses (x [m], h [m], theta [rad]) of the equilibrium solve, tried in turn
+EQUILIBRIUM_STARTS = ((0.0, 0.0, 0.0), (0.0, -0.01, 0.0), (0.0, -0.02, 0.0), (-0.01, -0.02, 0.02),
+                      (0.01, -0.02, -0.02), (0.0, -0.03, 0.05), (0.0, -0.03, -0.05))
 
 
 @dataclass
@@ -182,16 +185,28 @@ def equilibrate(cm: CoreModel) -> CoreModel:
         qq[:3] = x
         return generalized_forces(cm, qq, v, mem_u=anchors.copy())["Q"][:3] / scale
 
-    sol = optimize.root(residual, np.zeros(3), method="hybr", options={"xtol": 1e-13})
-    res = residual(sol.x)
-    if not np.max(np.abs(res)) <= 1e-9:  # judged by the residual (hybr may stop "not converged" at 1e-15)
+    # Powell's hybrid method from a few placements (the contact set changes with the pose,
+    # so one start can stall at a kink); a least-squares solve as the last resort
+    x = np.zeros(3)
+    res = residual(x)
+    why = ""
+    for x0 in EQUILIBRIUM_STARTS:
+        sol = optimize.root(residual, np.array(x0), method="hybr", options={"xtol": 1e-13})
+        x, res = sol.x, residual(sol.x)
         why = " ".join(str(sol.message).split())
+        if np.max(np.abs(res)) <= 1e-9:  # judged by the residual (hybr may say "not converged" at 1e-15)
+            break
+    else:
+        sol = optimize.least_squares(residual, np.zeros(3), xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        x, res = sol.x, residual(sol.x)
+        why = " ".join(str(sol.message).split())
+    if not np.max(np.abs(res)) <= 1e-9:
         raise SimulationError(
             "initial equilibrium on the seat not found "
             f"(residual {np.max(np.abs(res)):.3g} of body weight: {why}); "
             "check the seat planes and contact surfaces of the environment"
         )
-    q[:3] = sol.x
+    q[:3] = x
     mem_p, mem_d, _ = fresh_memory(cm)
     mem_u = anchors.copy()
     w = generalized_forces(cm, q, v, mem_p=mem_p, mem_d=mem_d, mem_u=mem_u, commit=True)
