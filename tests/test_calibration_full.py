@@ -53,7 +53,7 @@ def test_full_calibration_reproduces_the_shipped_model(tmp_path):
     shipped_m = tomllib.loads(resources.files("bmh.data").joinpath("models/bmh50m.toml").read_text())
     shipped_e = tomllib.loads(resources.files("bmh.data").joinpath("environments/jari_rigid_seat.toml").read_text())
     for path, value in res.best_overrides.items():
-        node = shipped_e if path.startswith("seat.") else shipped_m
+        node = shipped_m if path.split(".")[0] in shipped_m else shipped_e
         for k in path.split("."):
             node = node[k]
         assert node["value"] == pytest.approx(value, rel=1e-5), path
