@@ -139,6 +139,12 @@ def _quantity(
             f"{source!r}, expected to start with one of "
             "'SEED:', 'SRC:', 'DERIVED:', 'estimate:', 'calibrated:', 'user:'",
         )
+    detail = source.split(":", 1)[1].strip() if ":" in source else ""
+    if cls in ("estimate", "src", "derived", "seed") and not detail:  # an estimate needs its reason
+        raise _err(
+            f"{p}.source",
+            f"{source!r}, expected '{source.split(':', 1)[0].strip()}: <reasoning, table or reference>'",
+        )
     factor = UNITS[dim][unit]
 
     def num(x: Any, where: str) -> float:
