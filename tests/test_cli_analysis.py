@@ -11,17 +11,11 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from bmh.responses import CHANNELS as RESPONSE_CHANNELS
+
 from bmh.io.isomme import read_isomme
 
-CHANNELS = [
-    "sled_accel_x_m_s2", "t1_x_m", "t1_z_m", "t1_rot_deg", "t1_accel_x_m_s2",
-    "t1_accel_z_m_s2", "head_rot_deg", "head_rel_t1_rot_deg", "oc_rel_t1_x_m",
-    "oc_rel_t1_z_m", "head_accel_x_m_s2", "head_accel_z_m_s2", "ic_x_m", "ic_z_m",
-    "spine_elongation_m", "ts1_rot_deg", "ts2_rot_deg", "ts3_rot_deg", "ts4_rot_deg",
-    "ts5_rot_deg", "upper_neck_fx_n", "upper_neck_fz_n", "upper_neck_my_nm",
-    "lower_neck_fx_n", "lower_neck_fz_n", "lower_neck_my_nm", "seatback_force_n",
-    "seatpan_force_n", "pelvis_seatback_force_n",
-]
+CHANNELS = list(RESPONSE_CHANNELS)  # the schema of docs/conventions.md
 
 
 @pytest.fixture()
