@@ -110,6 +110,22 @@ def test_initial_state_is_static_equilibrium(jari_core):
     assert sum(w["cn"][k] for k, p in enumerate(names) if p == "seat_pan") > 300.0
 
 
+def test_equilibrium_is_a_seated_settling_of_the_placement(jari_core):
+    # the solved root pose is within the settling limits of a seated occupant
+    assert np.all(np.abs(jari_core.q0[:3]) <= np.array(assemble.EQUILIBRIUM_MAX_SETTLE))
+
+
+def test_equilibrium_beyond_the_settling_limits_is_refused(jari_specs, monkeypatch):
+    # a balance farther from the placement than a seated occupant settles (e.g. lying on
+    # the seat back) is an error, not a start state; with 0.1 mm / 0.001 rad limits the
+    # real equilibrium of the JARI case (mm and tenths of a degree away) is "too far"
+    monkeypatch.setattr(assemble, "EQUILIBRIUM_MAX_SETTLE", (1e-4, 1e-4, 1e-3))
+    model, env = jari_specs
+    with pytest.raises(SimulationError, match=r"initial equilibrium on the seat not found.*"
+                       r"only balance found is .* beyond"):
+        assemble.equilibrate(assemble.build(model, env))
+
+
 def test_zero_pulse_stays_put(jari_specs):
     model, env = jari_specs
     cm = assemble.equilibrate(assemble.build(model, env, pulse_scale=0.0))

@@ -26,6 +26,11 @@ PULSE_TABLE_DT = 1e-5  # [s] resolution of the pulse table used inside the core
 #: starting root poses (x [m], h [m], theta [rad]) of the equilibrium solve, tried in turn
 EQUILIBRIUM_STARTS = ((0.0, 0.0, 0.0), (0.0, -0.01, 0.0), (0.0, -0.02, 0.0), (-0.01, -0.02, 0.02),
                       (0.01, -0.02, -0.02), (0.0, -0.03, 0.05), (0.0, -0.03, -0.05))
+#: largest settling of the root from the reference placement that counts as "seated in the
+#: environment's posture" (|x|, |h| [m], |theta| [rad]); the seat planes are placed under the
+#: reference posture, so a real equilibrium is a few cm and degrees away. A root solution
+#: beyond this (e.g. the occupant lying on the seat back) is rejected, not simulated.
+EQUILIBRIUM_MAX_SETTLE = (0.08, 0.08, 0.20)
 
 
 @dataclass
@@ -187,23 +192,37 @@ def equilibrate(cm: CoreModel) -> CoreModel:
 
     # Powell's hybrid method from a few placements (the contact set changes with the pose,
     # so one start can stall at a kink); a least-squares solve as the last resort
+    settle = np.array(EQUILIBRIUM_MAX_SETTLE)
+
+    def solved(x, res):  # judged by the residual (hybr may say "not converged" at 1e-15)
+        return np.max(np.abs(res)) <= 1e-9
+
     x = np.zeros(3)
     res = residual(x)
-    why = ""
+    why, far = "", None
     for x0 in EQUILIBRIUM_STARTS:
         sol = optimize.root(residual, np.array(x0), method="hybr", options={"xtol": 1e-13})
         x, res = sol.x, residual(sol.x)
         why = " ".join(str(sol.message).split())
-        if np.max(np.abs(res)) <= 1e-9:  # judged by the residual (hybr may say "not converged" at 1e-15)
-            break
+        if solved(x, res):
+            if np.all(np.abs(x) <= settle):
+                break
+            far = x.copy()
     else:
-        sol = optimize.least_squares(residual, np.zeros(3), xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        sol = optimize.least_squares(residual, np.zeros(3), bounds=(-settle, settle),
+                                     xtol=1e-15, ftol=1e-15, gtol=1e-15)
         x, res = sol.x, residual(sol.x)
         why = " ".join(str(sol.message).split())
-    if not np.max(np.abs(res)) <= 1e-9:
+    if not solved(x, res):
+        extra = ""
+        if far is not None:
+            extra = (f"; the only balance found is {far[0] * 1e3:.0f} mm / {far[1] * 1e3:.0f} mm / "
+                     f"{np.degrees(far[2]):.0f} deg (x / up / rotation) away from the reference "
+                     f"placement, beyond the {settle[0] * 1e3:.0f} mm / {np.degrees(settle[2]):.0f} deg "
+                     "a seated occupant settles")
         raise SimulationError(
             "initial equilibrium on the seat not found "
-            f"(residual {np.max(np.abs(res)):.3g} of body weight: {why}); "
+            f"(residual {np.max(np.abs(res)):.3g} of body weight: {why}{extra}); "
             "check the seat planes and contact surfaces of the environment"
         )
     q[:3] = x
