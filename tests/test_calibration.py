@@ -39,7 +39,8 @@ def test_score_hand_computed():
     summary = {"torso_max_rotation_deg": {"TS1": 22.3 + 2.5, "TS2": 19.4, "TS3": 13.0 - 5.0, "TS4": -7.3, "TS5": -9.7},
                "events": {"max_head_retraction_s": 0.089, "pelvis_seatback_separation_s": None},
                "pulse": {"delta_v_kmh": 9.3, "peak_accel_g": 3.8, "mean_accel_g": 1.8},
-               "peaks": {"head_rel_t1_rot_deg": {"max": 63.0}, "t1_x_m": {"min": -0.05}, "t1_z_m": {"min": -0.01}}}
+               "peaks": {"head_rel_t1_rot_deg": {"max": 63.0}, "t1_x_m": {"min": -0.05}},
+               "ramping": {"t1_rise_m": 0.01}}
     f, rows = score(summary, ts, {"high_severity": {"end_stops": {"max_excursion_deg": 5.5}}})
     r = {row["quantity"]: row for row in rows}
     assert r["torso_max_rotation_deg.TS1"]["cost"] == pytest.approx(1.0) and r["torso_max_rotation_deg.TS1"]["pass"]
@@ -48,14 +49,34 @@ def test_score_hand_computed():
     assert r["events.pelvis_seatback_separation_s"]["cost"] == 100.0
     # range: 63 deg is 3 deg above 60 with a 3 deg tolerance -> cost 1
     assert r["peaks.head_rel_t1_rot_deg.max"]["cost"] == pytest.approx(1.0)
-    # the 35 km/h scenario: 0.5 deg above the 5 deg margin, tolerance 0.5 deg -> cost 1
-    assert r["end_stops.max_excursion_deg"]["cost"] == pytest.approx(1.0)
+    # the 35 km/h scenario: 5.5 deg fails the 5 deg margin; the fit aims at <= 4.8 deg,
+    # 0.7 deg short with a tolerance of 0.5 deg -> cost 1.96
+    assert r["end_stops.max_excursion_deg"]["cost"] == pytest.approx(1.96)
+    assert not r["end_stops.max_excursion_deg"]["pass"]
     assert r["end_stops.max_excursion_deg"]["scenario"] == "high_severity"
-    # the T1 ramp (min z -10 mm) is inside its range: no cost
-    assert f == pytest.approx(1.0 + 4.0 + 100.0 + 1.0 + 1.0)
+    # the T1 ramp (10 mm rise) is inside its fit range: no cost
+    assert f == pytest.approx(1.0 + 4.0 + 100.0 + 1.0 + 1.96)
     # without the scenario's summary its target counts as missing
     f2, _ = score(summary, ts)
-    assert f2 == pytest.approx(f - 1.0 + 100.0)
+    assert f2 == pytest.approx(f - 1.96 + 100.0)
+
+
+def test_range_fit_subrange_costs_short_of_the_aim_but_passes(tmp_path):
+    ts = load_targets("himmetoglu2009_bmh")
+    t1 = next(t for t in ts.targets if t.quantity == "ramping.t1_rise_m")
+    assert (t1.lower, t1.upper, t1.tolerance, t1.fit_lower, t1.fit_upper) == (0.005, 0.08, 0.003, 0.008, 0.08)
+    one = TargetSet(ts.name, "", ts.model, ts.environment, (t1,), (), {}, "")
+    for rise, cost, ok in [(0.010, 0.0, True),  # 2 mm beyond the aimed 8 mm: free
+                           (0.006, (0.002 / 0.003) ** 2, True),  # inside the range, 2 mm short of the aim
+                           (0.004, (0.004 / 0.003) ** 2, False),  # outside: 4 mm short of the aim
+                           (0.081, (0.001 / 0.003) ** 2, False)]:  # above the range: fit_upper = upper
+        f, rows = score({"ramping": {"t1_rise_m": rise}}, one)
+        assert f == pytest.approx(cost) and rows[0]["pass"] is ok, rise
+    bad = tmp_path / "t.toml"
+    bad.write_text('[meta]\nname = "x"\n[[targets]]\nname = "r"\nkind = "range"\nquantity = "a.b"\n'
+                   'lower = 0.0\nupper = 1.0\nfit_upper = 1.5\nunit = "m"\nsource = "estimate: x"\n')
+    with pytest.raises(InputError, match=r"targets\[0\]: fit range \[0, 1\.5\], expected lower <= fit_lower < fit_upper <= upper \(\[0, 1\]\)"):
+        load_targets(bad)
 
 
 def test_bounds_are_enforced_by_the_loader():

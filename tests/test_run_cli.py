@@ -57,12 +57,28 @@ def test_summary_contents(jari_run):
         assert set(s["peaks"][c]) >= {"max", "t_max_s", "min", "t_min_s"}
     assert 0 < s["events"]["max_head_retraction_s"] < 0.3
     assert "pelvis_seatback_separation_s" in s["events"]
+    # ramping: the largest rise of T1sp / IC until the pelvis leaves the seat back,
+    # recomputed from the written time histories
+    data = np.genfromtxt(jari_run / "responses.csv", delimiter=",", names=True)
+    t_sep = s["events"]["pelvis_seatback_separation_s"]
+    win = data["time_s"] <= (t_sep if t_sep is not None else 1.0)
+    for p, ch in (("t1", "t1_z_m"), ("ic", "ic_z_m")):
+        assert s["ramping"][f"{p}_rise_m"] == pytest.approx(max(0.0, -data[ch][win].min()), abs=1e-9)
+    assert s["ramping"]["window_end_s"] == pytest.approx(data["time_s"][win][-1])
 
 
-def test_rear_impact_kinematics_are_plausible(jari_run):
-    """First-estimate parameters must already behave like a rear impact (not the paper's
-    numbers -- that is the calibration's job)."""
-    ds = xr.open_dataset(jari_run / "responses.nc", engine="h5netcdf")
+@pytest.fixture(scope="module", params=[("bmh50m_first_estimate", "jari_first_estimate"), ("bmh50m", "jari")],
+                ids=["first_estimate", "calibrated"])
+def case_responses(request):
+    from bmh.run import simulate
+
+    return simulate(*request.param, criteria=False).responses
+
+
+def test_rear_impact_kinematics_are_plausible(case_responses):
+    """The first-estimate parameters must already behave like a rear impact (not the
+    paper's numbers -- that is the calibration's job), and so must the calibrated model."""
+    ds = case_responses
     t = ds.time_s.values
     early = t <= 0.15
     # the torso is pressed into the seat back: large seat-back force during the pulse
@@ -70,17 +86,20 @@ def test_rear_impact_kinematics_are_plausible(jari_run):
     # T1 is pushed rearward relative to the sled, then comes forward again
     t1x = ds.t1_x_m.values
     assert t1x.min() < -0.02 and t1x[-1] > t1x.min() + 0.01
-    # T1 rotates rearward (positive)
+    # T1 rotates rearward (positive) and ramps up: z (down +) goes more than 5 mm above
+    # its start while the torso is in the seat back (before 175 ms, when the paper's pelvis
+    # leaves it), not only in the rebound
     assert ds.t1_rot_deg.values.max() > 5
+    assert ds.t1_z_m.values[t <= 0.175].min() < -0.005
     # the head lags: it first flexes relative to T1 while the OC moves back (S-shape) ...
     hrel = ds.head_rel_t1_rot_deg.values
     i_flex = int(np.argmin(hrel[early]))
     assert hrel[i_flex] < -0.5
+    assert ds.oc_rel_t1_x_m.values.min() < -0.003
     # ... then extends relative to T1
     assert hrel.max() > 10 and t[int(np.argmax(hrel))] > t[i_flex]
     # the spine straightens: the IC-T1 distance grows while the torso is loaded
     assert ds.spine_elongation_m.values.max() > 0.002
-    ds.close()
 
 
 def test_run_with_pulse_csv_and_set(tmp_path):

@@ -241,7 +241,8 @@ def test_morris_screening_hand_checkable():
     defs = [
         ParamDef(("joints.elbow.damping_a", "joints.elbow.damping_b", "joints.elbow.damping_c"),
                  0.06, 1.5, True, 0.3, "N*m*s/rad", "test"),  # the file's bounds
-        ParamDef(("joints.l3_l4.damping_a",), 0.5, 60.0, True, 4.0, "N*m*s/rad", "test"),
+        # the in-ROM stiffness of the joint right above TS5, 0.5x to 2x its Table 5 value
+        ParamDef(("joints.l3_l4.stiffness",), 112.5, 450.0, True, 225.0, "N*m/rad", "test"),
         ParamDef(("joints.shoulder.damping_t2",), 110.0, 170.0, False, 130.0, "ms", "test"),
     ]
     outputs = ["torso_max_rotation_deg.TS5", "pulse.delta_v_kmh"]
@@ -255,9 +256,10 @@ def test_morris_screening_hand_checkable():
     assert all(v == 0.0 for v in dv["mu_star"].values())
     # constant damping: the switching time has no effect at all
     assert ts5["mu_star"][shoulder_t2] == 0.0 and ts5["sigma"][shoulder_t2] == 0.0
-    # the lowest torso joint (next to TS5) matters far more for TS5 than the elbow
+    # the lowest torso joint (next to TS5) matters more for TS5 than the elbow (the arms
+    # swing beside the seat back and move the torso only through the shoulder)
     assert ts5["mu_star"][lumbar] > 0.0
-    assert ts5["mu_star"][elbow] < 0.25 * ts5["mu_star"][lumbar]
+    assert ts5["mu_star"][elbow] < 0.5 * ts5["mu_star"][lumbar]
     assert ts5["ranking"][0] == lumbar
     for key in ("mu_star", "sigma", "mu_star_conf"):
         assert set(ts5[key]) == set(res["parameters"])

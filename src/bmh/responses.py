@@ -235,6 +235,19 @@ def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
     oc = ds["oc_rel_t1_x_m"].values
     events = {"max_head_retraction_s": float(t[int(np.argmin(oc))]),
               "pelvis_seatback_separation_s": pelvis_separation_time(t, ds["pelvis_seatback_force_n"].values)}
+    # ramping: how far T1 and IC rise (z is down) while the torso is loaded into the seat
+    # back, i.e. until the pelvis leaves it (the whole run if it never does) -- a rise in
+    # the rebound, after the occupant has come off the seat back, is not ramping
+    t_end = events["pelvis_seatback_separation_s"]
+    win = t <= (t[-1] if t_end is None else t_end)
+    ramping = {"window_end_s": float(t[win][-1]),
+               "definition": "largest upward displacement (-z) of T1sp / IC from the start until the pelvis "
+                             "leaves the seat back (events.pelvis_seatback_separation_s; whole run if never)"}
+    for name, ch in (("t1", "t1_z_m"), ("ic", "ic_z_m")):
+        z = ds[ch].values[win]
+        k = int(np.argmin(z))
+        ramping[f"{name}_rise_m"] = max(0.0, -float(z[k]))
+        ramping[f"{name}_rise_t_s"] = float(t[win][k])
     torso = {}
     for i in range(1, 6):
         y = ds[f"ts{i}_rot_deg"].values
@@ -257,6 +270,7 @@ def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
                   "definition": "delta_v = integral of a; mean = delta_v / duration; duration = time a >= 0.1 % of peak"},
         "peaks": peaks,
         "events": events,
+        "ramping": ramping,
         "torso_max_rotation_deg": torso,
         "end_stops": end_stops,
     }

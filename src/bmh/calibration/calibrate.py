@@ -271,14 +271,12 @@ def _source_text(spec_source: str) -> str:
     return Path(spec_source).read_text()
 
 
-def set_values_in_toml(text: str, values: Mapping[str, float], label: str) -> tuple[str, list[str]]:
-    """Replace ``value`` and ``source`` of the parameters at ``values``' paths in TOML text
-    (one-line inline tables), keeping every comment and the layout. Returns the new text
-    and the paths not found in it."""
-    missing = []
-    lines = text.split("\n")
+def inline_entry_lines(lines: list[str]) -> dict[str, int]:
+    """Line number of each one-line inline-table entry ``key = { ... }``, by its dotted
+    path (``[table]`` header + key). Hand-written: ``tomllib`` reads but cannot write, and
+    a TOML writer would drop the comments and layout the data files are documented by."""
     table = ""
-    index: dict[tuple[str, str], int] = {}
+    index: dict[str, int] = {}
     for i, ln in enumerate(lines):
         m = re.match(r"^\s*\[([^\[\]]+)\]\s*(#.*)?$", ln)
         if m:
@@ -286,10 +284,19 @@ def set_values_in_toml(text: str, values: Mapping[str, float], label: str) -> tu
             continue
         m = re.match(r"^\s*([A-Za-z0-9_]+)\s*=\s*\{", ln)
         if m:
-            index[(table, m.group(1))] = i
+            index[f"{table}.{m.group(1)}"] = i
+    return index
+
+
+def set_values_in_toml(text: str, values: Mapping[str, float], label: str) -> tuple[str, list[str]]:
+    """Replace ``value`` and ``source`` of the parameters at ``values``' paths in TOML text
+    (one-line inline tables), keeping every comment and the layout. Returns the new text
+    and the paths not found in it."""
+    missing = []
+    lines = text.split("\n")
+    index = inline_entry_lines(lines)
     for path, v in values.items():
-        tbl, _, key = path.rpartition(".")
-        i = index.get((tbl, key))
+        i = index.get(path)
         if i is None:
             missing.append(path)
             continue

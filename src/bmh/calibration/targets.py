@@ -37,6 +37,10 @@ class Target:
     source: str
     weight: float = 1.0  # factor on the cost in the objective (0: reported, not fitted)
     scenario: str = ""  # "" = the case itself; else a name of [scenarios]
+    #: range targets: the sub-range the objective aims at (default: the range); the pass
+    #: is judged on [lower, upper], so a fit pulled toward a bound ends inside it, not on it
+    fit_lower: float | None = None
+    fit_upper: float | None = None
 
 
 @dataclass(frozen=True)
@@ -94,11 +98,11 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
         if not isinstance(t, Mapping):
             raise _err(p, f"{t!r}, expected a table")
         kind = t.get("kind", "value")
-        allowed = {"name", "quantity", "kind", "unit", "source", "weight", "scenario"} | ({"value", "tolerance"} if kind == "value" else {"lower", "upper", "tolerance"})
+        allowed = {"name", "quantity", "kind", "unit", "source", "weight", "scenario"} | ({"value", "tolerance"} if kind == "value" else {"lower", "upper", "tolerance", "fit_lower", "fit_upper"})
         for k in t:
             if k not in allowed:
                 raise _err(f"{p}.{k}", f"unknown key for kind {kind!r}, expected one of {sorted(allowed)}")
-        for k in allowed - {"kind", "weight", "scenario"} - ({"tolerance"} if kind == "range" else set()):
+        for k in allowed - {"kind", "weight", "scenario"} - ({"tolerance", "fit_lower", "fit_upper"} if kind == "range" else set()):
             if k not in t:
                 raise _err(f"{p}.{k}", "missing")
         if kind not in ("value", "range"):
@@ -128,7 +132,13 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
             tol = num("tolerance") if "tolerance" in t else 0.1 * (hi - lo)
             if not tol > 0:
                 raise _err(f"{p}.tolerance", f"{tol!r}, expected > 0")
-            targets.append(Target(t["name"], t["quantity"], kind, None, tol, lo, hi, t["unit"], t["source"], weight, scen))
+            flo = num("fit_lower") if "fit_lower" in t else lo
+            fhi = num("fit_upper") if "fit_upper" in t else hi
+            if not lo <= flo < fhi <= hi:
+                raise _err(f"{p}", f"fit range [{flo:g}, {fhi:g}], expected lower <= fit_lower < fit_upper <= upper "
+                                   f"([{lo:g}, {hi:g}])")
+            targets.append(Target(t["name"], t["quantity"], kind, None, tol, lo, hi, t["unit"], t["source"], weight, scen,
+                                  flo, fhi))
     if not targets:
         raise _err("targets", "no [[targets]] entries")
     cal = raw.get("calibration", {})
@@ -174,7 +184,8 @@ def score(summary: Mapping[str, Any], targets: TargetSet,
 
     value targets: ((model - value) / tolerance)^2, pass if |error| <= tolerance;
     range targets: 0 inside, ((distance outside) / tolerance)^2 outside (tolerance
-    defaults to 0.1 x the range width);
+    defaults to 0.1 x the range width); with ``fit_lower``/``fit_upper`` the cost is taken
+    against that sub-range, the pass still against [lower, upper];
     a quantity the run does not produce (e.g. the pelvis never leaves the seat back)
     costs MISSING_PENALTY and fails. Each cost is multiplied by the target's weight
     (weight 0: the target is reported and judged, but not fitted).
@@ -200,7 +211,10 @@ def score(summary: Mapping[str, Any], targets: TargetSet,
                 cost, ok = MISSING_PENALTY, False
             else:
                 out = max(t.lower - v, 0.0, v - t.upper)
-                cost, ok = (out / t.tolerance) ** 2, out == 0.0
+                flo = t.lower if t.fit_lower is None else t.fit_lower
+                fhi = t.upper if t.fit_upper is None else t.fit_upper
+                short = max(flo - v, 0.0, v - fhi)
+                cost, ok = (short / t.tolerance) ** 2, out == 0.0
         row["cost"] = t.weight * cost
         row["weight"] = t.weight
         row["pass"] = bool(ok)
