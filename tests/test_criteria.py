@@ -339,3 +339,14 @@ def test_criteria_summary_not_strict_reports_instead_of_raising():
         assert crit[key]["status"] == "not evaluated"
         assert "too low for CFC" in crit[key]["reason"]
     json.dumps(crit, allow_nan=False)
+
+
+def test_json_safe_copy_of_results():
+    from pathlib import Path
+
+    from bmh.fsutil import json_safe
+
+    got = json_safe({1: np.float64(np.nan), "a": (np.int64(3), np.bool_(True)),
+                     "b": np.array([1.5, np.inf]), "p": Path("x/y")})
+    assert got == {"1": None, "a": [3, True], "b": [1.5, None], "p": "x/y"}
+    assert type(got["a"][0]) is int and type(got["a"][1]) is bool

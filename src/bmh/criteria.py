@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bmh.errors import InputError
+from bmh.fsutil import json_safe
 from bmh.signal import as_signal, cfc_filter, sample_interval_s
 from bmh.units import DEG
 
@@ -123,7 +124,7 @@ class CriterionResult:
             "source": self.source,
             "status": self.status,
         }
-        out.update(_plain(dict(self.details)))
+        out.update(json_safe(dict(self.details)))
         return out
 
 
@@ -174,23 +175,6 @@ def _f(x: Any) -> float | None:
         return None
     v = float(x)
     return v if math.isfinite(v) else None
-
-
-def _plain(obj: Any) -> Any:
-    """Convert NumPy scalars/arrays and nested containers into JSON-serialisable objects."""
-    if isinstance(obj, Mapping):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return [_plain(v) for v in obj.tolist()]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return _f(obj)
-    return obj
 
 
 def _prepare(time_s: ArrayLike, channels: Mapping[str, tuple[ArrayLike, int | None]]

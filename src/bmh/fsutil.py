@@ -1,13 +1,17 @@
-"""Writing result folders completely or not at all."""
+"""Writing result folders completely or not at all, and JSON-safe copies of results."""
 
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from bmh.errors import InputError
 
@@ -42,3 +46,21 @@ def atomic_directory(out_dir: str | Path) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def json_safe(o: Any) -> Any:
+    """JSON-safe copy of nested results: NumPy scalars and arrays to Python, non-finite
+    floats to None (JSON has no NaN), paths to strings, mapping keys to strings."""
+    if isinstance(o, Mapping):
+        return {str(k): json_safe(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [json_safe(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return json_safe(o.tolist())
+    if isinstance(o, np.generic):
+        o = o.item()
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    if isinstance(o, Path):
+        return str(o)
+    return o

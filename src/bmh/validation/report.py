@@ -40,7 +40,7 @@ import numpy as np
 
 from bmh.calibration.targets import TargetSet, load_targets, score
 from bmh.errors import InputError, SimulationError
-from bmh.fsutil import atomic_directory
+from bmh.fsutil import atomic_directory, json_safe
 
 __all__ = ["DEFAULT_END_STOP_MARGIN_DEG", "SOURCE_CLASSES", "ValidationReport", "end_stop_excursions", "validate"]
 
@@ -366,23 +366,6 @@ def _sensitivity_md(sens: Mapping[str, Any] | None, top: int) -> list[str]:
 # --------------------------------------------------------------------------- validate
 
 
-def _clean(o: Any) -> Any:
-    """JSON-safe copy: numpy scalars to Python, non-finite floats to None."""
-    if isinstance(o, Mapping):
-        return {str(k): _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return _clean(o.tolist())
-    if isinstance(o, np.generic):
-        o = o.item()
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    if isinstance(o, Path):
-        return str(o)
-    return o
-
-
 def _resolve_targets(targets: Any) -> list[TargetSet]:
     if isinstance(targets, (str, Path, TargetSet)):
         targets = (targets,)
@@ -569,7 +552,7 @@ def validate(
             "summary": res.summary,
             "elapsed_s": elapsed,
         }
-        (tmp / "validation.json").write_text(json.dumps(_clean(doc), indent=2, default=json_default) + "\n")
+        (tmp / "validation.json").write_text(json.dumps(json_safe(doc), indent=2, default=json_default) + "\n")
     report.elapsed_s = time.perf_counter() - t0
     return report
 
