@@ -1,0 +1,18 @@
+"""Consumer-test and regulatory protocols: Euro NCAP whiplash 2026, IIHS/IIWPG, FMVSS 202a.
+
+``list_protocols()`` names what is available; ``run_protocol(name, ...)`` runs a protocol's
+pulses on a seat and writes the score and the report (docs/protocols.md).
+"""
+
+from __future__ import annotations
+
+from bmh.protocols.registry import PROTOCOLS, get_protocol, list_protocols
+
+__all__ = ["PROTOCOLS", "get_protocol", "list_protocols", "run_protocol"]
+
+
+def run_protocol(name: str, **kwargs: object) -> object:
+    """Run protocol ``name``; see :func:`bmh.protocols.runner.run_protocol`."""
+    from bmh.protocols.runner import run_protocol as _run
+
+    return _run(name, **kwargs)
