@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from bmh.cli.main import main
-from bmh.errors import InputError
 from bmh.env.pulse import pulse_metrics, read_pulse_csv
+from bmh.errors import InputError
 from bmh.protocols import pulses as P
 from bmh.units import G0
 

@@ -107,7 +107,7 @@ def hic(time_s: Any, a_res_m_s2: Any, window_s: float = 0.015) -> tuple[float, f
     if not np.all(np.isfinite(a)):
         raise InputError("HIC: non-finite acceleration")
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (a[1:] + a[:-1]) * dt)])
-    kmax = int(math.floor(window_s / dt + 1e-9))
+    kmax = math.floor(window_s / dt + 1e-9)
     best, b1, b2 = 0.0, 0.0, 0.0
     for k in range(1, min(kmax, t.size - 1) + 1):
         d = k * dt

@@ -19,7 +19,7 @@ import io
 import math
 import tomllib
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -112,7 +112,7 @@ def corridor(meta: dict[str, Any], t: np.ndarray, a: np.ndarray) -> tuple[np.nda
 
     c = meta["corridor"]
     dt = float(t[1] - t[0])
-    k = int(round(_si(c["time_margin"], "time_margin") / dt))
+    k = round(_si(c["time_margin"], "time_margin") / dt)
     m = _si(c["accel_margin"], "accel_margin")
     hi = maximum_filter1d(a, 2 * k + 1, mode="constant", cval=0.0) + m
     lo = minimum_filter1d(a, 2 * k + 1, mode="constant", cval=0.0) - m
@@ -132,7 +132,7 @@ def generate_csv(name: str) -> str:
     meta = pulse_meta(name)
     t, a = nominal_shape(meta)
     lo, hi = corridor(meta, t, a)
-    k = int(round(_si(meta["corridor"]["time_margin"], "time_margin") / CSV_DT_S))
+    k = round(_si(meta["corridor"]["time_margin"], "time_margin") / CSV_DT_S)
     n = t.size + k + 10  # a few ms of zero after the pulse
     t = np.arange(n) * CSV_DT_S
     pad = n - a.size
@@ -154,7 +154,7 @@ def generate_csv(name: str) -> str:
     return buf.getvalue()
 
 
-@lru_cache(maxsize=None)
+@cache
 def load_pulse(name: str) -> BuiltinPulse:
     """Built-in pulse ``name`` (one of :data:`BUILTIN_PULSES`) with its corridor."""
     meta = pulse_meta(name)
@@ -184,14 +184,14 @@ class PulseCheck:
     def report(self) -> str:
         m = self.metrics
         lines = [f"pulse check against {self.against}: {'PASS' if self.ok else 'FAIL'}",
-                 f"  dV {m['delta_v'] * 3.6:.2f} km/h (expected {self.details['delta_v_expected_kmh']:.2f} "
-                 f"+- {self.details['delta_v_tolerance_kmh']:.2f} km/h), peak {m['peak'] / G0:.2f} g, "
-                 f"mean {m['mean'] / G0:.2f} g, duration {m['duration'] * 1e3:.1f} ms",
-                 f"  corridor (estimate): {'inside' if self.details['inside_corridor'] else 'outside'}"
-                 f" ({self.details['corridor_points']} points checked, aligned at the first "
-                 f"{self.details['t0_level_g']:g} g crossing, shift {self.details['shift_s'] * 1e3:+.1f} ms)"
-                 if self.details.get("shift_s") is not None else
-                 "  corridor (estimate): not checked (the pulse never reaches the alignment level)"]
+                 (f"  dV {m['delta_v'] * 3.6:.2f} km/h (expected {self.details['delta_v_expected_kmh']:.2f} "
+                  f"+- {self.details['delta_v_tolerance_kmh']:.2f} km/h), peak {m['peak'] / G0:.2f} g, "
+                  f"mean {m['mean'] / G0:.2f} g, duration {m['duration'] * 1e3:.1f} ms"),
+                 (f"  corridor (estimate): {'inside' if self.details['inside_corridor'] else 'outside'}"
+                  f" ({self.details['corridor_points']} points checked, aligned at the first "
+                  f"{self.details['t0_level_g']:g} g crossing, shift {self.details['shift_s'] * 1e3:+.1f} ms)"
+                  if self.details.get("shift_s") is not None else
+                  "  corridor (estimate): not checked (the pulse never reaches the alignment level)")]
         lines += [f"  FAILED {f}" for f in self.failures]
         return "\n".join(lines)
 

@@ -186,7 +186,7 @@ def _strip(ds: Any, path: Path) -> str | None:
 
     try:
         plots.write_motion_strip(ds, path)
-    except Exception as exc:  # a missing stick figure must not lose the score
+    except Exception as exc:  # noqa: BLE001 - a missing stick figure must not lose the score
         return f"stick figure not drawn: {exc}"
     return base64.b64encode(path.read_bytes()).decode("ascii")
 
@@ -225,9 +225,9 @@ def _score_table(score: Mapping[str, Any]) -> list[str]:
 
 def _criteria_table(key: str, p: Mapping[str, Any]) -> list[str]:
     out = [f'<table class="criteria" id="criteria-{_esc(key)}">',
-           "<tr><th>criterion</th><th>value</th><th>unit</th><th>HPL</th><th>band edges</th>"
-           "<th>LPL</th><th>capping</th><th>colour</th><th>score %</th><th>capped</th>"
-           "<th>definition / notes</th></tr>"]
+           ("<tr><th>criterion</th><th>value</th><th>unit</th><th>HPL</th><th>band edges</th>"
+            "<th>LPL</th><th>capping</th><th>colour</th><th>score %</th><th>capped</th>"
+            "<th>definition / notes</th></tr>")]
     for k, c in p["criteria"].items():
         th = c.get("thresholds")
         edges = ", ".join(f"{x:g}" for x in th[1:3]) if th else "&ndash;"
@@ -247,8 +247,8 @@ def _criteria_table(key: str, p: Mapping[str, Any]) -> list[str]:
 
 def _values_table(key: str, p: Mapping[str, Any]) -> list[str]:
     out = [f'<table class="criteria" id="criteria-{_esc(key)}">',
-           "<tr><th>criterion</th><th>value</th><th>unit</th><th>limit / thresholds</th>"
-           "<th>status</th><th>verdict</th><th>definition / notes</th></tr>"]
+           ("<tr><th>criterion</th><th>value</th><th>unit</th><th>limit / thresholds</th>"
+            "<th>status</th><th>verdict</th><th>definition / notes</th></tr>")]
     for k, c in p["criteria"].items():
         if "limit" in c:
             lim, status = f'{c["limit"]:g}', _esc(c["limit_source"])

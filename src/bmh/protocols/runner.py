@@ -134,8 +134,8 @@ def _geometry(summary: Mapping[str, Any]) -> dict[str, Any]:
             "backset_mm": float(b), "effective_height_mm": float(h),
             "seats": seats,
             "assumptions": g.assumptions + [
-                "summary seat.height_mm is taken as the effective height and seat.backset_mm "
-                "as the backset of the H-point machine measurement",
+                ("summary seat.height_mm is taken as the effective height and seat.backset_mm "
+                 "as the backset of the H-point machine measurement"),
                 "the front passenger seat is taken identical to the driver seat"]}
 
 
