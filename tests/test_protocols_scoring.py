@@ -318,27 +318,35 @@ def test_every_threshold_agrees_with_official_calculator(official):
     safe_geo = {"Effective height - Test position": 830.0,
                 "Effective height - Lowest and rearmost": 830.0,
                 "Backset - Test position": 20.0, "Backset - Lowest and rearmost": 20.0}
-    n_sets = 0
-    cases = []
+    slots: dict[tuple[str, str], list] = {("Rear-Mid", "Driver"): [], ("Rear-High", "Driver"): [],
+                                          ("Static-Front", "Driver"): [],
+                                          ("Static-Front", "Front Passenger"): []}
+    offsets = (0.0, -0.01, 0.01, -0.005, 0.005, -0.0049)
     for pulse, lc in LOADCASE.items():
         for row in lim["pulses"][pulse]["criteria"].values():
-            for edge in _edges(row):
-                for off in (0.0, -0.01, 0.01, -0.005, 0.005, -0.0049):
-                    cases.append(((lc, "Driver"), row, edge + off))
-    for row in lim["static_front"]["criteria"].values():
-        for edge in _edges(row):
-            for off in (0.0, -0.01, 0.01, -0.005, 0.005, -0.0049):
-                cases.append((("Static-Front", "Driver"), row, edge + off))
-    # one workbook per case: Driver rows carry the case, the other loadcases safe values
-    for key, row, v in cases:
-        lc = key[0]
-        table = (lim["static_front"]["criteria"] if lc == "Static-Front"
-                 else lim["pulses"][{v_: k for k, v_ in LOADCASE.items()}[lc]]["criteria"])
-        vo = dict(safe_geo if lc == "Static-Front" else safe_pulse)
-        vo[row.calculator] = v
-        vb = {k: vo[r.calculator] * TO_SI[r.unit] for k, r in table.items()
-              if r.calculator in vo}
-        n, d = _compare(official, {key: vb}, {key: vo})
+            slots[(lc, "Driver")] += [(row, e + off) for e in _edges(row) for off in offsets]
+    geo = [(row, e + off) for row in lim["static_front"]["criteria"].values()
+           for e in _edges(row) for off in offsets]
+    slots[("Static-Front", "Driver")] = geo[0::2]
+    slots[("Static-Front", "Front Passenger")] = geo[1::2]
+    n_cases = sum(len(v) for v in slots.values())
+    n_sets = 0
+    # each workbook carries one case per slot (loadcase x seat), the other rows safe values
+    for i in range(max(len(v) for v in slots.values())):
+        sets_b, sets_o = {}, {}
+        for key, cases in slots.items():
+            if i >= len(cases):
+                continue
+            row, v = cases[i]
+            lc = key[0]
+            table = (lim["static_front"]["criteria"] if lc == "Static-Front"
+                     else lim["pulses"][{v_: k for k, v_ in LOADCASE.items()}[lc]]["criteria"])
+            vo = dict(safe_geo if lc == "Static-Front" else safe_pulse)
+            vo[row.calculator] = v
+            sets_o[key] = vo
+            sets_b[key] = {k: vo[r.calculator] * TO_SI[r.unit] for k, r in table.items()
+                           if r.calculator in vo}
+        n, d = _compare(official, sets_b, sets_o)
         assert d == 0.0
         n_sets += n
     # the coupled pair at and around both capping limits
@@ -350,5 +358,5 @@ def test_every_threshold_agrees_with_official_calculator(official):
             n, d = _compare(official, {("Rear-Mid", "Driver"): vb}, {("Rear-Mid", "Driver"): vo})
             assert d == 0.0
             n_sets += n
-    assert n_sets == len(cases) + 9
+    assert n_sets == n_cases + 9
     print(f"official calculator threshold cases: {n_sets}, all equal")
