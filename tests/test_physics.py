@@ -22,12 +22,14 @@ def _conservative_case(jari_specs, *, gravity=G0):
 
 
 def _energy(cm, raw):
-    return np.array([dyn.mechanical_energy(q, v, cm.g, *cm.core_args()) for q, v in zip(raw.q, raw.v)])
+    ws = cm.workspace()
+    return np.array([dyn.mechanical_energy(q, v, cm.g, cm.tree, cm.joints, ws) for q, v in zip(raw.q, raw.v)])
 
 
 def _kinetic(cm, raw):
-    return np.array([dyn.mechanical_energy(q, v, 0.0, *cm.core_args())
-                     - dyn.mechanical_energy(q, 0 * v, 0.0, *cm.core_args()) for q, v in zip(raw.q, raw.v)])
+    ws = cm.workspace()
+    return np.array([dyn.mechanical_energy(q, v, 0.0, cm.tree, cm.joints, ws)
+                     - dyn.mechanical_energy(q, 0 * v, 0.0, cm.tree, cm.joints, ws) for q, v in zip(raw.q, raw.v)])
 
 
 @pytest.mark.parametrize("gravity", [G0, 0.0])

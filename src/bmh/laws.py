@@ -2,24 +2,39 @@
 
 Units SI; angles in rad; signs per docs/conventions.md (joint deflection + = extension).
 These are the laws the dynamics core evaluates inside its compiled loop; they are also
-callable from Python (scalars) for plots, tests and reports.
+callable from Python (scalars) for plots, tests and reports. Each law is one pure
+``@njit`` function of scalars; where the energy test needs it, its potential is next to it.
 
-- :func:`joint_static_torque` -- torso, neck and limb joints: linear inside the range of
-  motion, end stop beyond it (seed paper §3.2-3.3, Table 3, Table 5, Fig. 9).
-- :func:`damping_coefficient` -- time-varying joint damping c(t) with the parameters A, B,
-  C, t1..t4 of the seed paper's Fig. 8. The figure is not available as numbers; the form
-  chosen here is piecewise linear: A until t1, a linear ramp to B at t2, B until t3, a ramp
-  to C at t4, C after. Why: three levels and four times are exactly what the named
-  parameters describe, "linear damping adequate up to 100 ms" (§3.3) fixes the first
-  plateau, and the shape follows the onset-plateau-decay pattern of the EMG responses the
-  paper compares it with (refs [6, 31-33]).
-- :func:`contact_pressure_static` -- penetration-pressure function with hysteresis of the
-  back contact surfaces (§3.3, Fig. 7): loading curve, unloading curve, hysteresis slope.
+Joint laws
+    :func:`joint_static_torque` (+ :func:`joint_potential`) -- torso, neck and limb joints:
+    linear inside the range of motion, end stop beyond it (seed paper §3.2-3.3, Table 3,
+    Table 5, Fig. 9). :func:`damping_coefficient` -- time-varying joint damping c(t) with
+    the parameters A, B, C, t1..t4 of the seed paper's Fig. 8.
+Contact laws
+    :func:`contact_pressure_static` -- penetration-pressure function with hysteresis of the
+    back contact surfaces (§3.3, Fig. 7); :func:`contact_pressure_damped` -- its pressure
+    rate (damping) term; :func:`edge_pair_force` -- integration of the pressure over a
+    (partially) penetrating surface segment; :func:`friction_force` and
+    :func:`friction_anchor` -- the elastic-plastic Coulomb friction law.
+
+Registry
+    :data:`JOINT_LAWS` and :data:`CONTACT_LAWS` map the law name written in a TOML file
+    (``law = "..."``; a default applies when it is absent) to a :class:`LawEntry`: its
+    code in the compiled core, its function and the schema of its parameters (key ->
+    (dimension, shape, check), see :mod:`bmh.model.load`). To add a law: write its
+    function here, add one registry entry, and one ``elif code == ...`` branch in the
+    law's dispatcher (:func:`joint_torque` / the contact loop) -- nothing else changes.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
 from numba import njit
+
+# --------------------------------------------------------------------------- joints
 
 
 @njit(cache=True)
@@ -31,9 +46,24 @@ def joint_static_torque(e, k, lo, hi, kend, khard):
         \tau(e) = k\,hi + k_{end} x + k_{hard} x^2, \; x = e - hi \quad (e > hi)
 
     and symmetrically below ``lo`` (``x = e - lo < 0``, ``-k_hard x^2``). The torque acting
-    on the child body is ``-tau``. Parameters: deflection e from the initial posture [rad],
-    in-ROM stiffness k [N m/rad], ROM bounds lo < 0 < hi [rad], end-stop stiffness k_end
-    [N m/rad] and hardening k_hard [N m/rad^2].
+    on the child body is ``-tau``.
+
+    Parameters
+    ----------
+    e : float
+        Deflection from the initial posture [rad] (+ = child rearward / extension).
+    k : float
+        In-ROM stiffness [N m/rad].
+    lo, hi : float
+        ROM bounds, lo <= 0 <= hi [rad].
+    kend : float
+        End-stop stiffness [N m/rad].
+    khard : float
+        End-stop hardening [N m/rad^2].
+
+    References
+    ----------
+    Himmetoglu et al. 2009, §3.2-3.3, Tables 3 and 5, Fig. 9.
     """
     if e > hi:
         x = e - hi
@@ -45,11 +75,41 @@ def joint_static_torque(e, k, lo, hi, kend, khard):
 
 
 @njit(cache=True)
-def damping_coefficient(t, ca, cb, cc, t1, t2, t3, t4):
-    """Time-varying damping coefficient c(t) [N m s/rad] (piecewise linear, see module doc).
+def joint_potential(e, k, lo, hi, kend, khard):
+    """Potential energy [J] of :func:`joint_static_torque` at deflection e [rad]
+    (the integral of the torque from 0; same parameters and units)."""
+    if e > hi:
+        y = e - hi
+        return 0.5 * k * hi * hi + k * hi * y + 0.5 * kend * y * y + khard * y ** 3 / 3.0
+    elif e < lo:
+        y = e - lo
+        return 0.5 * k * lo * lo + k * lo * y + 0.5 * kend * y * y - khard * y ** 3 / 3.0
+    return 0.5 * k * e * e
 
-    t [s]; levels ca, cb, cc [N m s/rad]; times t1 <= t2 <= t3 <= t4 [s]. The damping
-    torque on the child is ``-c(t) * de/dt``.
+
+@njit(cache=True)
+def damping_coefficient(t, ca, cb, cc, t1, t2, t3, t4):
+    """Time-varying damping coefficient c(t) [N m s/rad] of a joint.
+
+    The seed paper's Fig. 8 is not available as numbers; the form chosen is piecewise
+    linear: A until t1, a linear ramp to B at t2, B until t3, a ramp to C at t4, C after.
+    Why: three levels and four times are exactly what the named parameters describe,
+    "linear damping adequate up to 100 ms" (§3.3) fixes the first plateau, and the shape
+    follows the onset-plateau-decay pattern of the EMG responses the paper compares it
+    with (refs [6, 31-33]). The damping torque on the child is ``-c(t) * de/dt``.
+
+    Parameters
+    ----------
+    t : float
+        Time [s].
+    ca, cb, cc : float
+        Damping levels A, B, C [N m s/rad].
+    t1, t2, t3, t4 : float
+        Times t1 <= t2 <= t3 <= t4 [s].
+
+    References
+    ----------
+    Himmetoglu et al. 2009, §3.3, Fig. 8.
     """
     if t <= t1:
         return ca
@@ -62,13 +122,62 @@ def damping_coefficient(t, ca, cb, cc, t1, t2, t3, t4):
     return cc
 
 
+# column layout of a joint-law row (bmh.core.dynamics.Joints.p)
+JL_K, JL_LO, JL_HI, JL_KEND, JL_KHARD, JL_CA, JL_CB, JL_CC, JL_T1, JL_T2, JL_T3, JL_T4, JL_QREF, JL_TONE = range(14)
+N_JL = 14
+
+JOINT_BMH = 0  # code of the BMH joint law in the compiled core
+
+
+@njit(cache=True)
+def joint_torque(code, e, p):
+    """Static torque [N m] of the joint law ``code`` at deflection e [rad] with the
+    parameter row p (columns JL_*): the dispatcher of the joint-law registry."""
+    if code == JOINT_BMH:
+        return joint_static_torque(e, p[JL_K], p[JL_LO], p[JL_HI], p[JL_KEND], p[JL_KHARD])
+    return 0.0
+
+
+@njit(cache=True)
+def joint_energy(code, e, p):
+    """Potential [J] of the joint law ``code`` (see :func:`joint_torque`)."""
+    if code == JOINT_BMH:
+        return joint_potential(e, p[JL_K], p[JL_LO], p[JL_HI], p[JL_KEND], p[JL_KHARD])
+    return 0.0
+
+
+# --------------------------------------------------------------------------- contacts
+
+
 @njit(cache=True)
 def contact_pressure_static(d, p_prev, d_prev, kl, kq, ur, uo, kh):
-    """Pressure [Pa] at penetration d [m] with hysteresis memory (p_prev, d_prev).
+    """Rate-independent contact pressure [Pa] with hysteresis memory (Fig. 7 form).
 
     Loading curve pL(d) = kl d + kq d^2, unloading curve pU(d) = ur pL(max(d - uo, 0)).
     From the remembered state the pressure moves along the hysteresis slope (at least the
     local slope of the loading curve) and is held between pU(d) and pL(d).
+
+    Parameters
+    ----------
+    d : float
+        Penetration [m] (> 0 in contact).
+    p_prev, d_prev : float
+        Pressure [Pa] and penetration [m] of the last accepted step (1e300, 0 for a fresh
+        contact: the pressure starts on the loading curve).
+    kl : float
+        Linear loading coefficient [Pa/m].
+    kq : float
+        Quadratic loading coefficient [Pa/m^2].
+    ur : float
+        Unloading ratio (0 < ur <= 1) [1].
+    uo : float
+        Unloading offset (residual penetration at zero pressure) [m].
+    kh : float
+        Hysteresis slope [Pa/m].
+
+    References
+    ----------
+    Himmetoglu et al. 2009, §3.3, Fig. 7.
     """
     if d <= 0.0:
         return 0.0
@@ -89,3 +198,159 @@ def contact_pressure_static(d, p_prev, d_prev, kl, kq, ur, uo, kh):
     if p < pu:
         p = pu
     return p
+
+
+@njit(cache=True)
+def contact_pressure_damped(p, c, d_rate):
+    """Static pressure p [Pa] plus the pressure-rate (damping) term c * d_rate, never
+    pulling (>= 0). c [Pa s/m], d_rate = penetration rate [m/s]."""
+    p += c * d_rate
+    if p < 0.0:
+        p = 0.0
+    return p
+
+
+@njit(cache=True)
+def edge_pair_force(dA, dB, pA, pB, L, w):
+    """Normal force [N] and its point (fraction s from edge A) of a surface segment with
+    a linear pressure distribution between its edges.
+
+    Parameters
+    ----------
+    dA, dB : float
+        Penetrations of edges A and B [m] (at least one > 0).
+    pA, pB : float
+        Pressures at the edges [Pa] (0 where the edge does not penetrate).
+    L : float
+        Segment length [m].
+    w : float
+        Breadth (out of plane) [m].
+
+    Returns
+    -------
+    (N, s) : normal force [N] and the application point as a fraction of A->B [1].
+    Where only one edge penetrates, the pressure acts on the penetrating fraction
+    f = dA / (dA - dB) of the segment (triangle of pressure); the point is the centroid.
+    """
+    if dA > 0.0 and dB > 0.0:
+        N = w * L * 0.5 * (pA + pB)
+        s = 0.5
+        if pA + pB > 0.0:
+            s = (pA + 2.0 * pB) / (3.0 * (pA + pB))
+    elif dA > 0.0:
+        f = dA / (dA - dB)
+        N = w * f * L * 0.5 * pA
+        s = f / 3.0
+    else:
+        f = dB / (dB - dA)
+        N = w * f * L * 0.5 * pB
+        s = 1.0 - f / 3.0
+    return N, s
+
+
+@njit(cache=True)
+def friction_force(u, ua, vt, fmax, ds, v0):
+    """Elastic-plastic ("bristle") Coulomb friction force [N] along the tangent.
+
+    The tangential position u of the surface along the plane is tied to an anchor ua by a
+    spring that reaches the Coulomb limit fmax = mu N at a deflection ds, plus a viscous
+    term fmax v_t / v0; the total is limited to fmax. This gives static friction at rest
+    (the occupant can sit on a flat pan), unlike a purely velocity-regularised law.
+
+    Parameters
+    ----------
+    u, ua : float
+        Tangential position of the surface and of its anchor [m].
+    vt : float
+        Tangential velocity at the contact point [m/s].
+    fmax : float
+        Coulomb limit mu * N [N].
+    ds : float
+        Stick length [m].
+    v0 : float
+        Velocity scale of the viscous part [m/s].
+    """
+    Ff = -fmax * ((u - ua) / ds + vt / v0)
+    if Ff > fmax:
+        Ff = fmax
+    elif Ff < -fmax:
+        Ff = -fmax
+    return Ff
+
+
+@njit(cache=True)
+def friction_anchor(u, ua, ds):
+    """Anchor [m] after an accepted step of :func:`friction_force`: dragged along when the
+    deflection u - ua exceeds the stick length ds (sliding), else kept (sticking)."""
+    if u - ua > ds:
+        return u - ds
+    if u - ua < -ds:
+        return u + ds
+    return ua
+
+
+# column layout of a contact-law row (bmh.core.dynamics.Contacts.law)
+CL_KL, CL_KQ, CL_UR, CL_UO, CL_KH, CL_C, CL_MU, CL_V0, CL_DS = range(9)
+N_CL = 9
+
+CONTACT_HYSTERESIS = 0  # code of the Fig. 7 pressure law in the compiled core
+
+
+# --------------------------------------------------------------------------- registry
+@dataclass(frozen=True)
+class LawEntry:
+    """One law of the registry: name in the TOML file, code in the core, function,
+    potential (or None) and parameter schema (key -> (dimension, shape, check))."""
+
+    name: str
+    code: int
+    function: Any
+    potential: Any
+    schema: dict[str, tuple[str, str, str]] = field(default_factory=dict)
+    description: str = ""
+
+
+JOINT_LAWS: dict[str, LawEntry] = {
+    "bmh_joint": LawEntry(
+        "bmh_joint", JOINT_BMH, joint_static_torque, joint_potential,
+        {
+            "stiffness": ("rot_stiffness", "scalar", ">0"),
+            "rom": ("angle", "vec2", "range"),
+            "end_stiffness": ("rot_stiffness", "scalar", ">0"),
+            "end_hardening": ("rot_stiffness2", "scalar", ">=0"),
+            "damping_a": ("rot_damping", "scalar", ">=0"),
+            "damping_b": ("rot_damping", "scalar", ">=0"),
+            "damping_c": ("rot_damping", "scalar", ">=0"),
+            "damping_t1": ("time", "scalar", ">=0"),
+            "damping_t2": ("time", "scalar", ">=0"),
+            "damping_t3": ("time", "scalar", ">=0"),
+            "damping_t4": ("time", "scalar", ">=0"),
+        },
+        "linear in the ROM, end stop beyond it; damping c(t) (seed paper §3.2-3.3)",
+    ),
+}
+DEFAULT_JOINT_LAW = "bmh_joint"
+
+CONTACT_LAWS: dict[str, LawEntry] = {
+    "bmh_hysteresis": LawEntry(
+        "bmh_hysteresis", CONTACT_HYSTERESIS, contact_pressure_static, None,
+        {
+            "loading_linear": ("pressure_per_length", "scalar", ">0"),
+            "loading_quadratic": ("pressure_per_length2", "scalar", ">=0"),
+            "unloading_ratio": ("1", "scalar", "ratio"),
+            "unloading_offset": ("length", "scalar", ">=0"),
+            "hysteresis_slope": ("pressure_per_length", "scalar", ">0"),
+            "damping": ("pressure_damping", "scalar", ">=0"),
+            "friction": ("1", "scalar", ">=0"),
+            "friction_velocity": ("velocity", "scalar", ">0"),
+            "friction_stick_length": ("length", "scalar", ">0"),
+        },
+        "pressure-penetration with hysteresis (Fig. 7), pressure damping, elastic-plastic friction",
+    ),
+}
+DEFAULT_CONTACT_LAW = "bmh_hysteresis"
+
+
+def law_row(values: dict[str, float], columns: tuple[str, ...]) -> np.ndarray:
+    """Parameter row for the core from SI values, in the given column order."""
+    return np.array([float(values[c]) for c in columns])

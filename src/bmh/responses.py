@@ -140,8 +140,9 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
     acc = np.zeros((ns, len(names), 2))
     ang = np.zeros((ns, cm.parent.size))
     react = np.zeros((ns, react_body.size, 3))
-    dyn.postprocess(raw.q, raw.v, raw.a, raw.F, raw.T, *cm.core_args()[:5],
-                    np.array(bodies, dtype=np.int64), local, react_body, pos, acc, ang, react)
+    out = dyn.Output(raw.q, raw.v, raw.a, raw.F, raw.T, raw.cn, raw.cf, raw.cx, raw.t)
+    dyn.postprocess(out, cm.tree, cm.workspace(), np.array(bodies, dtype=np.int64),
+                    np.asarray(local, dtype=float).reshape(-1, 2), react_body, pos, acc, ang, react)
     idx = {n: i for i, n in enumerate(names)}
     bi = {n: i for i, n in enumerate(cm.body_names)}
     env = cm.env

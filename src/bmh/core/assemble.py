@@ -19,6 +19,7 @@ from scipy import optimize
 
 from bmh.core import dynamics as dyn
 from bmh.errors import SimulationError
+from bmh.laws import JOINT_LAWS
 from bmh.model.spec import EnvironmentSpec, ModelSpec
 from bmh.units import G0
 
@@ -35,28 +36,21 @@ EQUILIBRIUM_MAX_SETTLE = (0.08, 0.08, 0.20)
 
 @dataclass
 class CoreModel:
-    """Arrays of one (occupant, environment) case, ready for the compiled core."""
+    """Arrays of one (occupant, environment) case, ready for the compiled core.
+
+    The arrays travel to the core as the bundles ``tree``, ``joints`` and ``contacts``
+    (NamedTuples of :mod:`bmh.core.dynamics`); the attributes ``parent``, ``jl``,
+    ``pr_body``... are views of the same arrays (writing into them changes the case).
+    """
 
     model: ModelSpec
     env: EnvironmentSpec
     body_names: list[str]
-    parent: np.ndarray
-    jpos: np.ndarray
-    cgl: np.ndarray
-    mass: np.ndarray
-    inertia: np.ndarray
+    tree: dyn.Tree
+    joints: dyn.Joints
+    contacts: dyn.Contacts
     origin_ref: np.ndarray  # reference-posture origin of each body frame (world)
-    jl: np.ndarray
     pair_names: list[tuple[str, str]]
-    pr_body: np.ndarray
-    pr_a: np.ndarray
-    pr_b: np.ndarray
-    pr_w: np.ndarray
-    pr_law: np.ndarray
-    pr_plane: np.ndarray
-    pl_pt: np.ndarray
-    pl_n: np.ndarray
-    law: np.ndarray
     tab_dt: float
     tab_a: np.ndarray
     g: float = G0
@@ -67,19 +61,31 @@ class CoreModel:
 
     @property
     def ndof(self) -> int:
-        return self.parent.size + 2
+        return self.tree.parent.size + 2
+
+    # views of the bundles (names of the earlier flat layout)
+    parent = property(lambda self: self.tree.parent)
+    jpos = property(lambda self: self.tree.jpos)
+    cgl = property(lambda self: self.tree.cgl)
+    mass = property(lambda self: self.tree.mass)
+    inertia = property(lambda self: self.tree.inertia)
+    jl = property(lambda self: self.joints.p)
+    pr_body = property(lambda self: self.contacts.body)
+    pr_a = property(lambda self: self.contacts.a)
+    pr_b = property(lambda self: self.contacts.b)
+    pr_w = property(lambda self: self.contacts.w)
+    pr_law = property(lambda self: self.contacts.law)
+    pr_plane = property(lambda self: self.contacts.plane)
+    pl_pt = property(lambda self: self.contacts.pl_pt)
+    pl_n = property(lambda self: self.contacts.pl_n)
+    law = property(lambda self: self.contacts.claw)
 
     def local(self, body: str, point_xh: tuple[float, float]) -> np.ndarray:
         b = self.body_names.index(body)
         return np.asarray(point_xh) - self.origin_ref[b]
 
-    def core_args(self):
-        """The model arrays in the order of dynamics.simulate / assemble."""
-        return (self.parent, self.jpos, self.cgl, self.mass, self.inertia, self.jl)
-
-    def contact_args(self):
-        return (self.pr_body, self.pr_a, self.pr_b, self.pr_w, self.pr_law, self.pr_plane,
-                self.pl_pt, self.pl_n, self.law)
+    def workspace(self) -> dyn.Workspace:
+        return dyn.make_workspace(self.tree.parent.size, self.contacts.body.size)
 
 
 def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -> CoreModel:
@@ -89,11 +95,13 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
     parent = np.full(nb, -1, dtype=np.int64)
     origin = np.zeros((nb, 2))
     jl = np.zeros((nb, dyn.N_JL))
+    jcode = np.zeros(nb, dtype=np.int64)
     posture = dict(env.posture)
     for i, j in enumerate(model.joints, start=1):
         assert j.child == names[i]
         parent[i] = names.index(j.parent)
         origin[i] = j.centre
+        jcode[i] = JOINT_LAWS[j.law].code
         jl[i, dyn.JL_K] = j.stiffness
         jl[i, dyn.JL_LO], jl[i, dyn.JL_HI] = j.rom
         jl[i, dyn.JL_KEND] = j.end_stiffness
@@ -122,7 +130,7 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
     pl_n = np.array([[np.cos(p.normal_angle), np.sin(p.normal_angle)] for p in env.planes]).reshape(-1, 2)
     law = np.array([[lw.loading_linear, lw.loading_quadratic, lw.unloading_ratio, lw.unloading_offset,
                      lw.hysteresis_slope, lw.damping, lw.friction, lw.friction_velocity,
-                     lw.friction_stick_length] for lw in model.laws])
+                     lw.friction_stick_length] for lw in model.laws]).reshape(-1, dyn.N_CL)
     t = np.asarray(env.pulse.time_s)
     a = np.asarray(env.pulse.accel_m_s2) * pulse_scale
     nt = int(np.ceil(t[-1] / PULSE_TABLE_DT)) + 2
@@ -130,22 +138,10 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
     tab_a = np.interp(tab_t, t, a, left=0.0, right=0.0)
     if t[0] == 0.0:
         tab_a[0] = a[0]
-    return CoreModel(model, env, names, parent, jpos, cgl, mass, inertia, origin, jl,
-                     list(pr), pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law,
-                     PULSE_TABLE_DT, tab_a)
-
-
-def _workspace(cm: CoreModel):
-    nb = cm.parent.size
-    n = nb + 2
-    npr = cm.pr_body.size
-    z2 = lambda: np.zeros((nb, 2))  # noqa: E731
-    return dict(
-        ws=(z2(), np.zeros(nb), np.zeros(nb), z2(), z2(), z2(), z2(), z2()),
-        F=z2(), T=np.zeros(nb), fs=z2(), ms=np.zeros(nb), cmass=np.zeros(nb), cp=z2(), ck=np.zeros(nb),
-        M=np.zeros((n, n)), Q=np.zeros(n), D=np.zeros(n),
-        cn=np.zeros(npr), cf=np.zeros(npr), cx=np.zeros((npr, 2)),
-    )
+    tree = dyn.Tree(parent, jpos, cgl, mass, inertia)
+    joints = dyn.Joints(jcode, jl)
+    contacts = dyn.Contacts(pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law)
+    return CoreModel(model, env, names, tree, joints, contacts, origin, list(pr), PULSE_TABLE_DT, tab_a)
 
 
 def fresh_memory(cm: CoreModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -159,15 +155,13 @@ def generalized_forces(cm: CoreModel, q: np.ndarray, v: np.ndarray, t: float = 0
                        a_sled: float = 0.0, mem_p=None, mem_d=None, mem_u=None, commit=False,
                        with_contact=True) -> dict[str, np.ndarray]:
     """Evaluate M, Q, D and the contact and body forces at one state (Python access)."""
-    w = _workspace(cm)
+    ws = cm.workspace()
     fp, fd, fu = fresh_memory(cm)
-    mem_p = fp if mem_p is None else mem_p
-    mem_d = fd if mem_d is None else mem_d
-    mem_u = fu if mem_u is None else mem_u
-    dyn.assemble(t, q, v, a_sled, cm.g, *cm.core_args(), *cm.contact_args(), mem_p, mem_d, mem_u, commit,
-                 *w["ws"], w["F"], w["T"], w["fs"], w["ms"], w["cmass"], w["cp"], w["ck"],
-                 w["M"], w["Q"], w["D"], w["cn"], w["cf"], w["cx"], with_contact)
-    return w
+    mem = dyn.Memory(fp if mem_p is None else mem_p, fd if mem_d is None else mem_d,
+                     fu if mem_u is None else mem_u)
+    dyn.assemble(t, np.asarray(q, dtype=float), np.asarray(v, dtype=float), a_sled, cm.g, cm.tree,
+                 cm.joints, cm.contacts, mem, commit, ws, with_contact)
+    return ws._asdict()
 
 
 def equilibrate(cm: CoreModel) -> CoreModel:
@@ -282,20 +276,15 @@ def run(cm: CoreModel, *, duration: float | None = None, dt: float | None = None
     npr = cm.pr_body.size
     q0 = cm.q0 if q0 is None else q0
     v0 = np.zeros(n) if v0 is None else v0
-    out = dict(
-        q=np.zeros((nout, n)), v=np.zeros((nout, n)), a=np.zeros((nout, n)),
-        F=np.zeros((nout, nb, 2)), T=np.zeros((nout, nb)), cn=np.zeros((nout, npr)),
-        cf=np.zeros((nout, npr)), cx=np.zeros((nout, npr, 2)), t=np.zeros(nout),
-    )
+    out = dyn.make_output(nout, n, nb, npr)
     fp, fd, fu = fresh_memory(cm)
-    mem_p = cm.mem_p0.copy() if cm.mem_p0.size else fp
-    mem_d = cm.mem_d0.copy() if cm.mem_d0.size else fd
-    mem_u = cm.mem_u0.copy() if cm.mem_u0.size else fu
+    mem = dyn.Memory(cm.mem_p0.copy() if cm.mem_p0.size else fp,
+                     cm.mem_d0.copy() if cm.mem_d0.size else fd,
+                     cm.mem_u0.copy() if cm.mem_u0.size else fu)
     code, step = dyn.simulate(
         np.asarray(q0, dtype=float), np.asarray(v0, dtype=float), 0.0, dt, nsteps, out_every,
-        INTEGRATOR_CODES[integrator], cm.tab_dt, cm.tab_a, cm.g, *cm.core_args(),
-        *cm.contact_args(), mem_p, mem_d, mem_u, with_contact,
-        out["q"], out["v"], out["a"], out["F"], out["T"], out["cn"], out["cf"], out["cx"], out["t"],
+        INTEGRATOR_CODES[integrator], cm.tab_dt, cm.tab_a, cm.g, cm.tree, cm.joints, cm.contacts,
+        mem, cm.workspace(), with_contact, out,
     )
     if code != dyn.ERR_OK:
         what = "a non-finite state" if code == dyn.ERR_NONFINITE else "a runaway state"
@@ -303,6 +292,5 @@ def run(cm: CoreModel, *, duration: float | None = None, dt: float | None = None
             f"numerical failure: {what} at t = {step * dt * 1e3:.4g} ms (dt = {dt * 1e3:.4g} ms, "
             f"integrator {integrator}); try a smaller --dt or check the parameters"
         )
-    a_sled = np.array([dyn.pulse_accel(t, cm.tab_dt, cm.tab_a) for t in out["t"]])
-    return RawResult(cm, out["t"], out["q"], out["v"], out["a"], out["F"], out["T"],
-                     out["cn"], out["cf"], out["cx"], a_sled)
+    a_sled = np.array([dyn.pulse_accel(t, cm.tab_dt, cm.tab_a) for t in out.t])
+    return RawResult(cm, out.t, out.q, out.v, out.a, out.F, out.T, out.cn, out.cf, out.cx, a_sled)

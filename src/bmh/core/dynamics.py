@@ -1,8 +1,13 @@
 """Planar recursive multibody dynamics of a tree of hinges on a 3-DOF floating root.
 
 Everything here is compiled with Numba and works on plain arrays built by
-:mod:`bmh.core.assemble`. Coordinates are internal ``(x, h)`` = (forward, up), angles
-counter-clockwise in that plane = positive SAE rotation about y (docs/conventions.md).
+:mod:`bmh.core.assemble`, grouped in a few named bundles (Numba accepts NamedTuples of
+arrays as arguments): :class:`Tree` (topology and inertia), :class:`Joints` (joint-law
+codes and parameter rows), :class:`Contacts` (surface/plane pairs and their laws),
+:class:`Memory` (contact hysteresis and friction anchors, committed once per accepted
+step), :class:`Workspace` (scratch arrays) and :class:`Output` (recorded samples).
+Coordinates are internal ``(x, h)`` = (forward, up), angles counter-clockwise in that
+plane = positive SAE rotation about y (docs/conventions.md).
 
 Generalised coordinates ``q = [x_root, h_root, theta_root, q_1 .. q_{nb-1}]``: the root
 body's frame origin and angle, then one relative angle per hinge (child minus parent). Body
@@ -11,9 +16,11 @@ All body frames have angle 0 in the reference posture, so body-fixed coordinates
 reference coordinates minus the body's origin (its parent hinge centre).
 
 Equations of motion ``M(q) qdd = Q(q, qd, t)``:
-- kinematics forward (positions, velocities, the velocity-product accelerations
-  ``beta = -sum omega_k^2 d_k`` of each body origin and CG);
-- external forces per body (field ``-m a_sled`` + gravity, contacts), joint torques;
+- kinematics forward (:func:`kinematics`: positions, velocities, the velocity-product
+  accelerations ``beta = -sum omega_k^2 d_k`` of each body origin and CG, and -- for the
+  post-processing -- the full accelerations);
+- external forces per body (field ``-m a_sled`` + gravity, contacts), joint torques
+  (the force laws are in :mod:`bmh.laws`);
 - one backward pass accumulating subtree force/moment (generalised forces) and the
   composite mass, first moment and second moment (mass matrix, CRBA form:
   ``M_jk = J_j + (P_j - m_j o_j).(o_j - o_k)`` for ``k`` an ancestor of ``j``);
@@ -21,25 +28,182 @@ Equations of motion ``M(q) qdd = Q(q, qd, t)``:
 
 Joint damping is returned separately as a diagonal ``D`` so that the integrator can treat
 it implicitly (semi-implicit Euler with implicit damping: ``(M + dt D) a = Q - D v``).
+Two step functions: :func:`euler_step` and :func:`rk4_step`.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
-from bmh.laws import contact_pressure_static, damping_coefficient, joint_static_torque
+from bmh.laws import (
+    CL_C,
+    CL_DS,
+    CL_KH,
+    CL_KL,
+    CL_KQ,
+    CL_MU,
+    CL_UO,
+    CL_UR,
+    CL_V0,
+    JL_CA,
+    JL_CB,
+    JL_CC,
+    JL_HI,
+    JL_K,
+    JL_KEND,
+    JL_KHARD,
+    JL_LO,
+    JL_QREF,
+    JL_T1,
+    JL_T2,
+    JL_T3,
+    JL_T4,
+    JL_TONE,
+    N_CL,
+    N_JL,
+    contact_pressure_damped,
+    contact_pressure_static,
+    damping_coefficient,
+    edge_pair_force,
+    friction_anchor,
+    friction_force,
+    joint_energy,
+    joint_static_torque,
+    joint_torque,
+)
 
-# column layout of the joint-law table jl[nb, :]
-JL_K, JL_LO, JL_HI, JL_KEND, JL_KHARD, JL_CA, JL_CB, JL_CC, JL_T1, JL_T2, JL_T3, JL_T4, JL_QREF, JL_TONE = range(14)
-N_JL = 14
-# column layout of the contact-law table law[nl, :]
-CL_KL, CL_KQ, CL_UR, CL_UO, CL_KH, CL_C, CL_MU, CL_V0, CL_DS = range(9)
-N_CL = 9
+__all__ = [
+    "CL_C", "CL_DS", "CL_KH", "CL_KL", "CL_KQ", "CL_MU", "CL_UO", "CL_UR", "CL_V0",
+    "JL_CA", "JL_CB", "JL_CC", "JL_HI", "JL_K", "JL_KEND", "JL_KHARD", "JL_LO", "JL_QREF",
+    "JL_T1", "JL_T2", "JL_T3", "JL_T4", "JL_TONE", "N_CL", "N_JL",
+    "Contacts", "Joints", "Memory", "Output", "Tree", "Workspace",
+    "assemble", "damping_coefficient", "joint_static_torque", "kinematics",
+    "mechanical_energy", "postprocess", "pulse_accel", "simulate",
+]
 
 ERR_OK = 0
 ERR_NONFINITE = 1
 ERR_RUNAWAY = 2
+
+
+class Tree(NamedTuple):
+    """Topology and inertia: parent index (-1 for the root), hinge position in the parent
+    frame jpos [m], CG in the body frame cgl [m], mass [kg], inertia about the CG [kg m^2]."""
+
+    parent: np.ndarray
+    jpos: np.ndarray
+    cgl: np.ndarray
+    mass: np.ndarray
+    inertia: np.ndarray
+
+
+class Joints(NamedTuple):
+    """Joint laws: registry code per body (bmh.laws.JOINT_LAWS) and parameter rows
+    p[nb, N_JL] (columns bmh.laws.JL_*; row 0, the root, is unused)."""
+
+    code: np.ndarray
+    p: np.ndarray
+
+
+class Contacts(NamedTuple):
+    """Contact pairs (surface segment on a body vs. a plane) and the laws.
+
+    body[k], a[k], b[k]: body and edge points A, B in the body frame [m]; w[k] breadth
+    [m]; law[k]: row of ``claw``; plane[k]: row of pl_pt (point [m]) / pl_n (unit normal).
+    """
+
+    body: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    w: np.ndarray
+    law: np.ndarray
+    plane: np.ndarray
+    pl_pt: np.ndarray
+    pl_n: np.ndarray
+    claw: np.ndarray
+
+
+class Memory(NamedTuple):
+    """Contact memory per pair: pressure p[k, edge] [Pa] and penetration d[k, edge] [m]
+    of the last accepted step, friction anchor u[k] [m] (NaN = take the current position)."""
+
+    p: np.ndarray
+    d: np.ndarray
+    u: np.ndarray
+
+
+class Workspace(NamedTuple):
+    """Scratch arrays of one evaluation (see :func:`make_workspace`)."""
+
+    o: np.ndarray
+    th: np.ndarray
+    om: np.ndarray
+    vo: np.ndarray
+    beta: np.ndarray
+    c: np.ndarray
+    vc: np.ndarray
+    betac: np.ndarray
+    al: np.ndarray
+    ao: np.ndarray
+    ac: np.ndarray
+    F: np.ndarray
+    T: np.ndarray
+    fs: np.ndarray
+    ms: np.ndarray
+    cm: np.ndarray
+    cp: np.ndarray
+    ck: np.ndarray
+    M: np.ndarray
+    Q: np.ndarray
+    D: np.ndarray
+    acc: np.ndarray
+    rhs: np.ndarray
+    cn: np.ndarray
+    cf: np.ndarray
+    cx: np.ndarray
+    kq: np.ndarray
+    kv: np.ndarray
+    qs: np.ndarray
+    vs: np.ndarray
+
+
+class Output(NamedTuple):
+    """Recorded samples: q, v, a [ns, n]; F [ns, nb, 2], T [ns, nb] (external force at
+    the CG and moment); cn, cf [ns, npairs] (normal, friction force), cx [ns, npairs, 2]
+    (application point); t [ns]."""
+
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    F: np.ndarray
+    T: np.ndarray
+    cn: np.ndarray
+    cf: np.ndarray
+    cx: np.ndarray
+    t: np.ndarray
+
+
+def make_workspace(nb: int, npairs: int) -> Workspace:
+    """Fresh scratch arrays for nb bodies and npairs contact pairs."""
+    n = nb + 2
+    z2 = lambda: np.zeros((nb, 2))  # noqa: E731
+    z1 = lambda: np.zeros(nb)  # noqa: E731
+    return Workspace(
+        o=z2(), th=z1(), om=z1(), vo=z2(), beta=z2(), c=z2(), vc=z2(), betac=z2(),
+        al=z1(), ao=z2(), ac=z2(), F=z2(), T=z1(), fs=z2(), ms=z1(), cm=z1(), cp=z2(), ck=z1(),
+        M=np.zeros((n, n)), Q=np.zeros(n), D=np.zeros(n), acc=np.zeros(n), rhs=np.zeros(n),
+        cn=np.zeros(npairs), cf=np.zeros(npairs), cx=np.zeros((npairs, 2)),
+        kq=np.zeros((4, n)), kv=np.zeros((4, n)), qs=np.zeros(n), vs=np.zeros(n),
+    )
+
+
+def make_output(nout: int, n: int, nb: int, npairs: int) -> Output:
+    return Output(q=np.zeros((nout, n)), v=np.zeros((nout, n)), a=np.zeros((nout, n)),
+                  F=np.zeros((nout, nb, 2)), T=np.zeros((nout, nb)), cn=np.zeros((nout, npairs)),
+                  cf=np.zeros((nout, npairs)), cx=np.zeros((nout, npairs, 2)), t=np.zeros(nout))
 
 
 @njit(cache=True)
@@ -56,8 +220,23 @@ def pulse_accel(t, tab_dt, tab_a):
 
 
 @njit(cache=True)
-def forward_kinematics(q, v, parent, jpos, cgl, o, th, om, vo, beta, c, vc, betac):
-    """Positions, velocities and velocity-product accelerations of all bodies (world)."""
+def kinematics(q, v, a, tree, ws, with_acc):
+    """The one tree pass: world positions ``ws.o`` / angles ``ws.th`` of the body frames,
+    angular velocities ``ws.om``, origin velocities ``ws.vo``, velocity-product
+    accelerations ``ws.beta`` (origins) / ``ws.betac`` (CGs), CG positions ``ws.c`` and
+    velocities ``ws.vc``; with ``with_acc`` also the angular accelerations ``ws.al`` and
+    the full accelerations of the origins ``ws.ao`` and CGs ``ws.ac`` from ``a`` (all
+    relative to the sled frame)."""
+    parent = tree.parent
+    jpos = tree.jpos
+    cgl = tree.cgl
+    o = ws.o
+    th = ws.th
+    om = ws.om
+    vo = ws.vo
+    beta = ws.beta
+    al = ws.al
+    ao = ws.ao
     nb = parent.size
     o[0, 0] = q[0]
     o[0, 1] = q[1]
@@ -67,6 +246,10 @@ def forward_kinematics(q, v, parent, jpos, cgl, o, th, om, vo, beta, c, vc, beta
     vo[0, 1] = v[1]
     beta[0, 0] = 0.0
     beta[0, 1] = 0.0
+    if with_acc:
+        al[0] = a[2]
+        ao[0, 0] = a[0]
+        ao[0, 1] = a[1]
     for b in range(nb):
         if b > 0:
             p = parent[b]
@@ -83,48 +266,67 @@ def forward_kinematics(q, v, parent, jpos, cgl, o, th, om, vo, beta, c, vc, beta
             w2 = om[p] * om[p]
             beta[b, 0] = beta[p, 0] - w2 * rx
             beta[b, 1] = beta[p, 1] - w2 * rh
+            if with_acc:
+                al[b] = al[p] + a[b + 2]
+                ao[b, 0] = ao[p, 0] - al[p] * rh - om[p] * om[p] * rx
+                ao[b, 1] = ao[p, 1] + al[p] * rx - om[p] * om[p] * rh
         cb = np.cos(th[b])
         sb = np.sin(th[b])
         sx = cb * cgl[b, 0] - sb * cgl[b, 1]
         sh = sb * cgl[b, 0] + cb * cgl[b, 1]
-        c[b, 0] = o[b, 0] + sx
-        c[b, 1] = o[b, 1] + sh
-        vc[b, 0] = vo[b, 0] - om[b] * sh
-        vc[b, 1] = vo[b, 1] + om[b] * sx
+        ws.c[b, 0] = o[b, 0] + sx
+        ws.c[b, 1] = o[b, 1] + sh
+        ws.vc[b, 0] = vo[b, 0] - om[b] * sh
+        ws.vc[b, 1] = vo[b, 1] + om[b] * sx
         w2 = om[b] * om[b]
-        betac[b, 0] = beta[b, 0] - w2 * sx
-        betac[b, 1] = beta[b, 1] - w2 * sh
+        ws.betac[b, 0] = beta[b, 0] - w2 * sx
+        ws.betac[b, 1] = beta[b, 1] - w2 * sh
+        if with_acc:
+            ws.ac[b, 0] = ao[b, 0] - al[b] * sh - om[b] * om[b] * sx
+            ws.ac[b, 1] = ao[b, 1] + al[b] * sx - om[b] * om[b] * sh
 
 
 @njit(cache=True)
-def contact_forces(
-    q, v, o, th, om, vo, c, pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law,
-    mem_p, mem_d, mem_u, commit, F, T, out_n, out_f, out_x
-):
-    """Add the contact forces of all (surface, plane) pairs to F (force) and T (moment
-    about the CG) and report the normal force, friction force and application point.
+def contact_forces(contacts, mem, commit, ws):
+    """Add the contact forces of all (surface, plane) pairs to ws.F (force) and ws.T
+    (moment about the CG) and report the normal force ws.cn, friction force ws.cf and
+    application point ws.cx.
 
-    Friction is elastic-plastic (a "bristle"): the tangential position u of the surface's
-    midpoint along the plane is tied to an anchor mem_u by a spring that reaches the
-    Coulomb limit mu*N at a deflection of the stick length ds, plus a viscous term
-    mu*N*v/v0; the total is limited to mu*N. On commit the anchor is dragged along when the
-    deflection exceeds ds (sliding) and follows u while the pair is out of contact. This
-    gives static friction at rest (the occupant can sit on a flat pan), unlike a purely
-    velocity-regularised law."""
-    npairs = pr_body.size
+    Pressure per edge: :func:`bmh.laws.contact_pressure_static` (hysteresis memory in
+    ``mem``) plus :func:`bmh.laws.contact_pressure_damped`; force over the segment:
+    :func:`bmh.laws.edge_pair_force`; friction at the application point along the plane
+    tangent: :func:`bmh.laws.friction_force`. On commit the memory takes this state; the
+    friction anchor follows the surface while the pair is out of contact."""
+    o = ws.o
+    th = ws.th
+    om = ws.om
+    vo = ws.vo
+    c = ws.c
+    F = ws.F
+    T = ws.T
+    out_n = ws.cn
+    out_f = ws.cf
+    out_x = ws.cx
+    pl_pt = contacts.pl_pt
+    pl_n = contacts.pl_n
+    law = contacts.claw
+    mem_p = mem.p
+    mem_d = mem.d
+    mem_u = mem.u
+    npairs = contacts.body.size
     for k in range(npairs):
-        b = pr_body[k]
-        pl = pr_plane[k]
-        li = pr_law[k]
+        b = contacts.body[k]
+        pl = contacts.plane[k]
+        li = contacts.law[k]
         nx = pl_n[pl, 0]
         nh = pl_n[pl, 1]
         cb = np.cos(th[b])
         sb = np.sin(th[b])
         # edge positions and velocities (world)
-        ax = cb * pr_a[k, 0] - sb * pr_a[k, 1]
-        ah = sb * pr_a[k, 0] + cb * pr_a[k, 1]
-        bx = cb * pr_b[k, 0] - sb * pr_b[k, 1]
-        bh = sb * pr_b[k, 0] + cb * pr_b[k, 1]
+        ax = cb * contacts.a[k, 0] - sb * contacts.a[k, 1]
+        ah = sb * contacts.a[k, 0] + cb * contacts.a[k, 1]
+        bx = cb * contacts.b[k, 0] - sb * contacts.b[k, 1]
+        bh = sb * contacts.b[k, 0] + cb * contacts.b[k, 1]
         Ax = o[b, 0] + ax
         Ah = o[b, 1] + ah
         Bx = o[b, 0] + bx
@@ -159,28 +361,11 @@ def contact_forces(
                 mem_u[k] = -(out_x[k, 0] - pl_pt[pl, 0]) * nh + (out_x[k, 1] - pl_pt[pl, 1]) * nx
             continue
         if dA > 0.0:
-            pA += cd * ddA
-            if pA < 0.0:
-                pA = 0.0
+            pA = contact_pressure_damped(pA, cd, ddA)
         if dB > 0.0:
-            pB += cd * ddB
-            if pB < 0.0:
-                pB = 0.0
+            pB = contact_pressure_damped(pB, cd, ddB)
         L = np.sqrt((Bx - Ax) ** 2 + (Bh - Ah) ** 2)
-        w = pr_w[k]
-        if dA > 0.0 and dB > 0.0:
-            N = w * L * 0.5 * (pA + pB)
-            s = 0.5
-            if pA + pB > 0.0:
-                s = (pA + 2.0 * pB) / (3.0 * (pA + pB))
-        elif dA > 0.0:
-            f = dA / (dA - dB)
-            N = w * f * L * 0.5 * pA
-            s = f / 3.0
-        else:
-            f = dB / (dB - dA)
-            N = w * f * L * 0.5 * pB
-            s = 1.0 - f / 3.0
+        N, s = edge_pair_force(dA, dB, pA, pB, L, contacts.w[k])
         Xx = Ax + s * (Bx - Ax)
         Xh = Ah + s * (Bh - Ah)
         out_x[k, 0] = Xx
@@ -196,23 +381,15 @@ def contact_forces(
         vXx = vo[b, 0] - om[b] * (Xh - o[b, 1])
         vXh = vo[b, 1] + om[b] * (Xx - o[b, 0])
         vt = -vXx * nh + vXh * nx
-        fmax = law[li, CL_MU] * N
         ua = mem_u[k]
         if np.isnan(ua):
             ua = u
-        ds = law[li, CL_DS]
-        Ff = -fmax * ((u - ua) / ds + vt / law[li, CL_V0])
-        if Ff > fmax:
-            Ff = fmax
-        elif Ff < -fmax:
-            Ff = -fmax
+        Ff = friction_force(u, ua, vt, law[li, CL_MU] * N, law[li, CL_DS], law[li, CL_V0])
         if commit:
             if np.isnan(mem_u[k]):
                 mem_u[k] = u
-            elif u - ua > ds:
-                mem_u[k] = u - ds
-            elif u - ua < -ds:
-                mem_u[k] = u + ds
+            else:
+                mem_u[k] = friction_anchor(u, ua, law[li, CL_DS])
         fx = N * nx - Ff * nh
         fh = N * nh + Ff * nx
         F[b, 0] += fx
@@ -223,29 +400,39 @@ def contact_forces(
 
 
 @njit(cache=True)
-def assemble(
-    t, q, v, a_sled, g, parent, jpos, cgl, mass, inertia, jl,
-    pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law, mem_p, mem_d, mem_u, commit,
-    ws_o, ws_th, ws_om, ws_vo, ws_beta, ws_c, ws_vc, ws_betac, F, T, fs, ms, cm, cp, ck,
-    M, Q, D, out_n, out_f, out_x, with_contact
-):
-    """Fill M, Q (without joint damping) and D (diagonal joint damping) at (t, q, v).
+def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact):
+    """Fill ws.M, ws.Q (without joint damping) and ws.D (diagonal joint damping) at
+    (t, q, v).
 
-    F, T receive the external force at each CG and the external moment on each body
+    ws.F, ws.T receive the external force at each CG and the external moment on each body
     (field, gravity, contacts) -- the post-processing uses them for joint loads.
     """
+    parent = tree.parent
+    mass = tree.mass
+    inertia = tree.inertia
+    jl = joints.p
+    fs = ws.fs
+    ms = ws.ms
+    cm = ws.cm
+    cp = ws.cp
+    ck = ws.ck
+    M = ws.M
+    Q = ws.Q
+    D = ws.D
+    F = ws.F
+    T = ws.T
+    ws_c = ws.c
+    ws_o = ws.o
+    ws_betac = ws.betac
     nb = parent.size
     n = nb + 2
-    forward_kinematics(q, v, parent, jpos, cgl, ws_o, ws_th, ws_om, ws_vo, ws_beta, ws_c, ws_vc, ws_betac)
+    kinematics(q, v, q, tree, ws, False)
     for b in range(nb):
         F[b, 0] = -mass[b] * a_sled
         F[b, 1] = -mass[b] * g
         T[b] = 0.0
     if with_contact:
-        contact_forces(
-            q, v, ws_o, ws_th, ws_om, ws_vo, ws_c, pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane,
-            pl_pt, pl_n, law, mem_p, mem_d, mem_u, commit, F, T, out_n, out_f, out_x,
-        )
+        contact_forces(contacts, mem, commit, ws)
     # backward pass: subtree force (with inertial bias), moment about world origin,
     # composite mass, first moment, second moment
     for b in range(nb):
@@ -288,11 +475,11 @@ def assemble(
         i = b + 2
         ox = ws_o[b, 0]
         oh = ws_o[b, 1]
-        e = q[i] - jl[b, JL_QREF]
-        tau = -joint_static_torque(e, jl[b, JL_K], jl[b, JL_LO], jl[b, JL_HI], jl[b, JL_KEND], jl[b, JL_KHARD])
-        tau += jl[b, JL_TONE]
+        row = jl[b]
+        tau = -joint_torque(joints.code[b], q[i] - row[JL_QREF], row)
+        tau += row[JL_TONE]
         Q[i] = ms[b] - (ox * fs[b, 1] - oh * fs[b, 0]) + tau
-        D[i] = damping_coefficient(t, jl[b, JL_CA], jl[b, JL_CB], jl[b, JL_CC], jl[b, JL_T1], jl[b, JL_T2], jl[b, JL_T3], jl[b, JL_T4])
+        D[i] = damping_coefficient(t, row[JL_CA], row[JL_CB], row[JL_CC], row[JL_T1], row[JL_T2], row[JL_T3], row[JL_T4])
         Jb = ck[b] - 2.0 * (ox * cp[b, 0] + oh * cp[b, 1]) + cm[b] * (ox * ox + oh * oh)
         M[i, i] = Jb
         px = cp[b, 0] - cm[b] * ox
@@ -342,71 +529,87 @@ def cholesky_solve(A, b, x, n):
 
 
 @njit(cache=True)
-def simulate(
-    q0, v0, t0, dt, nsteps, out_every, integrator, tab_dt, tab_a, g,
-    parent, jpos, cgl, mass, inertia, jl,
-    pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law, mem_p, mem_d, mem_u, with_contact,
-    out_q, out_v, out_a, out_F, out_T, out_n, out_f, out_x, out_t
-):
+def accelerations(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact, implicit_dt):
+    """Solve the accelerations at (t, q, v) into ws.acc; joint damping implicit over a step
+    of implicit_dt when implicit_dt > 0 ((M + dt D) a = Q - D v), explicit otherwise.
+    Returns False when the mass matrix is not positive definite."""
+    assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact)
+    n = q.size
+    M = ws.M
+    if implicit_dt > 0.0:
+        for i in range(n):
+            M[i, i] += implicit_dt * ws.D[i]
+            ws.rhs[i] = ws.Q[i] - ws.D[i] * v[i]
+    else:
+        for i in range(n):
+            ws.rhs[i] = ws.Q[i] - ws.D[i] * v[i]
+    return cholesky_solve(M, ws.rhs, ws.acc, n)
+
+
+@njit(cache=True)
+def euler_step(q, v, a, dt):
+    """Semi-implicit (symplectic) Euler: v += dt a; q += dt v (a solved with the joint
+    damping implicit, see :func:`accelerations`)."""
+    for i in range(q.size):
+        v[i] += dt * a[i]
+        q[i] += dt * v[i]
+
+
+@njit(cache=True)
+def rk4_step(t, dt, q, v, tab_dt, tab_a, g, tree, joints, contacts, mem, ws, with_contact):
+    """Classical RK4 from (q, v) whose stage-1 acceleration is in ws.acc (joint damping
+    explicit). The contact memory is not committed in the stages (it was at the step
+    start). Returns False when a stage's mass matrix is not positive definite."""
+    n = q.size
+    kq = ws.kq
+    kv = ws.kv
+    qs = ws.qs
+    vs = ws.vs
+    for i in range(n):
+        kq[0, i] = v[i]
+        kv[0, i] = ws.acc[i]
+    for s in range(1, 4):
+        h = 0.5 * dt if s < 3 else dt
+        ts = t + h
+        for i in range(n):
+            qs[i] = q[i] + h * kq[s - 1, i]
+            vs[i] = v[i] + h * kv[s - 1, i]
+        if not accelerations(ts, qs, vs, pulse_accel(ts, tab_dt, tab_a), g, tree, joints, contacts,
+                             mem, False, ws, with_contact, 0.0):
+            return False
+        for i in range(n):
+            kq[s, i] = vs[i]
+            kv[s, i] = ws.acc[i]
+    for i in range(n):
+        q[i] += dt / 6.0 * (kq[0, i] + 2.0 * kq[1, i] + 2.0 * kq[2, i] + kq[3, i])
+        v[i] += dt / 6.0 * (kv[0, i] + 2.0 * kv[1, i] + 2.0 * kv[2, i] + kv[3, i])
+    return True
+
+
+@njit(cache=True)
+def simulate(q0, v0, t0, dt, nsteps, out_every, integrator, tab_dt, tab_a, g,
+             tree, joints, contacts, mem, ws, with_contact, out):
     """Integrate from (q0, v0) for nsteps steps of dt; record every out_every steps.
 
-    integrator 0: semi-implicit Euler with implicit joint damping (one force evaluation
-    per step): (M + dt D) a = Q - D v;  v += dt a;  q += dt v.
-    integrator 1: classical RK4 with the joint damping explicit; the contact hysteresis
-    memory is committed at each step start only (the other stages evaluate from it).
+    integrator 0: :func:`euler_step` (one force evaluation per step, joint damping
+    implicit); integrator 1: :func:`rk4_step`. The contact memory is committed once per
+    accepted step, at its start.
 
     Returns (error code, step of the error). The recorded acceleration of a sample is the
     one the integrator used for the step starting there.
     """
-    nb = parent.size
+    nb = tree.parent.size
     n = nb + 2
-    npairs = pr_body.size
+    npairs = contacts.body.size
     q = q0.copy()
     v = v0.copy()
-    ws_o = np.zeros((nb, 2))
-    ws_th = np.zeros(nb)
-    ws_om = np.zeros(nb)
-    ws_vo = np.zeros((nb, 2))
-    ws_beta = np.zeros((nb, 2))
-    ws_c = np.zeros((nb, 2))
-    ws_vc = np.zeros((nb, 2))
-    ws_betac = np.zeros((nb, 2))
-    F = np.zeros((nb, 2))
-    T = np.zeros(nb)
-    fs = np.zeros((nb, 2))
-    ms = np.zeros(nb)
-    cm = np.zeros(nb)
-    cp = np.zeros((nb, 2))
-    ck = np.zeros(nb)
-    M = np.zeros((n, n))
-    Q = np.zeros(n)
-    D = np.zeros(n)
-    a = np.zeros(n)
-    rhs = np.zeros(n)
-    cn = np.zeros(npairs)
-    cf = np.zeros(npairs)
-    cx = np.zeros((npairs, 2))
-    # RK4 stage storage
-    kq = np.zeros((4, n))
-    kv = np.zeros((4, n))
-    qs = np.zeros(n)
-    vs = np.zeros(n)
+    a = ws.acc
     rec = 0
     for step in range(nsteps + 1):
         t = t0 + step * dt
         a_sled = pulse_accel(t, tab_dt, tab_a)
-        assemble(t, q, v, a_sled, g, parent, jpos, cgl, mass, inertia, jl,
-                 pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law, mem_p, mem_d, mem_u, True,
-                 ws_o, ws_th, ws_om, ws_vo, ws_beta, ws_c, ws_vc, ws_betac, F, T, fs, ms, cm, cp, ck,
-                 M, Q, D, cn, cf, cx, with_contact)
-        if integrator == 0:
-            for i in range(n):
-                M[i, i] += dt * D[i]
-                rhs[i] = Q[i] - D[i] * v[i]
-        else:
-            for i in range(n):
-                rhs[i] = Q[i] - D[i] * v[i]
-        if not cholesky_solve(M, rhs, a, n):
+        if not accelerations(t, q, v, a_sled, g, tree, joints, contacts, mem, True, ws, with_contact,
+                             dt if integrator == 0 else 0.0):
             return ERR_NONFINITE, step
         for i in range(n):
             if not np.isfinite(a[i]) or not np.isfinite(q[i]) or not np.isfinite(v[i]):
@@ -414,113 +617,54 @@ def simulate(
         if np.abs(q[0]) > 10.0 or np.abs(q[1]) > 10.0 or np.abs(v[2]) > 1e3:
             return ERR_RUNAWAY, step
         if step % out_every == 0:
-            out_t[rec] = t
+            out.t[rec] = t
             for i in range(n):
-                out_q[rec, i] = q[i]
-                out_v[rec, i] = v[i]
-                out_a[rec, i] = a[i]
+                out.q[rec, i] = q[i]
+                out.v[rec, i] = v[i]
+                out.a[rec, i] = a[i]
             for b in range(nb):
-                out_F[rec, b, 0] = F[b, 0]
-                out_F[rec, b, 1] = F[b, 1]
-                out_T[rec, b] = T[b]
+                out.F[rec, b, 0] = ws.F[b, 0]
+                out.F[rec, b, 1] = ws.F[b, 1]
+                out.T[rec, b] = ws.T[b]
             for k in range(npairs):
-                out_n[rec, k] = cn[k]
-                out_f[rec, k] = cf[k]
-                out_x[rec, k, 0] = cx[k, 0]
-                out_x[rec, k, 1] = cx[k, 1]
+                out.cn[rec, k] = ws.cn[k]
+                out.cf[rec, k] = ws.cf[k]
+                out.cx[rec, k, 0] = ws.cx[k, 0]
+                out.cx[rec, k, 1] = ws.cx[k, 1]
             rec += 1
         if step == nsteps:
             break
         if integrator == 0:
-            for i in range(n):
-                v[i] += dt * a[i]
-                q[i] += dt * v[i]
-        else:
-            for i in range(n):
-                kq[0, i] = v[i]
-                kv[0, i] = a[i]
-            for s in range(1, 4):
-                h = 0.5 * dt if s < 3 else dt
-                ts = t + h
-                for i in range(n):
-                    qs[i] = q[i] + h * kq[s - 1, i]
-                    vs[i] = v[i] + h * kv[s - 1, i]
-                assemble(ts, qs, vs, pulse_accel(ts, tab_dt, tab_a), g, parent, jpos, cgl, mass, inertia, jl,
-                         pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law, mem_p, mem_d, mem_u, False,
-                         ws_o, ws_th, ws_om, ws_vo, ws_beta, ws_c, ws_vc, ws_betac, F, T, fs, ms, cm, cp, ck,
-                         M, Q, D, cn, cf, cx, with_contact)
-                for i in range(n):
-                    rhs[i] = Q[i] - D[i] * vs[i]
-                if not cholesky_solve(M, rhs, a, n):
-                    return ERR_NONFINITE, step
-                for i in range(n):
-                    kq[s, i] = vs[i]
-                    kv[s, i] = a[i]
-            for i in range(n):
-                q[i] += dt / 6.0 * (kq[0, i] + 2.0 * kq[1, i] + 2.0 * kq[2, i] + kq[3, i])
-                v[i] += dt / 6.0 * (kv[0, i] + 2.0 * kv[1, i] + 2.0 * kv[2, i] + kv[3, i])
+            euler_step(q, v, a, dt)
+        elif not rk4_step(t, dt, q, v, tab_dt, tab_a, g, tree, joints, contacts, mem, ws, with_contact):
+            return ERR_NONFINITE, step
     return ERR_OK, nsteps
 
 
 @njit(cache=True)
-def body_accelerations(q, v, a, parent, jpos, cgl, o, th, om, al, ao):
-    """Body origins o, angles th, angular velocities om and accelerations al, and origin
-    accelerations ao (world, relative to the sled frame) for one state."""
-    nb = parent.size
-    o[0, 0] = q[0]
-    o[0, 1] = q[1]
-    th[0] = q[2]
-    om[0] = v[2]
-    al[0] = a[2]
-    ao[0, 0] = a[0]
-    ao[0, 1] = a[1]
-    for b in range(1, nb):
-        p = parent[b]
-        cpp = np.cos(th[p])
-        spp = np.sin(th[p])
-        rx = cpp * jpos[b, 0] - spp * jpos[b, 1]
-        rh = spp * jpos[b, 0] + cpp * jpos[b, 1]
-        o[b, 0] = o[p, 0] + rx
-        o[b, 1] = o[p, 1] + rh
-        th[b] = th[p] + q[b + 2]
-        om[b] = om[p] + v[b + 2]
-        al[b] = al[p] + a[b + 2]
-        ao[b, 0] = ao[p, 0] - al[p] * rh - om[p] * om[p] * rx
-        ao[b, 1] = ao[p, 1] + al[p] * rx - om[p] * om[p] * rh
-
-
-@njit(cache=True)
-def postprocess(
-    out_q, out_v, out_a, out_F, out_T, parent, jpos, cgl, mass, inertia,
-    pt_body, pt_local, react_body, pos, acc, ang, react
-):
+def postprocess(out, tree, ws, pt_body, pt_local, react_body, pos, acc, ang, react):
     """For every recorded sample: point positions/accelerations (world, sled frame), body
     angles, and the joint loads (force of parent on child at the hinge, and moment about
     the hinge) at the hinges of the bodies in react_body."""
-    ns = out_q.shape[0]
+    parent = tree.parent
+    mass = tree.mass
+    inertia = tree.inertia
+    ns = out.q.shape[0]
     nb = parent.size
     npt = pt_body.size
     nr = react_body.size
-    o = np.zeros((nb, 2))
-    th = np.zeros(nb)
-    om = np.zeros(nb)
-    al = np.zeros(nb)
-    ao = np.zeros((nb, 2))
-    ac = np.zeros((nb, 2))
-    cc = np.zeros((nb, 2))
+    o = ws.o
+    th = ws.th
+    om = ws.om
+    al = ws.al
+    ao = ws.ao
+    ac = ws.ac
+    cc = ws.c
     ins = np.zeros(nb, dtype=np.bool_)
     for s in range(ns):
-        body_accelerations(out_q[s], out_v[s], out_a[s], parent, jpos, cgl, o, th, om, al, ao)
+        kinematics(out.q[s], out.v[s], out.a[s], tree, ws, True)
         for b in range(nb):
             ang[s, b] = th[b]
-            cb = np.cos(th[b])
-            sb = np.sin(th[b])
-            rx = cb * cgl[b, 0] - sb * cgl[b, 1]
-            rh = sb * cgl[b, 0] + cb * cgl[b, 1]
-            cc[b, 0] = o[b, 0] + rx
-            cc[b, 1] = o[b, 1] + rh
-            ac[b, 0] = ao[b, 0] - al[b] * rh - om[b] * om[b] * rx
-            ac[b, 1] = ao[b, 1] + al[b] * rx - om[b] * om[b] * rh
         for k in range(npt):
             b = pt_body[k]
             cb = np.cos(th[b])
@@ -541,50 +685,38 @@ def postprocess(
                 ins[i] = False
             ins[j] = True
             for i in range(j + 1, nb):
-                if ins[parent[i]]:
+                if parent[i] >= 0 and ins[parent[i]]:
                     ins[i] = True
             for i in range(j, nb):
                 if not ins[i]:
                     continue
-                gx = mass[i] * ac[i, 0] - out_F[s, i, 0]
-                gh = mass[i] * ac[i, 1] - out_F[s, i, 1]
+                gx = mass[i] * ac[i, 0] - out.F[s, i, 0]
+                gh = mass[i] * ac[i, 1] - out.F[s, i, 1]
                 fx += gx
                 fh += gh
-                mm += (cc[i, 0] - o[j, 0]) * gh - (cc[i, 1] - o[j, 1]) * gx + inertia[i] * al[i] - out_T[s, i]
+                mm += (cc[i, 0] - o[j, 0]) * gh - (cc[i, 1] - o[j, 1]) * gx + inertia[i] * al[i] - out.T[s, i]
             react[s, r, 0] = fx
             react[s, r, 1] = fh
             react[s, r, 2] = mm
 
 
 @njit(cache=True)
-def mechanical_energy(q, v, g, parent, jpos, cgl, mass, inertia, jl):
+def mechanical_energy(q, v, g, tree, joints, ws):
     """Kinetic + gravitational + joint-spring (+ tone) energy [J] (for invariant tests)."""
-    nb = parent.size
-    o = np.zeros((nb, 2))
-    th = np.zeros(nb)
-    om = np.zeros(nb)
-    vo = np.zeros((nb, 2))
-    beta = np.zeros((nb, 2))
-    c = np.zeros((nb, 2))
-    vc = np.zeros((nb, 2))
-    betac = np.zeros((nb, 2))
-    forward_kinematics(q, v, parent, jpos, cgl, o, th, om, vo, beta, c, vc, betac)
+    kinematics(q, v, q, tree, ws, False)
+    mass = tree.mass
+    inertia = tree.inertia
+    jl = joints.p
+    nb = tree.parent.size
+    vc = ws.vc
+    om = ws.om
+    c = ws.c
     e = 0.0
     for b in range(nb):
         e += 0.5 * mass[b] * (vc[b, 0] ** 2 + vc[b, 1] ** 2) + 0.5 * inertia[b] * om[b] ** 2
         e += mass[b] * g * c[b, 1]
         if b > 0:
             x = q[b + 2] - jl[b, JL_QREF]
-            k = jl[b, JL_K]
-            lo = jl[b, JL_LO]
-            hi = jl[b, JL_HI]
-            if x > hi:
-                y = x - hi
-                e += 0.5 * k * hi * hi + k * hi * y + 0.5 * jl[b, JL_KEND] * y * y + jl[b, JL_KHARD] * y ** 3 / 3.0
-            elif x < lo:
-                y = x - lo
-                e += 0.5 * k * lo * lo + k * lo * y + 0.5 * jl[b, JL_KEND] * y * y - jl[b, JL_KHARD] * y ** 3 / 3.0
-            else:
-                e += 0.5 * k * x * x
+            e += joint_energy(joints.code[b], x, jl[b])
             e -= jl[b, JL_TONE] * x
     return e

@@ -22,6 +22,7 @@ from typing import Any
 
 from bmh.env import pulse as pulse_mod
 from bmh.errors import ModelDefinitionError
+from bmh.laws import CONTACT_LAWS, DEFAULT_CONTACT_LAW, DEFAULT_JOINT_LAW, JOINT_LAWS
 from bmh.model.spec import (
     BodySpec,
     ContactLawSpec,
@@ -50,30 +51,9 @@ BODY_SCHEMA = {
     "cg": ("length", "vec2", "any"),
     "inertia": ("inertia", "scalar", ">0"),
 }
-JOINT_LAW_SCHEMA = {
-    "stiffness": ("rot_stiffness", "scalar", ">0"),
-    "rom": ("angle", "vec2", "range"),
-    "end_stiffness": ("rot_stiffness", "scalar", ">0"),
-    "end_hardening": ("rot_stiffness2", "scalar", ">=0"),
-    "damping_a": ("rot_damping", "scalar", ">=0"),
-    "damping_b": ("rot_damping", "scalar", ">=0"),
-    "damping_c": ("rot_damping", "scalar", ">=0"),
-    "damping_t1": ("time", "scalar", ">=0"),
-    "damping_t2": ("time", "scalar", ">=0"),
-    "damping_t3": ("time", "scalar", ">=0"),
-    "damping_t4": ("time", "scalar", ">=0"),
-}
-LAW_SCHEMA = {
-    "loading_linear": ("pressure_per_length", "scalar", ">0"),
-    "loading_quadratic": ("pressure_per_length2", "scalar", ">=0"),
-    "unloading_ratio": ("1", "scalar", "ratio"),
-    "unloading_offset": ("length", "scalar", ">=0"),
-    "hysteresis_slope": ("pressure_per_length", "scalar", ">0"),
-    "damping": ("pressure_damping", "scalar", ">=0"),
-    "friction": ("1", "scalar", ">=0"),
-    "friction_velocity": ("velocity", "scalar", ">0"),
-    "friction_stick_length": ("length", "scalar", ">0"),
-}
+# the parameters of a law come from its registry entry (bmh.laws): a law is added there
+JOINT_LAW_SCHEMA = JOINT_LAWS[DEFAULT_JOINT_LAW].schema
+LAW_SCHEMA = CONTACT_LAWS[DEFAULT_CONTACT_LAW].schema
 
 
 # --------------------------------------------------------------------------- helpers
@@ -192,6 +172,15 @@ def _quantity(
         bounds = (lo, hi)
     params.append(Parameter(p, value, unit, source, bounds, q.get("bounds_source", "")))
     return si
+
+
+def _law_name(d: Mapping[str, Any], path: str, registry: Mapping[str, Any], default: str) -> str:
+    """The ``law = "..."`` entry of a table (default when absent), checked against the
+    law registry of bmh.laws."""
+    name = d.get("law", default)
+    if not isinstance(name, str) or name not in registry:
+        raise _err(f"{path}.law", f"{name!r}, expected one of the laws {sorted(registry)}")
+    return name
 
 
 def _xz_to_xh(v: tuple[float, float]) -> tuple[float, float]:
@@ -341,8 +330,10 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
         neck = j.get("neck", False)
         if not isinstance(neck, bool):
             raise _err(f"{p}.neck", f"{neck!r}, expected true or false")
-        allowed = {"parent", "child", "centre", "neck"} | set(JOINT_LAW_SCHEMA)
-        required = {"parent", "child", "centre"} | (set() if neck else set(JOINT_LAW_SCHEMA))
+        lawname = _law_name(j, p, JOINT_LAWS, DEFAULT_JOINT_LAW)
+        schema = JOINT_LAWS[lawname].schema
+        allowed = {"parent", "child", "centre", "neck", "law"} | set(schema)
+        required = {"parent", "child", "centre"} | (set() if neck else set(schema))
         _check_keys(j, p, allowed, required)
         parent, child = _str(j, "parent", p), _str(j, "child", p)
         for role, bn in (("parent", parent), ("child", child)):
@@ -357,7 +348,7 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
             )
         centre = _xz_to_xh(_quantity(j, "centre", p, ("length", "vec2", "any"), params))
         law: dict[str, Any] = {}
-        for key, sch in JOINT_LAW_SCHEMA.items():
+        for key, sch in schema.items():
             if key in j:
                 law[key] = _quantity(j, key, p, sch, params)
             elif neck and key in neck_defaults:
@@ -373,7 +364,7 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
         joints_by_child[child] = JointSpec(
             jname, parent, child, centre, law["stiffness"], law["rom"],
             law["end_stiffness"], law["end_hardening"],
-            (law["damping_a"], law["damping_b"], law["damping_c"]), times, neck,
+            (law["damping_a"], law["damping_b"], law["damping_c"]), times, neck, lawname,
         )
 
     # topology: every non-root body has exactly one parent joint, the tree is connected
@@ -419,9 +410,11 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
         p = f"contact_laws.{lname}"
         if not isinstance(law, Mapping):
             raise _err(p, f"{law!r}, expected a table")
-        _check_keys(law, p, set(LAW_SCHEMA), set(LAW_SCHEMA))
-        vals = {k: _quantity(law, k, p, s, params) for k, s in LAW_SCHEMA.items()}
-        laws.append(ContactLawSpec(lname, **vals))
+        kind = _law_name(law, p, CONTACT_LAWS, DEFAULT_CONTACT_LAW)
+        schema = CONTACT_LAWS[kind].schema
+        _check_keys(law, p, set(schema) | {"law"}, set(schema))
+        vals = {k: _quantity(law, k, p, s, params) for k, s in schema.items()}
+        laws.append(ContactLawSpec(lname, **vals, law=kind))
     law_names = {law.name for law in laws}
     surfaces = []
     for sname, s in raw["contact_surfaces"].items():

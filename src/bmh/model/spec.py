@@ -50,6 +50,7 @@ class JointSpec:
     damping: tuple[float, float, float]  # A, B, C [N m s/rad]
     damping_times: tuple[float, float, float, float]  # t1..t4 [s]
     neck: bool
+    law: str = "bmh_joint"  # name in bmh.laws.JOINT_LAWS
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,6 +82,7 @@ class ContactLawSpec:
     friction: float  # [1]
     friction_velocity: float  # [m/s]
     friction_stick_length: float  # [m]
+    law: str = "bmh_hysteresis"  # name in bmh.laws.CONTACT_LAWS
 
 
 @dataclass(frozen=True, slots=True)
