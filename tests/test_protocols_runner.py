@@ -1,0 +1,220 @@
+"""Protocol runs end to end (CLI and Python), score.json content, bad input, and the report
+rendered by a real headless Chromium."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import tempfile
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from bmh.cli.main import main
+from bmh.errors import InputError
+from bmh.protocols import euroncap_whiplash as ew
+from bmh.protocols import list_protocols, run_protocol
+from bmh.protocols.pulses import load_pulse
+from bmh.protocols.runner import _geometry
+from bmh.signal import cfc_filter
+
+
+@pytest.fixture(scope="module")
+def euroncap_run(tmp_path_factory):
+    """`bmh protocol euroncap-whiplash --env jari --out DIR` (rigid seat, no head restraint)."""
+    out = tmp_path_factory.mktemp("proto") / "enc"
+    assert main(["protocol", "euroncap-whiplash", "--env", "jari", "--out", str(out)]) == 0
+    return out
+
+
+def test_protocol_list(capsys):
+    assert main(["protocol", "list"]) == 0
+    out = capsys.readouterr().out
+    for p in list_protocols():
+        assert p.name in out
+    assert {"euroncap-whiplash", "iihs-iiwpg", "fmvss202a"} <= {p.name for p in list_protocols()}
+
+
+def test_run_writes_score_report_and_one_run_dir_per_pulse(euroncap_run):
+    out = euroncap_run
+    assert sorted(p.name for p in out.iterdir()) == ["high", "mid", "report.html", "score.json"]
+    for key in ("mid", "high"):
+        for f in ("summary.json", "responses.csv", "responses.nc", "parameters.csv", "motion.png"):
+            assert (out / key / f).is_file()
+    s = json.loads((out / "score.json").read_text())
+    assert s["protocol"] == "euroncap-whiplash"
+    assert "not a BioRID II" in s["occupant"]["note"]
+    for key in ("mid", "high"):
+        p = s["pulses"][key]
+        assert {"points", "max_points", "capped", "capped_by", "criteria"} <= set(p)
+        for name in p["criteria"]:
+            c = p["criteria"][name]
+            assert {"value", "unit", "colour", "score_pct", "capped", "hpl", "lpl",
+                    "capping_limit", "source", "definition"} <= set(c)
+        # each pulse used its own built-in pulse
+        want = load_pulse(p["pulse"]["name"]).delta_v_m_s * 3.6
+        assert p["pulse"]["sled"]["delta_v_kmh"] == pytest.approx(want, abs=0.05)
+    assert s["pulses"]["high"]["pulse"]["sled"]["delta_v_kmh"] == pytest.approx(24.0, abs=0.05)
+    assert "total" in s and "geometry" in s
+
+
+def test_no_head_restraint_runs_and_says_so(euroncap_run):
+    s = json.loads((euroncap_run / "score.json").read_text())
+    for key in ("mid", "high"):
+        p = s["pulses"][key]
+        assert p["no_head_restraint_contact"] is True
+        assert p["head_restraint_contact"]["message"] == "no head-restraint contact"
+        thrc = p["criteria"]["t_hrc_start"]
+        assert thrc["value"] is None and thrc["value_si"] is None  # null, not zero
+        assert "no head-restraint contact" in thrc["note"]
+    geo = s["geometry"]
+    assert geo["assessed"] is False and geo["points"] is None  # not assessed, not zero
+    assert "static front-seat geometry (2 x 0.5 points)" in s["total"]["not_assessed"]
+    html = (euroncap_run / "report.html").read_text()
+    assert "No head-restraint contact" in html
+
+
+def test_scores_follow_from_the_values_in_score_json(euroncap_run):
+    """Rescore the reported SI values with score_pulse and recompute one criterion from the
+    run's own responses: score.json is consistent with both."""
+    s = json.loads((euroncap_run / "score.json").read_text())
+    for key in ("mid", "high"):
+        p = s["pulses"][key]
+        vals = {k: (c["value_si"] if c["value_si"] is not None else
+                    (math.inf if k == "t_hrc_start" else None)) for k, c in p["criteria"].items()}
+        again = ew.score_pulse(key, vals)
+        assert again.points == p["points"] and again.capped == p["capped"]
+        ds = xr.open_dataset(euroncap_run / key / "responses.nc", engine="h5netcdf")
+        t = ds["time_s"].values
+        fz = cfc_filter(ds["upper_neck_fz_n"].values, 1 / (t[1] - t[0]), 1000)
+        assert p["criteria"]["upper_neck_fz"]["value_si"] == pytest.approx(max(fz.max(), 0.0))
+        ds.close()
+    # the rigid JARI seat without head restraint at 16/24 km/h: the neck loads reach capping
+    assert s["pulses"]["mid"]["capped"] and s["pulses"]["mid"]["points"] == 0.0
+
+
+def test_geometry_from_the_seat_summary():
+    g = _geometry({"seat": {"backset_mm": 30.0, "height_mm": 830.0}})
+    assert g["assessed"] and g["points"] == 1.0 and g["max_points"] == 1.0
+    g = _geometry({"seat": {"backset_mm": 100.0, "height_mm": 830.0}})
+    assert g["points"] == 0.0  # backset over the 45 mm and 70 mm pass/fail limits
+    assert not _geometry({})["assessed"]
+
+
+def test_unknown_protocol_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "x"
+    assert main(["protocol", "euroncap-low", "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "euroncap-low" in err[0] and "euroncap-whiplash" in err[0]
+    assert not out.exists()
+    with pytest.raises(InputError, match="unknown"):
+        run_protocol("nope", out_dir=out)
+    assert not out.exists()
+
+
+def test_a_pulse_failing_its_corridor_leaves_the_old_results(tmp_path):
+    out = tmp_path / "res"
+    out.mkdir()
+    (out / "keep.txt").write_text("old")
+    b = load_pulse("euroncap-mid")
+    bad = tmp_path / "sled.csv"
+    np.savetxt(bad, np.column_stack([b.time_s, 0.8 * b.accel_m_s2]), delimiter=",",
+               header="time_s,accel_x_m_s2", comments="")
+    with pytest.raises(InputError, match="delta_v"):
+        run_protocol("euroncap-whiplash", out_dir=out, pulses={"mid": bad})
+    assert [p.name for p in out.iterdir()] == ["keep.txt"]
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+    with pytest.raises(InputError, match="pulse 'low'"):
+        run_protocol("euroncap-whiplash", out_dir=out, pulses={"low": bad})
+
+
+def test_iiwpg_and_fmvss_report_values_and_mark_unverified(tmp_path):
+    r = run_protocol("iihs-iiwpg", out_dir=tmp_path / "iihs", report=False)
+    c = r.score["pulses"]["iiwpg"]["criteria"]
+    for k in ("t1_accel_x", "t_hrc_start", "upper_neck_fx_pos", "upper_neck_fz"):
+        assert "UNVERIFIED" in c[k]["threshold_status"] and c[k]["verdict"] is None
+    assert c["t1_accel_x"]["unit"] == "g" and c["t1_accel_x"]["value"] > 0
+    assert c["t_hrc_start"]["value"] is None
+    r = run_protocol("fmvss202a", out_dir=tmp_path / "fm", report=False)
+    c = r.score["pulses"]["dynamic"]["criteria"]
+    assert c["head_torso_rotation"]["limit"] == 12.0 and c["HIC15"]["limit"] == 500.0
+    rot = c["head_torso_rotation"]["value"]
+    assert c["head_torso_rotation"]["verdict"] == ("within the limit" if rot <= 12 else "exceeds the limit")
+    assert c["HIC15"]["value"] >= 0
+
+
+# ---------------------------------------------------------------------------------------
+# the report in a real browser
+# ---------------------------------------------------------------------------------------
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                  "--disable-component-update", "--disable-sync", "--no-first-run"]
+
+
+def _chromium() -> str | None:
+    for name in ("chromium", "chromium-browser"):
+        p = shutil.which(name)
+        if p:
+            return p
+    return "/usr/bin/chromium" if os.path.exists("/usr/bin/chromium") else None
+
+
+class _Table(HTMLParser):
+    """Rows of the table with id="score-table": [(data-part, [cell texts])]."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.rows: list[tuple[str, list[str]]] = []
+        self._in = False
+        self._cell: list[str] | None = None
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "table" and a.get("id") == "score-table":
+            self._in = True
+        elif self._in and tag == "tr":
+            self.rows.append((a.get("data-part", ""), []))
+        elif self._in and tag in ("td", "th"):
+            self._cell = []
+
+    def handle_endtag(self, tag):
+        if tag == "table" and self._in:
+            self._in = False
+        elif self._in and tag in ("td", "th") and self._cell is not None:
+            self.rows[-1][1].append("".join(self._cell).strip())
+            self._cell = None
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell.append(data)
+
+
+def test_report_renders_in_headless_chromium(euroncap_run):
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("chromium not installed (.ci/run installs it)")
+    report = (euroncap_run / "report.html").resolve()
+    with tempfile.TemporaryDirectory(prefix="bmh-chromium-") as profile:
+        proc = subprocess.run([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--dump-dom",
+                               report.as_uri()], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    dom = proc.stdout
+    assert "not a BioRID II" in dom
+    parser = _Table()
+    parser.feed(dom)
+    rows = {part: cells for part, cells in parser.rows if part}
+    s = json.loads((euroncap_run / "score.json").read_text())
+    assert set(rows) == {"mid", "high", "geometry", "total"}
+    for key in ("mid", "high"):
+        assert float(rows[key][1]) == pytest.approx(s["pulses"][key]["points"], abs=5e-5)
+        assert float(rows[key][2]) == s["pulses"][key]["max_points"]
+    assert rows["geometry"][1] == "not assessed"
+    assert float(rows["total"][1]) == pytest.approx(s["total"]["points"], abs=5e-5)
+    # the time-history and stick-figure images are inline and decoded by the browser
+    assert dom.count('src="data:image/png;base64,') == 4
+    assert Path(report).read_text().count("<img") == 4
