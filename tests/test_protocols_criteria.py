@@ -102,7 +102,7 @@ def test_signed_peaks_named_as_the_protocol_names_them():
                   lower_neck_my_nm=20 * g - 5 * h, t1_accel_x_m_s2=8 * G0 * g,
                   head_rel_t1_rot_deg=20 * g)
     m, _ = M.euroncap_measures(ds, {})
-    rel = dict(rel=0.01)
+    rel = {"rel": 0.01}
     assert m["upper_neck_fx_pos"].value == pytest.approx(150, **rel)
     assert m["upper_neck_fx_neg"].value == pytest.approx(60, **rel)
     assert m["upper_neck_fz"].value == pytest.approx(500, **rel)  # tension only

@@ -201,7 +201,8 @@ def test_report_renders_in_headless_chromium(euroncap_run):
     report = (euroncap_run / "report.html").resolve()
     with tempfile.TemporaryDirectory(prefix="bmh-chromium-") as profile:
         proc = subprocess.run([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--dump-dom",
-                               report.as_uri()], capture_output=True, text=True, timeout=120)
+                               report.as_uri()], capture_output=True, text=True, timeout=120,
+                              check=False)
     assert proc.returncode == 0, proc.stderr[-2000:]
     dom = proc.stdout
     assert "not a BioRID II" in dom
