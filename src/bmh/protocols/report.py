@@ -91,6 +91,16 @@ def _nkm_t(ds: Any) -> np.ndarray:
     return np.abs(fx) / 845.0 + np.abs(my) / np.where(my > 0, 88.1, 47.5)
 
 
+def _fast_ticks(ax: Any, t_ms: np.ndarray) -> None:
+    """Few, fixed ticks: tick layout is most of matplotlib's drawing time."""
+    from matplotlib.ticker import FixedLocator, MaxNLocator
+
+    step = 50.0 if t_ms[-1] > 150 else 25.0
+    ax.xaxis.set_major_locator(FixedLocator(np.arange(0.0, t_ms[-1] + 1e-9, step)))
+    ax.yaxis.set_major_locator(MaxNLocator(4))
+    ax.tick_params(labelsize=8)
+
+
 def _bands(ax: Any, lim: ew.Limit | None, scale: float = 1.0) -> None:
     """Shade the colour bands (HPL..LPL thirds) and draw the capping limit."""
     if lim is None:
@@ -133,7 +143,7 @@ def _figure_euroncap(ds: Any, key: str, win: Mapping[str, Any]) -> str:
         if win.get("start_s") is not None:
             ax.axvline(win["start_s"] * 1e3, color="#4363d8", ls="-.", lw=1.0, label="T-HRC(start)")
         ax.set_title(label, fontsize=9)
-        ax.tick_params(labelsize=8)
+        _fast_ticks(ax, t_ms)
         ax.grid(alpha=0.3)
     for ax in axes[1]:
         ax.set_xlabel("time [ms]", fontsize=8)
@@ -174,7 +184,7 @@ def _figure_values(ds: Any, proto: str, win: Mapping[str, Any]) -> str:
             ax.axvline(win["start_s"] * 1e3, color="#4363d8", ls="-.", lw=1.0)
         ax.set_title(label, fontsize=9)
         ax.set_xlabel("time [ms]", fontsize=8)
-        ax.tick_params(labelsize=8)
+        _fast_ticks(ax, t_ms)
         ax.grid(alpha=0.3)
     fig.suptitle(note, fontsize=9)
     fig.subplots_adjust(left=0.06, right=0.99, top=0.86, bottom=0.15, wspace=0.22)
