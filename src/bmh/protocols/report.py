@@ -247,8 +247,8 @@ def _criteria_table(key: str, p: Mapping[str, Any]) -> list[str]:
         colour_text = c["colour"] if c["value"] is not None or c["colour"] else None
         out.append(f'<tr data-criterion="{_esc(k)}"><td>{_esc(k)}</td>'
                    f'<td class="num">{_fmt(c["value"], 4)}</td><td>{_esc(c["unit"])}</td>'
-                   f'<td class="num">{_fmt(c["hpl"])}</td><td class="num">{edges}</td>'
-                   f'<td class="num">{_fmt(c["lpl"])}</td><td class="num">{_fmt(c["capping_limit"])}</td>'
+                   f'<td class="num">{_fmt(c["hpl"], 6)}</td><td class="num">{edges}</td>'
+                   f'<td class="num">{_fmt(c["lpl"], 6)}</td><td class="num">{_fmt(c["capping_limit"], 6)}</td>'
                    f'{_band_td(c["colour"], colour_text)}<td class="num">{_fmt(c["score_pct"])}</td>'
                    f'<td>{_fmt(c["capped"])}</td><td>{notes}</td></tr>')
     out.append("</table>")
