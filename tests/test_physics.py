@@ -21,15 +21,19 @@ def _conservative_case(jari_specs, *, gravity=G0):
     return cm
 
 
+def _jm(cm):
+    return np.zeros(cm.parent.size)
+
+
 def _energy(cm, raw):
     ws = cm.workspace()
-    return np.array([dyn.mechanical_energy(q, v, cm.g, cm.tree, cm.joints, ws) for q, v in zip(raw.q, raw.v)])
+    return np.array([dyn.mechanical_energy(q, v, cm.g, cm.tree, cm.joints, ws, _jm(cm)) for q, v in zip(raw.q, raw.v)])
 
 
 def _kinetic(cm, raw):
     ws = cm.workspace()
-    return np.array([dyn.mechanical_energy(q, v, 0.0, cm.tree, cm.joints, ws)
-                     - dyn.mechanical_energy(q, 0 * v, 0.0, cm.tree, cm.joints, ws) for q, v in zip(raw.q, raw.v)])
+    return np.array([dyn.mechanical_energy(q, v, 0.0, cm.tree, cm.joints, ws, _jm(cm))
+                     - dyn.mechanical_energy(q, 0 * v, 0.0, cm.tree, cm.joints, ws, _jm(cm)) for q, v in zip(raw.q, raw.v)])
 
 
 @pytest.mark.parametrize("gravity", [G0, 0.0])

@@ -577,6 +577,8 @@ _PEAK_CHANNELS: dict[str, tuple[str, str]] = {
 
 #: Optional channel that, when present, gives T-HRC and the end of the NIC window.
 HEAD_RESTRAINT_FORCE_CHANNEL = "head_restraint_force_n"
+#: head-restraint contact: force above this [N] (as bmh.responses.CONTACT_THRESHOLD_N)
+HEAD_RESTRAINT_CONTACT_THRESHOLD_N = 1.0
 
 
 def _channel(ds: Any, name: str) -> NDArray[np.float64]:
@@ -640,8 +642,12 @@ def criteria_summary(ds: Any, *, nic_t_end_s: float | None = None,
                         "status": "not evaluated", "reason": str(exc)}
 
     def thrc_result() -> CriterionResult:
-        if HEAD_RESTRAINT_FORCE_CHANNEL in ds.variables:
-            return t_hrc(t, _channel(ds, HEAD_RESTRAINT_FORCE_CHANNEL))
+        # bmh results always carry the channel (zeros without a head restraint); the
+        # dataset attribute has_head_restraint says whether there is one
+        has_hr = bool(getattr(ds, "attrs", {}).get("has_head_restraint", 1))
+        if HEAD_RESTRAINT_FORCE_CHANNEL in ds.variables and has_hr:
+            return t_hrc(t, _channel(ds, HEAD_RESTRAINT_FORCE_CHANNEL),
+                         threshold_n=HEAD_RESTRAINT_CONTACT_THRESHOLD_N)
         return t_hrc()
 
     evaluate("T_HRC", "s", lambda: thrc_result().to_dict())
@@ -658,9 +664,16 @@ def criteria_summary(ds: Any, *, nic_t_end_s: float | None = None,
         return {**r.to_dict(), "t_end_basis": basis}
 
     evaluate("NIC", "m^2/s^2", nic_result)
-    evaluate("Nkm", "1", lambda: nkm(
-        t, _channel(ds, "upper_neck_fx_n"), _channel(ds, "upper_neck_my_nm"),
-        cfc_force=c["upper_neck_fx_n"], cfc_moment=c["upper_neck_my_nm"]).to_dict())
+    def nkm_result() -> dict[str, Any]:
+        # Nkm up to T-HRC(end) as NIC (consumer-test definition); the channels are cut
+        # there before filtering, so the filter sees only the evaluated window
+        n = t.size if t_end is None else int(np.searchsorted(t, t_end, side="right"))
+        n = max(n, min(t.size, MIN_SAMPLES))
+        r = nkm(t[:n], _channel(ds, "upper_neck_fx_n")[:n], _channel(ds, "upper_neck_my_nm")[:n],
+                cfc_force=c["upper_neck_fx_n"], cfc_moment=c["upper_neck_my_nm"])
+        return {**r.to_dict(), "t_end_s": float(t[n - 1]), "t_end_basis": basis}
+
+    evaluate("Nkm", "1", nkm_result)
     evaluate("NDC", None, lambda: ndc(
         t, _channel(ds, "oc_rel_t1_x_m"), _channel(ds, "oc_rel_t1_z_m"),
         _channel(ds, "head_rel_t1_rot_deg") * DEG, cfc=c["oc_rel_t1_x_m"]).to_dict())

@@ -127,31 +127,110 @@ JL_K, JL_LO, JL_HI, JL_KEND, JL_KHARD, JL_CA, JL_CB, JL_CC, JL_T1, JL_T2, JL_T3,
 N_JL = 14
 
 JOINT_BMH = 0  # code of the BMH joint law in the compiled core
+JOINT_RECLINER = 1  # code of the recliner law
+# recliner columns of a joint-law row (the damping columns JL_CA.. and JL_QREF are shared)
+RL_K, RL_MY, RL_K2 = JL_K, JL_LO, JL_HI
 
 
 @njit(cache=True)
-def joint_torque(code, e, p):
+def recliner_moment(e, ep, k, my, k2):
+    r"""Resisting moment [N m] of a seat-back recliner: elastic-plastic with linear
+    hardening and permanent set.
+
+    The elastic line through the plastic set ep, ``M = k (e - ep)``, is held between the
+    two bounding lines of slope k2 through the yield points (+-my/k, +-my):
+
+    .. math::
+        M_{hi}(e) = m_y + k_2 (e - m_y/k), \qquad M_{lo}(e) = -m_y + k_2 (e + m_y/k).
+
+    Loading beyond the yield moment follows the post-yield slope k2; unloading is elastic
+    (slope k) from wherever the back got to, so a back that yielded comes to rest rotated
+    by ep (:func:`recliner_set` gives ep after an accepted step). The moment acting on the
+    seat back is ``-M``.
+
+    Parameters
+    ----------
+    e : float
+        Rotation from the unloaded back position [rad] (+ = rearward, SAE).
+    ep : float
+        Permanent set (plastic rotation) of the last accepted step [rad].
+    k : float
+        Elastic rotational stiffness [N m/rad].
+    my : float
+        Yield moment [N m].
+    k2 : float
+        Post-yield stiffness [N m/rad] (0 <= k2 < k).
+
+    References
+    ----------
+    Bilinear kinematic-hardening model (e.g. Simo & Hughes, Computational Inelasticity,
+    1998, §1.3); the parameter set follows what seat-strength tests report (a rotational
+    stiffness, a yield moment and a post-yield slope: Viano 2003, Traffic Inj. Prev.).
+    """
+    m = k * (e - ep)
+    hi = my + k2 * (e - my / k)
+    lo = -my + k2 * (e + my / k)
+    if m > hi:
+        m = hi
+    elif m < lo:
+        m = lo
+    return m
+
+
+@njit(cache=True)
+def recliner_set(e, ep, k, my, k2):
+    """Permanent set [rad] after an accepted step of :func:`recliner_moment` (the elastic
+    line through the current moment: ep' = e - M/k)."""
+    return e - recliner_moment(e, ep, k, my, k2) / k
+
+
+@njit(cache=True)
+def recliner_potential(e, ep, k):
+    """Elastic energy [J] of the recliner, 0.5 k (e - ep)^2 (exact while it does not yield)."""
+    return 0.5 * k * (e - ep) * (e - ep)
+
+
+@njit(cache=True)
+def joint_torque(code, e, p, i, ep):
     """Static torque [N m] of the joint law ``code`` at deflection e [rad] with the
-    parameter row p (columns JL_*): the dispatcher of the joint-law registry."""
+    parameter row p[i] (columns JL_* / RL_*) and the law's memory ep (unused by laws
+    without memory): the dispatcher of the joint-law registry."""
     if code == JOINT_BMH:
-        return joint_static_torque(e, p[JL_K], p[JL_LO], p[JL_HI], p[JL_KEND], p[JL_KHARD])
+        return joint_static_torque(e, p[i, JL_K], p[i, JL_LO], p[i, JL_HI], p[i, JL_KEND], p[i, JL_KHARD])
+    if code == JOINT_RECLINER:
+        return recliner_moment(e, ep, p[i, RL_K], p[i, RL_MY], p[i, RL_K2])
     return 0.0
 
 
 @njit(cache=True)
-def joint_energy(code, e, p):
+def joint_memory(code, e, p, i, ep):
+    """Memory of the joint law after an accepted step (see :func:`joint_torque`)."""
+    if code == JOINT_RECLINER:
+        return recliner_set(e, ep, p[i, RL_K], p[i, RL_MY], p[i, RL_K2])
+    return ep
+
+
+@njit(cache=True)
+def joint_energy(code, e, p, i, ep):
     """Potential [J] of the joint law ``code`` (see :func:`joint_torque`)."""
     if code == JOINT_BMH:
-        return joint_potential(e, p[JL_K], p[JL_LO], p[JL_HI], p[JL_KEND], p[JL_KHARD])
+        return joint_potential(e, p[i, JL_K], p[i, JL_LO], p[i, JL_HI], p[i, JL_KEND], p[i, JL_KHARD])
+    if code == JOINT_RECLINER:
+        return recliner_potential(e, ep, p[i, RL_K])
     return 0.0
 
 
 # --------------------------------------------------------------------------- contacts
+# column layout of a contact-law row (bmh.core.dynamics.Contacts.claw)
+CL_KL, CL_KQ, CL_UR, CL_UO, CL_KH, CL_C, CL_MU, CL_V0, CL_DS = range(9)
+N_CL = 9
+
 
 
 @njit(cache=True)
-def contact_pressure_static(d, p_prev, d_prev, kl, kq, ur, uo, kh):
-    """Rate-independent contact pressure [Pa] with hysteresis memory (Fig. 7 form).
+def contact_pressure_and_slope(d, p_prev, d_prev, kl, kq, ur, uo, kh):
+    """Rate-independent contact pressure [Pa] with hysteresis memory (Fig. 7 form), and
+    its slope dp/dd [Pa/m] at d (the slope of the branch the pressure is on).
 
     Loading curve pL(d) = kl d + kq d^2, unloading curve pU(d) = ur pL(max(d - uo, 0)).
     From the remembered state the pressure moves along the hysteresis slope (at least the
@@ -169,18 +248,22 @@ def contact_pressure_static(d, p_prev, d_prev, kl, kq, ur, uo, kh):
     kq : float
         Quadratic loading coefficient [Pa/m^2].
     ur : float
-        Unloading ratio (0 < ur <= 1) [1].
+        Unloading ratio (0 < ur <= 1) [1]: the unloading curve lies under the loading curve.
     uo : float
         Unloading offset (residual penetration at zero pressure) [m].
     kh : float
         Hysteresis slope [Pa/m].
+
+    Returns
+    -------
+    (p, dp/dd) : pressure [Pa] and slope [Pa/m] (kl for d <= 0).
 
     References
     ----------
     Himmetoglu et al. 2009, §3.3, Fig. 7.
     """
     if d <= 0.0:
-        return 0.0
+        return 0.0, kl
     pl = kl * d + kq * d * d
     du = d - uo
     pu = 0.0
@@ -195,9 +278,79 @@ def contact_pressure_static(d, p_prev, d_prev, kl, kq, ur, uo, kh):
     p = p_prev + slope * (d - dp)
     if p > pl:
         p = pl
+        slope = kl + 2.0 * kq * d
     if p < pu:
         p = pu
-    return p
+        slope = ur * (kl + 2.0 * kq * du)
+    return p, slope
+
+
+@njit(cache=True)
+def contact_pressure_static(d, p_prev, d_prev, kl, kq, ur, uo, kh):
+    """Pressure [Pa] of :func:`contact_pressure_and_slope` (same parameters and units)."""
+    return contact_pressure_and_slope(d, p_prev, d_prev, kl, kq, ur, uo, kh)[0]
+
+
+@njit(cache=True)
+def series_pressure(d, pt_prev, dt_prev, pf_prev, df_prev, law, it, jf):
+    """Two compliant layers in series -- the occupant's soft tissue and the seat's foam --
+    pressed together by a total penetration d [m] of their undeformed surfaces.
+
+    Combination rule: the same pressure acts on both layers and their deflections add,
+    ``p = P_t(x) = P_f(d - x)`` with x the tissue deflection. Each layer keeps its own
+    hysteresis memory. Because both laws are non-decreasing in their deflection,
+    ``g(x) = P_t(x) - P_f(d - x)`` is non-decreasing on [0, d] with g(0) <= 0 <= g(d): the
+    root is bracketed. It is found by Newton's method on g (slopes from
+    :func:`contact_pressure_and_slope`) kept inside the bracket (bisection when a Newton
+    step leaves it), started from the previous step's split of the deflection; the laws
+    are piecewise quadratic, so no closed form covers the hysteresis branches.
+
+    Parameters
+    ----------
+    d : float
+        Total penetration [m].
+    pt_prev, dt_prev : float
+        Tissue memory: pressure [Pa] and deflection [m] of the last accepted step.
+    pf_prev, df_prev : float
+        Foam memory, the same.
+    law : ndarray
+        Law table (columns CL_*, SI); it, jf: rows of the tissue and of the foam law.
+
+    Returns
+    -------
+    (p, x) : common pressure [Pa] and tissue deflection [m] (foam deflection d - x).
+    """
+    if d <= 0.0:
+        return 0.0, d
+    # start: previous split, else the split of the initial slopes (kt x = kf (d - x))
+    if dt_prev > 0.0 and df_prev > 0.0:
+        x = d * dt_prev / (dt_prev + df_prev)
+    else:
+        x = d * law[jf, CL_KL] / (law[it, CL_KL] + law[jf, CL_KL])
+    lo = 0.0
+    hi = d
+    p = 0.0
+    for _ in range(60):
+        pt, st = contact_pressure_and_slope(x, pt_prev, dt_prev, law[it, CL_KL], law[it, CL_KQ], law[it, CL_UR],
+                                            law[it, CL_UO], law[it, CL_KH])
+        pf, sf = contact_pressure_and_slope(d - x, pf_prev, df_prev, law[jf, CL_KL], law[jf, CL_KQ], law[jf, CL_UR],
+                                            law[jf, CL_UO], law[jf, CL_KH])
+        g = pt - pf
+        p = 0.5 * (pt + pf)
+        if np.abs(g) <= 1e-9 * (pt + pf) + 1e-12:
+            break
+        if g < 0.0:
+            lo = x
+        else:
+            hi = x
+        xn = x - g / (st + sf)
+        if not (lo < xn < hi):
+            xn = 0.5 * (lo + hi)
+        if np.abs(xn - x) < 1e-15:
+            x = xn
+            break
+        x = xn
+    return p, x
 
 
 @njit(cache=True)
@@ -289,9 +442,6 @@ def friction_anchor(u, ua, ds):
     return ua
 
 
-# column layout of a contact-law row (bmh.core.dynamics.Contacts.law)
-CL_KL, CL_KQ, CL_UR, CL_UO, CL_KH, CL_C, CL_MU, CL_V0, CL_DS = range(9)
-N_CL = 9
 
 CONTACT_HYSTERESIS = 0  # code of the Fig. 7 pressure law in the compiled core
 
@@ -330,6 +480,20 @@ JOINT_LAWS: dict[str, LawEntry] = {
     ),
 }
 DEFAULT_JOINT_LAW = "bmh_joint"
+
+#: laws of environment hinges (seat-back recliner, head-restraint hinge)
+HINGE_LAWS: dict[str, LawEntry] = {
+    "recliner": LawEntry(
+        "recliner", JOINT_RECLINER, recliner_moment, recliner_potential,
+        {
+            "stiffness": ("rot_stiffness", "scalar", ">0"),
+            "yield_moment": ("torque", "scalar", ">0"),
+            "post_yield_stiffness": ("rot_stiffness", "scalar", ">=0"),
+            "damping": ("rot_damping", "scalar", ">=0"),
+        },
+        "elastic-plastic recliner with linear hardening and permanent set",
+    ),
+}
 
 CONTACT_LAWS: dict[str, LawEntry] = {
     "bmh_hysteresis": LawEntry(

@@ -46,6 +46,10 @@ CHANNELS: dict[str, tuple[str, str]] = {
     "seatback_force_n": ("N", "total normal force of the seat back"),
     "seatpan_force_n": ("N", "total normal force of the seat pan"),
     "pelvis_seatback_force_n": ("N", "normal force of the seat back on TS5 (pelvis)"),
+    "seatback_rot_deg": ("deg", "seat-back rotation relative to the sled (+ rearward); 0 without a seat-back body"),
+    "head_restraint_force_n": ("N", "magnitude of the head-restraint contact force on the head; 0 without a head restraint"),
+    "head_restraint_fx_n": ("N", "head-restraint force on the head, x, sled axes (+ forward)"),
+    "head_restraint_fz_n": ("N", "head-restraint force on the head, z, sled axes (+ down)"),
 }
 
 #: threshold below which a contact force counts as "no contact" for events [N]
@@ -121,6 +125,73 @@ def _seat_lines(raw: RawResult) -> list[dict]:
     return lines
 
 
+#: drawn depth of a bounded seat face (foam and frame behind it) [m] -- drawing only
+SEAT_FACE_DEPTH_M = 0.06
+
+
+def seat_parts(raw: RawResult) -> list[dict]:
+    """Seat parts for drawing, SAE coordinates at t = 0: ``{"name", "role", "frame":
+    "sled" | "seat_back", "kind": "line" | "polygon", "x_m", "z_m"}``. Parts with frame
+    "seat_back" rotate with ``seatback_rot_deg`` about ``seat_back_pivot_m``. Unbounded
+    planes are lines over their drawn ``extent`` (default +-0.35 m); bounded faces are
+    polygons of the face and a drawn depth behind it; the head restraint is the outline of
+    its pad (front face, rounded edges, thickness)."""
+    cm = raw.cm
+    parts = []
+
+    def frame_of(body):
+        if body is None:
+            return "sled"
+        bs = next(b for b in cm.env.bodies if b.name == body)
+        return "seat_back" if bs.role == "seat_back" else bs.name
+
+    for pl in cm.env.planes:
+        px, ph = pl.point
+        nx, nh = math.cos(pl.normal_angle), math.sin(pl.normal_angle)
+        tx, th = -nh, nx
+        lo, hi = pl.extent if pl.extent is not None else (-0.35, 0.35)
+        xs = [px + lo * tx, px + hi * tx]
+        hs = [ph + lo * th, ph + hi * th]
+        if pl.bounded:
+            d = SEAT_FACE_DEPTH_M
+            xs += [xs[1] - d * nx, xs[0] - d * nx]
+            hs += [hs[1] - d * nh, hs[0] - d * nh]
+        parts.append({"name": pl.name, "role": pl.role, "frame": frame_of(pl.body),
+                      "kind": "polygon" if pl.bounded else "line",
+                      "x_m": [float(x) for x in xs], "z_m": [float(-h) for h in hs]})
+    hr = cm.env.head_restraint
+    if hr is not None and cm.seat:
+        from bmh.core.assemble import HR_FACES
+
+        base = len(cm.plane_names) - len(HR_FACES)
+        body = None if hr.body is None else cm.body_names.index(hr.body)
+        origin = np.zeros(2) if body is None else cm.tree.jpos[body]
+        ends = []
+        for i in range(len(HR_FACES)):
+            pt = cm.contacts.pl_pt[base + i] + origin
+            n = cm.contacts.pl_n[base + i]
+            t = np.array([-n[1], n[0]])
+            lo, hi = cm.contacts.pl_ext[base + i]
+            ends.append((pt + lo * t, pt + hi * t))
+        front, top, bottom = ends
+        n0 = cm.contacts.pl_n[base]
+        top_pts = sorted(top, key=lambda p: float(p @ n0), reverse=True)  # front end first
+        bot_pts = sorted(bottom, key=lambda p: float(p @ n0), reverse=True)
+        back_top = top_pts[1] - (hr.thickness - hr.round_radius) * n0
+        back_bot = bot_pts[1] - (hr.thickness - hr.round_radius) * n0
+        poly = [front[1], top_pts[1], back_top, back_bot, bot_pts[1], front[0]]
+        parts.append({"name": hr.name, "role": "head_restraint", "frame": frame_of(hr.body), "kind": "polygon",
+                      "x_m": [float(p[0]) for p in poly], "z_m": [float(-p[1]) for p in poly]})
+    return parts
+
+
+def _seat_back_pivot(raw: RawResult) -> list[float] | None:
+    for bs in raw.cm.env.bodies:
+        if bs.role == "seat_back":
+            return [float(bs.hinge[0]), float(-bs.hinge[1])]
+    return None
+
+
 def _rotate_into(ax: np.ndarray, ah: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World (x, h) components -> frame rotated by phi: returns (x, z-down) components."""
     c, s = np.cos(phi), np.sin(phi)
@@ -129,18 +200,49 @@ def _rotate_into(ax: np.ndarray, ah: np.ndarray, phi: np.ndarray) -> tuple[np.nd
     return bx, -bup
 
 
+def landmark_names(model) -> dict[str, str]:
+    """Point name of each landmark role the responses use (t1, oc, head_cg, ic, head_top)."""
+    out = {}
+    for role in ("t1", "oc", "head_cg", "ic", "head_top"):
+        try:
+            out[role] = model.landmark(role).name
+        except KeyError:
+            out[role] = ""
+    return out
+
+
+def _lower_neck_joint(model) -> str:
+    """The joint between the body carrying the T1 landmark and the neck (C7-T1)."""
+    t1_body = model.landmark("t1").body
+    for j in model.joints:
+        if j.parent == t1_body and j.neck:
+            return j.name
+    for j in model.joints:
+        if j.parent == t1_body:
+            return j.name
+    raise KeyError("lower neck joint")
+
+
 def compute_responses(raw: RawResult) -> xr.Dataset:
-    """Channels of docs/conventions.md from the recorded samples."""
+    """Channels of docs/conventions.md from the recorded samples.
+
+    Landmarks are found by role (model points' ``role``; bmh.model.spec.LANDMARK_ROLES),
+    seat parts by the ``role`` of the environment's planes, surfaces and bodies.
+    """
     cm = raw.cm
     names, bodies, local, edges = _nodes(raw)
-    react_names = ["head", "c7"]
+    lm = landmark_names(cm.model)
+    lower_neck = _lower_neck_joint(cm.model)
+    head_body = cm.model.landmark("head_cg").body
+    react_names = [head_body, cm.model.joint(lower_neck).child]
     react_body = np.array([cm.body_names.index(b) for b in react_names], dtype=np.int64)
     ns = raw.t.size
     pos = np.zeros((ns, len(names), 2))
     acc = np.zeros((ns, len(names), 2))
     ang = np.zeros((ns, cm.parent.size))
     react = np.zeros((ns, react_body.size, 3))
-    out = dyn.Output(raw.q, raw.v, raw.a, raw.F, raw.T, raw.cn, raw.cf, raw.cx, raw.t)
+    cv = raw.cv if raw.cv is not None else np.zeros((ns, cm.pr_body.size, 2))
+    out = dyn.Output(raw.q, raw.v, raw.a, raw.F, raw.T, raw.cn, raw.cf, raw.cx, cv, raw.t)
     dyn.postprocess(out, cm.tree, cm.workspace(), np.array(bodies, dtype=np.int64),
                     np.asarray(local, dtype=float).reshape(-1, 2), react_body, pos, acc, ang, react)
     idx = {n: i for i, n in enumerate(names)}
@@ -155,26 +257,27 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
     def rot(b):
         return ang[:, bi[b]] - ang[0, bi[b]]
 
+    t1, oc, hcg, ic = lm["t1"], lm["oc"], lm["head_cg"], lm["ic"]
     ch: dict[str, np.ndarray] = {"sled_accel_x_m_s2": a_sled}
-    ch["t1_x_m"], ch["t1_z_m"] = disp("t1sp")
+    ch["t1_x_m"], ch["t1_z_m"] = disp(t1)
     r_ts1 = rot("ts1")
     ch["t1_rot_deg"] = np.degrees(r_ts1)
     phi_acc = r_ts1 + env.frame_angle("t1_accelerometer")
     ch["t1_accel_x_m_s2"], ch["t1_accel_z_m_s2"] = _rotate_into(
-        acc[:, idx["t1sp"], 0] + a_sled, acc[:, idx["t1sp"], 1], phi_acc)
-    r_head = rot("head")
+        acc[:, idx[t1], 0] + a_sled, acc[:, idx[t1], 1], phi_acc)
+    r_head = rot(head_body)
     ch["head_rot_deg"] = np.degrees(r_head)
     ch["head_rel_t1_rot_deg"] = np.degrees(r_head - r_ts1)
     phi_anat = r_ts1 + env.frame_angle("t1_anatomical")
-    rx = pos[:, idx["oc"], 0] - pos[:, idx["c7_t1"], 0]
-    rh = pos[:, idx["oc"], 1] - pos[:, idx["c7_t1"], 1]
+    rx = pos[:, idx[oc], 0] - pos[:, idx[lower_neck], 0]
+    rh = pos[:, idx[oc], 1] - pos[:, idx[lower_neck], 1]
     ox, oz = _rotate_into(rx, rh, phi_anat)
     ch["oc_rel_t1_x_m"], ch["oc_rel_t1_z_m"] = ox - ox[0], oz - oz[0]
     phi_head = r_head + env.frame_angle("head")
     ch["head_accel_x_m_s2"], ch["head_accel_z_m_s2"] = _rotate_into(
-        acc[:, idx["head_cg"], 0] + a_sled, acc[:, idx["head_cg"], 1], phi_head)
-    ch["ic_x_m"], ch["ic_z_m"] = disp("ic")
-    dist = np.hypot(pos[:, idx["ic"], 0] - pos[:, idx["t1sp"], 0], pos[:, idx["ic"], 1] - pos[:, idx["t1sp"], 1])
+        acc[:, idx[hcg], 0] + a_sled, acc[:, idx[hcg], 1], phi_head)
+    ch["ic_x_m"], ch["ic_z_m"] = disp(ic)
+    dist = np.hypot(pos[:, idx[ic], 0] - pos[:, idx[t1], 0], pos[:, idx[ic], 1] - pos[:, idx[t1], 1])
     ch["spine_elongation_m"] = dist - dist[0]
     for i in range(1, 6):
         ch[f"ts{i}_rot_deg"] = np.degrees(rot(f"ts{i}"))
@@ -182,23 +285,29 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
     ch["upper_neck_fx_n"], ch["upper_neck_fz_n"], ch["upper_neck_my_nm"] = fx, fz, react[:, 0, 2]
     fx, fz = _rotate_into(react[:, 1, 0], react[:, 1, 1], phi_anat)
     ch["lower_neck_fx_n"], ch["lower_neck_fz_n"], ch["lower_neck_my_nm"] = fx, fz, react[:, 1, 2]
-    plane_of = [p for _, p in cm.pair_names]
-    root = cm.body_names[0]
-    sb = np.array([p == "seat_back" for p in plane_of])
-    sp = np.array([p == "seat_pan" for p in plane_of])
-    pel = np.array([p == "seat_back" and cm.body_names[b] == root for (s, p), b in zip(cm.pair_names, cm.pr_body)])
+    sb = cm.pairs_with_role("seat_back")
+    sp = cm.pairs_with_role("seat_pan")
+    pel = sb & (cm.pr_body == 0)  # the occupant's root body (the pelvis, TS5)
     ch["seatback_force_n"] = raw.cn[:, sb].sum(axis=1) if sb.any() else np.zeros(ns)
     ch["seatpan_force_n"] = raw.cn[:, sp].sum(axis=1) if sp.any() else np.zeros(ns)
     ch["pelvis_seatback_force_n"] = raw.cn[:, pel].sum(axis=1) if pel.any() else np.zeros(ns)
+    b_sb = cm.env_body("seat_back")
+    ch["seatback_rot_deg"] = np.degrees(raw.q[:, b_sb + 2] - raw.q[0, b_sb + 2]) if b_sb is not None else np.zeros(ns)
+    hr = cm.pairs_with_role("head_restraint")
+    hfx = cv[:, hr, 0].sum(axis=1) if hr.any() else np.zeros(ns)
+    hfh = cv[:, hr, 1].sum(axis=1) if hr.any() else np.zeros(ns)
+    ch["head_restraint_fx_n"], ch["head_restraint_fz_n"] = hfx, -hfh
+    ch["head_restraint_force_n"] = np.hypot(hfx, hfh)
 
     data_vars = {}
     for k, (unit, long) in CHANNELS.items():
         data_vars[k] = xr.Variable(("time_s",), np.asarray(ch[k], dtype=float), {"units": unit, "long_name": long})
     jn = [j.name for j in cm.model.joints]
-    defl = np.degrees(raw.q[:, 3:] - cm.jl[1:, dyn.JL_QREF])
+    no = cm.nocc or cm.parent.size  # occupant joints only (not the seat's hinges)
+    defl = np.degrees(raw.q[:, 3:no + 2] - cm.jl[1:no, dyn.JL_QREF])
     data_vars["joint_deflection_deg"] = xr.Variable(("time_s", "joint"), defl, {"units": "deg", "long_name": "joint angle from the initial posture (+ = child rearward)"})
-    data_vars["joint_rom_lower_deg"] = xr.Variable(("joint",), np.degrees(cm.jl[1:, dyn.JL_LO]), {"units": "deg", "long_name": "lower ROM limit (flexion side)"})
-    data_vars["joint_rom_upper_deg"] = xr.Variable(("joint",), np.degrees(cm.jl[1:, dyn.JL_HI]), {"units": "deg", "long_name": "upper ROM limit (extension side)"})
+    data_vars["joint_rom_lower_deg"] = xr.Variable(("joint",), np.degrees(cm.jl[1:no, dyn.JL_LO]), {"units": "deg", "long_name": "lower ROM limit (flexion side)"})
+    data_vars["joint_rom_upper_deg"] = xr.Variable(("joint",), np.degrees(cm.jl[1:no, dyn.JL_HI]), {"units": "deg", "long_name": "upper ROM limit (extension side)"})
     data_vars["node_x_m"] = xr.Variable(("time_s", "node"), pos[:, :, 0], {"units": "m", "long_name": "node x, sled frame"})
     data_vars["node_z_m"] = xr.Variable(("time_s", "node"), -pos[:, :, 1], {"units": "m", "long_name": "node z (down), sled frame"})
     ds = xr.Dataset(
@@ -212,6 +321,10 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
             "dt_s": float(raw.t[1] - raw.t[0]) if ns > 1 else 0.0,
             "stick_edges": json.dumps(edges),
             "seat_lines": json.dumps(_seat_lines(raw)),
+            "seat_parts": json.dumps(seat_parts(raw)),
+            "seat_back_pivot_m": json.dumps(_seat_back_pivot(raw)),
+            "has_head_restraint": int(cm.env.head_restraint is not None),
+            "landmark_roles": json.dumps(lm),
             "conventions": "SAE J211: x forward, z down, + rotation about y = rearward/extension; docs/conventions.md",
         },
     )
@@ -236,6 +349,9 @@ def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
     oc = ds["oc_rel_t1_x_m"].values
     events = {"max_head_retraction_s": float(t[int(np.argmin(oc))]),
               "pelvis_seatback_separation_s": pelvis_separation_time(t, ds["pelvis_seatback_force_n"].values)}
+    hr_start, hr_end = contact_interval(t, ds["head_restraint_force_n"].values)
+    events["head_restraint_contact_start_s"] = hr_start
+    events["head_restraint_contact_end_s"] = hr_end
     # ramping: how far T1 and IC rise (z is down) while the torso is loaded into the seat
     # back, i.e. until the pelvis leaves it (the whole run if it never does) -- a rise in
     # the rebound, after the occupant has come off the seat back, is not ramping
@@ -266,6 +382,7 @@ def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
     return {
         "model": {"name": cm.model.name, "total_mass_kg": round(float(cm.mass.sum()), 6)},
         "environment": {"name": cm.env.name},
+        "seat": seat_summary(cm, ds),
         "pulse": {"delta_v_kmh": pm["delta_v"] * 3.6, "peak_accel_g": pm["peak"] / G0,
                   "mean_accel_g": pm["mean"] / G0, "duration_s": pm["duration"],
                   "definition": "delta_v = integral of a; mean = delta_v / duration; duration = time a >= 0.1 % of peak"},
@@ -275,6 +392,27 @@ def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
         "torso_max_rotation_deg": torso,
         "end_stops": end_stops,
     }
+
+
+def contact_interval(t: np.ndarray, f: np.ndarray) -> tuple[float | None, float | None]:
+    """First and last sample with a contact force above CONTACT_THRESHOLD_N (None, None
+    if never) -- the head-restraint contact window (T-HRC start and end)."""
+    idx = np.flatnonzero(f > CONTACT_THRESHOLD_N)
+    if idx.size == 0:
+        return None, None
+    return float(t[idx[0]]), float(t[idx[-1]])
+
+
+def seat_summary(cm, ds: xr.Dataset) -> dict:
+    """summary.json ``seat``: realised placement (backset_mm, height_mm of the head
+    restraint, back_angle_deg, H-point) and the peak seat-back rotation."""
+    out = {"backset_mm": None, "height_mm": None, "back_angle_deg": None}
+    out.update({k: v for k, v in cm.seat.items()})
+    rot = ds["seatback_rot_deg"].values
+    out["seatback_rot_max_deg"] = float(rot.max())
+    out["seatback_rot_final_deg"] = float(rot[-1])
+    out["head_restraint"] = cm.env.head_restraint is not None
+    return out
 
 
 def pelvis_separation_time(t: np.ndarray, f: np.ndarray) -> float | None:

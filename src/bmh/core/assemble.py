@@ -19,7 +19,7 @@ from scipy import optimize
 
 from bmh.core import dynamics as dyn
 from bmh.errors import SimulationError
-from bmh.laws import JOINT_LAWS
+from bmh.laws import HINGE_LAWS, JOINT_LAWS, JOINT_RECLINER, RL_K, RL_K2, RL_MY
 from bmh.model.spec import EnvironmentSpec, ModelSpec
 from bmh.units import G0
 
@@ -41,6 +41,7 @@ class CoreModel:
     The arrays travel to the core as the bundles ``tree``, ``joints`` and ``contacts``
     (NamedTuples of :mod:`bmh.core.dynamics`); the attributes ``parent``, ``jl``,
     ``pr_body``... are views of the same arrays (writing into them changes the case).
+    Bodies ``0 .. nocc-1`` are the occupant's, the rest the environment's (seat back...).
     """
 
     model: ModelSpec
@@ -55,9 +56,12 @@ class CoreModel:
     tab_a: np.ndarray
     g: float = G0
     q0: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    mem_p0: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    mem_d0: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    mem_u0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    mem0: dyn.Memory | None = None
+    nocc: int = 0
+    plane_names: list[str] = field(default_factory=list)
+    plane_roles: list[str] = field(default_factory=list)
+    #: realised seat placement (summary.json ``seat``), set by :func:`equilibrate`
+    seat: dict = field(default_factory=dict)
 
     @property
     def ndof(self) -> int:
@@ -79,6 +83,9 @@ class CoreModel:
     pl_pt = property(lambda self: self.contacts.pl_pt)
     pl_n = property(lambda self: self.contacts.pl_n)
     law = property(lambda self: self.contacts.claw)
+    mem_p0 = property(lambda self: self.mem0.p if self.mem0 is not None else np.zeros(0))
+    mem_d0 = property(lambda self: self.mem0.d if self.mem0 is not None else np.zeros(0))
+    mem_u0 = property(lambda self: self.mem0.u if self.mem0 is not None else np.zeros(0))
 
     def local(self, body: str, point_xh: tuple[float, float]) -> np.ndarray:
         b = self.body_names.index(body)
@@ -87,12 +94,42 @@ class CoreModel:
     def workspace(self) -> dyn.Workspace:
         return dyn.make_workspace(self.tree.parent.size, self.contacts.body.size)
 
+    def env_body(self, role: str) -> int | None:
+        """Index of the environment body with this role (None if there is none)."""
+        for bs in self.env.bodies:
+            if bs.role == role:
+                return self.body_names.index(bs.name)
+        return None
+
+    def pairs_with_role(self, role: str) -> np.ndarray:
+        """Boolean mask of the contact pairs whose plane has this role."""
+        return np.array([self.plane_roles[p] == role for p in self.contacts.plane], dtype=bool)
+
+
+#: faces of a head restraint (front, rounded top and bottom edges as chamfers)
+HR_FACES = ("front", "top_edge", "bottom_edge")
+_FAR = 1e3  # [m] where the head restraint waits while the occupant's equilibrium is solved
+
+
+def _expand_surfaces(model: ModelSpec, names) -> list[str]:
+    """Surface names, contour names replaced by their chord surfaces."""
+    out = []
+    contours = {c.name: c for c in model.contours}
+    for n in names:
+        if n in contours:
+            out += [f"{n}_{i + 1}" for i in range(contours[n].segments)]
+        else:
+            out.append(n)
+    return out
+
 
 def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -> CoreModel:
     """Arrays for the core; the initial state is not solved yet (see :func:`equilibrate`)."""
     names = [b.name for b in model.bodies]
-    nb = len(names)
+    nocc = len(names)
+    nb = nocc + len(env.bodies)
     parent = np.full(nb, -1, dtype=np.int64)
+    root_of = np.zeros(nb, dtype=np.int64)
     origin = np.zeros((nb, 2))
     jl = np.zeros((nb, dyn.N_JL))
     jcode = np.zeros(nb, dtype=np.int64)
@@ -110,27 +147,70 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
         jl[i, dyn.JL_T1:dyn.JL_T4 + 1] = j.damping_times
         jl[i, dyn.JL_QREF] = posture.get(j.name, 0.0)
     jpos = np.zeros((nb, 2))
-    for i in range(1, nb):
+    for i in range(1, nocc):
         jpos[i] = origin[i] - origin[parent[i]]
-    cgl = np.array([np.asarray(b.cg) - origin[i] for i, b in enumerate(model.bodies)])
-    mass = np.array([b.mass for b in model.bodies])
-    inertia = np.array([b.inertia for b in model.bodies])
+    cgl = np.zeros((nb, 2))
+    cgl[:nocc] = np.array([np.asarray(b.cg) - origin[i] for i, b in enumerate(model.bodies)])
+    mass = np.zeros(nb)
+    inertia = np.zeros(nb)
+    mass[:nocc] = [b.mass for b in model.bodies]
+    inertia[:nocc] = [b.inertia for b in model.bodies]
+    # environment bodies: hinged to the sled (design position = angle 0 at t = 0)
+    for i, bs in enumerate(env.bodies, start=nocc):
+        names.append(bs.name)
+        origin[i] = bs.hinge
+        jpos[i] = bs.hinge
+        root_of[i] = i
+        cgl[i] = np.asarray(bs.cg) - np.asarray(bs.hinge)
+        mass[i] = bs.mass
+        inertia[i] = bs.inertia
+        lp = dict(bs.law_params)
+        jcode[i] = HINGE_LAWS[bs.law].code
+        if bs.law == "recliner":
+            jl[i, RL_K] = lp["stiffness"]
+            jl[i, RL_MY] = lp["yield_moment"]
+            jl[i, RL_K2] = lp["post_yield_stiffness"]
+            jl[i, dyn.JL_CA] = jl[i, dyn.JL_CB] = jl[i, dyn.JL_CC] = lp["damping"]
 
     surf = {s.name: s for s in model.surfaces}
-    law_names = [lw.name for lw in model.laws]
-    plane_names = [p.name for p in env.planes]
-    pr = env.pairs
+    law_names = [lw.name for lw in model.laws] + [f.name for f in env.foams]
+    foam_row = {f.name: len(model.laws) + i for i, f in enumerate(env.foams)}
+    # planes: the environment's, then the head restraint's faces (placed by equilibrate)
+    planes = list(env.planes)
+    plane_names = [p.name for p in planes]
+    plane_roles = [p.role for p in planes]
+    pl_body = [-1 if p.body is None else names.index(p.body) for p in planes]
+    pl_pt = [np.asarray(p.point, dtype=float) - (origin[names.index(p.body)] if p.body else 0.0) for p in planes]
+    pl_n = [[np.cos(p.normal_angle), np.sin(p.normal_angle)] for p in planes]
+    pl_ext = [list(p.extent) if p.bounded else [-1e300, 1e300] for p in planes]
+    pl_bounded = [p.bounded for p in planes]
+    pl_foam = [foam_row[p.foam] if p.foam else -1 for p in planes]
+    pr = list(env.pairs)
+    pr_plane = [plane_names.index(p) for _, p in pr]
+    hr = env.head_restraint
+    if hr is not None:
+        hb = -1 if hr.body is None else names.index(hr.body)
+        for face in HR_FACES:
+            plane_names.append(f"{hr.name}.{face}")
+            plane_roles.append("head_restraint")
+            pl_body.append(hb)
+            pl_pt.append(np.array([_FAR, _FAR]))
+            pl_n.append([1.0, 0.0])
+            pl_ext.append([0.0, 0.0])
+            pl_bounded.append(True)
+            pl_foam.append(foam_row[hr.foam] if hr.foam else -1)
+        for sname in _expand_surfaces(model, hr.surfaces):
+            for fi, _face in enumerate(HR_FACES):
+                pr.append((sname, hr.name))
+                pr_plane.append(len(plane_names) - len(HR_FACES) + fi)
     pr_body = np.array([names.index(surf[s].body) for s, _ in pr], dtype=np.int64)
     pr_a = np.array([np.asarray(surf[s].top) - origin[names.index(surf[s].body)] for s, _ in pr]).reshape(-1, 2)
     pr_b = np.array([np.asarray(surf[s].bottom) - origin[names.index(surf[s].body)] for s, _ in pr]).reshape(-1, 2)
     pr_w = np.array([surf[s].breadth for s, _ in pr], dtype=float)
     pr_law = np.array([law_names.index(surf[s].law) for s, _ in pr], dtype=np.int64)
-    pr_plane = np.array([plane_names.index(p) for _, p in pr], dtype=np.int64)
-    pl_pt = np.array([p.point for p in env.planes], dtype=float).reshape(-1, 2)
-    pl_n = np.array([[np.cos(p.normal_angle), np.sin(p.normal_angle)] for p in env.planes]).reshape(-1, 2)
     law = np.array([[lw.loading_linear, lw.loading_quadratic, lw.unloading_ratio, lw.unloading_offset,
                      lw.hysteresis_slope, lw.damping, lw.friction, lw.friction_velocity,
-                     lw.friction_stick_length] for lw in model.laws]).reshape(-1, dyn.N_CL)
+                     lw.friction_stick_length] for lw in (*model.laws, *env.foams)]).reshape(-1, dyn.N_CL)
     t = np.asarray(env.pulse.time_s)
     a = np.asarray(env.pulse.accel_m_s2) * pulse_scale
     nt = int(np.ceil(t[-1] / PULSE_TABLE_DT)) + 2
@@ -138,45 +218,62 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
     tab_a = np.interp(tab_t, t, a, left=0.0, right=0.0)
     if t[0] == 0.0:
         tab_a[0] = a[0]
-    tree = dyn.Tree(parent, jpos, cgl, mass, inertia)
+    tree = dyn.Tree(parent, jpos, cgl, mass, inertia, root_of)
     joints = dyn.Joints(jcode, jl)
-    contacts = dyn.Contacts(pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law)
-    return CoreModel(model, env, names, tree, joints, contacts, origin, list(pr), PULSE_TABLE_DT, tab_a)
+    contacts = dyn.Contacts(
+        pr_body, pr_a, pr_b, pr_w, pr_law, np.array(pr_plane, dtype=np.int64),
+        np.array(pl_pt, dtype=float).reshape(-1, 2), np.array(pl_n, dtype=float).reshape(-1, 2), law,
+        np.array(pl_body, dtype=np.int64), np.array(pl_ext, dtype=float).reshape(-1, 2),
+        np.array(pl_bounded, dtype=np.bool_), np.array(pl_foam, dtype=np.int64))
+    return CoreModel(model, env, names, tree, joints, contacts, origin, pr, PULSE_TABLE_DT, tab_a,
+                     nocc=nocc, plane_names=plane_names, plane_roles=plane_roles)
 
 
-def fresh_memory(cm: CoreModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Contact memory of a first touch: pressures on their loading curves, friction
-    anchors taken at the current position (no tangential preload)."""
+def fresh_memory(cm: CoreModel) -> dyn.Memory:
+    """Law memory of a first touch: pressures on their loading curves, friction anchors
+    taken at the current position (no tangential preload), no permanent set."""
     npr = cm.pr_body.size
-    return np.full((npr, 2), 1e300), np.zeros((npr, 2)), np.full(npr, np.nan)
+    return dyn.Memory(np.full((npr, 2), 1e300), np.zeros((npr, 2)), np.full(npr, np.nan),
+                      np.full((npr, 2), 1e300), np.zeros((npr, 2)), np.zeros(cm.parent.size))
 
 
 def generalized_forces(cm: CoreModel, q: np.ndarray, v: np.ndarray, t: float = 0.0, *,
-                       a_sled: float = 0.0, mem_p=None, mem_d=None, mem_u=None, commit=False,
-                       with_contact=True) -> dict[str, np.ndarray]:
+                       a_sled: float = 0.0, mem: dyn.Memory | None = None, mem_p=None, mem_d=None,
+                       mem_u=None, commit=False, with_contact=True) -> dict[str, np.ndarray]:
     """Evaluate M, Q, D and the contact and body forces at one state (Python access)."""
     ws = cm.workspace()
-    fp, fd, fu = fresh_memory(cm)
-    mem = dyn.Memory(fp if mem_p is None else mem_p, fd if mem_d is None else mem_d,
-                     fu if mem_u is None else mem_u)
+    if mem is None:
+        f = fresh_memory(cm)
+        mem = f._replace(p=f.p if mem_p is None else mem_p, d=f.d if mem_d is None else mem_d,
+                         u=f.u if mem_u is None else mem_u)
     dyn.assemble(t, np.asarray(q, dtype=float), np.asarray(v, dtype=float), a_sled, cm.g, cm.tree,
                  cm.joints, cm.contacts, mem, commit, ws, with_contact)
     return ws._asdict()
 
 
 def equilibrate(cm: CoreModel) -> CoreModel:
-    """Solve the initial static equilibrium and the joint tone; sets q0 and the memory."""
+    """Solve the initial static equilibrium and the joint tone; sets q0 and the memory.
+
+    Environment bodies stay at their design position (the seat back at its design angle
+    with the occupant in it): their hinge law gets the preload that holds them there
+    (the recliner's unloaded angle is set so its moment balances the occupant and the
+    back's weight). The head restraint is placed afterwards, from the occupant's head at
+    equilibrium (:func:`place_head_restraint`).
+    """
     n = cm.ndof
+    nocc = cm.nocc
     q = np.zeros(n)
-    for i in range(1, cm.parent.size):
+    for i in range(1, nocc):
         q[i + 2] = cm.jl[i, dyn.JL_QREF]
     cm.jl[:, dyn.JL_TONE] = 0.0
+    for i in range(nocc, cm.parent.size):
+        cm.jl[i, dyn.JL_QREF] = 0.0
     v = np.zeros(n)
-    mass = cm.mass.sum()
+    mass = cm.mass[:nocc].sum()
     scale = np.array([mass * cm.g, mass * cm.g, mass * cm.g * 0.3])
     # friction anchors at the placement pose (root at the reference position): settling
     # into equilibrium loads the friction "bristles" like sitting down does
-    _, _, anchors = fresh_memory(cm)
+    anchors = fresh_memory(cm).u
     generalized_forces(cm, q, v, mem_u=anchors, commit=True)
 
     def residual(x):
@@ -220,19 +317,148 @@ def equilibrate(cm: CoreModel) -> CoreModel:
             "check the seat planes and contact surfaces of the environment"
         )
     q[:3] = x
-    mem_p, mem_d, _ = fresh_memory(cm)
-    mem_u = anchors.copy()
-    w = generalized_forces(cm, q, v, mem_p=mem_p, mem_d=mem_d, mem_u=mem_u, commit=True)
+    f = fresh_memory(cm)
+    mem = f._replace(u=anchors.copy())
+    w = generalized_forces(cm, q, v, mem=mem, commit=True)
     if not np.any(w["cn"] > 0):
         raise SimulationError("initial equilibrium: the occupant touches no seat surface")
     # tone: joint torque that holds the posture (Q of the joints with no spring deflection)
     cm.jl[:, dyn.JL_TONE] = 0.0
-    cm.jl[1:, dyn.JL_TONE] = -w["Q"][3:]
+    cm.jl[1:nocc, dyn.JL_TONE] = -w["Q"][3:nocc + 2]
+    # environment hinges: the preload deflection that balances the static load
+    for i in range(nocc, cm.parent.size):
+        load = w["Q"][i + 2]
+        if cm.joints.code[i] == JOINT_RECLINER:
+            k, my = cm.jl[i, RL_K], cm.jl[i, RL_MY]
+            if abs(load) >= my:
+                raise SimulationError(
+                    f"seat body {cm.body_names[i]!r}: its static load {load:.4g} N m at rest reaches the "
+                    f"recliner's yield moment {my:.4g} N m; expected a back that holds the occupant at rest")
+            cm.jl[i, dyn.JL_QREF] = -load / k
     cm.q0 = q
-    cm.mem_p0 = mem_p
-    cm.mem_d0 = mem_d
-    cm.mem_u0 = mem_u
+    cm.mem0 = mem
+    cm.seat = {}
+    if cm.env.head_restraint is not None:
+        place_head_restraint(cm)
+    _seat_summary(cm)
     return cm
+
+
+def _world(cm: CoreModel, q: np.ndarray, body: int, local: np.ndarray) -> np.ndarray:
+    ws = cm.workspace()
+    dyn.kinematics(q, np.zeros_like(q), q, cm.tree, ws, False)
+    c, s = np.cos(ws.th[body]), np.sin(ws.th[body])
+    return ws.o[body] + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
+
+
+def place_head_restraint(cm: CoreModel) -> None:
+    """Put the head-restraint faces where the environment's backset and height say, for the
+    occupant's head at equilibrium (cm.q0); checks the placement.
+
+    Backset: horizontal distance from the rearmost point of the head contour to the front
+    face, at that point's height. Height: the top of the front face (its upper rounded
+    edge ends there) relative to the top of the head (landmark role ``head_top``), + up.
+    The rounded edges (radius round_radius) are chamfer faces at +-45 deg to the front.
+    """
+    from bmh.errors import ModelDefinitionError
+
+    hr = cm.env.head_restraint
+    model = cm.model
+    contours = [c for c in model.contours if c.name in hr.surfaces]
+    if not contours:
+        raise ModelDefinitionError(
+            f"head_restraint.surfaces: {list(hr.surfaces)}, expected a contact contour of the head "
+            "(the backset is measured from the back of the head contour)")
+    ct = contours[0]
+    hb = cm.body_names.index(ct.body)
+    centre = _world(cm, cm.q0, hb, np.asarray(ct.centre) - cm.origin_ref[hb])
+    r = ct.radius
+    rear = centre - np.array([r, 0.0])
+    try:
+        top_pt = model.landmark("head_top")
+    except KeyError:
+        raise ModelDefinitionError("points: no point with the landmark role 'head_top', expected one "
+                                   "(the head-restraint height is measured from the top of the head)") from None
+    tb = cm.body_names.index(top_pt.body)
+    head_top = _world(cm, cm.q0, tb, np.asarray(top_pt.at) - cm.origin_ref[tb])
+    al = hr.normal_angle
+    n = np.array([np.cos(al), np.sin(al)])
+    t = np.array([-n[1], n[0]])
+    if t[1] <= 0.1:
+        raise ModelDefinitionError(f"head_restraint.normal_angle: {np.degrees(al):.4g} deg, expected a front "
+                                   "face facing forward (-60..60 deg)")
+    f0 = np.array([rear[0] - hr.backset, rear[1]])  # on the front face, at the height of the rear point
+    h_top = head_top[1] + hr.height
+    s_top = (h_top - f0[1]) / t[1]
+    rr = hr.round_radius
+    faces = {  # (point on the face, normal, extent along its tangent from the point)
+        "front": (f0, n, (s_top - hr.pad_height + rr, s_top - rr)),
+    }
+    for face, sign in (("top_edge", 1.0), ("bottom_edge", -1.0)):
+        s_end = s_top - rr if sign > 0 else s_top - hr.pad_height + rr
+        p1 = f0 + s_end * t  # end of the flat front face
+        p2 = f0 + (s_end + sign * rr) * t - rr * n  # on the top / bottom face, rr behind the front
+        d = p2 - p1
+        nn = sign * np.array([d[1], -d[0]]) / np.hypot(*d)  # outward: away from the pad
+        if nn @ n < 0:
+            nn = -nn
+        tt = np.array([-nn[1], nn[0]])
+        e1, e2 = 0.0, float((p2 - p1) @ tt)
+        faces[face] = (p1, nn, (min(e1, e2), max(e1, e2)))
+    # reach: the top may be at most max_reach above the top of the seat-back frame
+    body = None if hr.body is None else cm.body_names.index(hr.body)
+    if body is not None:
+        bs = next(b for b in cm.env.bodies if b.name == hr.body)
+        if bs.top is not None and h_top - bs.top[1] > hr.max_reach + 1e-12:
+            raise ModelDefinitionError(
+                f"head_restraint.height: {hr.height * 1e3:.4g} mm puts the head-restraint top "
+                f"{(h_top - bs.top[1]) * 1e3:.0f} mm above the top of {hr.body!r}, beyond its reach "
+                f"of {hr.max_reach * 1e3:.4g} mm (head_restraint.max_reach)")
+    origin = np.zeros(2) if body is None else cm.tree.jpos[body]  # design position: angle 0
+    base = len(cm.plane_names) - len(HR_FACES)
+    for i, face in enumerate(HR_FACES):
+        pt, nn, ext = faces[face]
+        cm.contacts.pl_pt[base + i] = pt - origin
+        cm.contacts.pl_n[base + i] = nn
+        cm.contacts.pl_ext[base + i] = ext
+    # inside the head? -- any chord edge of the head contour behind a face, within its extent
+    w = generalized_forces(cm, cm.q0, np.zeros(cm.ndof), mem=_copy_mem(cm.mem0))
+    hrmask = cm.pairs_with_role("head_restraint")
+    if np.any(w["cn"][hrmask] > 0):
+        raise ModelDefinitionError(
+            f"head_restraint.backset: {hr.backset * 1e3:.4g} mm (height {hr.height * 1e3:.4g} mm, face angle "
+            f"{np.degrees(al):.4g} deg) puts the head restraint inside the head at the initial posture; "
+            "expected a placement clear of the head contour")
+    front_top = f0 + (s_top - rr) * t
+    cm.seat.update({
+        "backset_mm": float(hr.backset * 1e3),
+        "height_mm": float((h_top - head_top[1]) * 1e3),
+        "head_restraint_top_xz_mm": [float(front_top[0] * 1e3), float(-h_top * 1e3)],
+        "head_back_xz_mm": [float(rear[0] * 1e3), float(-rear[1] * 1e3)],
+        "head_top_xz_mm": [float(head_top[0] * 1e3), float(-head_top[1] * 1e3)],
+        "definition": "backset: horizontal distance from the rearmost point of the head contour to the "
+                      "head-restraint front face at t = 0; height: top of the head restraint above the "
+                      "top of the head (+ up); back angle: seat-back face from vertical (+ reclined)",
+    })
+    # realised backset measured back on the placed face (independent of the construction)
+    d = (cm.contacts.pl_pt[base] + origin - rear) @ n
+    cm.seat["backset_mm"] = float(-d / n[0] * 1e3)
+
+
+def _copy_mem(m: dyn.Memory) -> dyn.Memory:
+    return dyn.Memory(*(a.copy() for a in m))
+
+
+def _seat_summary(cm: CoreModel) -> None:
+    """seat.back_angle_deg (seat-back face from vertical, + reclined) and the H-point."""
+    for i, pl in enumerate(cm.env.planes):
+        if pl.role == "seat_back":
+            cm.seat["back_angle_deg"] = float(np.degrees(pl.normal_angle))
+            break
+    hip = next((j for j in cm.model.joints if j.name == "hip"), None)  # H-point = hip joint centre
+    if hip is not None:
+        c = _world(cm, cm.q0, cm.body_names.index(hip.child), np.zeros(2))
+        cm.seat["h_point_xz_mm"] = [float(c[0] * 1e3), float(-c[1] * 1e3)]
 
 
 @dataclass
@@ -250,6 +476,7 @@ class RawResult:
     cf: np.ndarray
     cx: np.ndarray
     a_sled: np.ndarray
+    cv: np.ndarray | None = None  # [ns, npairs, 2] contact force on the occupant (world)
 
 
 INTEGRATOR_CODES = {"euler": 0, "rk4": 1}
@@ -277,10 +504,7 @@ def run(cm: CoreModel, *, duration: float | None = None, dt: float | None = None
     q0 = cm.q0 if q0 is None else q0
     v0 = np.zeros(n) if v0 is None else v0
     out = dyn.make_output(nout, n, nb, npr)
-    fp, fd, fu = fresh_memory(cm)
-    mem = dyn.Memory(cm.mem_p0.copy() if cm.mem_p0.size else fp,
-                     cm.mem_d0.copy() if cm.mem_d0.size else fd,
-                     cm.mem_u0.copy() if cm.mem_u0.size else fu)
+    mem = _copy_mem(cm.mem0) if cm.mem0 is not None else fresh_memory(cm)
     code, step = dyn.simulate(
         np.asarray(q0, dtype=float), np.asarray(v0, dtype=float), 0.0, dt, nsteps, out_every,
         INTEGRATOR_CODES[integrator], cm.tab_dt, cm.tab_a, cm.g, cm.tree, cm.joints, cm.contacts,
@@ -293,4 +517,4 @@ def run(cm: CoreModel, *, duration: float | None = None, dt: float | None = None
             f"integrator {integrator}); try a smaller --dt or check the parameters"
         )
     a_sled = np.array([dyn.pulse_accel(t, cm.tab_dt, cm.tab_a) for t in out.t])
-    return RawResult(cm, out.t, out.q, out.v, out.a, out.F, out.T, out.cn, out.cf, out.cx, a_sled)
+    return RawResult(cm, out.t, out.q, out.v, out.a, out.F, out.T, out.cn, out.cf, out.cx, a_sled, out.cv)

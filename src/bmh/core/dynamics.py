@@ -72,7 +72,9 @@ from bmh.laws import (
     friction_force,
     joint_energy,
     joint_static_torque,
+    joint_memory,
     joint_torque,
+    series_pressure,
 )
 
 __all__ = [
@@ -90,14 +92,19 @@ ERR_RUNAWAY = 2
 
 
 class Tree(NamedTuple):
-    """Topology and inertia: parent index (-1 for the root), hinge position in the parent
-    frame jpos [m], CG in the body frame cgl [m], mass [kg], inertia about the CG [kg m^2]."""
+    """Topology and inertia of the forest: the occupant tree on its floating root (body 0)
+    and environment bodies hinged to the sled (parent -1, hinge at jpos in the sled
+    frame) or to another environment body. parent index, hinge position in the parent
+    frame jpos [m], CG in the body frame cgl [m], mass [kg], inertia about the CG
+    [kg m^2], root_of: 0 for occupant bodies, else the index of the body's environment
+    root."""
 
     parent: np.ndarray
     jpos: np.ndarray
     cgl: np.ndarray
     mass: np.ndarray
     inertia: np.ndarray
+    root_of: np.ndarray
 
 
 class Joints(NamedTuple):
@@ -109,10 +116,15 @@ class Joints(NamedTuple):
 
 
 class Contacts(NamedTuple):
-    """Contact pairs (surface segment on a body vs. a plane) and the laws.
+    """Contact pairs (occupant surface segment on a body vs. an environment plane) and the
+    laws.
 
     body[k], a[k], b[k]: body and edge points A, B in the body frame [m]; w[k] breadth
-    [m]; law[k]: row of ``claw``; plane[k]: row of pl_pt (point [m]) / pl_n (unit normal).
+    [m]; law[k]: row of ``claw`` (the occupant's law); plane[k]: the plane. A plane lies
+    on pl_body (-1 = the sled) with point pl_pt [m] and unit normal pl_n in that body's
+    frame; pl_ext = tangential extent [lo, hi] [m] from the point along t = n rotated
+    +90 deg, where pl_bounded (else the plane is unbounded); pl_foam = row of ``claw`` of
+    the plane's foam law, -1 for a rigid plane.
     """
 
     body: np.ndarray
@@ -124,15 +136,24 @@ class Contacts(NamedTuple):
     pl_pt: np.ndarray
     pl_n: np.ndarray
     claw: np.ndarray
+    pl_body: np.ndarray
+    pl_ext: np.ndarray
+    pl_bounded: np.ndarray
+    pl_foam: np.ndarray
 
 
 class Memory(NamedTuple):
-    """Contact memory per pair: pressure p[k, edge] [Pa] and penetration d[k, edge] [m]
-    of the last accepted step, friction anchor u[k] [m] (NaN = take the current position)."""
+    """Law memory of the last accepted step. Contacts per pair: occupant-side pressure
+    p[k, edge] [Pa] and deflection d[k, edge] [m], foam-side pf, df (unused for rigid
+    planes), friction anchor u[k] [m] (NaN = take the current position); joints: jm[b]
+    (the recliner's permanent set [rad])."""
 
     p: np.ndarray
     d: np.ndarray
     u: np.ndarray
+    pf: np.ndarray
+    df: np.ndarray
+    jm: np.ndarray
 
 
 class Workspace(NamedTuple):
@@ -164,6 +185,7 @@ class Workspace(NamedTuple):
     cn: np.ndarray
     cf: np.ndarray
     cx: np.ndarray
+    cv: np.ndarray
     kq: np.ndarray
     kv: np.ndarray
     qs: np.ndarray
@@ -173,7 +195,7 @@ class Workspace(NamedTuple):
 class Output(NamedTuple):
     """Recorded samples: q, v, a [ns, n]; F [ns, nb, 2], T [ns, nb] (external force at
     the CG and moment); cn, cf [ns, npairs] (normal, friction force), cx [ns, npairs, 2]
-    (application point); t [ns]."""
+    (application point), cv [ns, npairs, 2] (contact force on the occupant, world); t [ns]."""
 
     q: np.ndarray
     v: np.ndarray
@@ -183,6 +205,7 @@ class Output(NamedTuple):
     cn: np.ndarray
     cf: np.ndarray
     cx: np.ndarray
+    cv: np.ndarray
     t: np.ndarray
 
 
@@ -195,7 +218,7 @@ def make_workspace(nb: int, npairs: int) -> Workspace:
         o=z2(), th=z1(), om=z1(), vo=z2(), beta=z2(), c=z2(), vc=z2(), betac=z2(),
         al=z1(), ao=z2(), ac=z2(), F=z2(), T=z1(), fs=z2(), ms=z1(), cm=z1(), cp=z2(), ck=z1(),
         M=np.zeros((n, n)), Q=np.zeros(n), D=np.zeros(n), acc=np.zeros(n), rhs=np.zeros(n),
-        cn=np.zeros(npairs), cf=np.zeros(npairs), cx=np.zeros((npairs, 2)),
+        cn=np.zeros(npairs), cf=np.zeros(npairs), cx=np.zeros((npairs, 2)), cv=np.zeros((npairs, 2)),
         kq=np.zeros((4, n)), kv=np.zeros((4, n)), qs=np.zeros(n), vs=np.zeros(n),
     )
 
@@ -203,7 +226,8 @@ def make_workspace(nb: int, npairs: int) -> Workspace:
 def make_output(nout: int, n: int, nb: int, npairs: int) -> Output:
     return Output(q=np.zeros((nout, n)), v=np.zeros((nout, n)), a=np.zeros((nout, n)),
                   F=np.zeros((nout, nb, 2)), T=np.zeros((nout, nb)), cn=np.zeros((nout, npairs)),
-                  cf=np.zeros((nout, npairs)), cx=np.zeros((nout, npairs, 2)), t=np.zeros(nout))
+                  cf=np.zeros((nout, npairs)), cx=np.zeros((nout, npairs, 2)),
+                  cv=np.zeros((nout, npairs, 2)), t=np.zeros(nout))
 
 
 @njit(cache=True)
@@ -219,7 +243,7 @@ def pulse_accel(t, tab_dt, tab_a):
     return tab_a[i] * (1.0 - f) + tab_a[i + 1] * f
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def kinematics(q, v, a, tree, ws, with_acc):
     """The one tree pass: world positions ``ws.o`` / angles ``ws.th`` of the body frames,
     angular velocities ``ws.om``, origin velocities ``ws.vo``, velocity-product
@@ -251,7 +275,20 @@ def kinematics(q, v, a, tree, ws, with_acc):
         ao[0, 0] = a[0]
         ao[0, 1] = a[1]
     for b in range(nb):
-        if b > 0:
+        if b > 0 and parent[b] < 0:  # environment body on a hinge fixed to the sled
+            o[b, 0] = jpos[b, 0]
+            o[b, 1] = jpos[b, 1]
+            th[b] = q[b + 2]
+            om[b] = v[b + 2]
+            vo[b, 0] = 0.0
+            vo[b, 1] = 0.0
+            beta[b, 0] = 0.0
+            beta[b, 1] = 0.0
+            if with_acc:
+                al[b] = a[b + 2]
+                ao[b, 0] = 0.0
+                ao[b, 1] = 0.0
+        elif b > 0:
             p = parent[b]
             cp = np.cos(th[p])
             sp = np.sin(th[p])
@@ -286,17 +323,23 @@ def kinematics(q, v, a, tree, ws, with_acc):
             ws.ac[b, 1] = ao[b, 1] + al[b] * sx - om[b] * om[b] * sh
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def contact_forces(contacts, mem, commit, ws):
     """Add the contact forces of all (surface, plane) pairs to ws.F (force) and ws.T
-    (moment about the CG) and report the normal force ws.cn, friction force ws.cf and
-    application point ws.cx.
+    (moment about the CG) -- on the occupant body and, with the opposite sign, on the
+    plane's environment body -- and report the normal force ws.cn, friction force ws.cf,
+    application point ws.cx and force vector on the occupant ws.cv.
 
-    Pressure per edge: :func:`bmh.laws.contact_pressure_static` (hysteresis memory in
-    ``mem``) plus :func:`bmh.laws.contact_pressure_damped`; force over the segment:
+    Geometry: the occupant segment A-B is clipped to the plane's extent (the part whose
+    projection on the plane lies outside the extent carries no pressure); penetrations
+    are measured to the plane, rates relative to the plane's material velocity.
+    Pressure per edge: :func:`bmh.laws.contact_pressure_static` (rigid plane) or
+    :func:`bmh.laws.series_pressure` (occupant tissue and seat foam in series), plus
+    :func:`bmh.laws.contact_pressure_damped`; force over the segment:
     :func:`bmh.laws.edge_pair_force`; friction at the application point along the plane
-    tangent: :func:`bmh.laws.friction_force`. On commit the memory takes this state; the
-    friction anchor follows the surface while the pair is out of contact."""
+    tangent: :func:`bmh.laws.friction_force` with the plane's (foam cover's) friction
+    parameters when it has a foam law, else the occupant law's. On commit the memory
+    takes this state; the friction anchor follows the surface while out of contact."""
     o = ws.o
     th = ws.th
     om = ws.om
@@ -307,8 +350,7 @@ def contact_forces(contacts, mem, commit, ws):
     out_n = ws.cn
     out_f = ws.cf
     out_x = ws.cx
-    pl_pt = contacts.pl_pt
-    pl_n = contacts.pl_n
+    out_v = ws.cv
     law = contacts.claw
     mem_p = mem.p
     mem_d = mem.d
@@ -318,15 +360,53 @@ def contact_forces(contacts, mem, commit, ws):
         b = contacts.body[k]
         pl = contacts.plane[k]
         li = contacts.law[k]
-        nx = pl_n[pl, 0]
-        nh = pl_n[pl, 1]
+        pb = contacts.pl_body[pl]
+        fi = contacts.pl_foam[pl]
+        if pb >= 0:  # plane on an environment body: its world pose
+            cq = np.cos(th[pb])
+            sq = np.sin(th[pb])
+            nx = cq * contacts.pl_n[pl, 0] - sq * contacts.pl_n[pl, 1]
+            nh = sq * contacts.pl_n[pl, 0] + cq * contacts.pl_n[pl, 1]
+            Px = o[pb, 0] + cq * contacts.pl_pt[pl, 0] - sq * contacts.pl_pt[pl, 1]
+            Ph = o[pb, 1] + sq * contacts.pl_pt[pl, 0] + cq * contacts.pl_pt[pl, 1]
+        else:
+            nx = contacts.pl_n[pl, 0]
+            nh = contacts.pl_n[pl, 1]
+            Px = contacts.pl_pt[pl, 0]
+            Ph = contacts.pl_pt[pl, 1]
         cb = np.cos(th[b])
         sb = np.sin(th[b])
-        # edge positions and velocities (world)
+        # edge positions (relative to the body origin, world axes)
         ax = cb * contacts.a[k, 0] - sb * contacts.a[k, 1]
         ah = sb * contacts.a[k, 0] + cb * contacts.a[k, 1]
         bx = cb * contacts.b[k, 0] - sb * contacts.b[k, 1]
         bh = sb * contacts.b[k, 0] + cb * contacts.b[k, 1]
+        outside = False
+        if contacts.pl_bounded[pl]:
+            lo = contacts.pl_ext[pl, 0]
+            hi = contacts.pl_ext[pl, 1]
+            sA = -(o[b, 0] + ax - Px) * nh + (o[b, 1] + ah - Ph) * nx
+            sB = -(o[b, 0] + bx - Px) * nh + (o[b, 1] + bh - Ph) * nx
+            if (sA < lo and sB < lo) or (sA > hi and sB > hi):
+                outside = True
+            else:
+                a0x, a0h, b0x, b0h = ax, ah, bx, bh
+                if sA < lo:
+                    f = (lo - sA) / (sB - sA)
+                    ax = a0x + f * (b0x - a0x)
+                    ah = a0h + f * (b0h - a0h)
+                elif sA > hi:
+                    f = (hi - sA) / (sB - sA)
+                    ax = a0x + f * (b0x - a0x)
+                    ah = a0h + f * (b0h - a0h)
+                if sB < lo:
+                    f = (lo - sB) / (sA - sB)
+                    bx = b0x + f * (a0x - b0x)
+                    bh = b0h + f * (a0h - b0h)
+                elif sB > hi:
+                    f = (hi - sB) / (sA - sB)
+                    bx = b0x + f * (a0x - b0x)
+                    bh = b0h + f * (a0h - b0h)
         Ax = o[b, 0] + ax
         Ah = o[b, 1] + ah
         Bx = o[b, 0] + bx
@@ -335,30 +415,61 @@ def contact_forces(contacts, mem, commit, ws):
         vAh = vo[b, 1] + om[b] * ax
         vBx = vo[b, 0] - om[b] * bh
         vBh = vo[b, 1] + om[b] * bx
-        dA = (pl_pt[pl, 0] - Ax) * nx + (pl_pt[pl, 1] - Ah) * nh
-        dB = (pl_pt[pl, 0] - Bx) * nx + (pl_pt[pl, 1] - Bh) * nh
+        if pb >= 0:  # relative to the plane body's material velocity at the edges
+            vAx -= vo[pb, 0] - om[pb] * (Ah - o[pb, 1])
+            vAh -= vo[pb, 1] + om[pb] * (Ax - o[pb, 0])
+            vBx -= vo[pb, 0] - om[pb] * (Bh - o[pb, 1])
+            vBh -= vo[pb, 1] + om[pb] * (Bx - o[pb, 0])
+        dA = (Px - Ax) * nx + (Ph - Ah) * nh
+        dB = (Px - Bx) * nx + (Ph - Bh) * nh
+        if outside:
+            dA = -1.0
+            dB = -1.0
         ddA = -(vAx * nx + vAh * nh)
         ddB = -(vBx * nx + vBh * nh)
-        kl = law[li, CL_KL]
-        kq = law[li, CL_KQ]
-        ur = law[li, CL_UR]
-        uo = law[li, CL_UO]
-        kh = law[li, CL_KH]
-        cd = law[li, CL_C]
-        pA = contact_pressure_static(dA, mem_p[k, 0], mem_d[k, 0], kl, kq, ur, uo, kh)
-        pB = contact_pressure_static(dB, mem_p[k, 1], mem_d[k, 1], kl, kq, ur, uo, kh)
-        if commit:
-            mem_p[k, 0] = pA
-            mem_p[k, 1] = pB
-            mem_d[k, 0] = dA
-            mem_d[k, 1] = dB
+        if fi < 0:
+            kl = law[li, CL_KL]
+            kq = law[li, CL_KQ]
+            ur = law[li, CL_UR]
+            uo = law[li, CL_UO]
+            kh = law[li, CL_KH]
+            cd = law[li, CL_C]
+            pA = contact_pressure_static(dA, mem_p[k, 0], mem_d[k, 0], kl, kq, ur, uo, kh)
+            pB = contact_pressure_static(dB, mem_p[k, 1], mem_d[k, 1], kl, kq, ur, uo, kh)
+            if commit:
+                mem_p[k, 0] = pA
+                mem_p[k, 1] = pB
+                mem_d[k, 0] = dA
+                mem_d[k, 1] = dB
+            lfr = li
+        else:
+            pA, xA = series_pressure(dA, mem_p[k, 0], mem_d[k, 0], mem.pf[k, 0], mem.df[k, 0], law, li, fi)
+            pB, xB = series_pressure(dB, mem_p[k, 1], mem_d[k, 1], mem.pf[k, 1], mem.df[k, 1], law, li, fi)
+            if commit:
+                mem_p[k, 0] = pA
+                mem_p[k, 1] = pB
+                mem_d[k, 0] = xA
+                mem_d[k, 1] = xB
+                mem.pf[k, 0] = pA
+                mem.pf[k, 1] = pB
+                mem.df[k, 0] = dA - xA
+                mem.df[k, 1] = dB - xB
+            # pressure-rate terms in series (dashpots in series): c = ct cf / (ct + cf)
+            ct = law[li, CL_C]
+            cf = law[fi, CL_C]
+            cd = 0.0
+            if ct > 0.0 and cf > 0.0:
+                cd = ct * cf / (ct + cf)
+            lfr = fi
         out_n[k] = 0.0
         out_f[k] = 0.0
+        out_v[k, 0] = 0.0
+        out_v[k, 1] = 0.0
         if dA <= 0.0 and dB <= 0.0:
             out_x[k, 0] = 0.5 * (Ax + Bx)
             out_x[k, 1] = 0.5 * (Ah + Bh)
             if commit:
-                mem_u[k] = -(out_x[k, 0] - pl_pt[pl, 0]) * nh + (out_x[k, 1] - pl_pt[pl, 1]) * nx
+                mem_u[k] = -(out_x[k, 0] - Px) * nh + (out_x[k, 1] - Ph) * nx
             continue
         if dA > 0.0:
             pA = contact_pressure_damped(pA, cd, ddA)
@@ -372,34 +483,43 @@ def contact_forces(contacts, mem, commit, ws):
         out_x[k, 1] = Xh
         if N <= 0.0:
             if commit:
-                mem_u[k] = -(0.5 * (Ax + Bx) - pl_pt[pl, 0]) * nh + (0.5 * (Ah + Bh) - pl_pt[pl, 1]) * nx
+                mem_u[k] = -(0.5 * (Ax + Bx) - Px) * nh + (0.5 * (Ah + Bh) - Ph) * nx
             continue
         # friction at the application point, along the plane tangent t = (-nh, nx)
         mx = 0.5 * (Ax + Bx)
         mh = 0.5 * (Ah + Bh)
-        u = -(mx - pl_pt[pl, 0]) * nh + (mh - pl_pt[pl, 1]) * nx
+        u = -(mx - Px) * nh + (mh - Ph) * nx
         vXx = vo[b, 0] - om[b] * (Xh - o[b, 1])
         vXh = vo[b, 1] + om[b] * (Xx - o[b, 0])
+        if pb >= 0:
+            vXx -= vo[pb, 0] - om[pb] * (Xh - o[pb, 1])
+            vXh -= vo[pb, 1] + om[pb] * (Xx - o[pb, 0])
         vt = -vXx * nh + vXh * nx
         ua = mem_u[k]
         if np.isnan(ua):
             ua = u
-        Ff = friction_force(u, ua, vt, law[li, CL_MU] * N, law[li, CL_DS], law[li, CL_V0])
+        Ff = friction_force(u, ua, vt, law[lfr, CL_MU] * N, law[lfr, CL_DS], law[lfr, CL_V0])
         if commit:
             if np.isnan(mem_u[k]):
                 mem_u[k] = u
             else:
-                mem_u[k] = friction_anchor(u, ua, law[li, CL_DS])
+                mem_u[k] = friction_anchor(u, ua, law[lfr, CL_DS])
         fx = N * nx - Ff * nh
         fh = N * nh + Ff * nx
         F[b, 0] += fx
         F[b, 1] += fh
         T[b] += (Xx - c[b, 0]) * fh - (Xh - c[b, 1]) * fx
+        if pb >= 0:  # reaction on the environment body
+            F[pb, 0] -= fx
+            F[pb, 1] -= fh
+            T[pb] -= (Xx - c[pb, 0]) * fh - (Xh - c[pb, 1]) * fx
         out_n[k] = N
         out_f[k] = Ff
+        out_v[k, 0] = fx
+        out_v[k, 1] = fh
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact):
     """Fill ws.M, ws.Q (without joint damping) and ws.D (diagonal joint damping) at
     (t, q, v).
@@ -447,6 +567,8 @@ def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_c
         ck[b] = inertia[b] + mass[b] * (ws_c[b, 0] ** 2 + ws_c[b, 1] ** 2)
     for b in range(nb - 1, 0, -1):
         p = parent[b]
+        if p < 0:
+            continue
         fs[p, 0] += fs[b, 0]
         fs[p, 1] += fs[b, 1]
         ms[p] += ms[b]
@@ -475,15 +597,26 @@ def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_c
         i = b + 2
         ox = ws_o[b, 0]
         oh = ws_o[b, 1]
-        row = jl[b]
-        tau = -joint_torque(joints.code[b], q[i] - row[JL_QREF], row)
-        tau += row[JL_TONE]
+        e = q[i] - jl[b, JL_QREF]
+        code = joints.code[b]
+        tau = -joint_torque(code, e, jl, b, mem.jm[b])
+        tau += jl[b, JL_TONE]
+        if commit:
+            mem.jm[b] = joint_memory(code, e, jl, b, mem.jm[b])
         Q[i] = ms[b] - (ox * fs[b, 1] - oh * fs[b, 0]) + tau
-        D[i] = damping_coefficient(t, row[JL_CA], row[JL_CB], row[JL_CC], row[JL_T1], row[JL_T2], row[JL_T3], row[JL_T4])
+        D[i] = damping_coefficient(t, jl[b, JL_CA], jl[b, JL_CB], jl[b, JL_CC], jl[b, JL_T1], jl[b, JL_T2], jl[b, JL_T3], jl[b, JL_T4])
         Jb = ck[b] - 2.0 * (ox * cp[b, 0] + oh * cp[b, 1]) + cm[b] * (ox * ox + oh * oh)
         M[i, i] = Jb
         px = cp[b, 0] - cm[b] * ox
         ph = cp[b, 1] - cm[b] * oh
+        if tree.root_of[b] != 0:  # environment body: couples only to its own ancestors
+            a = parent[b]
+            while a >= 0:
+                val = Jb + px * (ox - ws_o[a, 0]) + ph * (oh - ws_o[a, 1])
+                M[i, a + 2] = val
+                M[a + 2, i] = val
+                a = parent[a]
+            continue
         M[i, 0] = -ph
         M[i, 1] = px
         M[0, i] = -ph
@@ -528,7 +661,7 @@ def cholesky_solve(A, b, x, n):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def accelerations(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact, implicit_dt):
     """Solve the accelerations at (t, q, v) into ws.acc; joint damping implicit over a step
     of implicit_dt when implicit_dt > 0 ((M + dt D) a = Q - D v), explicit otherwise.
@@ -546,7 +679,7 @@ def accelerations(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, w
     return cholesky_solve(M, ws.rhs, ws.acc, n)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def euler_step(q, v, a, dt):
     """Semi-implicit (symplectic) Euler: v += dt a; q += dt v (a solved with the joint
     damping implicit, see :func:`accelerations`)."""
@@ -631,6 +764,8 @@ def simulate(q0, v0, t0, dt, nsteps, out_every, integrator, tab_dt, tab_a, g,
                 out.cf[rec, k] = ws.cf[k]
                 out.cx[rec, k, 0] = ws.cx[k, 0]
                 out.cx[rec, k, 1] = ws.cx[k, 1]
+                out.cv[rec, k, 0] = ws.cv[k, 0]
+                out.cv[rec, k, 1] = ws.cv[k, 1]
             rec += 1
         if step == nsteps:
             break
@@ -701,8 +836,9 @@ def postprocess(out, tree, ws, pt_body, pt_local, react_body, pos, acc, ang, rea
 
 
 @njit(cache=True)
-def mechanical_energy(q, v, g, tree, joints, ws):
-    """Kinetic + gravitational + joint-spring (+ tone) energy [J] (for invariant tests)."""
+def mechanical_energy(q, v, g, tree, joints, ws, jm):
+    """Kinetic + gravitational + joint-spring (+ tone) energy [J] (for invariant tests);
+    jm = joint-law memory (Memory.jm)."""
     kinematics(q, v, q, tree, ws, False)
     mass = tree.mass
     inertia = tree.inertia
@@ -717,6 +853,6 @@ def mechanical_energy(q, v, g, tree, joints, ws):
         e += mass[b] * g * c[b, 1]
         if b > 0:
             x = q[b + 2] - jl[b, JL_QREF]
-            e += joint_energy(joints.code[b], x, jl[b])
+            e += joint_energy(joints.code[b], x, jl, b, jm[b])
             e -= jl[b, JL_TONE] * x
     return e

@@ -1,7 +1,10 @@
 """Export the body tree of a case as a MuJoCo MJCF model (for cross-checks and viewing).
 
-The export carries the kinematic tree, masses, inertias, gravity and the linear joint
-springs (stiffness about the initial posture, ``springref``); the nonlinear end stops,
+The export carries the kinematic forest (the occupant tree on its floating root and the
+environment bodies -- the seat back -- on hinges fixed to the world = the sled), masses,
+inertias, gravity and the linear joint springs (stiffness about the initial posture,
+``springref``; for a recliner its elastic stiffness about its unloaded angle); the nonlinear
+end stops, the recliner's yield,
 time-varying damping, tone and contacts of the bmh core are *not* representable as plain
 MJCF and are left out (a constant damping can be given). MuJoCo's z axis is up, which is
 bmh's internal h; a bmh rotation (+ = rearward, counter-clockwise seen from the left) is a
@@ -25,7 +28,8 @@ def to_mjcf(cm: CoreModel, *, damping: float | np.ndarray = 0.0, timestep: float
     damp = np.broadcast_to(np.asarray(damping, dtype=float), (nb,))
     children: dict[int, list[int]] = {}
     for b in range(1, nb):
-        children.setdefault(int(cm.parent[b]), []).append(b)
+        if cm.parent[b] >= 0:
+            children.setdefault(int(cm.parent[b]), []).append(b)
 
     def inertial(b: int) -> str:
         i = cm.inertia[b]
@@ -52,6 +56,11 @@ def to_mjcf(cm: CoreModel, *, damping: float | np.ndarray = 0.0, timestep: float
     for c in children.get(0, []):
         root.append(body(c, "      "))
     root.append("    </body>")
+    # environment bodies (seat back...) on hinges fixed to the sled = MuJoCo world; their
+    # DOFs follow the occupant's in qpos as in bmh's q
+    for b in range(1, nb):
+        if cm.parent[b] < 0:
+            root.append(body(b, "    "))
     return "\n".join([
         f'<mujoco model={quoteattr(cm.model.name)}>',
         '  <compiler angle="radian"/>',

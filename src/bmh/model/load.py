@@ -22,10 +22,17 @@ from typing import Any
 
 from bmh.env import pulse as pulse_mod
 from bmh.errors import ModelDefinitionError
-from bmh.laws import CONTACT_LAWS, DEFAULT_CONTACT_LAW, DEFAULT_JOINT_LAW, JOINT_LAWS
+from bmh.laws import CONTACT_LAWS, DEFAULT_CONTACT_LAW, DEFAULT_JOINT_LAW, HINGE_LAWS, JOINT_LAWS
 from bmh.model.spec import (
+    DEFAULT_LANDMARK_ROLE,
+    LANDMARK_ROLES,
+    PART_ROLES,
+    REQUIRED_LANDMARK_ROLES,
     BodySpec,
     ContactLawSpec,
+    ContourSpec,
+    EnvBodySpec,
+    HeadRestraintSpec,
     EnvironmentSpec,
     JointSpec,
     ModelSpec,
@@ -39,7 +46,8 @@ from bmh.units import SI_UNIT, UNITS
 
 BUILTIN_MODELS = {"bmh50m": "models/bmh50m.toml", "bmh50m_first_estimate": "models/bmh50m_first_estimate.toml"}
 BUILTIN_ENVIRONMENTS = {"jari": "environments/jari_rigid_seat.toml",
-                        "jari_first_estimate": "environments/jari_rigid_seat_first_estimate.toml"}
+                        "jari_first_estimate": "environments/jari_rigid_seat_first_estimate.toml",
+                        "generic_seat": "environments/generic_seat.toml"}
 
 SOURCE_CLASSES = ("seed", "src", "derived", "estimate", "calibrated", "user")
 
@@ -140,7 +148,8 @@ def _quantity(
         if check == ">=0" and not v >= 0:
             raise _err(f"{p}.value", f"{v!r} {unit}, expected >= 0")
         if check == "ratio" and not 0 < v <= 1:
-            raise _err(f"{p}.value", f"{v!r}, expected 0 < value <= 1")
+            hint = " (above 1 puts the unloading curve above the loading curve)" if key == "unloading_ratio" else ""
+            raise _err(f"{p}.value", f"{v!r}, expected 0 < value <= 1{hint}")
     else:
         if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 2:
             raise _err(f"{p}.value", f"{value!r}, expected a pair [a, b]")
@@ -266,7 +275,8 @@ def load_model(
 
 def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
     params: list[Parameter] = []
-    allowed_top = {"meta", "bodies", "neck_defaults", "joints", "points", "contact_surfaces", "contact_laws"}
+    allowed_top = {"meta", "bodies", "neck_defaults", "joints", "points", "contact_surfaces", "contact_laws",
+                   "contact_contours"}
     for k in raw:
         if k not in allowed_top:
             raise _err(k, f"unknown table, expected one of {sorted(allowed_top)}")
@@ -395,14 +405,22 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
         p = f"points.{pname}"
         if not isinstance(pt, Mapping):
             raise _err(p, f"{pt!r}, expected a table")
-        _check_keys(pt, p, {"body", "at"}, {"body", "at"})
+        _check_keys(pt, p, {"body", "at", "role"}, {"body", "at"})
         body = _str(pt, "body", p)
         if body not in bodies:
             raise _err(f"{p}.body", f"{body!r}, expected one of the bodies {sorted(bodies)}")
-        points.append(PointSpec(pname, body, _xz_to_xh(_quantity(pt, "at", p, ("length", "vec2", "any"), params))))
-    for required in ("t1sp", "ic", "oc", "head_cg"):
-        if required not in {pt.name for pt in points}:
-            raise _err(f"points.{required}", "missing (needed for the responses)")
+        role = pt.get("role", DEFAULT_LANDMARK_ROLE.get(pname, ""))
+        if "role" in pt and role not in LANDMARK_ROLES:
+            raise _err(f"{p}.role", f"{role!r}, expected one of the landmark roles {list(LANDMARK_ROLES)}")
+        if role and role in {q.role for q in points}:
+            other = next(q.name for q in points if q.role == role)
+            raise _err(f"{p}.role", f"{role!r} is already the role of points.{other}; a landmark role names one point")
+        points.append(PointSpec(pname, body, _xz_to_xh(_quantity(pt, "at", p, ("length", "vec2", "any"), params)), role))
+    roles = {pt.role for pt in points}
+    for required in REQUIRED_LANDMARK_ROLES:
+        if required not in roles:
+            guess = {v: k for k, v in DEFAULT_LANDMARK_ROLE.items()}.get(required, required)
+            raise _err(f"points.{guess}", f"missing (a point with the landmark role {required!r} is needed for the responses)")
 
     # contact laws and surfaces
     laws = []
@@ -435,9 +453,46 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
         breadth = _quantity(s, "breadth", p, ("length", "scalar", ">0"), params)
         surfaces.append(SurfaceSpec(sname, body, top, bottom, breadth, lname))
 
+    contours = []
+    for cname, cdef in raw.get("contact_contours", {}).items():
+        p = f"contact_contours.{cname}"
+        if not isinstance(cdef, Mapping):
+            raise _err(p, f"{cdef!r}, expected a table")
+        keys = {"body", "centre", "radius", "arc", "segments", "breadth", "law", "role"}
+        _check_keys(cdef, p, keys, keys - {"role"})
+        body = _str(cdef, "body", p)
+        if body not in bodies:
+            raise _err(f"{p}.body", f"{body!r}, expected one of the bodies {sorted(bodies)}")
+        lname = _str(cdef, "law", p)
+        if lname not in law_names:
+            raise _err(f"{p}.law", f"{lname!r}, expected one of the contact_laws {sorted(law_names)}")
+        centre = _xz_to_xh(_quantity(cdef, "centre", p, ("length", "vec2", "any"), params))
+        radius = _quantity(cdef, "radius", p, ("length", "scalar", ">0"), params)
+        arc = _quantity(cdef, "arc", p, ("angle", "vec2", "any"), params)
+        if not arc[0] < arc[1] <= arc[0] + 2 * math.pi:
+            raise _err(f"{p}.arc.value", f"{list(cdef['arc']['value'])}, expected [from, to] with from < to <= from + 360 deg")
+        nseg = cdef["segments"]
+        if isinstance(nseg, bool) or not isinstance(nseg, int) or not 1 <= nseg <= 64:
+            raise _err(f"{p}.segments", f"{nseg!r}, expected a whole number 1..64")
+        breadth = _quantity(cdef, "breadth", p, ("length", "scalar", ">0"), params)
+        role = cdef.get("role", "")
+        if role not in ("", "head_back"):
+            raise _err(f"{p}.role", f"{role!r}, expected 'head_back'")
+        contours.append(ContourSpec(cname, body, centre, radius, arc, nseg, breadth, lname, role))
+        # the contact chords: edge "top" = the end at the larger arc angle... in arc order
+        angles = [arc[0] + (arc[1] - arc[0]) * i / nseg for i in range(nseg + 1)]
+        pts = [(centre[0] + radius * math.cos(a), centre[1] + radius * math.sin(a)) for a in angles]
+        for i in range(nseg):
+            sname = f"{cname}_{i + 1}"
+            if sname in {x.name for x in surfaces}:
+                raise _err(p, f"its chord surface {sname!r} clashes with contact_surfaces.{sname}")
+            # edges ordered so that the outward normal of the chord is (B - A) rotated -90 deg
+            surfaces.append(SurfaceSpec(sname, body, pts[i + 1], pts[i], breadth, lname))
+
     body_tuple = tuple(bodies[b] for b in order)
     joint_tuple = tuple(joints_by_child[b] for b in order[1:])
-    return ModelSpec(name, root, body_tuple, joint_tuple, tuple(points), tuple(surfaces), tuple(laws), tuple(params), src)
+    return ModelSpec(name, root, body_tuple, joint_tuple, tuple(points), tuple(surfaces), tuple(laws), tuple(params), src,
+                     tuple(contours))
 
 
 # --------------------------------------------------------------------------- environment
@@ -465,23 +520,66 @@ def parse_environment(
     raw: Mapping[str, Any], src: str = "<dict>", *, pulse: Any = None
 ) -> EnvironmentSpec:
     params: list[Parameter] = []
-    allowed_top = {"meta", "seat", "contacts", "posture", "pulse", "frames", "simulation"}
+    allowed_top = {"meta", "seat", "contacts", "posture", "pulse", "frames", "simulation", "head_restraint"}
     for k in raw:
         if k not in allowed_top:
-            raise _err(k, f"unknown table, expected one of {sorted(allowed_top)}")
+            raise _err(k, f"unknown table, expected one of {sorted(allowed_top)} (an environment feature "
+                          "bmh does not support is refused, not ignored)")
     for k in ("meta", "seat", "contacts", "pulse", "simulation"):
         _table(raw, k, "")
     meta = raw["meta"]
     _check_keys(meta, "meta", {"name", "description"}, {"name"})
     name = _str(meta, "name", "meta")
     seat = raw["seat"]
-    _check_keys(seat, "seat", {"planes"}, {"planes"})
+    _check_keys(seat, "seat", {"planes", "surfaces", "bodies", "foams"}, set())
+    if not seat.get("planes") and not seat.get("surfaces"):
+        raise _err("seat", "no planes or surfaces, expected [seat.planes.NAME] or [seat.surfaces.NAME]")
+
+    # foam laws of the seat (same law registry as the occupant's contact laws)
+    foams = []
+    for fname, fl in seat.get("foams", {}).items():
+        p = f"seat.foams.{fname}"
+        if not isinstance(fl, Mapping):
+            raise _err(p, f"{fl!r}, expected a table")
+        kind = _law_name(fl, p, CONTACT_LAWS, DEFAULT_CONTACT_LAW)
+        schema = CONTACT_LAWS[kind].schema
+        _check_keys(fl, p, set(schema) | {"law"}, set(schema))
+        vals = {k: _quantity(fl, k, p, sc, params) for k, sc in schema.items()}
+        foams.append(ContactLawSpec(fname, **vals, law=kind))
+    foam_names = {f.name for f in foams}
+
+    # environment bodies on hinges fixed to the sled
+    bodies = []
+    for bname, bd in seat.get("bodies", {}).items():
+        p = f"seat.bodies.{bname}"
+        if not isinstance(bd, Mapping):
+            raise _err(p, f"{bd!r}, expected a table")
+        lawname = bd.get("law")
+        if lawname not in HINGE_LAWS:
+            raise _err(f"{p}.law", f"{lawname!r}, expected one of the hinge laws {sorted(HINGE_LAWS)}")
+        schema = HINGE_LAWS[lawname].schema
+        base = {"role", "hinge", "mass", "cg", "inertia", "law", "top"}
+        _check_keys(bd, p, base | set(schema), (base - {"top"}) | set(schema))
+        role = _role(bd, p, PART_ROLES)
+        hinge = _xz_to_xh(_quantity(bd, "hinge", p, ("length", "vec2", "any"), params))
+        mass = _quantity(bd, "mass", p, ("mass", "scalar", ">0"), params)
+        cg = _xz_to_xh(_quantity(bd, "cg", p, ("length", "vec2", "any"), params))
+        inertia = _quantity(bd, "inertia", p, ("inertia", "scalar", ">0"), params)
+        top = _xz_to_xh(_quantity(bd, "top", p, ("length", "vec2", "any"), params)) if "top" in bd else None
+        lp = {k: _quantity(bd, k, p, sc, params) for k, sc in schema.items()}
+        if lawname == "recliner" and not lp["post_yield_stiffness"] < lp["stiffness"]:
+            raise _err(f"{p}.post_yield_stiffness",
+                       f"{bd['post_yield_stiffness']['value']!r} {bd['post_yield_stiffness']['unit']}, "
+                       "expected less than the elastic stiffness (a yielding back softens)")
+        bodies.append(EnvBodySpec(bname, role, hinge, mass, cg, inertia, lawname, tuple(lp.items()), top))
+    body_names = {b.name for b in bodies}
+
     planes = []
-    for pname, pl in _table(seat, "planes", "seat").items():
+    for pname, pl in seat.get("planes", {}).items():
         p = f"seat.planes.{pname}"
         if not isinstance(pl, Mapping):
             raise _err(p, f"{pl!r}, expected a table")
-        _check_keys(pl, p, {"point", "normal_angle", "extent"}, {"point", "normal_angle"})
+        _check_keys(pl, p, {"point", "normal_angle", "extent", "role"}, {"point", "normal_angle"})
         pt = _xz_to_xh(_quantity(pl, "point", p, ("length", "vec2", "any"), params))
         ang = _quantity(pl, "normal_angle", p, ("angle", "scalar", "any"), params)
         ext = None
@@ -489,8 +587,34 @@ def parse_environment(
             ext = _quantity(pl, "extent", p, ("length", "vec2", "any"), params)
             if not ext[0] < ext[1]:
                 raise _err(f"{p}.extent.value", f"{list(pl['extent']['value'])}, expected [lower, upper] with lower < upper")
-        planes.append(PlaneSpec(pname, pt, ang, ext))
-    plane_names = {pl.name for pl in planes}
+        role = _role(pl, p, PART_ROLES, default=pname if pname in PART_ROLES else "")
+        planes.append(PlaneSpec(pname, pt, ang, ext, role))
+    for sname, sf in seat.get("surfaces", {}).items():
+        p = f"seat.surfaces.{sname}"
+        if not isinstance(sf, Mapping):
+            raise _err(p, f"{sf!r}, expected a table")
+        _check_keys(sf, p, {"point", "normal_angle", "extent", "role", "body", "foam"},
+                    {"point", "normal_angle", "extent", "role", "body"})
+        if sname in {x.name for x in planes}:
+            raise _err(p, "has the name of a seat plane; names must be unique")
+        role = _role(sf, p, PART_ROLES)
+        body = _str(sf, "body", p)
+        if body != "sled" and body not in body_names:
+            raise _err(f"{p}.body", f"{body!r}, expected 'sled' or one of the seat bodies {sorted(body_names)}")
+        pt = _xz_to_xh(_quantity(sf, "point", p, ("length", "vec2", "any"), params))
+        ang = _quantity(sf, "normal_angle", p, ("angle", "scalar", "any"), params)
+        ext = _quantity(sf, "extent", p, ("length", "vec2", "any"), params)
+        if not ext[0] < ext[1]:
+            raise _err(f"{p}.extent.value", f"{list(sf['extent']['value'])}, expected [lower, upper] with lower < upper")
+        foam = sf.get("foam")
+        if foam is not None and foam not in foam_names:
+            raise _err(f"{p}.foam", f"{foam!r}, expected one of the seat foams {sorted(foam_names)}")
+        planes.append(PlaneSpec(sname, pt, ang, ext, role, None if body == "sled" else body, True, foam))
+
+    hr = None
+    if "head_restraint" in raw:
+        hr = _parse_head_restraint(raw["head_restraint"], params, body_names, foam_names)
+    plane_names = {pl.name for pl in planes} | ({hr.name} if hr else set())
     contacts = raw["contacts"]
     _check_keys(contacts, "contacts", {"pairs"}, {"pairs"})
     pairs = []
@@ -500,6 +624,8 @@ def parse_environment(
             raise _err(f"contacts.pairs[{i}]", f"{pair!r}, expected [surface, plane]")
         if pair[1] not in plane_names:
             raise _err(f"contacts.pairs[{i}]", f"plane {pair[1]!r}, expected one of {sorted(plane_names)}")
+        if hr is not None and pair[1] == hr.name:
+            raise _err(f"contacts.pairs[{i}]", f"{pair!r}: the head restraint's pairs are set by head_restraint.surfaces")
         pairs.append((pair[0], pair[1]))
     posture = []
     for jname, q in raw.get("posture", {}).items():
@@ -520,8 +646,62 @@ def parse_environment(
     pulse_spec = _parse_pulse(raw["pulse"], params, pulse)
     return EnvironmentSpec(
         name, tuple(planes), tuple(pairs), tuple(posture), pulse_spec, tuple(frames),
-        duration, dt, out_dt, integrator, tuple(params), src,
+        duration, dt, out_dt, integrator, tuple(params), src, tuple(bodies), tuple(foams), hr,
     )
+
+
+def _role(d: Mapping[str, Any], path: str, allowed: Sequence[str], default: str | None = None) -> str:
+    """The ``role`` of an environment part, checked against the known roles."""
+    if "role" not in d:
+        if default is None:
+            raise _err(f"{path}.role", f"missing, expected one of {list(allowed)}")
+        return default
+    role = d["role"]
+    if role not in allowed:
+        raise _err(f"{path}.role", f"{role!r}, expected one of {list(allowed)}")
+    return role
+
+
+def _parse_head_restraint(h: Any, params: list[Parameter], body_names: set[str],
+                          foam_names: set[str]) -> HeadRestraintSpec | None:
+    p = "head_restraint"
+    if not isinstance(h, Mapping):
+        raise _err(p, f"{h!r}, expected a table")
+    keys = {"enabled", "role", "body", "backset", "height", "normal_angle", "pad_height", "thickness",
+            "round_radius", "max_reach", "foam", "surfaces"}
+    _check_keys(h, p, keys, keys - {"enabled", "foam", "role"})
+    enabled = h.get("enabled", True)
+    if not isinstance(enabled, bool):
+        raise _err(f"{p}.enabled", f"{enabled!r}, expected true or false")
+    _role(h, p, ("head_restraint",), default="head_restraint")
+    body = _str(h, "body", p)
+    if body != "sled" and body not in body_names:
+        raise _err(f"{p}.body", f"{body!r}, expected 'sled' or one of the seat bodies {sorted(body_names)}")
+    backset = _quantity(h, "backset", p, ("length", "scalar", "any"), params)
+    if not backset > 0:
+        raise _err(f"{p}.backset.value", f"{h['backset']['value']!r} {h['backset']['unit']}, expected > 0 "
+                   "(horizontal distance from the back of the head rearward to the head restraint; "
+                   "0 or less puts the head restraint into the head)")
+    height = _quantity(h, "height", p, ("length", "scalar", "any"), params)
+    ang = _quantity(h, "normal_angle", p, ("angle", "scalar", "any"), params)
+    pad = _quantity(h, "pad_height", p, ("length", "scalar", ">0"), params)
+    thick = _quantity(h, "thickness", p, ("length", "scalar", ">0"), params)
+    rr = _quantity(h, "round_radius", p, ("length", "scalar", ">=0"), params)
+    if not 2 * rr < pad:
+        raise _err(f"{p}.round_radius.value", f"{h['round_radius']['value']!r}, expected less than half the pad_height")
+    if not rr <= thick:
+        raise _err(f"{p}.round_radius.value", f"{h['round_radius']['value']!r}, expected at most the thickness")
+    reach = _quantity(h, "max_reach", p, ("length", "scalar", ">=0"), params)
+    foam = h.get("foam")
+    if foam is not None and foam not in foam_names:
+        raise _err(f"{p}.foam", f"{foam!r}, expected one of the seat foams {sorted(foam_names)}")
+    surfs = h["surfaces"]
+    if not (isinstance(surfs, Sequence) and not isinstance(surfs, str) and surfs and all(isinstance(x, str) for x in surfs)):
+        raise _err(f"{p}.surfaces", f"{surfs!r}, expected a list of occupant surface or contour names")
+    if not enabled:
+        return None
+    return HeadRestraintSpec("head_restraint", None if body == "sled" else body, backset, height, ang, pad,
+                             thick, rr, reach, foam, tuple(surfs))
 
 
 INTEGRATORS = ("euler", "rk4")
@@ -612,6 +792,12 @@ def check_case(model: ModelSpec, env: EnvironmentSpec) -> None:
     for i, (s, _pl) in enumerate(env.pairs):
         if s not in snames:
             raise _err(f"contacts.pairs[{i}]", f"surface {s!r}, expected one of the model's {sorted(snames)}")
+    if env.head_restraint is not None:
+        cnames = {c.name for c in model.contours}
+        for s in env.head_restraint.surfaces:
+            if s not in snames and s not in cnames:
+                raise _err("head_restraint.surfaces", f"{s!r}, expected one of the model's contact contours "
+                           f"{sorted(cnames)} or surfaces")
     jnames = {j.name for j in model.joints}
     for j, _ in env.posture:
         if j not in jnames:

@@ -53,11 +53,26 @@ class JointSpec:
     law: str = "bmh_joint"  # name in bmh.laws.JOINT_LAWS
 
 
+#: landmark roles of model points (responses and criteria find landmarks by role)
+LANDMARK_ROLES = ("t1", "ic", "oc", "head_cg", "head_top", "wrist", "hand_end", "ankle",
+                  "heel", "toe", "buttock", "sacrum")
+#: roles a landmark gets when its point has no ``role`` key (the shipped point names)
+DEFAULT_LANDMARK_ROLE = {"t1sp": "t1", "ic": "ic", "oc": "oc", "head_cg": "head_cg",
+                         "head_top": "head_top", "wrist": "wrist", "hand_end": "hand_end",
+                         "ankle": "ankle", "heel": "heel", "toe": "toe", "buttock": "buttock",
+                         "sacrum": "sacrum"}
+#: landmark roles the responses need
+REQUIRED_LANDMARK_ROLES = ("t1", "ic", "oc", "head_cg")
+#: roles of environment parts (planes, surfaces, bodies)
+PART_ROLES = ("seat_back", "seat_pan", "head_restraint", "floor")
+
+
 @dataclass(frozen=True, slots=True)
 class PointSpec:
     name: str
     body: str
     at: Vec2  # [m]
+    role: str = ""
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,6 +83,23 @@ class SurfaceSpec:
     bottom: Vec2  # [m]
     breadth: float  # [m]
     law: str
+
+
+@dataclass(frozen=True, slots=True)
+class ContourSpec:
+    """A circular contact contour of a body (the back of the head), approximated for the
+    contact by ``segments`` chords of the arc from ``arc[0]`` to ``arc[1]`` [rad, from +x,
+    counter-clockwise in (x, up)]; the chords are the surfaces ``<name>_1..N``."""
+
+    name: str
+    body: str
+    centre: Vec2  # [m]
+    radius: float  # [m]
+    arc: Vec2  # [rad]
+    segments: int
+    breadth: float  # [m]
+    law: str
+    role: str = ""
 
 
 @dataclass(frozen=True, slots=True)
@@ -96,6 +128,7 @@ class ModelSpec:
     laws: tuple[ContactLawSpec, ...]
     parameters: tuple[Parameter, ...]
     source_path: str
+    contours: tuple[ContourSpec, ...] = ()
 
     @property
     def total_mass(self) -> float:
@@ -119,13 +152,77 @@ class ModelSpec:
                 return p
         raise KeyError(name)
 
+    def landmark(self, role: str) -> PointSpec:
+        """The point with the landmark role ``role`` (t1, oc, head_cg, ic, ...)."""
+        for p in self.points:
+            if p.role == role:
+                return p
+        raise KeyError(role)
+
+    def surface(self, name: str) -> SurfaceSpec:
+        for s in self.surfaces:
+            if s.name == name:
+                return s
+        raise KeyError(name)
+
 
 @dataclass(frozen=True, slots=True)
 class PlaneSpec:
+    """A flat contact face of the environment. ``point``/``normal_angle`` in the sled
+    frame at t = 0 (design position). ``body``: the environment body it is fixed to (None
+    = the sled). ``bounded``: contact only within ``extent`` (the ``[seat.surfaces]`` of
+    an environment); else the plane is unbounded and ``extent`` is what plots draw
+    (``[seat.planes]``). ``foam``: name of the environment's foam law (None = rigid)."""
+
     name: str
     point: Vec2  # [m]
     normal_angle: float  # [rad] outward normal, from +x, positive = SAE rotation (toward up)
-    extent: tuple[float, float] | None = None  # [m] drawn part, along the tangent from point
+    extent: tuple[float, float] | None = None  # [m] along the tangent from point
+    role: str = ""
+    body: str | None = None
+    bounded: bool = False
+    foam: str | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class EnvBodySpec:
+    """A rigid environment body on a hinge fixed to the sled (the seat back about its
+    recliner). hinge, cg in the sled frame at t = 0 [m]; law: name in
+    bmh.laws.HINGE_LAWS with its SI parameters."""
+
+    name: str
+    role: str
+    hinge: Vec2  # [m]
+    mass: float  # [kg]
+    cg: Vec2  # [m]
+    inertia: float  # [kg m^2]
+    law: str
+    law_params: tuple[tuple[str, float], ...]
+    top: Vec2 | None = None  # [m] top of the seat-back frame (head-restraint reach)
+
+
+@dataclass(frozen=True, slots=True)
+class HeadRestraintSpec:
+    """A head restraint placed as labs specify it, after the occupant's equilibrium is
+    known: ``backset`` [m] horizontal distance from the back of the head (rearmost point
+    of the head contour) to the front face, ``height`` [m] top of the front face above the
+    top of the head (negative: below), ``normal_angle`` [rad] of the front face (sled
+    frame, t = 0), pad ``pad_height`` [m] of the flat front face and ``round_radius`` [m]
+    of its rounded top and bottom edges (each drawn as two chamfer faces), on ``body``
+    (the seat back), which it may reach up to ``max_reach`` [m] above the seat-back
+    top. Its faces meet the occupant ``surfaces`` (default: the head contour)."""
+
+    name: str
+    body: str
+    backset: float
+    height: float
+    normal_angle: float
+    pad_height: float
+    thickness: float
+    round_radius: float
+    max_reach: float
+    foam: str | None
+    surfaces: tuple[str, ...]
 
 
 @dataclass(frozen=True, slots=True)
@@ -152,6 +249,9 @@ class EnvironmentSpec:
     integrator: str
     parameters: tuple[Parameter, ...]
     source_path: str
+    bodies: tuple[EnvBodySpec, ...] = ()
+    foams: tuple[ContactLawSpec, ...] = ()
+    head_restraint: HeadRestraintSpec | None = None
 
     def frame_angle(self, name: str) -> float:
         return dict(self.frames).get(name, 0.0)
