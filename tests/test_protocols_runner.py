@@ -21,7 +21,7 @@ from bmh.errors import InputError
 from bmh.protocols import euroncap_whiplash as ew
 from bmh.protocols import list_protocols, run_protocol
 from bmh.protocols.pulses import load_pulse
-from bmh.protocols.runner import _geometry
+from bmh.protocols.runner import _geometry, effective_height_mm
 from bmh.signal import cfc_filter
 
 
@@ -100,11 +100,23 @@ def test_scores_follow_from_the_values_in_score_json(euroncap_run):
 
 
 def test_geometry_from_the_seat_summary():
-    g = _geometry({"seat": {"backset_mm": 30.0, "height_mm": 830.0}})
+    # H-point at the origin, torso line 25 deg from vertical; a head-restraint top 830 mm up
+    # that line: (x, z) = (-830 sin 25, -830 cos 25) (z down) -> effective height 830 mm
+    a = math.radians(25.0)
+    seat = {"head_restraint": True, "backset_mm": 30.0, "back_angle_deg": 25.0,
+            "h_point_xz_mm": [0.0, 0.0],
+            "head_restraint_top_xz_mm": [-830 * math.sin(a), -830 * math.cos(a)]}
+    assert effective_height_mm(seat) == pytest.approx(830.0)
+    # moving the top along the face direction (perpendicular to the torso line) keeps it
+    moved = dict(seat, head_restraint_top_xz_mm=[-830 * math.sin(a) + 50 * math.cos(a),
+                                                 -830 * math.cos(a) - 50 * math.sin(a)])
+    assert effective_height_mm(moved) == pytest.approx(830.0)
+    g = _geometry({"seat": seat})
     assert g["assessed"] and g["points"] == 1.0 and g["max_points"] == 1.0
-    g = _geometry({"seat": {"backset_mm": 100.0, "height_mm": 830.0}})
+    g = _geometry({"seat": dict(seat, backset_mm=100.0)})
     assert g["points"] == 0.0  # backset over the 45 mm and 70 mm pass/fail limits
     assert not _geometry({})["assessed"]
+    assert "no head restraint" in _geometry({"seat": {"head_restraint": False}})["reason"]
 
 
 def test_unknown_protocol_writes_nothing(tmp_path, capsys):
@@ -219,3 +231,39 @@ def test_report_renders_in_headless_chromium(euroncap_run):
     # the time-history and stick-figure images are inline and decoded by the browser
     assert dom.count('src="data:image/png;base64,') == 4
     assert Path(report).read_text().count("<img") == 4
+
+
+def test_generic_seat_on_the_command_line_renders_with_geometry(tmp_path):
+    """`bmh protocol euroncap-whiplash --env generic_seat --out DIR` (the seat issue's
+    environment): both pulses with head-restraint contact, geometry assessed, and the
+    report's score table in Chromium equals score.json."""
+    try:
+        from bmh.model import load_environment
+
+        load_environment("generic_seat")
+    except Exception:  # noqa: BLE001 - any failure: the environment is not there
+        pytest.skip("the generic_seat environment (seat issue) is not available")
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("chromium not installed (.ci/run installs it)")
+    out = tmp_path / "gs"
+    assert main(["protocol", "euroncap-whiplash", "--env", "generic_seat", "--out", str(out)]) == 0
+    s = json.loads((out / "score.json").read_text())
+    for key in ("mid", "high"):
+        assert s["pulses"][key]["head_restraint_contact"]["start_s"] is not None
+    geo = s["geometry"]
+    assert geo["assessed"] and set(geo["seats"]) == {"driver", "front_passenger"}
+    assert 700 < geo["effective_height_mm"] < 900
+    with tempfile.TemporaryDirectory(prefix="bmh-chromium-") as profile:
+        proc = subprocess.run([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--dump-dom",
+                               (out / "report.html").resolve().as_uri()],
+                              capture_output=True, text=True, timeout=120, check=False)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    parser = _Table()
+    parser.feed(proc.stdout)
+    rows = {part: cells for part, cells in parser.rows if part}
+    assert set(rows) == {"mid", "high", "geometry-driver", "geometry-front_passenger", "total"}
+    for seat in ("driver", "front_passenger"):
+        assert float(rows[f"geometry-{seat}"][1]) == pytest.approx(geo["seats"][seat]["points"], abs=5e-5)
+    assert float(rows["total"][1]) == pytest.approx(s["total"]["points"], abs=5e-5)
+    assert "Head-restraint contact" in proc.stdout

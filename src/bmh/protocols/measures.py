@@ -53,19 +53,28 @@ class Measure:
 
 def contact_window(ds: Any, summary: dict[str, Any] | None) -> dict[str, Any]:
     """Head-restraint contact window: ``{"start_s", "end_s", "source", "has_restraint"}``
-    (``start_s``/``end_s`` None without contact)."""
-    ev = (summary or {}).get("events", {})
+    (``start_s``/``end_s`` None without contact). ``has_restraint`` from the summary's
+    ``seat.head_restraint`` when given."""
+    summary = summary or {}
+    ev = summary.get("events", {})
+    has = (summary.get("seat") or {}).get("head_restraint")
     if "head_restraint_contact_start_s" in ev:
         s, e = ev.get("head_restraint_contact_start_s"), ev.get("head_restraint_contact_end_s")
-        return {"start_s": s, "end_s": e if s is not None else None,
-                "source": "summary events.head_restraint_contact_start_s/_end_s",
-                "has_restraint": True}
-    if HEAD_RESTRAINT_FORCE in ds.variables:
+        src = "summary events.head_restraint_contact_start_s/_end_s"
+    elif HEAD_RESTRAINT_FORCE in ds.variables:
         r = crit.t_hrc(ds["time_s"].values, ds[HEAD_RESTRAINT_FORCE].values)
-        return {"start_s": r.details["t_start_s"], "end_s": r.details["t_end_s"],
-                "source": f"channel {HEAD_RESTRAINT_FORCE} > 0 N", "has_restraint": True}
-    return {"start_s": None, "end_s": None, "source": "the environment has no head restraint",
-            "has_restraint": False}
+        s, e = r.details["t_start_s"], r.details["t_end_s"]
+        src = f"channel {HEAD_RESTRAINT_FORCE} > 0 N"
+    else:
+        s = e = None
+        src = "no head-restraint channel"
+        has = False if has is None else has
+    if has is None:
+        has = True
+    if not has:
+        src = "the environment has no head restraint"
+    return {"start_s": s, "end_s": e if s is not None else None, "source": src,
+            "has_restraint": bool(has)}
 
 
 def _ch(ds: Any, name: str, cfc: int | None) -> np.ndarray:

@@ -206,28 +206,30 @@ def _strip(ds: Any, path: Path) -> str | None:
 # ---------------------------------------------------------------------------------------
 def _score_table(score: Mapping[str, Any]) -> list[str]:
     out = ['<h2>Score</h2>', '<table id="score-table">',
-           "<tr><th>part</th><th>points</th><th>max points</th><th>capped</th><th>remarks</th></tr>"]
+           ("<tr><th>part</th><th>points</th><th>max points</th><th>capped</th>"
+            "<th>band score before capping</th><th>remarks</th></tr>")]
     for key, p in score["pulses"].items():
         remark = p["head_restraint_contact"]["message"]
         if p.get("capped"):
             remark += "; capped by " + ", ".join(p["capped_by"])
         out.append(f'<tr data-part="{_esc(key)}"><td>{_esc(p["pulse"]["name"])} ({_esc(key)})</td>'
                    f'<td class="num points">{p["points"]:.4f}</td><td class="num">{p["max_points"]:g}</td>'
-                   f'<td>{_fmt(p["capped"])}</td><td>{_esc(remark)}</td></tr>')
+                   f'<td>{_fmt(p["capped"])}</td><td class="num">{p["neck_score_pct"]:.1f} %</td>'
+                   f'<td>{_esc(remark)}</td></tr>')
     geo = score["geometry"]
     if geo["assessed"]:
         for seat, g in geo["seats"].items():
             out.append(f'<tr data-part="geometry-{_esc(seat)}"><td>static geometry, {_esc(seat.replace("_", " "))}</td>'
                        f'<td class="num points">{g["points"]:.4f}</td><td class="num">{g["max_points"]:g}</td>'
-                       f'<td>&ndash;</td><td>backset {geo["backset_mm"]:.1f} mm, effective height '
+                       f'<td>&ndash;</td><td class="num">{g["score_pct"]:.1f} %</td><td>backset {geo["backset_mm"]:.1f} mm, effective height '
                        f'{geo["effective_height_mm"]:.1f} mm</td></tr>')
     else:
         out.append('<tr data-part="geometry"><td>static front-seat geometry</td>'
-                   '<td class="num points">not assessed</td><td class="num">1</td><td>&ndash;</td>'
+                   '<td class="num points">not assessed</td><td class="num">1</td><td>&ndash;</td><td>&ndash;</td>'
                    f'<td>{_esc(geo["reason"])}</td></tr>')
     tot = score["total"]
     out.append(f'<tr data-part="total"><th>total (front seat)</th><th class="num points">{tot["points"]:.4f}</th>'
-               f'<th class="num">{tot["max_points"]:g}</th><th></th>'
+               f'<th class="num">{tot["max_points"]:g}</th><th></th><th></th>'
                f'<th>not assessed: {_esc(", ".join(tot["not_assessed"]))}</th></tr>')
     out.append("</table>")
     return out
@@ -295,7 +297,7 @@ def write_report(path: Path, score: Mapping[str, Any], responses: Mapping[str, A
         body.append(f'<p class="small">Limits: {_esc(score["limits_source"])}. Colour bands: '
                     "thirds of LPL&minus;HPL, closed on the left, open on the right; green 100 %, "
                     "yellow 80 %, orange 40 %, brown 20 %, red 0 %; a pulse scores the mean of the "
-                    "NIC, Fx(+) and Fz scores &times; 1.5 points, 0 if any criterion reaches its "
+                    "NIC, Fx(+) and Fz scores (the band score before capping) &times; 1.5 points, 0 if any criterion reaches its "
                     "capping limit (T1 acceleration and T-HRC start only together). Sign "
                     "conventions: docs/protocols.md.</p>")
         geo = score["geometry"]

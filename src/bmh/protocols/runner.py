@@ -121,21 +121,49 @@ def _estimates(proto: Protocol, pulses: Mapping[str, Mapping[str, Any]]) -> list
     return out
 
 
+def effective_height_mm(seat: Mapping[str, Any]) -> float | None:
+    """Euro NCAP effective height from the run's seat summary [mm], or None.
+
+    Effective height = distance from the H-point to the top of the head restraint along the
+    torso line: the projection of (head-restraint top - H-point) on the unit vector that
+    points up the torso line, reclined ``back_angle_deg`` from vertical. bmh's H-point is
+    the occupant's hip joint centre (``seat.h_point_xz_mm``), the torso angle the seat-back
+    face angle (``seat.back_angle_deg``): the H-point machine is not modelled.
+    """
+    top, hp, ang = seat.get("head_restraint_top_xz_mm"), seat.get("h_point_xz_mm"), seat.get("back_angle_deg")
+    if top is None or hp is None or ang is None:
+        return None
+    dx = float(top[0]) - float(hp[0])
+    dh = -(float(top[1]) - float(hp[1]))  # z is down: height = -z
+    a = math.radians(float(ang))
+    return -dx * math.sin(a) + dh * math.cos(a)
+
+
 def _geometry(summary: Mapping[str, Any]) -> dict[str, Any]:
     seat = summary.get("seat") or {}
-    b, h = seat.get("backset_mm"), seat.get("height_mm")
+    if seat.get("head_restraint") is False:
+        return {"assessed": False, "points": None, "max_points": 1.0,
+                "reason": "not assessed: the seat has no head restraint"}
+    b = seat.get("backset_mm")
+    h = effective_height_mm(seat)
     if b is None or h is None:
         return {"assessed": False, "points": None, "max_points": 1.0,
-                "reason": "not assessed: the environment gives no head-restraint backset/height "
-                          "(summary seat.backset_mm / seat.height_mm)"}
+                "reason": "not assessed: the run's summary gives no head-restraint placement "
+                          "(seat.backset_mm, seat.head_restraint_top_xz_mm, seat.h_point_xz_mm, "
+                          "seat.back_angle_deg)"}
     g = ew.score_geometry(float(h) * 1e-3, float(b) * 1e-3)
     seats = {"driver": g.to_dict(), "front_passenger": g.to_dict()}
     return {"assessed": True, "points": round(2 * g.points, 4), "max_points": 2 * g.max_points,
             "backset_mm": float(b), "effective_height_mm": float(h),
+            "head_restraint_height_mm": seat.get("height_mm"),
             "seats": seats,
             "assumptions": g.assumptions + [
-                ("summary seat.height_mm is taken as the effective height and seat.backset_mm "
-                 "as the backset of the H-point machine measurement"),
+                ("effective height = distance from the H-point (bmh: the hip joint centre) to "
+                 "the head-restraint top along the torso line at the seat-back angle "
+                 f"({seat.get('back_angle_deg')} deg from vertical); the H-point machine is not modelled"),
+                ("backset = the run's seat.backset_mm (rearmost point of the model's head "
+                 "contour to the head-restraint face, horizontal), in place of the HRMD "
+                 "headform's backset"),
                 "the front passenger seat is taken identical to the driver seat"]}
 
 
