@@ -12,7 +12,7 @@ from bmh.protocols import pulses as P
 from bmh.units import G0
 
 NAMES = sorted(P.BUILTIN_PULSES)
-# dV of each pulse from the reference notes (protocols section 1.5, 2, 3), km/h
+# dV of each pulse as its source gives it (docs/protocols.md, References), km/h
 DV_KMH = {"euroncap-mid": 16.0, "euroncap-high": 24.0, "iiwpg-16": 16.0, "fmvss202a": 17.3}
 
 

@@ -36,7 +36,7 @@ BASE = {"NIC": 5.0, "upper_neck_fx_pos": 10.0, "upper_neck_fz": 100.0}
 
 
 def test_worked_example_nic_17_5_is_orange():
-    # reference notes section 1.2: band width (24-11)/3 = 4.33; edges 11/15.33/19.67/24
+    # by hand: band width (24-11)/3 = 4.33; edges 11/15.33/19.67/24
     s = ew.score_pulse("mid", {**BASE, "NIC": 17.5})
     assert s.criteria["NIC"].colour == "orange"
     assert s.criteria["NIC"].score_pct == 40.0

@@ -32,7 +32,7 @@ OCCUPANT_NOTE = ("The occupant is the BMH human multibody model (bmh), not a Bio
                  "the dummy's definitions, so the score is an estimate of what the seat "
                  "would get, not a test result.")
 
-#: IIWPG thresholds: all recollections [UNVERIFIED] (reference notes section 2)
+#: IIWPG thresholds: recollections found in no primary source [UNVERIFIED] (docs/protocols.md)
 IIWPG_THRESHOLDS: dict[str, dict[str, Any]] = {
     "t1_accel_x": {"limits": [9.5], "unit": "g", "meaning": "seat design parameter: pass below 9.5 g"},
     "t_hrc_start": {"limits": [70.0], "unit": "ms", "meaning": "seat design parameter: pass below 70 ms"},
