@@ -151,8 +151,16 @@ def test_export_isomme(bmh_main, run_dir, tmp_path, capsys):
     test = read_isomme(out)
     assert test.test_number == "T001"
     assert "S1HEAD0000VHACX0" in test.channels
-    # exporting again into the same folder is refused
+    # exporting again replaces bmh's own export ...
+    assert bmh_main(["export", str(run_dir), "--format", "isomme", "--out", str(out)]) == 0
+    capsys.readouterr()
+    # ... but a folder holding a file bmh did not write is refused without --overwrite
+    (out / "notes.txt").write_text("mine")
     assert bmh_main(["export", str(run_dir), "--format", "isomme", "--out", str(out)]) == 1
-    assert "already exists" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "holds 1 file bmh did not write (notes.txt)" in err and "--overwrite" in err
+    assert bmh_main(["export", str(run_dir), "--format", "isomme", "--out", str(out), "--overwrite"]) == 0
+    assert "kept 1 file bmh did not write" in capsys.readouterr().out
+    assert (out / "notes.txt").read_text() == "mine"
     # an unknown format is a usage error
     assert bmh_main(["export", str(run_dir), "--format", "csv", "--out", str(out)]) == 2

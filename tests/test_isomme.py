@@ -116,11 +116,36 @@ def test_selected_channels_and_unknown(tmp_path):
 def test_existing_folder_and_overwrite(tmp_path):
     ds = make_responses()
     out = write_isomme(ds, tmp_path / "x")
-    with pytest.raises(InputError, match="already exists"):
-        write_isomme(ds, out)
-    write_isomme(ds, out, channels=["ic_x_m"], overwrite=True)
+    # bmh's own export is replaced (its old channel files go)
+    write_isomme(ds, out, channels=["ic_x_m"])
     assert list(read_isomme(out).channels) == ["S1ILAC0000VHDSX0"]
+    assert sorted(p.name for p in (out / "Channel").iterdir()) == ["x.001", "x.chn"]
+    # a file bmh did not write: refused, then kept with overwrite
+    (out / "photo.jpg").write_bytes(b"\xff\xd8")
+    with pytest.raises(InputError, match=r"holds 1 file bmh did not write \(photo.jpg\)"):
+        write_isomme(ds, out)
+    notes: list[str] = []
+    write_isomme(ds, out, channels=["ic_z_m"], overwrite=True, notes=notes)
+    assert (out / "photo.jpg").read_bytes() == b"\xff\xd8"
+    assert notes == [f"kept 1 file bmh did not write in {out}: photo.jpg"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["x"]  # no temporary left
+
+
+def test_angle_unit_and_sampling_interval_in_file(tmp_path):
+    out = write_isomme(make_responses(), tmp_path / "u")
+    chn = (out / "Channel" / "u.chn").read_text(encoding="utf-8")
+    files = {}
+    for f in sorted((out / "Channel").glob("u.[0-9]*")):
+        head = {k.strip(): v.strip() for k, v in (ln.split(":", 1) for ln in
+                                                   f.read_text(encoding="utf-8").splitlines() if ":" in ln)}
+        files[head["Laboratory channel code"]] = head
+    # the angle channels are in rad (physical dimension AN) and say so in their names
+    t1 = files["t1_rot_rad"]
+    assert t1["Unit"] == "rad"
+    assert "S1THSP0100VHANY0 / t1_rot_rad" in chn and "t1_rot_deg" not in chn
+    assert not any(k.endswith("_deg") for k in files)
+    # 1e-4 s written as typed, not as the mean of the time differences (9.999999999999999e-05)
+    assert t1["Sampling interval"] == "0.0001"
 
 
 def test_failure_leaves_no_half_written_folder(tmp_path, monkeypatch):

@@ -5,7 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bmh.env.pulse import power_triangle, pulse_metrics, read_pulse_csv
+from bmh.env.pulse import (
+    check_pulse_plausible,
+    power_triangle,
+    pulse_metrics,
+    pulse_problems,
+    read_pulse_csv,
+)
 from bmh.errors import InputError
 from bmh.units import G0
 
@@ -62,3 +68,93 @@ def test_bad_csv(tmp_path, text, match):
     p.write_text(text)
     with pytest.raises(InputError, match=match):
         read_pulse_csv(p)
+
+
+# ------------------------------------------------------------------ plausibility
+
+
+def triangle(peak_m_s2: float, length_s: float, end_s: float | None = None):
+    """Hand-made triangle: dV = peak * length / 2, mean = dV / length."""
+    t = [0.0, length_s / 2, length_s]
+    a = [0.0, peak_m_s2, 0.0]
+    if end_s is not None:
+        t.append(end_s)
+        a.append(0.0)
+    return np.array(t), np.array(a)
+
+
+def test_plausible_triangle_has_no_problem():
+    # 10 g over 90 ms (about the IIWPG pulse): dV = 0.5 * 98.07 * 0.09 = 4.413 m/s = 15.9 km/h
+    t, a = triangle(10 * G0, 0.09, 0.3)
+    report, problems = pulse_problems(t, a, run_duration_s=0.3)
+    assert problems == []
+    assert report["window"]["delta_v"] == pytest.approx(0.5 * 10 * G0 * 0.09)
+
+
+def test_time_in_ms_is_named():
+    t, a = triangle(10 * G0, 0.09, 0.3)
+    with pytest.raises(InputError, match=r"dV 1\.589e\+04 km/h.*time looks like ms.*--force"):
+        check_pulse_plausible(t * 1e3, a, run_duration_s=None)
+
+
+def test_values_in_g_under_m_s2_are_named():
+    t, a = triangle(10 * G0, 0.09, 0.3)
+    _, problems = pulse_problems(t, a / G0, column="accel_x_m_s2", run_duration_s=0.3)
+    # dV 15.89 km/h / 9.80665 = 1.62 km/h
+    assert len(problems) == 1 and "values look like g" in problems[0] and "dV 1.62 km/h" in problems[0]
+
+
+def test_m_s2_under_accel_x_g_is_named():
+    t, a = triangle(10 * G0, 0.09, 0.3)
+    _, problems = pulse_problems(t, a * G0, column="accel_x_g", run_duration_s=0.3)
+    assert "values look like m/s^2" in problems[0]
+
+
+def test_opposite_sign_is_a_decelerating_sled():
+    t, a = triangle(10 * G0, 0.09, 0.3)
+    with pytest.raises(InputError, match=r"the sled decelerates \(dV -15\.89 km/h.*--pulse-sign -1"):
+        check_pulse_plausible(t, -a, run_duration_s=0.3)
+
+
+def test_pulse_longer_than_the_run_reports_the_window():
+    # 10 g over 90 ms, then 0.1 g until 10 s: 0.981 m/s^2 * 9.91 s = 9.72 m/s more
+    t = np.array([0.0, 0.045, 0.09, 0.0900001, 10.0])
+    a = np.array([0.0, 10 * G0, 0.0, 0.1 * G0, 0.1 * G0])
+    report, problems = pulse_problems(t, a, run_duration_s=0.3)
+    dv_run = 0.5 * 10 * G0 * 0.09 + 0.1 * G0 * (0.3 - 0.09)
+    assert report["window"]["delta_v"] == pytest.approx(dv_run, rel=1e-5)
+    assert report["record"]["delta_v"] == pytest.approx(0.5 * 10 * G0 * 0.09 + 0.1 * G0 * 9.91, rel=1e-5)
+    assert problems[0].startswith("the pulse goes on after the simulated 300 ms")
+    assert f"dV {dv_run * 3.6:.4g} km/h inside the run" in problems[0]
+
+
+@pytest.mark.parametrize("peak_g, length_s, what", [
+    (1.0, 0.03, "dV"),          # dV 0.53 km/h
+    (60.0, 0.03, "peak"),       # peak 60 g
+    (4.0, 0.8, "duration"),     # 800 ms
+])
+def test_limits(peak_g, length_s, what):
+    t, a = triangle(peak_g * G0, length_s, 1.0)
+    _, problems = pulse_problems(t, a, run_duration_s=1.0)
+    assert any(p.startswith(what) and "outside the plausible" in p for p in problems), problems
+    # forced: no error, the problems are returned
+    _, forced = check_pulse_plausible(t, a, run_duration_s=1.0, force=True)
+    assert forced == problems
+
+
+def test_both_acceleration_columns_refused(tmp_path):
+    p = tmp_path / "both.csv"
+    p.write_text("time_s,accel_x_m_s2,accel_x_g\n0,0,0\n0.05,9.8,1\n0.1,0,0\n", encoding="utf-8")
+    with pytest.raises(InputError, match="both accel_x_m_s2 and accel_x_g columns"):
+        read_pulse_csv(p)
+
+
+def test_bom_and_locale_independent(tmp_path):
+    p = tmp_path / "bom.csv"
+    p.write_bytes(b"\xef\xbb\xbf" + "# Prüfstand µ\ntime_s,accel_x_g\n0,0\n0.05,4\n0.1,0\n".encode())
+    _t, a = read_pulse_csv(p)
+    assert a[1] == pytest.approx(4 * G0)
+    bad = tmp_path / "latin1.csv"
+    bad.write_bytes("# Prüfstand\ntime_s,accel_x_g\n0,0\n".encode("latin-1"))
+    with pytest.raises(InputError, match=r"latin1.csv'.*not UTF-8"):
+        read_pulse_csv(bad)

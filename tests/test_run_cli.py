@@ -9,6 +9,7 @@ import pytest
 import xarray as xr
 
 from bmh.cli.main import main
+from bmh.fsutil import MANIFEST, output_directory
 from bmh.responses import CHANNELS
 
 REQUIRED_COLUMNS = [
@@ -119,8 +120,8 @@ def test_run_with_pulse_csv_and_set(tmp_path):
 
 def test_errors_are_one_line_and_leave_results_untouched(tmp_path, capsys):
     out = tmp_path / "keep"
-    out.mkdir()
-    (out / "marker.txt").write_text("old result")
+    with output_directory(out) as tmp:  # an earlier result of bmh: replaceable, so the input errors show
+        (tmp / "marker.txt").write_text("old result")
     cases = [
         ["run", "jari", "--out", str(out), "--set", "joints.t3.stiffness=-5"],
         ["run", "jari", "--out", str(out), "--set", "nonsense.key=1"],
@@ -134,7 +135,7 @@ def test_errors_are_one_line_and_leave_results_untouched(tmp_path, capsys):
         assert rc != 0, argv
         assert len(err.splitlines()) == 1 and "Traceback" not in err, err
         assert (out / "marker.txt").read_text() == "old result"
-        assert sorted(p.name for p in out.iterdir()) == ["marker.txt"]
+        assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "marker.txt"]
     # no temporary directories are left next to it
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep"]
 
@@ -143,7 +144,14 @@ def test_blow_up_run_writes_nothing(tmp_path, capsys):
     out = tmp_path / "r"
     rc = main(["run", "jari", "--out", str(out), "--dt", "2ms", "--integrator", "rk4", "--no-plots", "--no-animation"])
     assert rc == 1
-    assert "numerical failure" in capsys.readouterr().err
+    assert "rk4 needs dt <= 0.02 ms for this model (at 2 ms" in capsys.readouterr().err
+    assert not out.exists()
+    # forced: it blows up, says so with the step it needs, and writes nothing
+    rc = main(["run", "jari", "--out", str(out), "--dt", "2ms", "--integrator", "rk4", "--no-plots", "--no-animation",
+               "--force"])
+    assert rc == 1
+    err = capsys.readouterr().err
+    assert "numerical failure" in err and "rk4 needs dt <= 0.02 ms" in err
     assert not out.exists()
 
 

@@ -32,7 +32,7 @@ import numpy as np
 
 from bmh.calibration.targets import TargetSet, load_targets, score
 from bmh.errors import BmhError, InputError
-from bmh.fsutil import atomic_directory
+from bmh.fsutil import OutputDirectory, output_directory
 from bmh.model import load_case
 from bmh.model.spec import Parameter
 
@@ -149,7 +149,7 @@ def _read_journal(path: Path, header: dict[str, Any]) -> dict[tuple[int, int], d
     done: dict[tuple[int, int], dict[str, Any]] = {}
     if not path.exists():
         return done
-    with path.open() as fh:
+    with path.open(encoding="utf-8") as fh:
         lines = fh.read().splitlines()
     if not lines:
         return done
@@ -182,6 +182,7 @@ def calibrate(
     max_evaluations: int | None = None,
     seed: int | None = None,
     progress: Callable[[int, int, float], None] | None = None,
+    overwrite: bool = False,
 ) -> CalibrationResult:
     """Calibrate the parameters named in ``targets`` and write ``out_dir``.
 
@@ -206,6 +207,9 @@ def calibrate(
         raise InputError(f"max_evaluations {max_ev}: expected at least one generation ({popsize})")
     out = Path(out_dir)
     jpath = Path(journal) if journal is not None else out.with_name(out.name + ".journal.jsonl")
+    # the output folder is checked now, not after the evaluations (bmh.fsutil.output_directory)
+    od = output_directory(out, overwrite=overwrite, kind="calibrate",
+                          preserve=(jpath.name,) if jpath.resolve().parent == out.resolve() else ())
     refine = float(settings.get("refine", 0.2))
     header = _journal_header(ts, defs, seed, popsize, sigma0, refine, max_ev, model, environment)
     done = _read_journal(jpath, header)
@@ -220,7 +224,7 @@ def calibrate(
     t0 = time.perf_counter()
     best_f, best_u, n_total, n_now = math.inf, np.array(x0), 0, 0
     init = evaluate_point(model, environment, overrides_for(defs, np.array(x0)), ts)
-    with jpath.open("a") as jf:
+    with jpath.open("a", encoding="utf-8") as jf:
         if fresh:
             jf.write(json.dumps(header) + "\n")
         for phase, budget in enumerate(budgets):
@@ -261,14 +265,14 @@ def calibrate(
     f_final, rows, _ = run_and_score(model, environment, best, ts)
     elapsed = time.perf_counter() - t0
     result = CalibrationResult(ts, defs, best_u, best, f_final, init["objective"], rows, n_total, n_now, elapsed, out)
-    _write_outputs(result, model, environment)
+    _write_outputs(result, model, environment, od)
     return result
 
 
 def _source_text(spec_source: str) -> str:
     if spec_source.startswith("bmh:"):
-        return resources.files("bmh.data").joinpath(spec_source[4:]).read_text()
-    return Path(spec_source).read_text()
+        return resources.files("bmh.data").joinpath(spec_source[4:]).read_text(encoding="utf-8")
+    return Path(spec_source).read_text(encoding="utf-8-sig")
 
 
 def inline_entry_lines(lines: list[str]) -> dict[str, int]:
@@ -307,18 +311,18 @@ def set_values_in_toml(text: str, values: Mapping[str, float], label: str) -> tu
     return "\n".join(lines), missing
 
 
-def _write_outputs(res: CalibrationResult, model: str, environment: str) -> None:
+def _write_outputs(res: CalibrationResult, model: str, environment: str, od: OutputDirectory | None = None) -> None:
     from bmh.run import json_default
 
     mspec, espec = load_case(model, environment)
     label = f"{res.targets.name} by bmh calibrate"
-    with atomic_directory(res.out_dir) as tmp:
+    with (od or output_directory(res.out_dir, kind="calibrate")) as tmp:
         rest = dict(res.best_overrides)
         for spec in (mspec, espec):
             text, missing = set_values_in_toml(_source_text(spec.source_path), rest, label)
             rest = {k: rest[k] for k in missing}
             name = Path(spec.source_path.split(":", 1)[-1]).name
-            (tmp / name).write_text(text)
+            (tmp / name).write_text(text, encoding="utf-8")
         if rest:
             raise InputError(f"calibrated parameters not found in the files: {sorted(rest)}")
         report = {
@@ -333,4 +337,4 @@ def _write_outputs(res: CalibrationResult, model: str, environment: str) -> None
             "rows": res.rows,
             "all_pass": all(r["pass"] for r in res.rows),
         }
-        (tmp / "calibration.json").write_text(json.dumps(report, indent=2, default=json_default) + "\n")
+        (tmp / "calibration.json").write_text(json.dumps(report, indent=2, default=json_default) + "\n", encoding="utf-8")

@@ -68,16 +68,18 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
     s = str(name_or_path)
     try:
         if s in BUILTIN_TARGETS:
-            raw = tomllib.loads(resources.files("bmh.data").joinpath(BUILTIN_TARGETS[s]).read_text())
+            raw = tomllib.loads(resources.files("bmh.data").joinpath(BUILTIN_TARGETS[s]).read_text(encoding="utf-8"))
             src = f"bmh:{BUILTIN_TARGETS[s]}"
         else:
             p = Path(s)
             if not p.is_file():
                 raise InputError(f"targets {s!r}: neither a built-in name ({sorted(BUILTIN_TARGETS)}) nor a file")
-            raw = tomllib.loads(p.read_text())
+            raw = tomllib.loads(p.read_text(encoding="utf-8-sig"))  # UTF-8 whatever the locale
             src = str(p)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"targets {s!r}: not valid TOML ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"targets {s!r}: not UTF-8 text (byte {exc.start}); expected a UTF-8 TOML file") from None
     for k in raw:
         if k not in ("meta", "targets", "calibration", "scenarios"):
             raise _err(k, "unknown table, expected meta, targets, calibration, scenarios")

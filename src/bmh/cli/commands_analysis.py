@@ -125,14 +125,18 @@ def read_signal_csv(path: Path, column: str | None) -> tuple[list[float], list[f
     if not path.is_file():
         raise InputError(f"CSV file {str(path)!r} does not exist; expected a CSV with a "
                          "'time_s' column")
-    with path.open(newline="", encoding="utf-8-sig") as fh:
-        reader = csv.reader(fh)
-        try:
-            header = [h.strip() for h in next(reader)]
-        except StopIteration:
-            raise InputError(f"CSV file {str(path)!r} is empty; expected a header row with "
-                             "'time_s'") from None
-        rows = [r for r in reader if any(cell.strip() for cell in r)]
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as fh:
+            reader = csv.reader(fh)
+            try:
+                header = [h.strip() for h in next(reader)]
+            except StopIteration:
+                raise InputError(f"CSV file {str(path)!r} is empty; expected a header row with "
+                                 "'time_s'") from None
+            rows = [r for r in reader if any(cell.strip() for cell in r)]
+    except UnicodeDecodeError as exc:
+        raise InputError(f"CSV file {str(path)!r}: not UTF-8 text (byte {exc.start}); expected a "
+                         "UTF-8 CSV file") from None
     if "time_s" not in header:
         raise InputError(f"CSV file {str(path)!r}: no 'time_s' column (columns: {header}); "
                          "expected a 'time_s' column")
@@ -140,11 +144,11 @@ def read_signal_csv(path: Path, column: str | None) -> tuple[list[float], list[f
     if column is None:
         if len(others) != 1:
             raise InputError(f"CSV file {str(path)!r} has value columns {others}; expected "
-                             "exactly one, or choose one with --column")
+                             "exactly one, or choose one with --column (or --ref-column/--sim-column)")
         column = others[0]
     elif column not in header:
         raise InputError(f"CSV file {str(path)!r}: column {column!r} is missing (columns: "
-                         f"{header}); expected the column given by --column")
+                         f"{header}); expected the column given by --column/--ref-column/--sim-column")
     it, iv = header.index("time_s"), header.index(column)
     ts, vs = [], []
     for lineno, row in enumerate(rows, start=2):
@@ -179,32 +183,90 @@ def criteria_command(run_dir: Path, as_json: bool) -> None:
         click.echo(format_criteria_table(crit))
 
 
+#: units of a rated signal: spelling -> (dimension, factor to SI)
+SIGNAL_UNITS: dict[str, tuple[str, float]] = {
+    "m": ("length", 1.0), "mm": ("length", 1e-3), "cm": ("length", 1e-2),
+    "rad": ("angle", 1.0), "deg": ("angle", math.pi / 180.0),
+    "m/s^2": ("acceleration", 1.0), "m/s2": ("acceleration", 1.0), "m_s2": ("acceleration", 1.0),
+    "g": ("acceleration", 9.80665),
+    "m/s": ("velocity", 1.0), "m_s": ("velocity", 1.0), "km/h": ("velocity", 1 / 3.6), "kmh": ("velocity", 1 / 3.6),
+    "n": ("force", 1.0), "kn": ("force", 1e3),
+    "n*m": ("moment", 1.0), "nm": ("moment", 1.0), "n_m": ("moment", 1.0),
+    "1": ("1", 1.0),
+}
+
+
+def unit_of_column(column: str) -> str | None:
+    """The unit a bmh-style column name ends with (``head_rot_deg`` -> ``deg``,
+    ``t1_accel_x_m_s2`` -> ``m_s2``), or None."""
+    low = column.lower()
+    for suffix in ("m_s2", "m_s", "kmh", "deg", "rad", "mm", "cm", "kn", "nm", "n", "g", "m"):
+        if low.endswith("_" + suffix):
+            return suffix
+    return None
+
+
+def _unit_factor(unit: str | None, option: str) -> tuple[str | None, float]:
+    if unit is None:
+        return None, 1.0
+    key = unit.strip().lower()
+    if key not in SIGNAL_UNITS:
+        raise InputError(f"{option} {unit!r}: unknown unit; expected one of "
+                         f"{sorted({k for k in SIGNAL_UNITS if '_' not in k})}")
+    return SIGNAL_UNITS[key]
+
+
 @click.command("rate")
 @click.argument("ref_csv", type=click.Path(path_type=Path))
 @click.argument("sim_csv", type=click.Path(path_type=Path))
 @click.option("--column", default=None, metavar="NAME",
-              help="Value column (default: the only column besides time_s).")
+              help="Value column of both files (default: the only column besides time_s).")
+@click.option("--ref-column", default=None, metavar="NAME", help="Value column of REF_CSV (default: --column).")
+@click.option("--sim-column", default=None, metavar="NAME", help="Value column of SIM_CSV (default: --column).")
+@click.option("--ref-unit", default=None, metavar="UNIT",
+              help="Unit of the REF_CSV values, e.g. g, m/s^2, deg, mm, N (default: from the column name's suffix).")
+@click.option("--sim-unit", default=None, metavar="UNIT",
+              help="Unit of the SIM_CSV values (default: from the column name's suffix).")
 @click.option("--json", "as_json", is_flag=True, help="Print the scores as JSON.")
-def rate_command(ref_csv: Path, sim_csv: Path, column: str | None, as_json: bool) -> None:
+def rate_command(ref_csv: Path, sim_csv: Path, column: str | None, ref_column: str | None,
+                 sim_column: str | None, ref_unit: str | None, sim_unit: str | None,
+                 as_json: bool) -> None:
     """ISO/TS 18571 rating of SIM_CSV against the reference REF_CSV.
 
-    Both files are resampled to 10 kHz over the time span they share.
+    Both files are resampled to 10 kHz over the time span they share. Values with known
+    units (given, or read from the column names: _g, _m_s2, _deg, _rad, _mm, _m, _n, _nm)
+    are converted to SI before rating, so a reference in g rates against bmh's m/s^2.
     """
     from bmh.rating import ISO18571_SAMPLE_RATE_HZ, iso18571
     from bmh.signal import common_time_base
 
-    t_ref, y_ref, col_ref = read_signal_csv(ref_csv, column)
-    t_sim, y_sim, col_sim = read_signal_csv(sim_csv, column)
+    t_ref, y_ref, col_ref = read_signal_csv(ref_csv, ref_column or column)
+    t_sim, y_sim, col_sim = read_signal_csv(sim_csv, sim_column or column)
+    u_ref = ref_unit or unit_of_column(col_ref)
+    u_sim = sim_unit or unit_of_column(col_sim)
+    d_ref, f_ref = _unit_factor(u_ref, "--ref-unit" if ref_unit else f"unit of column {col_ref!r}")
+    d_sim, f_sim = _unit_factor(u_sim, "--sim-unit" if sim_unit else f"unit of column {col_sim!r}")
+    if d_ref is not None and d_sim is not None and d_ref != d_sim:
+        raise InputError(f"reference {col_ref!r} is in {u_ref} ({d_ref}), comparison {col_sim!r} in "
+                         f"{u_sim} ({d_sim}); expected the same quantity (set --ref-unit/--sim-unit)")
+    if (d_ref is None) != (d_sim is None):
+        known, unknown = (u_ref, col_sim) if d_sim is None else (u_sim, col_ref)
+        raise InputError(f"the unit of {unknown!r} is unknown while the other file's is {known}; "
+                         "expected both units (pass --ref-unit and --sim-unit)")
+    y_ref = [v * f_ref for v in y_ref]
+    y_sim = [v * f_sim for v in y_sim]
     t, ref, sim = common_time_base(t_ref, y_ref, t_sim, y_sim, ISO18571_SAMPLE_RATE_HZ,
                                    names=(str(ref_csv), str(sim_csv)))
     res = iso18571(t, ref, sim)
     if as_json:
         out = {**res.as_dict(), "reference": str(ref_csv), "comparison": str(sim_csv),
                "reference_column": col_ref, "comparison_column": col_sim,
+               "reference_unit": u_ref, "comparison_unit": u_sim,
                "t_start_s": float(t[0]), "t_end_s": float(t[-1])}
         click.echo(json.dumps(out, indent=2, allow_nan=False))
         return
-    click.echo(f"ISO/TS 18571 rating of {sim_csv} ({col_sim}) against {ref_csv} ({col_ref}): "
+    units = f" (both in SI; {u_ref} and {u_sim} converted)" if d_ref is not None and u_ref != u_sim else ""
+    click.echo(f"ISO/TS 18571 rating of {sim_csv} ({col_sim}) against {ref_csv} ({col_ref}){units}: "
                f"{res.n_samples} samples at 10 kHz, t = {t[0]:.6g} .. {t[-1]:.6g} s")
     for name in ("overall", "corridor", "phase", "magnitude", "slope"):
         extra = f"  (shift {res.shift_s:+.6g} s)" if name == "phase" else ""
@@ -218,7 +280,8 @@ def rate_command(ref_csv: Path, sim_csv: Path, column: str | None, as_json: bool
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), required=True,
               help="Folder to create (the ISO-MME test folder).")
 @click.option("--test-number", default=None, help="Test number (default: the --out name).")
-@click.option("--overwrite", is_flag=True, help="Replace an existing --out folder.")
+@click.option("--overwrite", is_flag=True,
+              help="Write into a folder holding files bmh did not write (they are kept).")
 def export_command(run_dir: Path, fmt: str, out_dir: Path, test_number: str | None,
                    overwrite: bool) -> None:
     """Export a run (RUN_DIR/responses.nc) to an exchange format."""
@@ -226,9 +289,12 @@ def export_command(run_dir: Path, fmt: str, out_dir: Path, test_number: str | No
 
     ds = load_responses(run_dir)
     if fmt == "isomme":  # the only choice click accepts
-        path = write_isomme(ds, out_dir, test_number=test_number, overwrite=overwrite)
+        notes: list[str] = []
+        path = write_isomme(ds, out_dir, test_number=test_number, overwrite=overwrite, notes=notes)
         n = len(read_isomme(path).channels)
         click.echo(f"wrote ISO-MME test with {n} channels to {path}")
+        for note in notes:
+            click.echo(f"  {note}")
 
 
 def register(cli: click.Group) -> None:

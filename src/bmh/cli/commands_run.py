@@ -44,7 +44,10 @@ def parse_set(items: tuple[str, ...]) -> dict[str, object]:
 def register(cli: click.Group) -> None:
     @cli.command("run")
     @click.argument("case", required=False, default=None)
-    @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Run directory to write (replaced as a whole).")
+    @click.option("--out", "out", required=True, type=click.Path(), help="Run folder to write: new, empty or written by bmh before (then replaced).")
+    @click.option("--overwrite", is_flag=True, help="Write into a folder holding other files too (bmh replaces only its own files and keeps the others).")
+    @click.option("--force", is_flag=True, help="Run even if a plausibility check of the pulse, masses or rk4 step refuses (recorded in summary.json).")
+    @click.option("--pulse-sign", "pulse_sign", type=click.Choice(["1", "-1"]), default="1", show_default=True, help="Sign applied to the pulse: -1 for data whose x axis points rearward.")
     @click.option("--model", "model", default="bmh50m", show_default=True, help="Occupant model: built-in name or TOML file.")
     @click.option("--env", "env", default=None, help="Environment TOML file (instead of a built-in CASE).")
     @click.option("--pulse", "pulse", default=None, type=click.Path(dir_okay=False), help="Sled pulse CSV: time_s and accel_x_m_s2 or accel_x_g.")
@@ -52,11 +55,11 @@ def register(cli: click.Group) -> None:
     @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a parameter by its TOML path (value in the file's unit). Repeatable.")
     @click.option("--dt", "dt", default=None, help="Integration step with unit, e.g. 0.05ms.")
     @click.option("--duration", "duration", default=None, help="Simulated time with unit, e.g. 300ms.")
-    @click.option("--output-interval", "output_interval", default=None, help="Sampling interval of the responses, e.g. 0.1ms.")
+    @click.option("--output-interval", "output_interval", default=None, help="Sampling interval of the responses, e.g. 0.1ms (default: the environment's, 0.1 ms for jari, also with --dt).")
     @click.option("--integrator", type=click.Choice(["euler", "rk4"]), default=None, help="Time integrator (default: the environment's).")
     @click.option("--no-plots", is_flag=True, help="Do not write plots/.")
     @click.option("--no-animation", is_flag=True, help="Do not write animation.gif / motion.png.")
-    def run_cmd(case, out, model, env, pulse, pulse_scale, sets, dt, duration, output_interval, integrator, no_plots, no_animation):
+    def run_cmd(case, out, overwrite, force, pulse_sign, model, env, pulse, pulse_scale, sets, dt, duration, output_interval, integrator, no_plots, no_animation):
         """Simulate a case and write DIR: responses.csv/.nc, summary.json, plots, animation.
 
         CASE is a built-in environment (jari). Without CASE, --env or --pulse is needed
@@ -76,15 +79,18 @@ def register(cli: click.Group) -> None:
             dt_s=parse_duration(dt, "--dt") if dt else None,
             duration_s=parse_duration(duration, "--duration") if duration else None,
             output_interval_s=parse_duration(output_interval, "--output-interval") if output_interval else None,
-            integrator=integrator,
+            integrator=integrator, pulse_sign=int(pulse_sign), force=force,
         )
-        if kwargs["dt_s"] is not None and kwargs["output_interval_s"] is None:
-            kwargs["output_interval_s"] = kwargs["dt_s"]
-        res = run_case(out, model, environment, plots=not no_plots, animation=not no_animation, **kwargs)
+        res = run_case(out, model, environment, plots=not no_plots, animation=not no_animation,
+                       overwrite=overwrite, **kwargs)
         s = res.summary
         p = s["pulse"]
         ev = s["events"]
         click.echo(f"wrote {out}")
+        for note in res.output_notes:
+            click.echo(f"  {note}")
+        for w in s.get("warnings", []):
+            click.echo(f"  warning (--force): {w}", err=True)
         click.echo(f"  model {s['model']['name']} ({s['model']['total_mass_kg']:.3f} kg), environment {s['environment']['name']}")
         click.echo(f"  pulse dV {p['delta_v_kmh']:.2f} km/h, peak {p['peak_accel_g']:.2f} g, mean {p['mean_accel_g']:.2f} g, duration {p['duration_s'] * 1e3:.1f} ms")
         sep = ev["pelvis_seatback_separation_s"]

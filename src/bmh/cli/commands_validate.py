@@ -11,7 +11,9 @@ def register(cli: click.Group) -> None:
 
     @cli.command("validate")
     @click.option("--out", "out", required=True, type=click.Path(file_okay=False),
-                  help="Report folder (report.md, validation.json, PNGs); replaced as a whole.")
+                  help="Report folder (report.md, validation.json, PNGs): new, empty or written by bmh validate.")
+    @click.option("--overwrite", is_flag=True,
+                  help="Write into a folder holding other files too (bmh replaces only its own files).")
     @click.option("--model", default="bmh50m", show_default=True, help="Occupant model (built-in name or TOML).")
     @click.option("--env", "env", default="jari", show_default=True, help="Environment (built-in name or TOML).")
     @click.option("--targets", "targets", multiple=True, metavar="T",
@@ -30,7 +32,7 @@ def register(cli: click.Group) -> None:
                   show_default=True, help="Where the sensitivity runs go.")
     @click.option("--workers", type=int, default=None, help="Worker processes (default: all CPUs).")
     @click.option("--address", default=None, help="Dask scheduler address for --executor dask.")
-    def validate_cmd(out, model, env, targets, sets, high_severity_kmh, margin, no_sensitivity, trajectories, seed,
+    def validate_cmd(out, overwrite, model, env, targets, sets, high_severity_kmh, margin, no_sensitivity, trajectories, seed,
                      kind, workers, address):
         """Validate a model: targets, paper plots, the 35 km/h end-stop check, parameter
         sources and a Morris sensitivity screening, written to OUT/report.md.
@@ -49,7 +51,8 @@ def register(cli: click.Group) -> None:
         with make_executor("serial" if no_sensitivity else kind, workers, address=address) as ex:
             rep = validate(out, model=model, environment=env, targets=names, high_severity_kmh=high_severity_kmh,
                            end_stop_margin_deg=margin, sensitivity=not no_sensitivity,
-                           sensitivity_trajectories=trajectories, seed=seed, overrides=overrides, executor=ex)
+                           sensitivity_trajectories=trajectories, seed=seed, overrides=overrides, executor=ex,
+                           overwrite=overwrite)
         first = names[0]
         rows = rep.rows[first]
         hs = rep.high_severity

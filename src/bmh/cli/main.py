@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import sys
+from pathlib import Path
 
 import click
 
@@ -35,13 +36,43 @@ def _register() -> None:
     commands_validate.register(cli)
 
 
+def _numba_cache_hint(exc: BaseException) -> str | None:
+    """A damaged Numba cache file (a killed compile, a disk full) fails on every later
+    start with an unpickling error; say which folder to delete."""
+    import pickle
+
+    chain: list[BaseException] = []
+    e: BaseException | None = exc
+    while e is not None and len(chain) < 10:
+        chain.append(e)
+        e = e.__cause__ or e.__context__
+    if not any(isinstance(x, (pickle.UnpicklingError, EOFError)) or "numba" in type(x).__module__
+               or "pickle" in str(x).lower() for x in chain):
+        return None
+    import traceback
+
+    frames = [f.filename for x in chain for f in traceback.extract_tb(x.__traceback__)]
+    if not any("numba" in f and "caching" in f for f in frames) and not isinstance(exc, pickle.UnpicklingError):
+        return None
+    cache = os.environ.get("NUMBA_CACHE_DIR") or str(Path(__file__).resolve().parents[1] / "core" / "__pycache__")
+    return (f"the compiled-code cache of Numba is damaged ({type(exc).__name__}: {str(exc)[:80]}); delete "
+            f"the *.nbi and *.nbc files in {cache} (they are rebuilt on the next run, 15-30 s) or set "
+            "NUMBA_CACHE_DIR to an empty folder")
+
+
 def main(argv: list[str] | None = None) -> int:
+    for stream in (sys.stdout, sys.stderr):  # an ASCII locale (LC_ALL=C) must not end a run
+        if hasattr(stream, "reconfigure"):
+            try:
+                stream.reconfigure(errors="backslashreplace")
+            except (ValueError, OSError):  # pragma: no cover - a replaced or closed stream
+                pass
     _register()
     try:
         cli.main(args=argv, prog_name="bmh", standalone_mode=False)
-    except click.exceptions.Abort:
-        click.echo("bmh: aborted", err=True)
-        return 1
+    except click.exceptions.Abort:  # click turns Ctrl-C (KeyboardInterrupt) into Abort
+        click.echo("bmh: interrupted", err=True)
+        return 130
     except click.ClickException as exc:
         click.echo(f"bmh: {exc.format_message()}", err=True)
         return exc.exit_code or 2
@@ -54,6 +85,10 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # an unexpected failure: still one line, no traceback
         if os.environ.get("BMH_DEBUG"):
             raise
+        hint = _numba_cache_hint(exc)
+        if hint:
+            click.echo(f"bmh: error: {hint}", err=True)
+            return 1
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
         click.echo(f"bmh: internal error: {type(exc).__name__}: {msg} (set BMH_DEBUG=1 for a traceback)", err=True)
         return 1

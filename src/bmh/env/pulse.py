@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -79,16 +80,25 @@ def read_pulse_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     if not path.is_file():
         raise InputError(f"pulse file {str(path)!r}: not found")
     try:
-        with path.open(newline="") as fh:
+        # UTF-8 whatever the locale; a BOM (Excel's "CSV UTF-8") is tolerated
+        with path.open(newline="", encoding="utf-8-sig") as fh:
             reader = csv.DictReader(row for row in fh if not row.lstrip().startswith("#"))
             fields = [f.strip() for f in (reader.fieldnames or [])]
             rows = list(reader)
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+    except UnicodeDecodeError as exc:
+        raise InputError(f"pulse file {str(path)!r}: not UTF-8 text (byte {exc.start}); expected a "
+                         "UTF-8 CSV file") from None
+    except (OSError, csv.Error) as exc:
         raise InputError(f"pulse file {str(path)!r}: cannot be read ({exc})") from exc
     if "time_s" not in fields:
         raise InputError(
             f"pulse file {str(path)!r}: no 'time_s' column (columns: {fields}); "
             "expected time_s and accel_x_m_s2 or accel_x_g"
+        )
+    if "accel_x_m_s2" in fields and "accel_x_g" in fields:
+        raise InputError(
+            f"pulse file {str(path)!r}: both accel_x_m_s2 and accel_x_g columns; expected one "
+            "acceleration column (remove the other)"
         )
     if "accel_x_m_s2" in fields:
         col, scale = "accel_x_m_s2", 1.0
@@ -115,6 +125,25 @@ def read_pulse_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return t_arr, a_arr
 
 
+def pulse_unit_column(path: str | Path) -> str | None:
+    """The acceleration column a pulse CSV uses (``accel_x_m_s2`` or ``accel_x_g``), or None
+    when it cannot be read (used to name the likely unit mistake)."""
+    try:
+        with Path(path).open(newline="", encoding="utf-8-sig") as fh:
+            for line in fh:
+                if not line.lstrip().startswith("#"):
+                    fields = [f.strip() for f in line.split(",")]
+                    break
+            else:
+                return None
+    except (OSError, UnicodeDecodeError):
+        return None
+    for c in ("accel_x_m_s2", "accel_x_g"):
+        if c in fields:
+            return c
+    return None
+
+
 def check_pulse(time_s: np.ndarray, accel_m_s2: np.ndarray, *, what: str = "pulse") -> None:
     """Raise :class:`InputError` unless the pulse is usable."""
     if time_s.size < 2:
@@ -123,17 +152,17 @@ def check_pulse(time_s: np.ndarray, accel_m_s2: np.ndarray, *, what: str = "puls
         bad = int(np.flatnonzero(~(np.isfinite(time_s) & np.isfinite(accel_m_s2)))[0])
         raise InputError(f"{what}: non-finite value at sample {bad}, expected numbers")
     if time_s[0] < 0:
-        raise InputError(f"{what}: first time {time_s[0]!r} s, expected >= 0")
+        raise InputError(f"{what}: first time {float(time_s[0]):.6g} s, expected >= 0")
     d = np.diff(time_s)
     if np.any(d <= 0):
         k = int(np.flatnonzero(d <= 0)[0])
         raise InputError(
             f"{what}: time does not increase at sample {k + 1} "
-            f"({time_s[k]!r} -> {time_s[k + 1]!r} s), expected strictly increasing time_s"
+            f"({float(time_s[k]):.6g} -> {float(time_s[k + 1]):.6g} s), expected strictly increasing time_s"
         )
     if np.max(np.abs(accel_m_s2)) > 1000 * G0:
         raise InputError(
-            f"{what}: peak {np.max(np.abs(accel_m_s2)) / G0:.4g} g, expected < 1000 g "
+            f"{what}: peak {float(np.max(np.abs(accel_m_s2))) / G0:.4g} g, expected < 1000 g "
             "(is the unit right? use accel_x_g for g)"
         )
 
@@ -191,3 +220,108 @@ def pulse_metrics(time_s: np.ndarray, accel_m_s2: np.ndarray) -> dict[str, float
         "mean": dv / duration if duration > 0 else 0.0,
         "duration": duration,
     }
+
+
+# --------------------------------------------------------------------------- plausibility
+#: Plausible rear-impact sled pulses (SI). estimate: volunteer tests run from about 4 km/h
+#: (Himmetoglu et al. 2009 and the volunteer series it cites), consumer tests at 16 and
+#: 24 km/h with peaks of about 10 g over about 90 ms (the IIWPG and Euro NCAP whiplash
+#: sled-test protocols), the high-severity check of bmh at 35 km/h; the limits leave a factor of about
+#: 2 on each side, so a pulse outside them is far more likely a unit or sign mistake than a
+#: real test.
+PLAUSIBLE = {
+    "delta_v": (2.0 / 3.6, 60.0 / 3.6),  # m/s
+    "peak": (1.0 * G0, 40.0 * G0),  # m/s^2
+    "mean": (0.3 * G0, 25.0 * G0),  # m/s^2
+    "duration": (0.02, 0.5),  # s
+}
+#: share of the pulse's velocity change that may fall after the simulated window
+BEYOND_RUN_TOLERANCE = 0.01
+
+
+def _describe(m: dict[str, float]) -> str:
+    return (f"dV {m['delta_v'] * 3.6:.4g} km/h, peak {m['peak'] / G0:.4g} g, mean "
+            f"{m['mean'] / G0:.4g} g, duration {m['duration'] * 1e3:.4g} ms")
+
+
+def _limit_problems(m: dict[str, float]) -> list[str]:
+    out = []
+    names = {"delta_v": ("dV", 3.6, "km/h"), "peak": ("peak", 1 / G0, "g"),
+             "mean": ("mean", 1 / G0, "g"), "duration": ("duration", 1e3, "ms")}
+    for key, (label, f, unit) in names.items():
+        lo, hi = PLAUSIBLE[key]
+        if not lo <= m[key] <= hi:
+            out.append(f"{label} {m[key] * f:.4g} {unit} is outside the plausible "
+                       f"{lo * f:.3g}-{hi * f:.3g} {unit} of a rear-impact sled pulse ({_describe(m)})")
+    return out
+
+
+def pulse_problems(time_s: np.ndarray, accel_m_s2: np.ndarray, *, run_duration_s: float | None = None,
+                   column: str | None = None) -> tuple[dict[str, Any], list[str]]:
+    """Metrics of a pulse and what makes it implausible for a rear impact.
+
+    Returns ``(report, problems)``: ``report`` holds the :func:`pulse_metrics` of the part
+    inside the simulated window ``[0, run_duration_s]`` (``window``) and of the whole record
+    (``record``); ``problems`` is one message per limit of :data:`PLAUSIBLE` that is not met,
+    each with the numbers and the likely cause, plus one if the pulse goes on after the
+    window. ``column`` (the CSV column the values came from) sharpens the unit hints.
+    """
+    t = np.asarray(time_s, dtype=float)
+    a = np.asarray(accel_m_s2, dtype=float)
+    whole = pulse_metrics(t, a)
+    if run_duration_s is not None and t[-1] > run_duration_s:
+        keep = t <= run_duration_s
+        tw = np.append(t[keep], run_duration_s)
+        aw = np.append(a[keep], np.interp(run_duration_s, t, a))
+        window = pulse_metrics(tw, aw) if tw.size >= 2 else dict(whole, delta_v=0.0)
+    else:
+        window = whole
+    report: dict[str, Any] = {"window": window, "record": whole,
+                              "window_end_s": run_duration_s, "record_end_s": float(t[-1])}
+    problems: list[str] = []
+    neg = float(np.trapezoid(np.clip(a, None, 0.0), t))
+    pos = float(np.trapezoid(np.clip(a, 0.0, None), t))
+    if -neg > pos:
+        problems.append(
+            f"the sled decelerates (dV {whole['delta_v'] * 3.6:.4g} km/h, lowest "
+            f"{float(a.min()) / G0:.4g} g): a rear-impact pulse accelerates the struck vehicle "
+            "forward (SAE x); pass --pulse-sign -1 if your data use the opposite sign")
+        return report, problems
+    # a pulse outside the limits that fits them once read in another unit: name that unit
+    if _limit_problems(whole):
+        hints = []
+        if t[-1] > 1.0 and not _limit_problems(pulse_metrics(t * 1e-3, a)):
+            hints.append(f"time looks like ms (the record ends at {t[-1]:.6g} 's'); the time_s column "
+                         "must be in seconds")
+        maybe_g = column == "accel_x_m_s2" or (column is None and whole["peak"] < G0)
+        if maybe_g and not _limit_problems(pulse_metrics(t, a * G0)):
+            hints.append(f"values look like g (peak {whole['peak']:.4g} in the {column or 'accel_x_m_s2'} "
+                         "column); name the column accel_x_g if the values are in g")
+        if column == "accel_x_g" and not _limit_problems(pulse_metrics(t, a / G0)):
+            hints.append(f"values look like m/s^2 (peak {whole['peak'] / G0:.4g} in the accel_x_g column); "
+                         "name the column accel_x_m_s2 if the values are in m/s^2")
+        if hints:
+            problems.append(f"{_describe(whole)}: {hints[0]}")
+            return report, problems
+    if run_duration_s is not None and whole["delta_v"] > 0:
+        lost = whole["delta_v"] - window["delta_v"]
+        if lost > BEYOND_RUN_TOLERANCE * whole["delta_v"]:
+            problems.append(
+                f"the pulse goes on after the simulated {run_duration_s * 1e3:.4g} ms: dV "
+                f"{window['delta_v'] * 3.6:.4g} km/h inside the run, {whole['delta_v'] * 3.6:.4g} "
+                f"km/h over the whole record ({t[-1] * 1e3:.6g} ms); pass a longer --duration or "
+                "cut the pulse")
+    problems += _limit_problems(window)  # the plausibility of what the occupant feels
+    return report, problems
+
+
+def check_pulse_plausible(time_s: np.ndarray, accel_m_s2: np.ndarray, *, what: str = "pulse",
+                          run_duration_s: float | None = None, column: str | None = None,
+                          force: bool = False) -> tuple[dict[str, Any], list[str]]:
+    """:func:`pulse_problems`, raising :class:`InputError` on the first problem unless
+    ``force`` (``--force``); returns ``(report, problems)``."""
+    report, problems = pulse_problems(time_s, accel_m_s2, run_duration_s=run_duration_s, column=column)
+    if problems and not force:
+        more = f" ({len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise InputError(f"{what}: {problems[0]}{more}; pass --force to run anyway")
+    return report, problems

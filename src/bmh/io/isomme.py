@@ -3,8 +3,10 @@
 A test is a folder ``<out>/`` holding ``<test>.mme`` (test information), and
 ``Channel/<test>.chn`` (channel index) with one file per channel, ``Channel/<test>.001``,
 ``Channel/<test>.002``, ...: a header of ``key :value`` lines (keys padded to 28 characters)
-followed by one sample per line. Values are written in SI units (angles in rad) as the
-shortest decimal that reads back as the same float64, so a round trip through
+followed by one sample per line. Values are written in SI units (angles in rad, the unit of
+the physical dimension ``AN``; the laboratory channel code then says ``_rad``: ``t1_rot_deg``
+is written as ``t1_rot_rad``) as the shortest decimal that reads back as the same float64,
+so a round trip through
 :func:`write_isomme` and :func:`read_isomme` restores the data exactly.
 
 Channel codes (16 characters): test object, position, main location (4), fine locations 1, 2
@@ -47,7 +49,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bmh.errors import InputError
-from bmh.fsutil import atomic_directory
+from bmh.fsutil import output_directory
 from bmh.signal import as_signal, sample_interval_s
 from bmh.units import DEG
 
@@ -238,6 +240,21 @@ def _line(key: str, value: Any) -> str:
     return f"{key:<{_KEY_WIDTH}}:{value}\n"
 
 
+def laboratory_name(name: str) -> str:
+    """The laboratory channel code written for a bmh channel: its name with the unit suffix
+    of the values in the file (``t1_rot_deg`` is written in rad, as ``t1_rot_rad``)."""
+    spec = CHANNEL_SPECS.get(name)
+    if spec is not None and spec.unit == "rad" and name.endswith("_deg"):
+        return name[: -len("_deg")] + "_rad"
+    return name
+
+
+def _clean(dt: float) -> float:
+    # the sampling interval as the user set it (1e-4, not the 9.999999999999999e-05 a mean of
+    # differences gives): 12 significant digits are far below the time resolution
+    return float(f"{dt:.12g}")
+
+
 def _num(x: float) -> str:
     # shortest decimal string that reads back as the same float64 (exact round trip)
     return repr(float(x))
@@ -245,12 +262,11 @@ def _num(x: float) -> str:
 
 def write_isomme(ds: Any, out_dir: str | os.PathLike[str], *, test_number: str | None = None,
                  channels: Sequence[str] | None = None, position: str = "1",
-                 overwrite: bool = False) -> Path:
+                 overwrite: bool = False, notes: list[str] | None = None) -> Path:
     """Export a responses dataset as an ISO-MME test folder, atomically.
 
-    The folder is written under a temporary name next to ``out_dir`` and renamed into place
-    when complete; on any error the temporary folder is removed, so ``out_dir`` is either
-    absent, the previous folder (``overwrite``) or complete.
+    The folder is written under a temporary name and moved into place when complete
+    (:func:`bmh.fsutil.output_directory`); on any error ``out_dir`` is left as it was.
 
     Parameters
     ----------
@@ -267,7 +283,10 @@ def write_isomme(ds: Any, out_dir: str | os.PathLike[str], *, test_number: str |
     position : str
         Occupant position code (``1`` = front left).
     overwrite : bool
-        Replace an existing ``out_dir``.
+        Write into a folder holding files bmh did not write (kept); a folder bmh exported
+        before is replaced without it (:func:`bmh.fsutil.output_directory`).
+    notes : list, optional
+        Receives the lines to tell the user (files kept, stale temporary folders removed).
 
     Returns
     -------
@@ -288,9 +307,7 @@ def write_isomme(ds: Any, out_dir: str | os.PathLike[str], *, test_number: str |
     if not out.parent.is_dir():
         raise InputError(f"ISO-MME output folder {str(out)!r}: parent folder does not exist; "
                          "expected an existing parent folder")
-    if out.exists() and not overwrite:
-        raise InputError(f"ISO-MME output folder {str(out)!r} already exists; expected a new "
-                         "folder (or overwrite)")
+    od = output_directory(out, overwrite=overwrite, kind="export")  # refuses files bmh did not write
     if "time_s" not in ds.variables:
         raise InputError("responses dataset: coordinate 'time_s' is missing; expected a "
                          "uniform time coordinate 'time_s'")
@@ -318,8 +335,10 @@ def write_isomme(ds: Any, out_dir: str | os.PathLike[str], *, test_number: str |
         data.append(as_signal(ds[n].values, n, length=t.size) * CHANNEL_SPECS[n].scale)
     codes = [channel_code(n, position=position) for n in names]
 
-    with atomic_directory(out) as tmp:
+    with od as tmp:
         _write_folder(tmp, tn, ds, names, codes, data, t, dt)
+    if notes is not None:
+        notes.extend(od.notes())
     return out
 
 
@@ -343,19 +362,19 @@ def _write_folder(folder: Path, tn: str, ds: Any, names: list[str], codes: list[
     chn = [_line("Instrumentation standard", "SAEJ211"),
            _line("Number of channels", len(names))]
     for k, (n, code) in enumerate(zip(names, codes, strict=True), start=1):
-        chn.append(_line(f"Name of channel {k:03d}", f"{code} / {n}"))
+        chn.append(_line(f"Name of channel {k:03d}", f"{code} / {laboratory_name(n)}"))
     (chdir / f"{tn}.chn").write_text("".join(chn), encoding="utf-8")
     for k, (n, code, x) in enumerate(zip(names, codes, data, strict=True), start=1):
         spec = CHANNEL_SPECS[n]
         long_name = str(ds[n].attrs.get("long_name", n)).replace("\n", " ")
         imax, imin = int(np.argmax(x)), int(np.argmin(x))
-        head = [_line("Channel code", code), _line("Laboratory channel code", n),
+        head = [_line("Channel code", code), _line("Laboratory channel code", laboratory_name(n)),
                 _line("Name of the channel", long_name),
                 _line("Data source", "calculation"),
                 _line("Reference channel", "implicit"),
                 _line("Direction", spec.direction),
                 _line("Channel frequency class", _NOVALUE),
-                _line("Unit", spec.unit), _line("Sampling interval", _num(dt)),
+                _line("Unit", spec.unit), _line("Sampling interval", _num(_clean(dt))),
                 _line("Time of first sample", _num(float(t[0]))),
                 _line("Number of samples", x.size),
                 _line("First global maximum value", _num(float(x[imax]))),

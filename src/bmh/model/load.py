@@ -227,11 +227,14 @@ def apply_overrides(
         target = node[keys[-1]]
         if isinstance(target, dict) and "value" in target:
             target["value"] = value
-            target["source"] = f"user: --set {path} (was {target.get('source', '')})"
+            target["source"] = f"user: --set {path}={value!r} (was {target.get('source', '')})"
         elif isinstance(target, dict):
             raise _err(path, f"is a table in the {what} file; name a parameter inside it")
         else:
             node[keys[-1]] = value
+            if keys[-1] in ("value", "unit") and "value" in node and isinstance(node.get("source"), str):
+                # --set joints.t3.stiffness.unit=...: the provenance follows the change
+                node["source"] = f"user: --set {path}={value!r} (was {node['source']})"
     return out, rest
 
 
@@ -239,12 +242,16 @@ def apply_overrides(
 def _read_toml(path: Path | None, builtin: str | None) -> tuple[dict[str, Any], str]:
     try:
         if builtin is not None:
-            text = resources.files("bmh.data").joinpath(builtin).read_text()
+            text = resources.files("bmh.data").joinpath(builtin).read_text(encoding="utf-8")
             return tomllib.loads(text), f"bmh:{builtin}"
         assert path is not None
-        return tomllib.loads(Path(path).read_text()), str(path)
+        # UTF-8 whatever the locale (TOML is UTF-8); a BOM is tolerated
+        return tomllib.loads(Path(path).read_text(encoding="utf-8-sig")), str(path)
     except FileNotFoundError:
         raise ModelDefinitionError(f"{path}: file not found") from None
+    except UnicodeDecodeError as exc:
+        raise ModelDefinitionError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.object[exc.start:exc.start + 1]!r}); "
+                                   "expected a UTF-8 TOML file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ModelDefinitionError(f"{path or builtin}: not valid TOML ({exc})") from None
 

@@ -7,7 +7,7 @@ runs the same model under the pulse scaled to a high severity (35 km/h by defaul
 check of Himmetoglu et al. 2009, §3.3: the stiffness functions must "not bottom out"),
 lists the parameters with their source classes, optionally screens the calibration
 parameters with the Morris method (:func:`bmh.study.sensitivity.morris_screening`) and
-writes, completely or not at all (:func:`bmh.fsutil.atomic_directory`):
+writes, completely or not at all (:func:`bmh.fsutil.output_directory`):
 
 ==============================  ==========================================================
 ``report.md``                   the report (tables, embedded images)
@@ -40,7 +40,7 @@ import numpy as np
 
 from bmh.calibration.targets import TargetSet, load_targets, score
 from bmh.errors import InputError, SimulationError
-from bmh.fsutil import atomic_directory, json_safe
+from bmh.fsutil import json_safe, output_directory
 
 __all__ = ["DEFAULT_END_STOP_MARGIN_DEG", "SOURCE_CLASSES", "ValidationReport", "end_stop_excursions", "validate"]
 
@@ -398,8 +398,10 @@ def validate(
     seed: int = 1,
     overrides: Mapping[str, Any] | None = None,
     executor: Executor | None = None,
+    overwrite: bool = False,
 ) -> ValidationReport:
-    """Validate a model and write the report folder ``out_dir`` (replaced as a whole).
+    """Validate a model and write the report folder ``out_dir`` (the rule of
+    :func:`bmh.fsutil.output_directory`: new, empty or bmh's own, else ``overwrite``).
 
     Parameters
     ----------
@@ -481,6 +483,7 @@ def validate(
                                               if not t.quantity.startswith("pulse.") and not t.scenario))
 
     # 1. the run in the environment, scored against every target set
+    od = output_directory(out_dir, overwrite=overwrite, kind="validate")  # checked before the runs
     res = simulate(model, environment, overrides=overrides)
     rows: dict[str, list[dict[str, Any]]] = {}
     objectives: dict[str, float] = {}
@@ -523,7 +526,7 @@ def validate(
     report = ValidationReport(Path(out_dir), all_pass, rows, objectives, hs, sens_public, listed, counts,
                               res.summary, elapsed)
 
-    with atomic_directory(out_dir) as tmp:
+    with od as tmp:
         figs = plotmod.write_plots(res.responses, tmp / "plots")
         plotmod.write_motion_strip(res.responses, tmp / "motion.png")
         if hs_ds is not None:
@@ -535,7 +538,7 @@ def validate(
             _write_design_csv(sens, tmp / "sensitivity_runs.csv")
         md = _report_md(report, sets, model, environment, overrides, [f.relative_to(tmp) for f in figs],
                         hs_ds is not None, res.summary)
-        (tmp / "report.md").write_text(md)
+        (tmp / "report.md").write_text(md, encoding="utf-8")
         doc = {
             "report": "bmh-validation",
             "bmh_version": _version(),
@@ -552,7 +555,8 @@ def validate(
             "summary": res.summary,
             "elapsed_s": elapsed,
         }
-        (tmp / "validation.json").write_text(json.dumps(json_safe(doc), indent=2, default=json_default) + "\n")
+        (tmp / "validation.json").write_text(json.dumps(json_safe(doc), indent=2, default=json_default) + "\n",
+                                             encoding="utf-8")
     report.elapsed_s = time.perf_counter() - t0
     return report
 
@@ -567,7 +571,7 @@ def _version() -> str:
 
 
 def _write_design_csv(sens: Mapping[str, Any], path: Path) -> None:
-    with open(path, "w", newline="") as fh:
+    with open(path, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(["run", *(f"u:{p}" for p in sens["parameters"]), *sens["outputs"], "failure"])
         for i, (u, y, f) in enumerate(zip(sens["samples_u"], sens["values"], sens["failures"])):
