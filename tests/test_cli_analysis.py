@@ -127,6 +127,36 @@ def test_rate_columns(bmh_main, tmp_path, capsys):
     assert "column 'c_m_s2' is missing" in capsys.readouterr().err
 
 
+def test_rate_separate_columns_and_units(bmh_main, tmp_path, capsys):
+    # a reference in g (Excel "CSV UTF-8": with a BOM) against bmh's m/s^2: the same signal
+    t = np.arange(1000) * 1e-4
+    y = np.exp(-0.5 * ((t - 0.04) / 0.004) ** 2)
+    ref = tmp_path / "ref.csv"
+    write_csv(ref, ["time_s", "head_ax_g"], zip(t, y))
+    ref.write_bytes(b"\xef\xbb\xbf" + ref.read_bytes())
+    sim = write_csv(tmp_path / "sim.csv", ["time_s", "head_accel_x_m_s2"], zip(t, y * 9.80665))
+    assert bmh_main(["rate", str(ref), str(sim), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["reference_column"] == "head_ax_g" and out["comparison_column"] == "head_accel_x_m_s2"
+    assert out["reference_unit"] == "g" and out["comparison_unit"] == "m_s2"
+    assert out["overall"] == pytest.approx(1.0, abs=1e-9)
+    # the same files with the units denied (both "as is"): the magnitudes differ 9.8x
+    assert bmh_main(["rate", str(ref), str(sim), "--ref-unit", "1", "--sim-unit", "1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["magnitude"] < 0.5
+    # columns of other names chosen per file; a unit given explicitly
+    other = write_csv(tmp_path / "other.csv", ["time_s", "chan1"], zip(t, y * 1000.0))
+    assert bmh_main(["rate", str(other), str(sim), "--ref-column", "chan1", "--ref-unit", "mm/s^2"]) == 1
+    assert "--ref-unit 'mm/s^2': unknown unit" in capsys.readouterr().err
+    assert bmh_main(["rate", str(other), str(sim), "--ref-unit", "g", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["magnitude"] < 0.5  # 1000 g is not 1 g
+    # different quantities are refused, as is one unknown unit
+    deg = write_csv(tmp_path / "deg.csv", ["time_s", "head_rot_deg"], zip(t, y))
+    assert bmh_main(["rate", str(deg), str(sim)]) == 1
+    assert "expected the same quantity" in capsys.readouterr().err
+    assert bmh_main(["rate", str(other), str(sim)]) == 1
+    assert "unit of 'chan1' is unknown" in capsys.readouterr().err
+
+
 def test_rate_bad_csv(bmh_main, tmp_path, capsys):
     bad = tmp_path / "bad.csv"
     bad.write_text("time_s,x_m\n0.0,1.0\n0.0001,abc\n")

@@ -181,6 +181,7 @@ def test_damaged_numba_cache_gives_a_hint(monkeypatch, capsys):
         raise pickle.UnpicklingError("invalid load key, '\\x00'.")
 
     monkeypatch.setattr(bmh.run, "run_case", damaged)
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
     assert main(["run", "jari", "--out", "x"]) == 1
     err = capsys.readouterr().err
     assert "internal error" not in err and "NUMBA_CACHE_DIR" in err and "__pycache__" in err

@@ -105,9 +105,9 @@ def simulate(
     """
     t0 = time.perf_counter()
     if not (isinstance(pulse_scale, (int, float)) and math.isfinite(pulse_scale) and pulse_scale >= 0):
-        raise InputError(f"pulse_scale: {pulse_scale!r}, expected a number >= 0")
+        raise InputError(f"pulse_scale: {pulse_scale}, expected a number >= 0")
     if pulse_sign not in (1, -1):
-        raise InputError(f"pulse sign: {pulse_sign!r}, expected 1 or -1")
+        raise InputError(f"pulse sign: {pulse_sign}, expected 1 or -1")
     mspec, espec = load_case(model, environment, overrides=overrides, pulse=pulse)
     if dt_s is not None and output_interval_s is None:
         # the environment's output interval stays (a finer step does not mean finer output);

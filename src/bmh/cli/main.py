@@ -54,9 +54,10 @@ def _numba_cache_hint(exc: BaseException) -> str | None:
     frames = [f.filename for x in chain for f in traceback.extract_tb(x.__traceback__)]
     if not any("numba" in f and "caching" in f for f in frames) and not isinstance(exc, pickle.UnpicklingError):
         return None
-    cache = os.environ.get("NUMBA_CACHE_DIR") or str(Path(__file__).resolve().parents[1] / "core" / "__pycache__")
+    env = os.environ.get("NUMBA_CACHE_DIR")
+    where = env if env else f"the __pycache__ folders under {Path(__file__).resolve().parents[1]}"
     return (f"the compiled-code cache of Numba is damaged ({type(exc).__name__}: {str(exc)[:80]}); delete "
-            f"the *.nbi and *.nbc files in {cache} (they are rebuilt on the next run, 15-30 s) or set "
+            f"the *.nbi and *.nbc files in {where} (they are rebuilt on the next run, 15-30 s) or set "
             "NUMBA_CACHE_DIR to an empty folder")
 
 

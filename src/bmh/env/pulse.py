@@ -45,7 +45,7 @@ def power_triangle(
     """
     for name, v in (("delta_v", delta_v_m_s), ("peak", peak_m_s2), ("mean", mean_m_s2)):
         if not (v > 0 and math.isfinite(v)):
-            raise InputError(f"pulse.{name}: {v!r}, expected a positive number")
+            raise InputError(f"pulse.{name}: {float(v):.6g}, expected a positive number")
     if not mean_m_s2 < peak_m_s2:
         raise InputError(
             f"pulse.mean: {mean_m_s2 / G0:.4g} g, expected less than the peak "
@@ -53,7 +53,7 @@ def power_triangle(
         )
     if not 0.0 < peak_time_fraction < 1.0:
         raise InputError(
-            f"pulse.peak_time_fraction: {peak_time_fraction!r}, expected 0 < f < 1"
+            f"pulse.peak_time_fraction: {float(peak_time_fraction):.6g}, expected 0 < f < 1"
         )
     duration = delta_v_m_s / mean_m_s2
     n = peak_m_s2 / mean_m_s2 - 1.0
