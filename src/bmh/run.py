@@ -203,7 +203,8 @@ def check_case_plausible(
     step = dt_s or espec.dt
     if (integrator or espec.integrator) == "rk4" and step > RK4_MAX_DT_S * (1 + 1e-9):
         msg = (f"rk4 needs dt <= {RK4_MAX_DT_S * 1e3:g} ms for this model (at {step * 1e3:.4g} ms it runs away "
-               f"or drifts); pass --dt {RK4_MAX_DT_S * 1e3:g}ms, or use euler at {espec.dt * 1e3:.4g} ms")
+               f"or drifts: measured with bmh50m in jari, rk4 runs away at 0.1 ms and is wrong at 0.05 ms); "
+               f"pass --dt {RK4_MAX_DT_S * 1e3:g}ms, or use euler at {espec.dt * 1e3:.4g} ms")
         if not force:
             raise InputError(msg + "; pass --force to run anyway")
         warnings.append(msg)

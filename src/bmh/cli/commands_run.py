@@ -92,7 +92,9 @@ def register(cli: click.Group) -> None:
         for w in s.get("warnings", []):
             click.echo(f"  warning (--force): {w}", err=True)
         click.echo(f"  model {s['model']['name']} ({s['model']['total_mass_kg']:.3f} kg), environment {s['environment']['name']}")
-        click.echo(f"  pulse dV {p['delta_v_kmh']:.2f} km/h, peak {p['peak_accel_g']:.2f} g, mean {p['mean_accel_g']:.2f} g, duration {p['duration_s'] * 1e3:.1f} ms")
+        click.echo(f"  pulse dV {p['delta_v_kmh']:.2f} km/h, peak {p['peak_accel_g']:.2f} g, mean {p['mean_accel_g']:.2f} g, duration {p['duration_s'] * 1e3:.1f} ms"
+                   + (f" (in the simulated {p['window_end_s'] * 1e3:.0f} ms; the whole record: dV {p['record']['delta_v_kmh']:.2f} km/h "
+                      f"over {p['record']['end_s'] * 1e3:.0f} ms)" if "record" in p and p.get("window_end_s") else ""))
         sep = ev["pelvis_seatback_separation_s"]
         click.echo(f"  max head retraction at {ev['max_head_retraction_s'] * 1e3:.1f} ms; pelvis leaves the seat back at "
                    + (f"{sep * 1e3:.1f} ms" if sep is not None else "(never)"))
