@@ -201,3 +201,30 @@ def test_run_out_dot(tmp_path, short_pulse, monkeypatch, capsys):
     capsys.readouterr()
     assert (work / "summary.json").is_file()
     assert os.listdir(tmp_path) == ["work"]  # no ..old-* or .tmp-* beside it
+
+
+def test_a_kill_while_moving_leaves_nothing_foreign(tmp_path, monkeypatch):
+    # the commit fails after some new files moved in: everything is put back, and the
+    # manifest is the old one again
+    out = tmp_path / "r"
+    write(output_directory(out), {"a.txt": "old a", "b.txt": "old b"})
+    old_manifest = (out / MANIFEST).read_text()
+    real = os.replace
+    calls = {"n": 0}
+
+    def flaky(src, dst):
+        if Path(src).name == "y.txt":
+            raise OSError("disk gone")
+        calls["n"] += 1
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", flaky)
+    with pytest.raises(OSError, match="disk gone"):
+        write(output_directory(out), {"x.txt": "new", "y.txt": "new"})
+    monkeypatch.setattr(os, "replace", real)
+    assert calls["n"] > 0
+    assert listing(out) == [MANIFEST, "a.txt", "b.txt"]
+    assert (out / "a.txt").read_text() == "old a"
+    assert (out / MANIFEST).read_text() == old_manifest
+    write(output_directory(out), {"z.txt": "1"})  # and it is still bmh's folder
+    assert listing(out) == [MANIFEST, "z.txt"]

@@ -194,6 +194,8 @@ class OutputDirectory:
         for e in t.iterdir():
             if e.name.startswith((_INNER_TMP, _INNER_OLD)) and _read_manifest(e) is not None:
                 skip.add(e.name)  # a temporary folder of a bmh run still writing
+            elif e.name.startswith(MANIFEST + ".tmp-") and e.is_file():
+                skip.add(e.name)  # a manifest being replaced
         files = _files_under(t, skip)
         doc = _read_manifest(t)
         listed = set()
@@ -312,7 +314,13 @@ class OutputDirectory:
         self._marker(old)
         moved_old: list[str] = []
         moved_new: list[str] = []
+        # while files move, the manifest claims the old and the new ones: a kill in between
+        # leaves no file of bmh's that a later run would take for the user's
+        man = t / MANIFEST
+        old_manifest = man.read_bytes() if man.is_file() else None
+        claim = dict(doc, files=sorted(set(owned) | set(new)))
         try:
+            _write_atomic(man, json.dumps(claim, indent=1) + "\n")
             for f in owned:
                 if f.endswith("/"):
                     continue
@@ -337,6 +345,11 @@ class OutputDirectory:
                 with contextlib.suppress(OSError):
                     (t / f).parent.mkdir(parents=True, exist_ok=True)
                     os.replace(old / f, t / f)
+            with contextlib.suppress(OSError):
+                if old_manifest is None:
+                    man.unlink(missing_ok=True)
+                else:
+                    _write_atomic(man, old_manifest.decode("utf-8", "replace"))
             shutil.rmtree(old, ignore_errors=True)
             raise
         shutil.rmtree(old, ignore_errors=True)
@@ -364,6 +377,12 @@ class OutputDirectory:
             out.append(f"removed {len(self.cleaned)} temporary {'folder' if len(self.cleaned) == 1 else 'folders'} "
                        f"of an interrupted bmh run: {_listing([Path(c).name for c in self.cleaned])}")
         return out
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + f".tmp-{os.getpid()}")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
 
 
 def _utc_now() -> str:
