@@ -32,7 +32,7 @@ import numpy as np
 
 from bmh.calibration.targets import TargetSet, load_targets, score
 from bmh.errors import BmhError, InputError
-from bmh.fsutil import OutputDirectory, output_directory
+from bmh.fsutil import atomic_directory
 from bmh.model import load_case
 from bmh.model.spec import Parameter
 
@@ -182,7 +182,6 @@ def calibrate(
     max_evaluations: int | None = None,
     seed: int | None = None,
     progress: Callable[[int, int, float], None] | None = None,
-    overwrite: bool = False,
 ) -> CalibrationResult:
     """Calibrate the parameters named in ``targets`` and write ``out_dir``.
 
@@ -207,9 +206,6 @@ def calibrate(
         raise InputError(f"max_evaluations {max_ev}: expected at least one generation ({popsize})")
     out = Path(out_dir)
     jpath = Path(journal) if journal is not None else out.with_name(out.name + ".journal.jsonl")
-    # the output folder is checked now, not after the evaluations (bmh.fsutil.output_directory)
-    od = output_directory(out, overwrite=overwrite, kind="calibrate",
-                          preserve=(jpath.name,) if jpath.resolve().parent == out.resolve() else ())
     refine = float(settings.get("refine", 0.2))
     header = _journal_header(ts, defs, seed, popsize, sigma0, refine, max_ev, model, environment)
     done = _read_journal(jpath, header)
@@ -265,7 +261,7 @@ def calibrate(
     f_final, rows, _ = run_and_score(model, environment, best, ts)
     elapsed = time.perf_counter() - t0
     result = CalibrationResult(ts, defs, best_u, best, f_final, init["objective"], rows, n_total, n_now, elapsed, out)
-    _write_outputs(result, model, environment, od)
+    _write_outputs(result, model, environment)
     return result
 
 
@@ -311,12 +307,12 @@ def set_values_in_toml(text: str, values: Mapping[str, float], label: str) -> tu
     return "\n".join(lines), missing
 
 
-def _write_outputs(res: CalibrationResult, model: str, environment: str, od: OutputDirectory | None = None) -> None:
+def _write_outputs(res: CalibrationResult, model: str, environment: str) -> None:
     from bmh.run import json_default
 
     mspec, espec = load_case(model, environment)
     label = f"{res.targets.name} by bmh calibrate"
-    with (od or output_directory(res.out_dir, kind="calibrate")) as tmp:
+    with atomic_directory(res.out_dir) as tmp:
         rest = dict(res.best_overrides)
         for spec in (mspec, espec):
             text, missing = set_values_in_toml(_source_text(spec.source_path), rest, label)
@@ -337,4 +333,4 @@ def _write_outputs(res: CalibrationResult, model: str, environment: str, od: Out
             "rows": res.rows,
             "all_pass": all(r["pass"] for r in res.rows),
         }
-        (tmp / "calibration.json").write_text(json.dumps(report, indent=2, default=json_default) + "\n", encoding="utf-8")
+        (tmp / "calibration.json").write_text(json.dumps(report, indent=2, default=json_default) + "\n")

@@ -9,7 +9,6 @@ def register(cli: click.Group) -> None:
     @cli.command("calibrate")
     @click.argument("targets")
     @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Output folder: calibrated model/environment TOML and calibration.json.")
-    @click.option("--overwrite", is_flag=True, help="Write into a folder holding other files too (bmh replaces only its own files).")
     @click.option("--model", default=None, help="Occupant model to start from (default: the targets file's).")
     @click.option("--env", "env", default=None, help="Environment (default: the targets file's).")
     @click.option("--journal", default=None, type=click.Path(dir_okay=False), help="Evaluation journal (default OUT.journal.jsonl); an existing one is resumed.")
@@ -18,7 +17,7 @@ def register(cli: click.Group) -> None:
     @click.option("--address", default=None, help="Dask scheduler address for --executor dask.")
     @click.option("--max-evaluations", "max_evaluations", type=int, default=None, help="Budget (default: the targets file's).")
     @click.option("--seed", type=int, default=None, help="Random seed (default: the targets file's).")
-    def calibrate_cmd(targets, out, overwrite, model, env, journal, kind, workers, address, max_evaluations, seed):
+    def calibrate_cmd(targets, out, model, env, journal, kind, workers, address, max_evaluations, seed):
         """Identify the parameters named in TARGETS (built-in name or TOML) with CMA-ES."""
         from bmh.calibration import calibrate
         from bmh.study import make_executor
@@ -43,8 +42,7 @@ def register(cli: click.Group) -> None:
         with make_executor(kind, workers, address=address) as ex:
             try:
                 res = calibrate(targets, out, model=model, environment=env, journal=journal, executor=ex,
-                                max_evaluations=max_evaluations, seed=seed, progress=progress,
-                                overwrite=overwrite)
+                                max_evaluations=max_evaluations, seed=seed, progress=progress)
             finally:
                 if bar is not None:
                     bar.close()
