@@ -40,14 +40,14 @@ def test_metrics_of_a_hand_made_triangle():
 
 
 def test_power_triangle_rejects_mean_above_peak():
-    with pytest.raises(InputError, match="pulse.mean"):
+    with pytest.raises(InputError, match=r"pulse\.mean"):
         power_triangle(2.0, 10.0, 12.0, 0.4)
 
 
 def test_read_csv_in_g(tmp_path):
     p = tmp_path / "p.csv"
     p.write_text("time_s,accel_x_g\n0,0\n0.05,2\n0.1,0\n")
-    t, a = read_pulse_csv(p)
+    _t, a = read_pulse_csv(p)
     assert a[1] == pytest.approx(2 * G0)
 
 

@@ -51,7 +51,7 @@ def _bmh_version() -> str:
         from importlib.metadata import version
 
         return version("bmh")
-    except Exception:  # noqa: BLE001 - not installed (run from a source tree)
+    except ImportError:  # PackageNotFoundError: not installed (run from a source tree)
         return "unknown"
 
 

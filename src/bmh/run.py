@@ -17,9 +17,10 @@ import json
 import math
 import re
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -27,7 +28,7 @@ import xarray as xr
 from bmh import responses as resp
 from bmh.core import assemble
 from bmh.env import pulse as pulse_mod
-from bmh.errors import InputError, SimulationError
+from bmh.errors import BmhError, InputError, SimulationError
 from bmh.fsutil import output_directory, round_floats
 from bmh.model import load_case
 from bmh.model.spec import EnvironmentSpec, ModelSpec
@@ -271,7 +272,7 @@ def run_case(
     if duration is None or out_dt is None:
         try:
             espec = load_environment(environment)
-        except Exception:  # noqa: BLE001 - reported by simulate below, with the file's name
+        except (BmhError, OSError, ValueError):  # reported by simulate below, with the file's name
             espec = None
         duration = duration or (espec.duration if espec else 0.3)
         out_dt = out_dt or (espec.output_interval if espec else 1e-4)

@@ -122,11 +122,11 @@ def register(cli: click.Group) -> None:
         w = max(len(p.path) for _, p in rows) if rows else 10
         click.echo(f"# {mspec.name} ({mspec.total_mass:.3f} kg, {len(mspec.bodies)} bodies, {len(mspec.joints)} joints) in {espec.name}")
         click.echo(f"{'parameter':<{w}}  {'value':>18}  {'unit':<10}  source")
-        for kind, p in rows:
+        for _kind, p in rows:
             v = p.value if not isinstance(p.value, list) else "[" + ", ".join(f"{x:g}" for x in p.value) + "]"
             if isinstance(v, float):
                 v = f"{v:g}"
-            click.echo(f"{p.path:<{w}}  {str(v):>18}  {p.unit:<10}  {p.source}")
+            click.echo(f"{p.path:<{w}}  {v!s:>18}  {p.unit:<10}  {p.source}")
         counts: dict[str, int] = {}
         for _, p in rows:
             counts[p.source_class] = counts.get(p.source_class, 0) + 1

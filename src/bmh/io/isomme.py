@@ -400,7 +400,7 @@ def _read_text(path: Path) -> str:
 def _parse_header(lines: list[str], path: Path) -> tuple[dict[str, Any], int]:
     items: dict[str, Any] = {}
     k = 0
-    for k, line in enumerate(lines):  # noqa: B007
+    for k, line in enumerate(lines):
         if ":" not in line:
             return items, k
         key, value = line.split(":", 1)
