@@ -198,3 +198,14 @@ def test_no_numpy_reprs_in_messages(tmp_path):
     with pytest.raises(ModelDefinitionError) as e:
         load_model("bmh50m", overrides={"joints.t3.stiffness": np.float64(-5.0)})
     assert "np.float64" not in str(e.value)
+
+
+def test_numpy_override_values_become_plain(tmp_path):
+    import numpy as np
+
+    m = load_model("bmh50m", overrides={"joints.t3.stiffness": np.float64(600.0)})
+    p = next(p for p in m.parameters if p.path == "joints.t3.stiffness")
+    assert p.source.startswith("user: --set joints.t3.stiffness=600.0 (was")
+    with pytest.raises(ModelDefinitionError) as e:
+        load_model("bmh50m", overrides={"joints.t3.stiffness": np.float64("nan")})
+    assert "np.float64" not in str(e.value) and "nan" in str(e.value)

@@ -201,6 +201,8 @@ def apply_overrides(
     out = copy.deepcopy(raw)
     rest: dict[str, Any] = {}
     for path, value in overrides.items():
+        if type(value).__module__ == "numpy":  # np.float64(600.0) -> 600.0: plain values in messages and files
+            value = value.tolist()
         keys = path.split(".")
         node: Any = out
         ok = True
