@@ -43,7 +43,8 @@ def test_protocol_list(capsys):
 
 def test_run_writes_score_report_and_one_run_dir_per_pulse(euroncap_run):
     out = euroncap_run
-    assert sorted(p.name for p in out.iterdir()) == ["high", "mid", "report.html", "score.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".bmh-run.json", "high", "mid", "report.html",
+                                                     "score.json"]
     for key in ("mid", "high"):
         for f in ("summary.json", "responses.csv", "responses.nc", "parameters.csv", "motion.png"):
             assert (out / key / f).is_file()
@@ -144,6 +145,18 @@ def test_a_pulse_failing_its_corridor_leaves_the_old_results(tmp_path):
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
     with pytest.raises(InputError, match="pulse 'low'"):
         run_protocol("euroncap-whiplash", out_dir=out, pulses={"low": bad})
+
+
+def test_a_folder_with_other_files_is_refused_unless_overwrite(tmp_path):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(InputError, match="notes.txt"):
+        run_protocol("fmvss202a", out_dir=out, report=False)
+    assert [p.name for p in out.iterdir()] == ["notes.txt"]
+    r = run_protocol("fmvss202a", out_dir=out, report=False, overwrite=True)
+    assert (out / "notes.txt").read_text() == "mine" and (out / "score.json").is_file()
+    assert any("notes.txt" in n for n in r.output_notes)
 
 
 def test_iiwpg_and_fmvss_report_values_and_mark_unverified(tmp_path):

@@ -21,12 +21,13 @@ def register(cli: click.Group) -> None:
     @cli.command("protocol")
     @click.argument("name")
     @click.option("--env", "env", default="jari", show_default=True, help="Seat environment: built-in name or TOML file.")
-    @click.option("--out", "out", default=None, type=click.Path(file_okay=False), help="Output directory (replaced as a whole).")
+    @click.option("--out", "out", default=None, type=click.Path(file_okay=False), help="Output directory (bmh replaces only its own files).")
+    @click.option("--overwrite", is_flag=True, help="Write into a folder holding other files too (they are kept).")
     @click.option("--model", "model", default="bmh50m", show_default=True, help="Occupant model: built-in name or TOML file.")
     @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a parameter by its TOML path. Repeatable.")
     @click.option("--pulse", "pulses", multiple=True, metavar="KEY=FILE", help="Measured sled pulse for one pulse of the protocol (checked against its corridor). Repeatable.")
     @click.option("--plots", is_flag=True, help="Also write each run's plots/ and animation.gif.")
-    def protocol_cmd(name, env, out, model, sets, pulses, plots):
+    def protocol_cmd(name, env, out, overwrite, model, sets, pulses, plots):
         """Run protocol NAME on a seat and write DIR/score.json, DIR/report.html and one run
         directory per pulse. `bmh protocol list` names the protocols."""
         from bmh.cli.commands_run import parse_set
@@ -41,7 +42,8 @@ def register(cli: click.Group) -> None:
         if out is None:
             raise InputError("--out DIR is required to run a protocol")
         res = run_protocol(name, environment=env, model=model, overrides=parse_set(sets),
-                           out_dir=out, pulses=_pulse_opts(pulses), plots=plots, animation=plots)
+                           out_dir=out, pulses=_pulse_opts(pulses), plots=plots, animation=plots,
+                           overwrite=overwrite)
         s = res.score
         click.echo(f"wrote {out} ({s['title']}; occupant {s['occupant']['model']}: the BMH human model, not a dummy)")
         for key, p in s["pulses"].items():
@@ -57,6 +59,8 @@ def register(cli: click.Group) -> None:
                                                 if geo["assessed"] else geo["reason"]))
             click.echo(f"  total {s['total']['points']:.3f} / {s['total']['max_points']:g} points "
                        f"(not assessed: {', '.join(s['total']['not_assessed'])})")
+        for note in res.output_notes:
+            click.echo(f"  {note}")
         click.echo(f"  time {res.timings_s['total']:.2f} s")
 
     @cli.group("pulse")

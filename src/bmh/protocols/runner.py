@@ -1,7 +1,8 @@
 """Run a protocol on a seat: each pulse through :func:`bmh.run.run_case`, the criteria as
 the protocol defines them, the score, and ``score.json`` + ``report.html``.
 
-Output folder (written completely or not at all, :func:`bmh.fsutil.atomic_directory`)::
+Output folder (written completely or not at all, by the rule of
+:func:`bmh.fsutil.output_directory`)::
 
     DIR/score.json     everything in the report, machine-readable
     DIR/report.html    self-contained report (inline images)
@@ -20,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from bmh.errors import InputError
-from bmh.fsutil import atomic_directory, json_safe
+from bmh.fsutil import json_safe, output_directory
 from bmh.protocols import euroncap_whiplash as ew
 from bmh.protocols import measures as M
 from bmh.protocols.pulses import check_pulse, check_pulse_file, load_pulse
@@ -63,6 +64,7 @@ class ProtocolResult:
     score: dict[str, Any]
     timings_s: dict[str, float] = field(default_factory=dict)
     responses: dict[str, Any] = field(default_factory=dict, repr=False)
+    output_notes: list[str] = field(default_factory=list)
 
 
 def _report_value(m: M.Measure) -> tuple[float | None, str]:
@@ -229,6 +231,7 @@ def run_protocol(
     plots: bool = False,
     animation: bool = False,
     report: bool = True,
+    overwrite: bool = False,
 ) -> ProtocolResult:
     """Run protocol ``name`` (see :func:`bmh.protocols.list_protocols`) on ``environment``.
 
@@ -249,6 +252,9 @@ def run_protocol(
         Also write each run's ``plots/`` and ``animation.gif`` (slower).
     report : bool
         Write ``report.html`` (default True).
+    overwrite : bool
+        Write into a folder holding files bmh did not write (they are kept); see
+        :func:`bmh.fsutil.output_directory`.
 
     Returns
     -------
@@ -263,7 +269,8 @@ def run_protocol(
     timings: dict[str, float] = {}
     responses: dict[str, Any] = {}
     out = Path(out_dir)
-    with atomic_directory(out) as tmp:
+    od = output_directory(out, overwrite=overwrite, kind="protocol")  # checked before the runs
+    with od as tmp:
         per_pulse: dict[str, Any] = {}
         summaries: dict[str, Any] = {}
         windows: dict[str, Any] = {}
@@ -324,4 +331,4 @@ def run_protocol(
             write_report(tmp / "report.html", score, responses, windows, tmp)
             timings["report"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
-    return ProtocolResult(proto.name, out, score, timings, responses)
+    return ProtocolResult(proto.name, out, score, timings, responses, od.notes())
