@@ -17,7 +17,7 @@ import pytest
 import xarray as xr
 
 from bmh.cli.main import main
-from bmh.errors import InputError
+from bmh.errors import BmhError, InputError
 from bmh.protocols import euroncap_whiplash as ew
 from bmh.protocols import list_protocols, run_protocol
 from bmh.protocols.pulses import load_pulse
@@ -151,7 +151,7 @@ def test_a_folder_with_other_files_is_refused_unless_overwrite(tmp_path):
     out = tmp_path / "mine"
     out.mkdir()
     (out / "notes.txt").write_text("mine")
-    with pytest.raises(InputError, match="notes.txt"):
+    with pytest.raises(InputError, match=r"notes\.txt"):
         run_protocol("fmvss202a", out_dir=out, report=False)
     assert [p.name for p in out.iterdir()] == ["notes.txt"]
     r = run_protocol("fmvss202a", out_dir=out, report=False, overwrite=True)
@@ -254,7 +254,7 @@ def test_generic_seat_on_the_command_line_renders_with_geometry(tmp_path):
         from bmh.model import load_environment
 
         load_environment("generic_seat")
-    except Exception:  # noqa: BLE001 - any failure: the environment is not there
+    except BmhError:
         pytest.skip("the generic_seat environment (seat issue) is not available")
     exe = _chromium()
     if exe is None:

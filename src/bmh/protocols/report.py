@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from bmh.errors import BmhError
 from bmh.protocols import euroncap_whiplash as ew
 from bmh.signal import cfc_filter, sample_interval_s
 from bmh.units import G0
@@ -196,7 +197,7 @@ def _strip(ds: Any, path: Path) -> str | None:
 
     try:
         plots.write_motion_strip(ds, path)
-    except Exception as exc:  # noqa: BLE001 - a missing stick figure must not lose the score
+    except BmhError as exc:  # a missing stick figure must not lose the score
         return f"stick figure not drawn: {exc}"
     return base64.b64encode(path.read_bytes()).decode("ascii")
 
