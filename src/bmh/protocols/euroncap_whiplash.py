@@ -305,6 +305,10 @@ def score_pulse(pulse: str, values: Mapping[str, float | None]) -> PulseScore:
         c = crit[k]
         if c.value is not None:
             c.colour = "red" if both else "green"
+        if c.capped and not both:
+            other = [o for o in coupled if o != k]
+            c.note = "; ".join(x for x in (c.note, f"at or above its capping limit, but it caps "
+                                           f"only together with {', '.join(other)}") if x)
     capped_by = [k for k, c in crit.items() if c.capped and k not in coupled]
     if both:
         capped_by += coupled
