@@ -71,8 +71,8 @@ from bmh.laws import (
     friction_anchor,
     friction_force,
     joint_energy,
-    joint_static_torque,
     joint_memory,
+    joint_static_torque,
     joint_torque,
     series_pressure,
 )
@@ -161,6 +161,8 @@ class Workspace(NamedTuple):
 
     o: np.ndarray
     th: np.ndarray
+    cth: np.ndarray
+    sth: np.ndarray
     om: np.ndarray
     vo: np.ndarray
     beta: np.ndarray
@@ -212,10 +214,10 @@ class Output(NamedTuple):
 def make_workspace(nb: int, npairs: int) -> Workspace:
     """Fresh scratch arrays for nb bodies and npairs contact pairs."""
     n = nb + 2
-    z2 = lambda: np.zeros((nb, 2))  # noqa: E731
-    z1 = lambda: np.zeros(nb)  # noqa: E731
+    z2 = lambda: np.zeros((nb, 2))
+    z1 = lambda: np.zeros(nb)
     return Workspace(
-        o=z2(), th=z1(), om=z1(), vo=z2(), beta=z2(), c=z2(), vc=z2(), betac=z2(),
+        o=z2(), th=z1(), cth=z1(), sth=z1(), om=z1(), vo=z2(), beta=z2(), c=z2(), vc=z2(), betac=z2(),
         al=z1(), ao=z2(), ac=z2(), F=z2(), T=z1(), fs=z2(), ms=z1(), cm=z1(), cp=z2(), ck=z1(),
         M=np.zeros((n, n)), Q=np.zeros(n), D=np.zeros(n), acc=np.zeros(n), rhs=np.zeros(n),
         cn=np.zeros(npairs), cf=np.zeros(npairs), cx=np.zeros((npairs, 2)), cv=np.zeros((npairs, 2)),
@@ -290,8 +292,8 @@ def kinematics(q, v, a, tree, ws, with_acc):
                 ao[b, 1] = 0.0
         elif b > 0:
             p = parent[b]
-            cp = np.cos(th[p])
-            sp = np.sin(th[p])
+            cp = ws.cth[p]  # = cos(th[p]), parents come first
+            sp = ws.sth[p]
             rx = cp * jpos[b, 0] - sp * jpos[b, 1]
             rh = sp * jpos[b, 0] + cp * jpos[b, 1]
             o[b, 0] = o[p, 0] + rx
@@ -309,6 +311,8 @@ def kinematics(q, v, a, tree, ws, with_acc):
                 ao[b, 1] = ao[p, 1] + al[p] * rx - om[p] * om[p] * rh
         cb = np.cos(th[b])
         sb = np.sin(th[b])
+        ws.cth[b] = cb
+        ws.sth[b] = sb
         sx = cb * cgl[b, 0] - sb * cgl[b, 1]
         sh = sb * cgl[b, 0] + cb * cgl[b, 1]
         ws.c[b, 0] = o[b, 0] + sx
@@ -341,7 +345,6 @@ def contact_forces(contacts, mem, commit, ws):
     parameters when it has a foam law, else the occupant law's. On commit the memory
     takes this state; the friction anchor follows the surface while out of contact."""
     o = ws.o
-    th = ws.th
     om = ws.om
     vo = ws.vo
     c = ws.c
@@ -363,8 +366,8 @@ def contact_forces(contacts, mem, commit, ws):
         pb = contacts.pl_body[pl]
         fi = contacts.pl_foam[pl]
         if pb >= 0:  # plane on an environment body: its world pose
-            cq = np.cos(th[pb])
-            sq = np.sin(th[pb])
+            cq = ws.cth[pb]
+            sq = ws.sth[pb]
             nx = cq * contacts.pl_n[pl, 0] - sq * contacts.pl_n[pl, 1]
             nh = sq * contacts.pl_n[pl, 0] + cq * contacts.pl_n[pl, 1]
             Px = o[pb, 0] + cq * contacts.pl_pt[pl, 0] - sq * contacts.pl_pt[pl, 1]
@@ -374,13 +377,45 @@ def contact_forces(contacts, mem, commit, ws):
             nh = contacts.pl_n[pl, 1]
             Px = contacts.pl_pt[pl, 0]
             Ph = contacts.pl_pt[pl, 1]
-        cb = np.cos(th[b])
-        sb = np.sin(th[b])
+        cb = ws.cth[b]
+        sb = ws.sth[b]
         # edge positions (relative to the body origin, world axes)
         ax = cb * contacts.a[k, 0] - sb * contacts.a[k, 1]
         ah = sb * contacts.a[k, 0] + cb * contacts.a[k, 1]
         bx = cb * contacts.b[k, 0] - sb * contacts.b[k, 1]
         bh = sb * contacts.b[k, 0] + cb * contacts.b[k, 1]
+        # no edge behind the plane: out of contact (the clipped segment cannot be either)
+        dA0 = (Px - o[b, 0] - ax) * nx + (Ph - o[b, 1] - ah) * nh
+        dB0 = (Px - o[b, 0] - bx) * nx + (Ph - o[b, 1] - bh) * nh
+        if dA0 > 0.0 or dB0 > 0.0:
+            pass
+        else:
+            Ax = o[b, 0] + ax
+            Ah = o[b, 1] + ah
+            Bx = o[b, 0] + bx
+            Bh = o[b, 1] + bh
+            dA = (Px - Ax) * nx + (Ph - Ah) * nh
+            dB = (Px - Bx) * nx + (Ph - Bh) * nh
+            if dA <= 0.0 and dB <= 0.0:
+                if commit:
+                    mem_p[k, 0] = 0.0
+                    mem_p[k, 1] = 0.0
+                    mem_d[k, 0] = dA
+                    mem_d[k, 1] = dB
+                    if fi >= 0:
+                        mem.pf[k, 0] = 0.0
+                        mem.pf[k, 1] = 0.0
+                        mem.df[k, 0] = 0.0
+                        mem.df[k, 1] = 0.0
+                out_n[k] = 0.0
+                out_f[k] = 0.0
+                out_v[k, 0] = 0.0
+                out_v[k, 1] = 0.0
+                out_x[k, 0] = 0.5 * (Ax + Bx)
+                out_x[k, 1] = 0.5 * (Ah + Bh)
+                if commit:
+                    mem_u[k] = -(out_x[k, 0] - Px) * nh + (out_x[k, 1] - Ph) * nx
+                continue
         outside = False
         if contacts.pl_bounded[pl]:
             lo = contacts.pl_ext[pl, 0]

@@ -22,7 +22,13 @@ from typing import Any
 
 from bmh.env import pulse as pulse_mod
 from bmh.errors import ModelDefinitionError
-from bmh.laws import CONTACT_LAWS, DEFAULT_CONTACT_LAW, DEFAULT_JOINT_LAW, HINGE_LAWS, JOINT_LAWS
+from bmh.laws import (
+    CONTACT_LAWS,
+    DEFAULT_CONTACT_LAW,
+    DEFAULT_JOINT_LAW,
+    HINGE_LAWS,
+    JOINT_LAWS,
+)
 from bmh.model.spec import (
     DEFAULT_LANDMARK_ROLE,
     LANDMARK_ROLES,
@@ -32,8 +38,8 @@ from bmh.model.spec import (
     ContactLawSpec,
     ContourSpec,
     EnvBodySpec,
-    HeadRestraintSpec,
     EnvironmentSpec,
+    HeadRestraintSpec,
     JointSpec,
     ModelSpec,
     Parameter,
