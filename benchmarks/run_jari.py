@@ -1,8 +1,10 @@
-"""Benchmark: one full JARI run (300 ms) of the BMH model after warm-up.
+"""Benchmark: one full JARI run (300 ms) of the BMH model after warm-up, and the same for
+the generic production seat (seat-back DOF, foam in series, head restraint).
 
 Prints where the time goes (load + equilibrium, integration, responses + summary, files),
-steps/s of the integrator, the whole-process time of `bmh run jari` with a warm Numba
-cache, and as its last line ``ms_per_run=<integration ms>``.
+steps/s of the integrator, the generic_seat integration time and its ratio to JARI
+(target <= 1.5), the whole-process time of `bmh run jari` with a warm Numba cache, and as
+its last line ``ms_per_run=<integration ms>`` (JARI).
 
     python benchmarks/run_jari.py [--repeat 20]
 """
@@ -52,6 +54,25 @@ def main() -> None:
     print(f"load_s={t_load:.3f} equilibrium_s={t_eq:.3f} (first call, includes JIT/cache load)")
     print(f"integration_ms best={best * 1e3:.2f} median={med * 1e3:.2f}  steps_per_s={steps / best:,.0f}  us_per_step={best / steps * 1e6:.2f}")
     print(f"responses_and_summary_ms median={statistics.median(post) * 1e3:.2f}")
+    gm, ge = load_case("bmh50m", "generic_seat")
+    gcm = assemble.equilibrate(assemble.build(gm, ge))
+    assemble.run(gcm)  # warm-up
+    gruns = []
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        assemble.run(gcm)
+        gruns.append(time.perf_counter() - t0)
+    # alternate runs of both cases: the ratio of the medians of pairs is robust to a busy machine
+    pairs = []
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        assemble.run(cm)
+        t1 = time.perf_counter()
+        assemble.run(gcm)
+        pairs.append((time.perf_counter() - t1) / (t1 - t0))
+    print(f"generic_seat: dofs={gcm.ndof} contact_pairs={gcm.pr_body.size} integration_ms best={min(gruns) * 1e3:.2f} "
+          f"median={statistics.median(gruns) * 1e3:.2f}")
+    print(f"generic_seat_over_jari best={min(gruns) / best:.2f} median_of_pairs={statistics.median(pairs):.2f} (target <= 1.5)")
     for dt in (5e-5, 2e-4):
         try:
             t0 = time.perf_counter()

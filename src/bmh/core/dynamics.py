@@ -327,7 +327,7 @@ def kinematics(q, v, a, tree, ws, with_acc):
             ws.ac[b, 1] = ao[b, 1] + al[b] * sx - om[b] * om[b] * sh
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def contact_forces(contacts, mem, commit, ws):
     """Add the contact forces of all (surface, plane) pairs to ws.F (force) and ws.T
     (moment about the CG) -- on the occupant body and, with the opposite sign, on the
@@ -387,6 +387,27 @@ def contact_forces(contacts, mem, commit, ws):
         # no edge behind the plane: out of contact (the clipped segment cannot be either)
         dA0 = (Px - o[b, 0] - ax) * nx + (Ph - o[b, 1] - ah) * nh
         dB0 = (Px - o[b, 0] - bx) * nx + (Ph - o[b, 1] - bh) * nh
+        if dA0 < 0.0 and dB0 < 0.0 and contacts.pl_bounded[pl]:
+            # bounded faces (head restraint, seat faces): the shortest path out. A memory
+            # of "no contact" (p = 0, d < 0) loads like a fresh contact; the friction anchor
+            # is taken at the first touch (NaN), i.e. no tangential preload
+            mem_p[k, 0] = 0.0 if commit else mem_p[k, 0]
+            mem_p[k, 1] = 0.0 if commit else mem_p[k, 1]
+            if commit:
+                mem_d[k, 0] = dA0
+                mem_d[k, 1] = dB0
+                mem.pf[k, 0] = 0.0
+                mem.pf[k, 1] = 0.0
+                mem.df[k, 0] = 0.0
+                mem.df[k, 1] = 0.0
+                mem_u[k] = np.nan
+            out_n[k] = 0.0
+            out_f[k] = 0.0
+            out_v[k, 0] = 0.0
+            out_v[k, 1] = 0.0
+            out_x[k, 0] = o[b, 0] + 0.5 * (ax + bx)
+            out_x[k, 1] = o[b, 1] + 0.5 * (ah + bh)
+            continue
         if dA0 > 0.0 or dB0 > 0.0:
             pass
         else:

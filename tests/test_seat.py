@@ -1,0 +1,288 @@
+"""The generic production seat: environment bodies, recliner, foam, head restraint.
+
+Physics by invariants (energy with the seat-back DOF, no drift at rest, convergence in dt,
+a very stiff recliner = the rigid seat), behaviour a seat engineer expects on a 16 km/h
+pulse, and bad seat files refused with one clear message before anything is written.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bmh import responses as resp
+from bmh.core import assemble
+from bmh.core import dynamics as dyn
+from bmh.errors import BmhError
+from bmh.laws import RL_K, RL_MY
+from bmh.model import load_case
+from bmh.model.load import check_case, parse_environment, parse_model
+from bmh.run import run_case, simulate
+from bmh.units import G0
+
+DATA = Path(__file__).parent / "data"
+BAD_ENVS = sorted((DATA / "bad_envs").glob("*.toml"))
+
+
+@pytest.fixture(scope="module")
+def seat_specs():
+    return load_case("bmh50m", "generic_seat")
+
+
+@pytest.fixture(scope="module")
+def seat_core(seat_specs):
+    model, env = seat_specs
+    return assemble.equilibrate(assemble.build(model, env))
+
+
+@pytest.fixture(scope="module")
+def backset_sweep():
+    """The 16 km/h run at backsets 20, 60, 100 mm (summary and responses)."""
+    out = {}
+    for b in (20, 60, 100):
+        r = simulate("bmh50m", "generic_seat", overrides={"head_restraint.backset": b})
+        out[b] = r
+    return out
+
+
+def _raw_env():
+    return tomllib.loads(resources.files("bmh.data").joinpath("environments/generic_seat.toml").read_text())
+
+
+# --------------------------------------------------------------------------- physics
+def test_energy_conserved_rk4_with_seat_back_dof(seat_specs):
+    """Conservative case (tone, damping, contact, pulse off; the recliner elastic): the
+    mechanical energy of the occupant tree + seat back is conserved by RK4."""
+    model, env = seat_specs
+    cm = assemble.build(model, env, pulse_scale=0.0)
+    cm.jl[:, dyn.JL_TONE] = 0.0
+    cm.jl[1:, dyn.JL_CA] = cm.jl[1:, dyn.JL_CB] = cm.jl[1:, dyn.JL_CC] = 0.0
+    sb = cm.env_body("seat_back")
+    assert sb is not None and sb == cm.parent.size - 1 and cm.ndof == cm.parent.size + 2
+    cm.jl[sb, RL_MY] = 1e9  # elastic recliner: its potential is exact
+    n = cm.ndof
+    rng = np.random.default_rng(11)
+    q0 = np.zeros(n)
+    q0[3:] = cm.jl[1:, dyn.JL_QREF] + rng.uniform(-0.05, 0.05, n - 3)
+    v0 = rng.uniform(-1.0, 1.0, n)
+    raw = assemble.run(cm, duration=0.3, dt=5e-6, output_interval=1e-3, integrator="rk4",
+                       q0=q0, v0=v0, with_contact=False)
+    ws = cm.workspace()
+    jm = np.zeros(cm.parent.size)
+    e = np.array([dyn.mechanical_energy(q, v, cm.g, cm.tree, cm.joints, ws, jm) for q, v in zip(raw.q, raw.v)])
+    ke = e - np.array([dyn.mechanical_energy(q, 0 * v, cm.g, cm.tree, cm.joints, ws, jm) for q, v in zip(raw.q, raw.v)])
+    assert np.ptp(raw.q[:, sb + 2]) > 0.01, "the seat back must swing"
+    assert np.ptp(ke) > 0.1 * ke.max()
+    rel = np.abs(e - e[0]).max() / ke.max()
+    assert rel <= 1e-6, rel
+
+
+def test_recliner_law_yields_and_keeps_a_permanent_set():
+    from bmh.laws import recliner_moment, recliner_set
+
+    k, my, k2 = 5000.0, 800.0, 500.0
+    # elastic below the yield moment
+    assert recliner_moment(0.1, 0.0, k, my, k2) == pytest.approx(500.0)
+    # beyond it: the post-yield line through the yield point
+    e = 0.3
+    assert recliner_moment(e, 0.0, k, my, k2) == pytest.approx(my + k2 * (e - my / k))
+    ep = recliner_set(e, 0.0, k, my, k2)
+    m = my + k2 * (e - my / k)
+    assert ep == pytest.approx(e - m / k)  # unloading elastic from there
+    assert recliner_moment(ep, ep, k, my, k2) == pytest.approx(0.0, abs=1e-9)  # rests rotated by ep
+    assert ep > 0.1
+
+
+def test_series_foam_same_pressure_deflections_add():
+    from bmh.laws import contact_pressure_static, series_pressure
+
+    law = np.array([[1.3e6, 7.5e6, 0.1, 0.005, 3e6, 0.0, 0.2, 0.05, 0.005],
+                    [3.0e5, 1.0e7, 0.3, 0.003, 3e6, 3e3, 0.4, 0.05, 0.005]])
+    for d in (0.001, 0.01, 0.04):
+        p, x = series_pressure(d, 1e300, 0.0, 1e300, 0.0, law, 0, 1)
+        pt = contact_pressure_static(x, 1e300, 0.0, *law[0, :5])
+        pf = contact_pressure_static(d - x, 1e300, 0.0, *law[1, :5])
+        assert 0.0 < x < d
+        assert pt == pytest.approx(p, rel=1e-8) and pf == pytest.approx(p, rel=1e-8)
+        # in series the pressure is below that of either layer alone at the full penetration
+        assert p < contact_pressure_static(d, 1e300, 0.0, *law[1, :5])
+
+
+def test_zero_pulse_no_drift(seat_specs):
+    model, env = seat_specs
+    cm = assemble.equilibrate(assemble.build(model, env, pulse_scale=0.0))
+    raw = assemble.run(cm)
+    assert np.abs(raw.q - cm.q0).max() < 1e-8
+    assert np.abs(raw.v).max() < 1e-6
+
+
+PEAKS = ["t1_x_m", "t1_rot_deg", "head_rot_deg", "head_rel_t1_rot_deg", "oc_rel_t1_x_m",
+         "upper_neck_fx_n", "upper_neck_my_nm", "seatback_force_n", "seatback_rot_deg",
+         "head_restraint_force_n", "head_accel_x_m_s2"]
+
+
+def test_halving_dt_changes_peaks_less_than_1_percent(seat_core):
+    ref = resp.compute_responses(assemble.run(seat_core, dt=5e-5, output_interval=1e-4))
+    run = resp.compute_responses(assemble.run(seat_core, dt=1e-4, output_interval=1e-4))
+    for k in PEAKS:
+        for f in (np.max, np.min):
+            a, b = f(run[k].values), f(ref[k].values)
+            scale = np.abs(ref[k].values).max()
+            assert abs(a - b) <= 0.01 * scale, (k, f.__name__, a, b)
+
+
+def test_very_stiff_recliner_is_the_rigid_seat():
+    """The seat back on a very stiff, non-yielding recliner against the same faces fixed
+    to the sled (no seat-back body): the rigid limit."""
+    raw = _raw_env()
+    stiff = {"seat.bodies.seat_back.stiffness": 1.745e5, "seat.bodies.seat_back.yield_moment": 1e8}
+    r_stiff = simulate("bmh50m", "generic_seat", overrides=stiff)
+    rigid = raw
+    rigid["seat"].pop("bodies")
+    rigid["seat"]["surfaces"]["seat_back_face"]["body"] = "sled"
+    rigid["head_restraint"]["body"] = "sled"
+    m, _ = load_case("bmh50m", "generic_seat")
+    env = parse_environment(rigid, "rigid")
+    check_case(m, env)
+    cm = assemble.equilibrate(assemble.build(m, env))
+    ds = resp.compute_responses(assemble.run(cm))
+    ds_s = r_stiff.responses
+    assert np.abs(ds_s["seatback_rot_deg"].values).max() < 0.05
+    assert np.all(ds["seatback_rot_deg"].values == 0.0)
+    for k in ["t1_x_m", "t1_rot_deg", "head_rot_deg", "seatback_force_n", "head_restraint_force_n",
+              "upper_neck_fx_n", "upper_neck_my_nm"]:
+        a, b = ds_s[k].values, ds[k].values
+        assert abs(a.max() - b.max()) <= 0.02 * np.abs(b).max(), k
+        assert abs(a.min() - b.min()) <= 0.02 * np.abs(b).max(), k
+
+
+def test_seat_back_carries_the_contact_reaction(seat_core):
+    """Action = reaction: at rest the recliner's preload balances the occupant's push on
+    the back plus the back's own weight (moment about the hinge)."""
+    cm = seat_core
+    sb = cm.env_body("seat_back")
+    w = assemble.generalized_forces(cm, cm.q0, np.zeros(cm.ndof), mem=assemble._copy_mem(cm.mem0))
+    assert abs(w["Q"][sb + 2]) < 1e-6 * cm.mass.sum() * G0
+    # the back is loaded rearward by the occupant: the preload deflection is rearward
+    assert -cm.jl[sb, dyn.JL_QREF] * cm.jl[sb, RL_K] > 10.0
+
+
+# --------------------------------------------------------------------------- placement
+def test_realised_placement_is_reported(seat_core):
+    seat = seat_core.seat
+    assert seat["backset_mm"] == pytest.approx(50.0, abs=1e-6)
+    assert seat["height_mm"] == pytest.approx(-40.0, abs=1e-6)
+    assert seat["back_angle_deg"] == pytest.approx(25.0)
+    # the head restraint's front face really is 50 mm behind the back of the head
+    base = seat_core.plane_names.index("head_restraint.front")
+    hinge = seat_core.tree.jpos[seat_core.env_body("seat_back")]
+    face_x_at = seat_core.contacts.pl_pt[base] + hinge
+    assert face_x_at[0] == pytest.approx(seat["head_back_xz_mm"][0] * 1e-3 - 0.050, abs=1e-9)
+
+
+def test_backset_override_moves_the_head_restraint():
+    r = simulate("bmh50m", "generic_seat", overrides={"head_restraint.backset": 20})
+    assert r.summary["seat"]["backset_mm"] == pytest.approx(20.0, abs=1e-6)
+
+
+# --------------------------------------------------------------------------- behaviour
+def _extension(r):
+    """Largest head extension relative to T1 [deg] up to the end of head-restraint contact
+    (whole run without contact)."""
+    ds = r.responses
+    t = ds["time_s"].values
+    end = r.summary["events"]["head_restraint_contact_end_s"]
+    win = t <= (t[-1] if end is None else end)
+    return float(ds["head_rel_t1_rot_deg"].values[win].max())
+
+
+def test_larger_backset_later_contact_more_extension_and_nic(backset_sweep):
+    thrc = [backset_sweep[b].summary["criteria"]["T_HRC"]["value"] for b in (20, 60, 100)]
+    nic = [backset_sweep[b].summary["criteria"]["NIC"]["value"] for b in (20, 60, 100)]
+    ext = [_extension(backset_sweep[b]) for b in (20, 60, 100)]
+    assert all(x is not None for x in thrc)
+    assert thrc[0] < thrc[1] < thrc[2], thrc
+    assert nic[0] < nic[1] < nic[2], nic
+    assert ext[0] < ext[1] < ext[2], ext
+    # the events and the criterion agree
+    for b in (20, 60, 100):
+        s = backset_sweep[b].summary
+        assert s["events"]["head_restraint_contact_start_s"] == s["criteria"]["T_HRC"]["value"]
+        assert s["criteria"]["NIC"]["t_end_basis"] == "T-HRC(end)"
+
+
+@pytest.mark.parametrize("overrides", [{"head_restraint.enabled": False}, {"head_restraint.backset": 400}])
+def test_no_head_restraint_contact_when_removed_or_far(overrides):
+    r = simulate("bmh50m", "generic_seat", overrides=overrides)
+    assert np.all(r.responses["head_restraint_force_n"].values == 0.0)
+    assert r.summary["events"]["head_restraint_contact_start_s"] is None
+    assert r.summary["criteria"]["T_HRC"]["value"] is None
+
+
+def test_softer_recliner_rotates_more():
+    rot = []
+    for k in (200.0, 100.0, 50.0):
+        r = simulate("bmh50m", "generic_seat", overrides={"seat.bodies.seat_back.stiffness": k})
+        rot.append(r.summary["seat"]["seatback_rot_max_deg"])
+    assert rot[0] < rot[1] < rot[2], rot
+
+
+def test_channels_present_without_a_seat_back_or_head_restraint(jari_core):
+    ds = resp.compute_responses(assemble.run(jari_core, duration=0.02))
+    for k in ("seatback_rot_deg", "head_restraint_force_n", "head_restraint_fx_n", "head_restraint_fz_n"):
+        assert np.all(ds[k].values == 0.0)
+    assert list(resp.CHANNELS)[-4:] == ["seatback_rot_deg", "head_restraint_force_n",
+                                        "head_restraint_fx_n", "head_restraint_fz_n"]
+
+
+def test_seat_parts_for_drawing(seat_core):
+    import json
+
+    ds = resp.compute_responses(assemble.run(seat_core, duration=0.02))
+    parts = json.loads(ds.attrs["seat_parts"])
+    roles = {p["role"] for p in parts}
+    assert {"seat_back", "seat_pan", "floor", "head_restraint"} <= roles
+    for p in parts:
+        assert p["frame"] in ("sled", "seat_back") and p["kind"] in ("line", "polygon")
+        assert len(p["x_m"]) == len(p["z_m"]) >= 2
+    hr = next(p for p in parts if p["role"] == "head_restraint")
+    assert hr["frame"] == "seat_back"
+    assert json.loads(ds.attrs["seat_back_pivot_m"]) == pytest.approx([-0.220, 0.060])
+
+
+# --------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize("path", BAD_ENVS, ids=[p.stem for p in BAD_ENVS])
+def test_bad_seat_file_is_one_clear_error_and_nothing_written(path, tmp_path):
+    expect = path.read_text().splitlines()[0].removeprefix("# expect: ")
+    out = tmp_path / "run"
+    with pytest.raises(BmhError) as exc:
+        run_case(out, "bmh50m", path, plots=False, animation=False)
+    msg = str(exc.value)
+    assert re.search(expect, msg), msg
+    assert "\n" not in msg
+    assert not out.exists()
+
+
+def test_bad_seat_file_via_cli_is_one_line(tmp_path):
+    out = tmp_path / "run"
+    p = subprocess.run([sys.executable, "-m", "bmh.cli.main", "run", str(DATA / "bad_envs" / "negative_backset.toml"),
+                        "--out", str(out)], capture_output=True, text=True,
+                       env={**__import__("os").environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")})
+    assert p.returncode != 0
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "backset" in lines[0], p.stderr
+    assert not out.exists()
+
+
+def test_landmark_role_typo_is_refused():
+    raw = tomllib.loads(resources.files("bmh.data").joinpath("models/bmh50m.toml").read_text())
+    raw["points"]["t1sp"]["role"] = "t_1"
+    with pytest.raises(BmhError, match=r"points\.t1sp\.role: 't_1', expected one of the landmark roles"):
+        parse_model(raw)
