@@ -233,7 +233,8 @@ def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
         peaks[k] = {"max": float(y[i_max]), "t_max_s": float(t[i_max]),
                     "min": float(y[i_min]), "t_min_s": float(t[i_min]), "unit": ds[k].attrs["units"]}
     oc = ds["oc_rel_t1_x_m"].values
-    events = {"max_head_retraction_s": float(t[int(np.argmin(oc))]),
+    retraction = max_head_retraction(t, oc, ds["head_rel_t1_rot_deg"].values)
+    events = {"max_head_retraction_s": retraction["time_s"],
               "pelvis_seatback_separation_s": pelvis_separation_time(t, ds["pelvis_seatback_force_n"].values)}
     # ramping: how far T1 and IC rise (z is down) while the torso is loaded into the seat
     # back, i.e. until the pelvis leaves it (the whole run if it never does) -- a rise in
@@ -270,6 +271,7 @@ def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
                   "definition": "delta_v = integral of a; mean = delta_v / duration; duration = time a >= 0.1 % of peak"},
         "peaks": peaks,
         "events": events,
+        "head_retraction": retraction,
         "ramping": ramping,
         "torso_max_rotation_deg": torso,
         "end_stops": end_stops,
@@ -286,3 +288,44 @@ def pelvis_separation_time(t: np.ndarray, f: np.ndarray) -> float | None:
     if below.size == 0:
         return None
     return float(t[ip + below[0]])
+
+
+#: head rotation relative to T1 [deg] above which the head counts as extended relative to
+#: T1 (ends the S-shape window of :func:`max_head_retraction`). Why 2 deg: it must lie
+#: above the noise of the quantity -- the head-T1 angle of a run starts at exactly 0 and
+#: wanders by hundredths of a degree around 0 before the neck is loaded (with a 0 deg
+#: threshold the window could end at a few ms when such a wobble turns positive), and a
+#: volunteer's film-target head angle is resolved to about a degree -- and well below the
+#: extension that follows (25-60 deg at 9.3 km/h without head restraint), so that it marks
+#: the onset of extension, not a stage of it. Estimate, not a paper value.
+RETRACTION_EXTENSION_THRESHOLD_DEG = 2.0
+
+
+def max_head_retraction(t: np.ndarray, oc_rel_t1_x_m: np.ndarray, head_rel_t1_rot_deg: np.ndarray,
+                        threshold_deg: float = RETRACTION_EXTENSION_THRESHOLD_DEG) -> dict:
+    """Maximum head retraction = the most prominent S-shape (seed paper §4: "the maximum
+    head retraction relative to the upper torso (also defined as the most prominent
+    S-shape)"): the most rearward OC relative to T1 (minimum of ``oc_rel_t1_x_m``) while
+    the head is not yet extended relative to T1, i.e. from the start until
+    ``head_rel_t1_rot_deg`` first exceeds ``threshold_deg`` (the whole run if it never
+    does). Once the head extends, the neck turns from the S into a C shape and a rearward
+    OC is extension, not retraction.
+
+    Returns ``time_s`` (the event), ``value_m`` (OC x relative to T1 there, < 0 =
+    rearward), ``window_end_s`` (first time the head is extended past the threshold, None
+    if never), ``at_window_end`` (the minimum lies on the window end: the OC was still
+    moving rearward when the head began to extend), ``threshold_deg`` and ``definition``.
+    """
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(oc_rel_t1_x_m, dtype=float)
+    h = np.asarray(head_rel_t1_rot_deg, dtype=float)
+    above = np.flatnonzero(h > threshold_deg)
+    end = int(above[0]) if above.size else t.size  # first sample outside the window
+    end = max(end, 1)
+    k = int(np.argmin(x[:end]))
+    return {"time_s": float(t[k]), "value_m": float(x[k]),
+            "window_end_s": float(t[end]) if above.size else None,
+            "at_window_end": bool(above.size and k == end - 1),
+            "threshold_deg": float(threshold_deg),
+            "definition": "most rearward oc_rel_t1_x_m while head_rel_t1_rot_deg <= threshold_deg "
+                          "(from the start until the head first extends past the threshold relative to T1)"}

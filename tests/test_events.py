@@ -1,0 +1,75 @@
+"""Summary events: the maximum head retraction (most prominent S-shape) and the
+robustness of every event to +-2 % on each calibrated parameter (issue 10, scope 1)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bmh.responses import RETRACTION_EXTENSION_THRESHOLD_DEG, max_head_retraction
+
+
+def _curves():
+    # hand-made: OC retracts to -5 mm at 60 ms, the head starts to extend at 70 ms, the OC
+    # then goes further rearward (-6 mm at 200 ms) while the head is extended: that later,
+    # deeper minimum is extension (C shape), not retraction
+    t = np.arange(0, 0.3001, 0.001)
+    oc = np.where(t < 0.06, -5e-3 * t / 0.06, -5e-3 + 2e-3 * (t - 0.06) / 0.04)
+    oc = np.where(t > 0.10, -3e-3 - 3e-3 * np.sin(np.pi * (t - 0.10) / 0.2), oc)
+    head = np.where(t < 0.07, -0.5, 40.0 * (t - 0.07))
+    return t, oc, head
+
+
+def test_retraction_is_the_minimum_before_the_head_extends():
+    t, oc, head = _curves()
+    r = max_head_retraction(t, oc, head, threshold_deg=2.0)
+    assert r["time_s"] == pytest.approx(0.060)
+    assert r["value_m"] == pytest.approx(-5e-3)
+    # head > 2 deg first at 40 (t - 0.07) > 2 -> t > 0.12 s
+    assert r["window_end_s"] == pytest.approx(0.121)
+    assert not r["at_window_end"]
+    # the global minimum (the old definition) is the extension phase at 200 ms
+    assert t[np.argmin(oc)] == pytest.approx(0.2)
+
+
+def test_retraction_window_end_and_never_extended():
+    t, oc, head = _curves()
+    # the OC still moving rearward when the head extends: the event is the window end
+    oc2 = -1e-2 * t
+    r = max_head_retraction(t, oc2, head, threshold_deg=2.0)
+    assert r["time_s"] == pytest.approx(0.120)
+    assert r["at_window_end"]
+    # the head never extends past the threshold: the whole run is the window
+    r = max_head_retraction(t, oc, np.zeros_like(t), threshold_deg=2.0)
+    assert r["window_end_s"] is None
+    assert r["time_s"] == pytest.approx(0.2)
+    # the default threshold is the documented one
+    assert max_head_retraction(t, oc, head)["threshold_deg"] == RETRACTION_EXTENSION_THRESHOLD_DEG == 2.0
+
+
+def test_shipped_model_retraction_in_the_s_shape():
+    from bmh.run import simulate
+
+    s = simulate(criteria=False).summary
+    hr = s["head_retraction"]
+    assert s["events"]["max_head_retraction_s"] == hr["time_s"]
+    assert hr["value_m"] < 0
+    # the head is not extended past the threshold at the event
+    r = simulate(criteria=False)
+    ds = r.responses
+    k = int(np.argmin(np.abs(ds["time_s"].values - hr["time_s"])))
+    assert ds["head_rel_t1_rot_deg"].values[k] <= RETRACTION_EXTENSION_THRESHOLD_DEG
+
+
+def test_events_robust_to_2_percent_on_every_calibrated_parameter():
+    """+-2 % on each of the 34 calibrated parameters (68 runs) moves no event by more than
+    10 ms. With the old definition (global minimum of oc_rel_t1_x_m) 9 of the 68 runs moved
+    the retraction from 89 to ~216 ms."""
+    from bmh.validation.robustness import event_robustness
+
+    res = event_robustness("bmh50m", "jari", "himmetoglu2009_bmh")
+    assert len(res["rows"]) == 2 * 34
+    assert all("error" not in r for r in res["rows"])
+    assert res["failing"] == [], res["failing"]
+    assert res["max_shift_s"]["max_head_retraction_s"] <= 0.010
+    assert res["max_shift_s"]["pelvis_seatback_separation_s"] <= 0.010
