@@ -1,0 +1,100 @@
+"""Component validation: joint laws vs segment data, physiological stiffness bounds."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bmh.validation import components as comp
+
+
+def _law(k, tone=0.0, lo=-10.0, hi=10.0, kend=None):
+    law = {"k": k, "lo": math.radians(lo), "hi": math.radians(hi), "kend": kend or 10 * k, "khard": 0.0,
+           "tone_nm": tone}
+    law["e0_rad"] = tone / k  # linear inside the ROM: joint_static_torque(e0) = k e0 = tone
+    return law
+
+
+def test_model_rotation_of_a_linear_law_is_moment_over_stiffness():
+    # 2 N m flexion on a 57.2958 N m/rad (1 N m/deg) joint: 2 deg flexion, whatever the tone
+    k = 180.0 / math.pi
+    for tone in (0.0, 1.5, -2.0):
+        th = comp.model_rotation_deg([_law(k, tone)], np.array([2.0, -3.0, 0.0]))
+        np.testing.assert_allclose(th, [2.0, -3.0, 0.0], atol=2e-3)
+    # two joints in series under the same moment: the rotations add (1 + 0.5 N m/deg)
+    th = comp.model_rotation_deg([_law(k), _law(2 * k, 0.7)], np.array([1.0]))
+    np.testing.assert_allclose(th, [1.5], atol=2e-3)
+
+
+def test_model_rotation_past_the_end_stop():
+    # ROM +-10 deg from e0 = 0: a 1 N m/deg joint takes 10 N m at 10 deg, then kend = 5 N m/deg
+    k = 180.0 / math.pi
+    law = _law(k, kend=5 * k)
+    th = comp.model_rotation_deg([law], np.array([-20.0]))  # 20 N m extension
+    np.testing.assert_allclose(th, [-(10.0 + 10.0 / 5.0)], atol=5e-3)
+    # the inverse gives the moment back
+    np.testing.assert_allclose(comp.model_moment_nm([law], th), [-20.0], atol=0.05)
+
+
+def test_secant_and_tangent_by_hand():
+    c = comp.SegmentCurve("x", "C4-C5", "extension", "mean", np.array([0.0, -1.0, -2.0, -4.0]),
+                          np.array([-0.5, -2.0, -3.0, -4.0]))
+    sec, tan = comp._secant_and_tangent(c)
+    assert sec == pytest.approx(4.0 / 4.0)
+    assert tan == pytest.approx((4.0 - 2.0) / (4.0 - 3.0))  # from the last point <= 2 N m
+
+
+def test_segment_data_loaded_with_every_level():
+    curves = comp.load_segment_data()
+    labels = {c.label for c in curves}
+    for lvl in ("C0-C1", "C1-C2", "C2-C3", "C3-C4", "C4-C5", "C5-C6", "C6-C7"):
+        assert f"Panjabi2001 {lvl} extension" in labels
+    for lvl in ("C0-C2", "C4-C5", "C6-C7"):
+        assert f"Nightingale2007 {lvl} flexion" in labels
+    assert "Yamamoto1989 L1-L5 (series) flexion" in labels
+    # Panjabi C2-C3 at -1 N m: -2.73 deg (data file)
+    c = next(c for c in curves if c.label == "Panjabi2001 C2-C3 extension")
+    k = int(np.argmin(c.moment_nm))
+    assert c.rotation_deg[k] == pytest.approx(-2.73384)
+
+
+def test_physiological_bounds_from_the_data():
+    b = comp.physiological_stiffness_bounds()
+    # C4-C5: lowest secant = Panjabi flexion 1.00919 N m / 5.51935 deg; upper = 2 x the
+    # Nightingale flexion end tangent (3.51238 - 1.51033) / (8.74521 - 6.4681)
+    assert b["C4-C5"]["lower_nm_per_deg"] == pytest.approx(1.00919 / 5.51935, rel=1e-6)
+    assert b["C4-C5"]["upper_nm_per_deg"] == pytest.approx(2 * (3.51238 - 1.51033) / (8.74521 - 6.4681), rel=1e-6)
+    for lvl, x in b.items():
+        assert 0 < x["lower_nm_per_rad"] < x["upper_nm_per_rad"], lvl
+        # in-vivo bounds of a cervical level stay below ~5 N m/deg (~290 N m/rad)
+        assert x["upper_nm_per_rad"] < 300.0, lvl
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    return comp.segment_comparison("bmh50m", "jari")
+
+
+def test_shipped_comparison_rows_and_plot(shipped, tmp_path):
+    assert len(shipped["rows"]) >= 20
+    assert all(np.isfinite(r["rms_rotation_deg"]) for r in shipped["rows"])
+    # the unloaded position e0 of each joint (tone / stiffness) is within 2 deg of the posture
+    assert all(abs(s["e0_deg"]) < 2.0 for s in shipped["stiffness"])
+    p = comp.write_segment_plot(shipped, tmp_path / "segments.png")
+    assert p.stat().st_size > 10_000
+
+
+@pytest.mark.xfail(strict=True, reason="issue 10: the shipped calibration made C2-C3..C7-T1 1743 N m/rad "
+                   "(30 N m/deg), 6-17x the physiological upper bounds (101-287 N m/rad); needs recalibration")
+def test_shipped_neck_within_physiological_bounds(shipped):
+    bad = [s["joint"] for s in shipped["stiffness"] if not s["within"]]
+    assert bad == []
+
+
+@pytest.mark.xfail(strict=True, reason="issue 10: the shipped lower-neck end stop (1500 N m/rad) is softer "
+                   "than the joint inside its range (1743 N m/rad)")
+def test_shipped_end_stops_stiffer_than_joints(shipped):
+    bad = [s["joint"] for s in shipped["stiffness"] if not s["end_stop_stiffer_than_joint"]]
+    assert bad == []
