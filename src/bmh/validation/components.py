@@ -16,8 +16,8 @@ parameters) against the in-vitro moment-rotation data of the matching spine segm
 - thoracic: no flexion-extension data; T3, T5 and T11-T12 keep the paper's Table 3 ROMs
   and Table 5 stiffnesses and are not compared.
 
-The model curve is the joint law as the simulation uses it: the torque of the spring
-``joint_static_torque(e)`` minus the constant posture *tone* solved at the initial
+The model curve is the joint law as the simulation uses it: the static torque
+``bmh.laws.joint_torque(code, e, row)`` (the BMH law: ``joint_static_torque``) minus the constant posture *tone* solved at the initial
 equilibrium (``bmh.core.assemble.equilibrate``), with the deflection e measured from the
 initial posture. Its unloaded position is e0 with ``joint_static_torque(e0) = tone``; the
 curve is drawn relative to e0 (as the data are relative to the specimen's unloaded
@@ -58,7 +58,7 @@ from typing import Any
 
 import numpy as np
 
-from bmh.laws import joint_static_torque
+from bmh.laws import JL_HI, JL_K, JL_KEND, JL_KHARD, JL_LO, JOINT_BMH, joint_torque
 
 #: in-vitro -> in-vivo factor on the upper stiffness bound (module docstring)
 IN_VIVO_FACTOR = 2.0
@@ -188,15 +188,22 @@ def joint_laws(model: str | Path = "bmh50m", environment: str | Path = "jari", *
     for i, j in enumerate(mspec.joints, start=1):
         tone = float(cm.jl[i, dyn.JL_TONE])
         law = {"k": j.stiffness, "lo": j.rom[0], "hi": j.rom[1], "kend": j.end_stiffness,
-               "khard": j.end_hardening, "tone_nm": tone}
+               "khard": j.end_hardening, "tone_nm": tone,
+               "code": int(cm.joints.code[i]), "row": np.array(cm.jl[i], dtype=float)}
         law["e0_rad"] = _invert(law, tone, 0.0)
         out[j.name] = law
     return out
 
 
-def _tau(law: Mapping[str, float], e: np.ndarray) -> np.ndarray:
-    return np.array([joint_static_torque(float(x), law["k"], law["lo"], law["hi"], law["kend"], law["khard"])
-                     for x in np.atleast_1d(e)])
+def _tau(law: Mapping[str, Any], e: np.ndarray) -> np.ndarray:
+    """The joint law's static torque as the core evaluates it (bmh.laws.joint_torque)."""
+    row = law.get("row")
+    if row is None:  # a law given by its BMH parameters only
+        row = np.zeros(max(JL_K, JL_LO, JL_HI, JL_KEND, JL_KHARD) + 1)
+        row[JL_K], row[JL_LO], row[JL_HI], row[JL_KEND], row[JL_KHARD] = (
+            law["k"], law["lo"], law["hi"], law["kend"], law["khard"])
+    code = int(law.get("code", JOINT_BMH))
+    return np.array([joint_torque(code, float(x), row) for x in np.atleast_1d(e)])
 
 
 _GRID = np.radians(np.linspace(-90.0, 90.0, 7201))

@@ -1,0 +1,93 @@
+"""Severity sweep (9.3 / 16 / 24 / 35 km/h) and its plausibility limits.
+
+The limits are asserted on the shipped model. Those it misses today are marked
+xfail(strict=True): they turn into failures ("XPASS") as soon as a recalibration fixes
+them, so the markers must then be removed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bmh.validation import severity as sev
+
+
+def test_longest_gap_by_hand():
+    t = np.arange(0, 0.2001, 0.001)
+    f = np.full(t.size, 100.0)
+    f[(t >= 0.030) & (t < 0.050)] = 0.0  # 20 ms
+    f[(t >= 0.100) & (t < 0.170)] = 0.5  # 70 ms, below the 1 N threshold
+    assert sev.longest_gap_s(t, f, 0.2) == (pytest.approx(0.070), pytest.approx(0.100))
+    # only the part inside the window counts
+    assert sev.longest_gap_s(t, f, 0.120) == (pytest.approx(0.020), pytest.approx(0.030))
+    assert sev.longest_gap_s(t, np.full(t.size, 5.0), 0.2) == (0.0, None)
+
+
+def _metrics(dv, t1_ratio=2.0, gap=0.0, ext=20.0, nkm=0.3, nic=5.0):
+    return {"delta_v_kmh": dv, "t1_accel_ratio": t1_ratio, "end_stop_excursion_deg": 1.0,
+            "nkm": nkm, "nic_m2_s2": nic,
+            "neck_my": {"upper": {"extension_nm": ext, "flexion_nm": 1.0},
+                        "lower": {"extension_nm": 0.5 * ext, "flexion_nm": 1.0}},
+            "contact": {"seat_back": {"in_contact_at_start": True, "longest_loss_during_pulse_s": gap},
+                        "thighs_on_pan": {"in_contact_at_start": False, "longest_loss_during_pulse_s": 0.3}}}
+
+
+def test_limits_by_hand():
+    ok = sev.check_limits(_metrics(9.3))
+    assert all(v["pass"] for v in ok.values())
+    bad = sev.check_limits(_metrics(9.3, t1_ratio=3.1, gap=0.051, ext=48.0, nkm=1.2, nic=16.0))
+    assert [k for k, v in bad.items() if v["pass"] is False] == [
+        "t1_accel_ratio", "seat_contact", "neck_moment_extension", "nkm", "nic"]
+    assert bad["seat_contact"]["group"] == "seat_back"  # a group not in contact at t=0 does not count
+    # the neck tolerances apply only at the volunteer severity
+    hi = sev.check_limits(_metrics(35.0, ext=200.0, nkm=5.0, nic=200.0))
+    assert hi["neck_moment_extension"]["pass"] is None and hi["nkm"]["pass"] is None
+    assert hi["t1_accel_ratio"]["pass"] is True
+
+
+@pytest.fixture(scope="module")
+def sweep():
+    return sev.severity_sweep("bmh50m", "jari")
+
+
+def test_sweep_runs_every_severity(sweep, tmp_path):
+    dvs = [r["metrics"]["delta_v_kmh"] for r in sweep["runs"]]
+    np.testing.assert_allclose(dvs, sev.DEFAULT_DELTA_V_KMH, atol=0.05)
+    assert not any(r["numerical_failure"] for r in sweep["runs"])
+    # the scaled pulse: peak 3.8 g x dV / 9.3
+    peaks = [r["metrics"]["sled_peak_g"] for r in sweep["runs"]]
+    np.testing.assert_allclose(peaks, [3.8 * dv / 9.3 for dv in sev.DEFAULT_DELTA_V_KMH], rtol=0.01)
+    files = sev.write_severity(sweep, tmp_path / "sev")
+    assert [p.name for p in files] == ["severity.md", "severity.csv", "severity.json"]
+    assert "| 35.0 |" in files[0].read_text()
+
+
+def _limit(sweep, dv, key):
+    r = next(r for r in sweep["runs"] if abs(r["delta_v_kmh_requested"] - dv) < 1e-9)
+    return r["limits"][key]
+
+
+@pytest.mark.parametrize("key", ["t1_accel_ratio", "seat_contact", "end_stops", "neck_moment_extension",
+                                 "neck_moment_flexion", "nkm", "nic"])
+def test_volunteer_severity_limits(sweep, key):
+    lim = _limit(sweep, 9.3, key)
+    assert lim["pass"] is True, lim
+
+
+_T1 = "shipped model: T1 x-acc 43 / 82 / 135 g (CFC 60) at 16 / 24 / 35 km/h, 6.6-9.4 x the sled peak"
+_SEAT = "shipped model: the pelvis leaves the seat pan for 56 / 68 ms during the 24 / 35 km/h pulse"
+
+
+@pytest.mark.parametrize("dv, key", [
+    pytest.param(16.0, "t1_accel_ratio", marks=pytest.mark.xfail(strict=True, reason=_T1)),
+    pytest.param(24.0, "t1_accel_ratio", marks=pytest.mark.xfail(strict=True, reason=_T1)),
+    pytest.param(35.0, "t1_accel_ratio", marks=pytest.mark.xfail(strict=True, reason=_T1)),
+    (16.0, "seat_contact"),
+    pytest.param(24.0, "seat_contact", marks=pytest.mark.xfail(strict=True, reason=_SEAT)),
+    pytest.param(35.0, "seat_contact", marks=pytest.mark.xfail(strict=True, reason=_SEAT)),
+    (16.0, "end_stops"), (24.0, "end_stops"), (35.0, "end_stops"),
+])
+def test_higher_severity_limits(sweep, dv, key):
+    lim = _limit(sweep, dv, key)
+    assert lim["pass"] is True, lim
