@@ -98,3 +98,95 @@ def test_shipped_neck_within_physiological_bounds(shipped):
 def test_shipped_end_stops_stiffer_than_joints(shipped):
     bad = [s["joint"] for s in shipped["stiffness"] if not s["end_stop_stiffer_than_joint"]]
     assert bad == []
+
+
+# --------------------------------------------------------------------------- fixed root
+DATA = __import__("pathlib").Path(__file__).parent / "data"
+
+
+def test_fixed_root_pendulum_matches_the_analytic_solution():
+    """A pendulum (m = 1 kg, CG 0.2 m below the hinge, I_cg = 0.002 kg m^2, k = 1 N m/rad)
+    on a root welded to a base that accelerates at a0 = 0.5 m/s^2 from t = 0: in the base
+    frame the field -m a0 swings it about theta* = -m a0 l / (m g l + k):
+    theta(t) = theta* (1 - cos(w t)), w^2 = (m g l + k) / (I_cg + m l^2). The root never moves."""
+    from bmh.core import assemble
+    from bmh.model import load_case
+    from bmh.units import G0
+
+    m, e = load_case(DATA / "fixed_root_pendulum.toml", DATA / "fixed_root_env.toml")
+    assert e.root_fixed
+    cm = assemble.equilibrate(assemble.build(m, e))
+    raw = assemble.run(cm, with_contact=False)
+    theta, t = raw.q[:, 3], raw.t
+    K = 1.0 * G0 * 0.2 + 1.0
+    w = math.sqrt(K / (0.002 + 1.0 * 0.2 ** 2))
+    ts = -1.0 * 0.5 * 0.2 / K
+    np.testing.assert_allclose(theta, ts * (1 - np.cos(w * t)), atol=5e-3 * abs(ts))  # 0.5 %: the linearisation (theta ~ 4 deg)
+    assert np.abs(raw.q[:, :3]).max() == 0.0 and np.abs(raw.v[:, :3]).max() == 0.0
+
+
+def test_head_neck_model_is_bmh50m_s_neck():
+    """head_neck.toml copies bmh50m's T1..head bodies and neck joint laws (stiffness, ROM,
+    end stops, passive damping level)."""
+    from bmh.model import load_model
+
+    full, hn = load_model("bmh50m"), load_model("head_neck")
+    for b in hn.bodies:
+        fb = full.bodies[full.body_index(b.name)]
+        assert (b.mass, b.cg, b.inertia) == (fb.mass, fb.cg, fb.inertia), b.name
+    for j in hn.joints:
+        fj = full.joint(j.name)
+        assert (j.stiffness, j.rom, j.end_stiffness, j.end_hardening, j.centre) == (
+            fj.stiffness, fj.rom, fj.end_stiffness, fj.end_hardening, fj.centre), j.name
+        assert j.damping == (fj.damping[0],) * 3, j.name  # passive: the pre-activation level throughout
+
+
+@pytest.fixture(scope="module")
+def stemper():
+    return comp.stemper_case()
+
+
+def test_stemper_case_runs_on_a_fixed_t1(stemper):
+    raw = stemper["result"].raw
+    assert np.abs(raw.q[:, :3]).max() == 0.0  # T1 welded to the mini-sled
+    # the 2.6 m/s pulse file integrates to 2.385 m/s (data README)
+    assert stemper["pulse"]["delta_v_kmh"] / 3.6 == pytest.approx(2.385, abs=0.005)
+    sc = stemper["scores"]
+    assert set(sc) == set(comp.STEMPER_QUANTITIES)
+    for q, s in sc.items():
+        assert 0.0 <= s["iso18571"] <= 1.0 and 0.0 <= s["inside_fraction"] <= 1.0, q
+    # the head extends and moves rearward relative to T1
+    assert sc["head-T1_angle"]["model_peak"] > 5.0
+    assert sc["head-T1_retraction"]["model_peak"] < -5.0
+
+
+def test_corridor_inside_fraction_by_hand():
+    import xarray as xr
+
+    t = np.arange(0, 0.1001, 0.001)
+    cor = {"head-T1_angle": {"time_s": t, "lower": 100 * t, "upper": 100 * t + 2.0, "mean": 100 * t + 1.0}}
+    y = np.where(t < 0.05, 100 * t + 1.0, 100 * t + 5.0)  # inside for the first 50 samples
+    ds = xr.Dataset({"head_rel_t1_rot_deg": ("time_s", y)}, coords={"time_s": t})
+    s = comp.stemper_scores(ds, cor)["head-T1_angle"]
+    assert s["inside_fraction"] == pytest.approx(50 / 101)
+    exact = comp.stemper_scores(xr.Dataset({"head_rel_t1_rot_deg": ("time_s", 100 * t + 1.0)},
+                                           coords={"time_s": t}), cor)["head-T1_angle"]
+    assert exact["iso18571"] == pytest.approx(1.0) and exact["inside_fraction"] == 1.0
+
+
+def test_cli_run_head_neck_writes_the_stemper_channels(tmp_path):
+    import csv
+
+    from bmh.cli.main import main
+
+    pulse = tmp_path / "t1.csv"
+    pulse.write_text((__import__("importlib").resources.files("bmh") / "data/experiments/stemper2004_2p6_t1_pulse.csv").read_text())
+    out = tmp_path / "hn"
+    rc = main(["run", "head_neck", "--pulse", str(pulse), "--out", str(out), "--no-animation"])
+    assert rc in (0, None)
+    with (out / "responses.csv").open() as fh:
+        head = next(csv.reader(fh))
+    assert "head_rel_t1_rot_deg" in head and "head_cg_rel_t1_x_m" in head
+    import json
+    s = json.loads((out / "summary.json").read_text())
+    assert s["model"]["name"] == "head_neck" and s["environment"]["name"] == "head_neck_stemper2004"

@@ -27,6 +27,7 @@ CHANNELS: dict[str, tuple[str, str]] = {
     "head_rel_t1_rot_deg": ("deg", "head rotation relative to TS1"),
     "oc_rel_t1_x_m": ("m", "OC displacement relative to T1, T1 anatomical frame, x"),
     "oc_rel_t1_z_m": ("m", "OC displacement relative to T1, T1 anatomical frame, z"),
+    "head_cg_rel_t1_x_m": ("m", "head CG displacement relative to T1 (C7-T1), T1 anatomical frame, x"),
     "head_accel_x_m_s2": ("m/s^2", "head CG acceleration x, head frame"),
     "head_accel_z_m_s2": ("m/s^2", "head CG acceleration z, head frame"),
     "ic_x_m": ("m", "IC x displacement, sled axes"),
@@ -153,6 +154,8 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
         return x - x[0], -(h - h[0])
 
     def rot(b):
+        if b not in bi and cm.tree.root_fixed:  # fixed-root case: an absent body is part of the base
+            return np.zeros(ns)
         return ang[:, bi[b]] - ang[0, bi[b]]
 
     ch: dict[str, np.ndarray] = {"sled_accel_x_m_s2": a_sled}
@@ -170,6 +173,9 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
     rh = pos[:, idx["oc"], 1] - pos[:, idx["c7_t1"], 1]
     ox, oz = _rotate_into(rx, rh, phi_anat)
     ch["oc_rel_t1_x_m"], ch["oc_rel_t1_z_m"] = ox - ox[0], oz - oz[0]
+    hx, _ = _rotate_into(pos[:, idx["head_cg"], 0] - pos[:, idx["c7_t1"], 0],
+                         pos[:, idx["head_cg"], 1] - pos[:, idx["c7_t1"], 1], phi_anat)
+    ch["head_cg_rel_t1_x_m"] = hx - hx[0]
     phi_head = r_head + env.frame_angle("head")
     ch["head_accel_x_m_s2"], ch["head_accel_z_m_s2"] = _rotate_into(
         acc[:, idx["head_cg"], 0] + a_sled, acc[:, idx["head_cg"], 1], phi_head)

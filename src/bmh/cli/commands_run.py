@@ -45,7 +45,7 @@ def register(cli: click.Group) -> None:
     @cli.command("run")
     @click.argument("case", required=False, default=None)
     @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Run directory to write (replaced as a whole).")
-    @click.option("--model", "model", default="bmh50m", show_default=True, help="Occupant model: built-in name or TOML file.")
+    @click.option("--model", "model", default=None, help="Occupant model: built-in name or TOML file [default: the one the environment names, else bmh50m].")
     @click.option("--env", "env", default=None, help="Environment TOML file (instead of a built-in CASE).")
     @click.option("--pulse", "pulse", default=None, type=click.Path(dir_okay=False), help="Sled pulse CSV: time_s and accel_x_m_s2 or accel_x_g.")
     @click.option("--pulse-scale", "pulse_scale", default=1.0, type=float, show_default=True, help="Factor on the sled acceleration.")
@@ -71,6 +71,10 @@ def register(cli: click.Group) -> None:
             if pulse is None:
                 raise InputError("nothing to run: give a CASE (e.g. jari), --env FILE or --pulse FILE")
             environment = "jari"
+        if model is None:  # the model the environment is built for (head_neck: the head-neck model)
+            from bmh.model.load import default_model
+
+            model = default_model(environment)
         kwargs = dict(
             overrides=parse_set(sets), pulse=pulse, pulse_scale=pulse_scale,
             dt_s=parse_duration(dt, "--dt") if dt else None,

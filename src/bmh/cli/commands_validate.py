@@ -30,13 +30,20 @@ def register(cli: click.Group) -> None:
                   show_default=True, help="Where the sensitivity runs go.")
     @click.option("--workers", type=int, default=None, help="Worker processes (default: all CPUs).")
     @click.option("--address", default=None, help="Dask scheduler address for --executor dask.")
+    @click.option("--suite", type=click.Choice(list(SUITES)), default="all", show_default=True,
+                  help="paper: targets, paper plots, 35 km/h end stops, sources, Morris (OUT/report.md); "
+                       "components: segment moment-angle and Stemper 2004 head-neck (OUT/components/); "
+                       "severity: 9.3/16/24/35 km/h sweep with plausibility limits (OUT/severity/); all: every suite.")
     def validate_cmd(out, model, env, targets, sets, high_severity_kmh, margin, no_sensitivity, trajectories, seed,
-                     kind, workers, address):
+                     kind, workers, address, suite):
         """Validate a model: targets, paper plots, the 35 km/h end-stop check, parameter
-        sources and a Morris sensitivity screening, written to OUT/report.md.
+        sources and a Morris sensitivity screening (OUT/report.md), the component cases
+        (OUT/components/) and the severity sweep (OUT/severity/).
 
-        Exit code 0 when every target of the first target set and the high-severity
-        check pass, 1 otherwise."""
+        Exit code 0 when every check of the chosen suites passes (paper: every target of
+        the first target set and the high-severity check; components: every cervical level
+        inside its physiological stiffness bounds; severity: every plausibility limit),
+        1 otherwise."""
         from bmh.cli.commands_run import parse_set
         from bmh.errors import InputError
         from bmh.study import make_executor
@@ -46,6 +53,15 @@ def register(cli: click.Group) -> None:
         if not no_sensitivity and trajectories < 2:
             raise InputError(f"--trajectories {trajectories}: expected >= 2")
         overrides = parse_set(sets)
+        if suite != "paper":
+            # computed first (in memory): a failure leaves OUT untouched
+            extra = run_suites(suite, model=model, environment=env, overrides=overrides)
+            if suite != "all":
+                write_suites(extra, out, replace=True)
+                failed = echo_suites(extra, out)
+                if failed:
+                    raise click.ClickException(f"validation failed: {'; '.join(failed)} (see {out}/)")
+                return
         with make_executor("serial" if no_sensitivity else kind, workers, address=address) as ex:
             rep = validate(out, model=model, environment=env, targets=names, high_severity_kmh=high_severity_kmh,
                            end_stop_margin_deg=margin, sensitivity=not no_sensitivity,
@@ -65,12 +81,80 @@ def register(cli: click.Group) -> None:
         if rep.sensitivity is not None:
             f = rep.sensitivity["failed"]
             click.echo(f"  sensitivity: {rep.sensitivity['runs']} runs, {f['count']} failed")
-        if not rep.all_pass:
+        parts = []
+        if suite == "all":
+            write_suites(extra, out, replace=False)
+            parts += echo_suites(extra, out)
+        if not rep.all_pass or parts:
             failed = [r["name"] for r in rows if not r["pass"]]
-            parts = []
             if failed:
-                parts.append(f"{len(failed)} of {len(rows)} targets of {first} fail")
+                parts.insert(0, f"{len(failed)} of {len(rows)} targets of {first} fail")
             if not hs["pass"]:
-                parts.append("the high-severity check fails")
+                parts.insert(0 if not failed else 1, "the high-severity check fails")
             # one line on stderr and exit code 1 (bmh.cli.main prints a ClickException as "bmh: <message>")
             raise click.ClickException(f"validation failed: {'; '.join(parts)} (see {out}/report.md)")
+
+
+SUITES = ("all", "paper", "components", "severity")
+
+
+def run_suites(suite: str, *, model: str, environment: str, overrides) -> dict:
+    """The component and severity suites in memory (one public call each)."""
+    from bmh.validation import components, severity
+
+    out: dict = {}
+    if suite in ("all", "components"):
+        out["components"] = components.component_suite(model, environment, overrides=overrides)
+    if suite in ("all", "severity"):
+        out["severity"] = severity.severity_sweep(model, environment, overrides=overrides)
+    return out
+
+
+def write_suites(extra: dict, out, *, replace: bool) -> None:
+    """Write each suite into its own subfolder of OUT (each completely or not at all).
+    ``replace``: OUT holds only these suites (the folder is replaced as a whole)."""
+    from pathlib import Path
+
+    from bmh.fsutil import atomic_directory
+    from bmh.validation import components, severity
+
+    def write(root: Path) -> None:
+        if "components" in extra:
+            with atomic_directory(root / "components") as tmp:
+                components.write_component_suite(extra["components"], tmp)
+        if "severity" in extra:
+            with atomic_directory(root / "severity") as tmp:
+                severity.write_severity(extra["severity"], tmp)
+
+    if replace:
+        with atomic_directory(out) as tmp:
+            write(Path(tmp))
+    else:
+        write(Path(out))
+
+
+def echo_suites(extra: dict, out) -> list[str]:
+    """One line per suite on stdout; returns the failed checks (empty: all pass)."""
+    failed = []
+    if "components" in extra:
+        c = extra["components"]
+        bad = [s["joint"] for s in c["segments"]["stiffness"] if not s["within"]]
+        st = c.get("stemper")
+        st_text = ("Stemper 2004: not run" if st is None else
+                   f"Stemper 2004: ISO 18571 head-T1 angle {st['scores']['head-T1_angle']['iso18571']:.2f}, "
+                   f"inside corridor {100 * st['scores']['head-T1_angle']['inside_fraction']:.0f} %")
+        click.echo(f"  components: {len(bad)} of {len(c['segments']['stiffness'])} cervical levels beyond their "
+                   f"stiffness bounds; {st_text} ({out}/components/components.md)")
+        if bad:
+            failed.append(f"cervical stiffness beyond its bounds at {', '.join(bad)}")
+    if "severity" in extra:
+        sw = extra["severity"]
+        for r in sw["runs"]:
+            if r["numerical_failure"]:
+                click.echo(f"  severity {r['delta_v_kmh_requested']:g} km/h: numerical failure")
+                continue
+            bad = [k for k, v in r["limits"].items() if v["pass"] is False]
+            click.echo(f"  severity {r['delta_v_kmh_requested']:g} km/h: {'PASS' if not bad else 'FAIL ' + ', '.join(bad)}")
+        if not sw["all_pass"]:
+            failed.append("severity limits fail")
+    return failed

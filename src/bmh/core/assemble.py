@@ -138,7 +138,7 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
     tab_a = np.interp(tab_t, t, a, left=0.0, right=0.0)
     if t[0] == 0.0:
         tab_a[0] = a[0]
-    tree = dyn.Tree(parent, jpos, cgl, mass, inertia)
+    tree = dyn.Tree(parent, jpos, cgl, mass, inertia, int(env.root_fixed))
     joints = dyn.Joints(jcode, jl)
     contacts = dyn.Contacts(pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law)
     return CoreModel(model, env, names, tree, joints, contacts, origin, list(pr), PULSE_TABLE_DT, tab_a)
@@ -177,6 +177,8 @@ def equilibrate(cm: CoreModel) -> CoreModel:
     # friction anchors at the placement pose (root at the reference position): settling
     # into equilibrium loads the friction "bristles" like sitting down does
     _, _, anchors = fresh_memory(cm)
+    if cm.tree.root_fixed:
+        return _equilibrate_fixed_root(cm, q, v)
     generalized_forces(cm, q, v, mem_u=anchors, commit=True)
 
     def residual(x):
@@ -232,6 +234,18 @@ def equilibrate(cm: CoreModel) -> CoreModel:
     cm.mem_p0 = mem_p
     cm.mem_d0 = mem_d
     cm.mem_u0 = mem_u
+    return cm
+
+
+def _equilibrate_fixed_root(cm: CoreModel, q: np.ndarray, v: np.ndarray) -> CoreModel:
+    """Fixed root: the root stays where the reference posture puts it; only the tone
+    that holds the posture under gravity is solved (no seat)."""
+    mem_p, mem_d, mem_u = fresh_memory(cm)
+    w = generalized_forces(cm, q, v, mem_p=mem_p, mem_d=mem_d, mem_u=mem_u, commit=True)
+    cm.jl[:, dyn.JL_TONE] = 0.0
+    cm.jl[1:, dyn.JL_TONE] = -w["Q"][3:]
+    cm.q0 = q
+    cm.mem_p0, cm.mem_d0, cm.mem_u0 = mem_p, mem_d, mem_u
     return cm
 
 

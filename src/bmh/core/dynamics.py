@@ -98,6 +98,11 @@ class Tree(NamedTuple):
     cgl: np.ndarray
     mass: np.ndarray
     inertia: np.ndarray
+    #: 1: the root body is welded to the moving base (the sled): its 3 DOFs are locked
+    #: (identity rows/columns in M, zero Q), so the base acceleration (the pulse, applied
+    #: as the field -m a_sled) drives the rest of the tree through the root (fixed-root
+    #: cases such as the Stemper 2004 head-neck on a prescribed T1)
+    root_fixed: int = 0
 
 
 class Joints(NamedTuple):
@@ -497,6 +502,15 @@ def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_c
             if a == 0:
                 break
             a = parent[a]
+    if tree.root_fixed:
+        # fixed root: lock the 3 root DOFs (no coupling to the hinges, identity mass rows)
+        for i in range(3):
+            for j in range(n):
+                M[i, j] = 0.0
+                M[j, i] = 0.0
+            M[i, i] = 1.0
+            Q[i] = 0.0
+            D[i] = 0.0
 
 
 @njit(cache=True)

@@ -37,9 +37,11 @@ from bmh.model.spec import (
 )
 from bmh.units import SI_UNIT, UNITS
 
-BUILTIN_MODELS = {"bmh50m": "models/bmh50m.toml", "bmh50m_first_estimate": "models/bmh50m_first_estimate.toml"}
+BUILTIN_MODELS = {"bmh50m": "models/bmh50m.toml", "bmh50m_first_estimate": "models/bmh50m_first_estimate.toml",
+                  "head_neck": "models/head_neck.toml"}
 BUILTIN_ENVIRONMENTS = {"jari": "environments/jari_rigid_seat.toml",
-                        "jari_first_estimate": "environments/jari_rigid_seat_first_estimate.toml"}
+                        "jari_first_estimate": "environments/jari_rigid_seat_first_estimate.toml",
+                        "head_neck": "environments/head_neck_stemper2004.toml"}
 
 SOURCE_CLASSES = ("seed", "src", "derived", "estimate", "calibrated", "user")
 
@@ -472,8 +474,11 @@ def parse_environment(
     for k in ("meta", "seat", "contacts", "pulse", "simulation"):
         _table(raw, k, "")
     meta = raw["meta"]
-    _check_keys(meta, "meta", {"name", "description"}, {"name"})
+    _check_keys(meta, "meta", {"name", "description", "root_fixed", "model"}, {"name"})
     name = _str(meta, "name", "meta")
+    root_fixed = meta.get("root_fixed", False)
+    if not isinstance(root_fixed, bool):
+        raise _err("meta.root_fixed", f"{root_fixed!r}, expected true or false")
     seat = raw["seat"]
     _check_keys(seat, "seat", {"planes"}, {"planes"})
     planes = []
@@ -517,10 +522,10 @@ def parse_environment(
     integrator = sim["integrator"]
     check_sim_settings(duration, dt, out_dt, integrator)
 
-    pulse_spec = _parse_pulse(raw["pulse"], params, pulse)
+    pulse_spec = _parse_pulse(raw["pulse"], params, pulse, src)
     return EnvironmentSpec(
         name, tuple(planes), tuple(pairs), tuple(posture), pulse_spec, tuple(frames),
-        duration, dt, out_dt, integrator, tuple(params), src,
+        duration, dt, out_dt, integrator, tuple(params), src, root_fixed,
     )
 
 
@@ -543,7 +548,26 @@ def check_sim_settings(duration: float, dt: float, out_dt: float, integrator: An
         raise _err("simulation.duration", f"{duration * 1e3:.6g} ms, expected at least 10 steps of dt")
 
 
-def _parse_pulse(p: Mapping[str, Any], params: list[Parameter], override: Any) -> PulseSpec:
+def _pulse_file(name: Any, src: str) -> Path:
+    """A pulse CSV named in an environment file: relative to that file (a built-in's to
+    the bmh.data folder it lives in)."""
+    f = Path(str(name))
+    if f.is_absolute():
+        return f
+    if src.startswith("bmh:"):
+        return Path(str(resources.files("bmh.data").joinpath(src[4:]))).parent / f
+    return Path(src).parent / f if src and not src.startswith("<") else f
+
+
+def default_model(environment: str | Path) -> str:
+    """The occupant model an environment is built for (``[meta] model``; bmh50m if none)."""
+    path, builtin = _resolve(environment, BUILTIN_ENVIRONMENTS)
+    raw, _ = _read_toml(path, builtin)
+    m = raw.get("meta", {}).get("model", "bmh50m") if isinstance(raw.get("meta"), Mapping) else "bmh50m"
+    return str(m)
+
+
+def _parse_pulse(p: Mapping[str, Any], params: list[Parameter], override: Any, src: str = "") -> PulseSpec:
     if override is not None:
         if isinstance(override, (str, Path)):
             t, a = pulse_mod.read_pulse_csv(override)
@@ -572,7 +596,7 @@ def _parse_pulse(p: Mapping[str, Any], params: list[Parameter], override: Any) -
         return PulseSpec("power_triangle", tuple(t.tolist()), tuple(a.tolist()), "built-in power_triangle")
     if shape == "csv":
         _check_keys(p, "pulse", {"shape", "file"}, {"shape", "file"})
-        t, a = pulse_mod.read_pulse_csv(p["file"])
+        t, a = pulse_mod.read_pulse_csv(_pulse_file(p["file"], src))
         return PulseSpec(f"csv:{p['file']}", tuple(t.tolist()), tuple(a.tolist()), "csv")
     raise _err("pulse.shape", f"{shape!r}, expected 'power_triangle' or 'csv'")
 

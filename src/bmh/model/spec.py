@@ -152,6 +152,9 @@ class EnvironmentSpec:
     integrator: str
     parameters: tuple[Parameter, ...]
     source_path: str
+    #: the occupant's root body is welded to the sled (fixed-root case, e.g. a head-neck on
+    #: a prescribed T1); no seat equilibrium is solved
+    root_fixed: bool = False
 
     def frame_angle(self, name: str) -> float:
         return dict(self.frames).get(name, 0.0)

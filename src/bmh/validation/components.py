@@ -328,3 +328,184 @@ def write_segment_plot(result: Mapping[str, Any], path: str | Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
     return path
+
+
+# ------------------------------------------------------------------ the suite
+def component_suite(model: str | Path = "bmh50m", environment: str | Path = "jari", *,
+                    overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Every component case of ``bmh validate --suite components``: the segment
+    moment-angle comparison and (when the model has a head-neck variant) the Stemper 2004
+    head-neck case."""
+    seg = segment_comparison(model, environment, overrides=overrides)
+    st = None
+    if str(model) == "bmh50m" and not overrides:  # the head-neck model is derived from bmh50m
+        st = stemper_case()
+    return {"segments": seg, "stemper": st}
+
+
+def _md_table(head: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def write_component_suite(result: Mapping[str, Any], out_dir: str | Path) -> list[Path]:
+    """``components.md``, ``components.json``, ``segments.png`` (+ Stemper plots)."""
+    import json
+
+    from bmh.fsutil import json_safe
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    seg = result["segments"]
+    files = [write_segment_plot(seg, out / "segments.png")]
+    st_rows = [[s["joint"], s["level"] + (" (proxy)" if s["note"] else ""), f"{s['stiffness_nm_per_rad']:.1f}",
+                f"{s['stiffness_nm_per_deg']:.2f}", f"{s['lower_nm_per_rad']:.1f} - {s['upper_nm_per_rad']:.1f}",
+                f"{s['ratio_to_upper']:.2f}", "yes" if s["within"] else "**NO**",
+                f"{s['end_stiffness_nm_per_rad']:.0f}", "yes" if s["end_stop_stiffer_than_joint"] else "**NO**"]
+               for s in seg["stiffness"]]
+    cmp_rows = [["+".join(r["joints"]), r["data"], r["note"], f"{r['max_moment_nm']:.2f}",
+                 f"{r['data_rotation_at_max_deg']:.2f}", f"{r['model_rotation_at_max_deg']:.2f}",
+                 f"{r['rms_rotation_deg']:.2f}"] for r in seg["rows"]]
+    text = [f"# Component validation: {seg['model']}\n",
+            "## Segment moment-angle\n",
+            "Each joint law's static curve (tone and posture offset included, see "
+            "`bmh.validation.components`) against in-vitro segment data. RMS = root mean square of the "
+            "model's minus the data's rotation at the data's moments.\n",
+            _md_table(["model joint(s)", "data", "note", "max |M| [N m]", "data rotation [deg]",
+                       "model rotation [deg]", "RMS [deg]"], cmp_rows),
+            "\n![segments](segments.png)\n",
+            f"\n### Cervical stiffness vs physiological bounds (in-vivo factor {seg['factor']:g})\n",
+            _md_table(["joint", "level", "k [N m/rad]", "k [N m/deg]", "bounds [N m/rad]", "k / upper",
+                       "within", "end stop [N m/rad]", "end stop >= k"], st_rows),
+            f"\n{seg['attribution']}.\n"]
+    st = result.get("stemper")
+    if st is not None:
+        files += write_stemper(st, out)
+        text.append(stemper_md(st))
+    md = out / "components.md"
+    md.write_text("\n".join(text))
+    js = out / "components.json"
+    slim = {"segments": {k: v for k, v in seg.items() if k != "laws"},
+            "stemper": None if st is None else {k: v for k, v in st.items() if k not in ("result", "corridors")}}
+    js.write_text(json.dumps(json_safe(slim), indent=2) + "\n")
+    return [md, js, *files]
+
+
+# ------------------------------------------------------------------ Stemper 2004 head-neck
+#: corridor quantity -> (model channel or joint, scale to the corridor unit)
+STEMPER_QUANTITIES = {
+    "head-T1_angle": ("head_rel_t1_rot_deg", 1.0),
+    "head-T1_retraction": ("head_cg_rel_t1_x_m", 1e3),
+    "C2-C3_angle": ("joint:c2_c3", 1.0), "C3-C4_angle": ("joint:c3_c4", 1.0),
+    "C4-C5_angle": ("joint:c4_c5", 1.0), "C5-C6_angle": ("joint:c5_c6", 1.0),
+    "C6-C7_angle": ("joint:c6_c7", 1.0),
+}
+STEMPER_ATTRIBUTION = ("Corridors and T1 pulse: Stemper, Yoganandan, Pintar, AAAM 48 (2004) 149, digitised by the "
+                       "SAFER HBM validation catalogue (github.com/saferhbm/validation, Apache-2.0)")
+
+
+def stemper_corridors(source: str = "Stemper2004") -> dict[str, dict[str, np.ndarray]]:
+    """``{quantity: {"time_s", "lower", "upper", "mean" (= (lower + upper) / 2)}}`` of the
+    2.6 m/s corridors (corridor unit: deg, mm)."""
+    groups: dict[tuple[str, str], list[tuple[float, float]]] = {}
+    for r in _rows("stemper2004_2p6_corridors.csv"):
+        if r["source"] == source:
+            groups.setdefault((r["quantity"], r["bound"]), []).append((float(r["time_s"]), float(r["value"])))
+    out = {}
+    for q in sorted({q for q, _ in groups}):
+        lo = np.array(sorted(groups[(q, "lower")]))
+        hi = np.array(sorted(groups[(q, "upper")]))
+        t = lo[:, 0]
+        up = np.interp(t, hi[:, 0], hi[:, 1])
+        out[q] = {"time_s": t, "lower": lo[:, 1], "upper": up, "mean": 0.5 * (lo[:, 1] + up)}
+    return out
+
+
+def _model_curve(ds: Any, what: str, scale: float) -> np.ndarray:
+    if what.startswith("joint:"):
+        return ds["joint_deflection_deg"].sel(joint=what[6:]).values * scale
+    return ds[what].values * scale
+
+
+def stemper_scores(ds: Any, corridors: Mapping[str, Mapping[str, np.ndarray]] | None = None) -> dict[str, dict[str, Any]]:
+    """Per corridor quantity: ISO/TS 18571 rating of the model against the corridor mean
+    (over the corridor's time span) and the fraction of corridor samples with the model
+    inside [lower, upper]."""
+    from bmh.rating import iso18571
+
+    corridors = stemper_corridors() if corridors is None else corridors
+    t_model = ds["time_s"].values
+    out = {}
+    for q, (what, scale) in STEMPER_QUANTITIES.items():
+        if q not in corridors:
+            continue
+        c = corridors[q]
+        y = np.interp(c["time_s"], t_model, _model_curve(ds, what, scale))
+        inside = (y >= c["lower"]) & (y <= c["upper"])
+        r = iso18571(c["time_s"], c["mean"], y)
+        out[q] = {"iso18571": float(r.overall), "corridor": float(r.corridor), "phase": float(r.phase),
+                  "magnitude": float(r.magnitude), "slope": float(r.slope),
+                  "inside_fraction": float(inside.mean()), "model_channel": what,
+                  "t_end_s": float(c["time_s"][-1]),
+                  "model_peak": float(y[np.argmax(np.abs(y))]), "corridor_mean_peak": float(c["mean"][np.argmax(np.abs(c["mean"]))])}
+    return out
+
+
+def stemper_case(model: str | Path = "head_neck", environment: str | Path = "head_neck", *,
+                 overrides: Mapping[str, Any] | None = None, pulse: Any = None) -> dict[str, Any]:
+    """Run the head-neck case (fixed T1, the 2.6 m/s pulse) and rate it against the
+    Stemper 2004 corridors (:func:`stemper_scores`)."""
+    from bmh.run import simulate
+
+    res = simulate(model, environment, overrides=overrides, pulse=pulse, criteria=False)
+    cor = stemper_corridors()
+    return {"model": str(model), "environment": str(environment), "scores": stemper_scores(res.responses, cor),
+            "pulse": res.summary["pulse"], "attribution": STEMPER_ATTRIBUTION, "result": res, "corridors": cor}
+
+
+def write_stemper(st: Mapping[str, Any], out: Path) -> list[Path]:
+    """``stemper2004.png``: model vs corridor for every quantity."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    ds = st["result"].responses
+    cor = st["corridors"]
+    qs = [q for q in STEMPER_QUANTITIES if q in cor]
+    ncol = 4
+    nrow = math.ceil(len(qs) / ncol)
+    fig = Figure(figsize=(4.0 * ncol, 3.2 * nrow), dpi=100)
+    FigureCanvasAgg(fig)
+    t = ds["time_s"].values
+    for i, q in enumerate(qs):
+        ax = fig.add_subplot(nrow, ncol, i + 1)
+        c = cor[q]
+        what, scale = STEMPER_QUANTITIES[q]
+        ax.fill_between(c["time_s"] * 1e3, c["lower"], c["upper"], color="0.85", label="Stemper 2004 corridor")
+        ax.plot(c["time_s"] * 1e3, c["mean"], "k--", lw=1.0, label="corridor mean")
+        ax.plot(t * 1e3, _model_curve(ds, what, scale), "C3-", lw=1.8, label=f"{st['model']}")
+        sc = st["scores"][q]
+        unit = "mm" if "retraction" in q else "deg"
+        ax.set_title(f"{q} [{unit}]: ISO 18571 {sc['iso18571']:.2f}, inside {100 * sc['inside_fraction']:.0f} %", fontsize=8)
+        ax.set_xlabel("time [ms]", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=6)
+    fig.suptitle(f"Head-neck on a fixed T1, 2.6 m/s pulse (+ = extension; retraction < 0 = head rearward). "
+                 f"{STEMPER_ATTRIBUTION}", fontsize=7)
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
+    path = out / "stemper2004.png"
+    fig.savefig(path)
+    return [path]
+
+
+def stemper_md(st: Mapping[str, Any]) -> str:
+    rows = [[q, sc["model_channel"], f"{sc['iso18571']:.3f}", f"{sc['corridor']:.2f}", f"{sc['phase']:.2f}",
+             f"{sc['magnitude']:.2f}", f"{sc['slope']:.2f}", f"{100 * sc['inside_fraction']:.0f} %",
+             f"{sc['model_peak']:.1f}", f"{sc['corridor_mean_peak']:.1f}"] for q, sc in st["scores"].items()]
+    return ("\n## Stemper 2004 head-neck (fixed T1, 2.6 m/s pulse)\n\n"
+            f"Model `{st['model']}` in `{st['environment']}` (pulse dV {st['pulse']['delta_v_kmh'] / 3.6:.3f} m/s). "
+            "ISO/TS 18571 against the corridor mean (mean of the lower and upper bounds) over the corridor's "
+            "time span; inside = fraction of the corridor's 1 ms samples with the model between the bounds.\n\n"
+            + _md_table(["quantity", "model channel", "ISO 18571", "corridor", "phase", "magnitude", "slope",
+                         "inside", "model peak", "corridor-mean peak"], rows)
+            + f"\n![stemper](stemper2004.png)\n\n{STEMPER_ATTRIBUTION}.\n")
