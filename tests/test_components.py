@@ -190,3 +190,32 @@ def test_cli_run_head_neck_writes_the_stemper_channels(tmp_path):
     import json
     s = json.loads((out / "summary.json").read_text())
     assert s["model"]["name"] == "head_neck" and s["environment"]["name"] == "head_neck_stemper2004"
+
+
+def test_head_neck_overrides_of_the_shipped_model_change_nothing(stemper):
+    """head_neck is bmh50m's neck: giving it bmh50m's neck again reproduces the case."""
+    again = comp.stemper_case(overrides=comp.head_neck_overrides("bmh50m"))
+    for q, s in stemper["scores"].items():
+        assert again["scores"][q]["iso18571"] == pytest.approx(s["iso18571"], abs=1e-12), q
+
+
+def test_physiological_first_estimate_inside_the_bounds():
+    """bmh50m_physio_first_estimate (the start of a recalibration): every cervical level
+    inside its in-vivo bounds, every end stop stiffer than its joint."""
+    r = comp.segment_comparison("bmh50m_physio_first_estimate", "jari_first_estimate")
+    assert [s["joint"] for s in r["stiffness"] if not s["within"]] == []
+    assert [s["joint"] for s in r["stiffness"] if not s["end_stop_stiffer_than_joint"]] == []
+    # its file bounds lie inside the per-level bounds derived from the data (rounded to 0.1)
+    from bmh.model import load_model
+
+    m = load_model("bmh50m_physio_first_estimate")
+    by = {p.path: p for p in m.parameters}
+    b = r["bounds"]
+    lo, hi = by["neck_defaults.stiffness"].bounds
+    for lvl in ("C2-C3", "C3-C4", "C4-C5", "C5-C6", "C6-C7"):
+        assert b[lvl]["lower_nm_per_rad"] <= lo + 0.05 and hi <= b[lvl]["upper_nm_per_rad"] + 0.05, lvl
+    lo, hi = by["joints.oc_c1.stiffness"].bounds
+    for lvl in ("C0-C1", "C1-C2"):
+        assert b[lvl]["lower_nm_per_rad"] <= lo + 0.05 and hi <= b[lvl]["upper_nm_per_rad"] + 0.05, lvl
+    # muscle damping starts no earlier than the earliest neck EMG onset (59 ms)
+    assert by["neck_defaults.damping_t1"].bounds[0] == pytest.approx(59.0)  # file unit: ms

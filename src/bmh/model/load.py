@@ -38,6 +38,7 @@ from bmh.model.spec import (
 from bmh.units import SI_UNIT, UNITS
 
 BUILTIN_MODELS = {"bmh50m": "models/bmh50m.toml", "bmh50m_first_estimate": "models/bmh50m_first_estimate.toml",
+                  "bmh50m_physio_first_estimate": "models/bmh50m_physio_first_estimate.toml",
                   "head_neck": "models/head_neck.toml"}
 BUILTIN_ENVIRONMENTS = {"jari": "environments/jari_rigid_seat.toml",
                         "jari_first_estimate": "environments/jari_rigid_seat_first_estimate.toml",

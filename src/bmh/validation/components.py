@@ -337,10 +337,34 @@ def component_suite(model: str | Path = "bmh50m", environment: str | Path = "jar
     moment-angle comparison and (when the model has a head-neck variant) the Stemper 2004
     head-neck case."""
     seg = segment_comparison(model, environment, overrides=overrides)
-    st = None
-    if str(model) == "bmh50m" and not overrides:  # the head-neck model is derived from bmh50m
-        st = stemper_case()
-    return {"segments": seg, "stemper": st}
+    try:
+        hn = head_neck_overrides(model, overrides=overrides)
+    except KeyError as exc:  # a model without the BMH neck joints: no head-neck case
+        return {"segments": seg, "stemper": None, "stemper_skipped": f"model has no neck joint {exc}"}
+    return {"segments": seg, "stemper": stemper_case(overrides=hn)}
+
+
+def head_neck_overrides(model: str | Path = "bmh50m", *, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Overrides that give the ``head_neck`` model the neck of ``model``: stiffness, ROM and
+    end stop of C2-C3 (for all lower levels, ``neck_defaults``) and of OC-C1 and C1-C2, and
+    the passive damping level ``damping_a`` held constant (a PMHS neck has no muscle
+    response). File units (N m/rad, deg, N m s/rad)."""
+    from bmh.model import load_model
+
+    m = load_model(model, overrides={k: v for k, v in (overrides or {}).items()
+                                     if not k.startswith(("seat.", "pulse.", "contacts.", "posture.", "frames.", "simulation."))}
+                   or None)
+    out: dict[str, Any] = {}
+    for prefix, jname in (("neck_defaults", "c2_c3"), ("joints.c1_c2", "c1_c2"), ("joints.oc_c1", "oc_c1")):
+        j = m.joint(jname)
+        out[f"{prefix}.stiffness"] = j.stiffness
+        if prefix == "neck_defaults":
+            out[f"{prefix}.rom"] = [math.degrees(j.rom[0]), math.degrees(j.rom[1])]
+            out[f"{prefix}.end_stiffness"] = j.end_stiffness
+            out[f"{prefix}.end_hardening"] = j.end_hardening
+        for k in ("damping_a", "damping_b", "damping_c"):
+            out[f"{prefix}.{k}"] = j.damping[0]
+    return out
 
 
 def _md_table(head: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
