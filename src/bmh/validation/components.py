@@ -393,9 +393,9 @@ def write_component_suite(result: Mapping[str, Any], out_dir: str | Path) -> lis
                  f"{r['rms_rotation_deg']:.2f}"] for r in seg["rows"]]
     text = [f"# Component validation: {seg['model']}\n",
             "## Segment moment-angle\n",
-            "Each joint law's static curve (tone and posture offset included, see "
-            "`bmh.validation.components`) against in-vitro segment data. RMS = root mean square of the "
-            "model's minus the data's rotation at the data's moments.\n",
+            ("Each joint law's static curve (tone and posture offset included, see "
+             "`bmh.validation.components`) against in-vitro segment data. RMS = root mean square of the "
+             "model's minus the data's rotation at the data's moments.\n"),
             _md_table(["model joint(s)", "data", "note", "max |M| [N m]", "data rotation [deg]",
                        "model rotation [deg]", "RMS [deg]"], cmp_rows),
             "\n![segments](segments.png)\n",
