@@ -11,7 +11,9 @@ def register(cli: click.Group) -> None:
 
     @cli.command("validate")
     @click.option("--out", "out", required=True, type=click.Path(file_okay=False),
-                  help="Report folder (report.md, validation.json, PNGs); replaced as a whole.")
+                  help="Report folder (report.md, validation.json, PNGs): new, empty or written by bmh validate.")
+    @click.option("--overwrite", is_flag=True,
+                  help="Write into a folder holding other files too (bmh replaces only its own files).")
     @click.option("--model", default="bmh50m", show_default=True, help="Occupant model (built-in name or TOML).")
     @click.option("--env", "env", default="jari", show_default=True, help="Environment (built-in name or TOML).")
     @click.option("--targets", "targets", multiple=True, metavar="T",
@@ -34,7 +36,7 @@ def register(cli: click.Group) -> None:
                   help="paper: targets, paper plots, 35 km/h end stops, sources, Morris (OUT/report.md); "
                        "components: segment moment-angle and Stemper 2004 head-neck (OUT/components/); "
                        "severity: 9.3/16/24/35 km/h sweep with plausibility limits (OUT/severity/); all: every suite.")
-    def validate_cmd(out, model, env, targets, sets, high_severity_kmh, margin, no_sensitivity, trajectories, seed,
+    def validate_cmd(out, overwrite, model, env, targets, sets, high_severity_kmh, margin, no_sensitivity, trajectories, seed,
                      kind, workers, address, suite):
         """Validate a model: targets, paper plots, the 35 km/h end-stop check, parameter
         sources and a Morris sensitivity screening (OUT/report.md), the component cases
@@ -44,8 +46,13 @@ def register(cli: click.Group) -> None:
         the first target set and the high-severity check; components: every cervical level
         inside its physiological stiffness bounds; severity: every plausibility limit),
         1 otherwise."""
+        import shutil
+        import tempfile
+        from pathlib import Path
+
         from bmh.cli.commands_run import parse_set
         from bmh.errors import InputError
+        from bmh.fsutil import output_directory
         from bmh.study import make_executor
         from bmh.validation import validate
 
@@ -53,19 +60,39 @@ def register(cli: click.Group) -> None:
         if not no_sensitivity and trajectories < 2:
             raise InputError(f"--trajectories {trajectories}: expected >= 2")
         overrides = parse_set(sets)
-        if suite != "paper":
-            # computed first (in memory): a failure leaves OUT untouched
+        if suite == "paper":
+            with make_executor("serial" if no_sensitivity else kind, workers, address=address) as ex:
+                rep = validate(out, model=model, environment=env, targets=names, high_severity_kmh=high_severity_kmh,
+                               end_stop_margin_deg=margin, sensitivity=not no_sensitivity,
+                               sensitivity_trajectories=trajectories, seed=seed, overrides=overrides, executor=ex,
+                               overwrite=overwrite)
+            extra: dict = {}
+        else:
+            # one output folder for every suite: checked now, written completely or not at all
+            od = output_directory(out, overwrite=overwrite, kind="validate")
             extra = run_suites(suite, model=model, environment=env, overrides=overrides)
-            if suite != "all":
-                write_suites(extra, out, replace=True)
+            with tempfile.TemporaryDirectory(prefix="bmh-validate-") as staging:
+                rep = None
+                if suite == "all":
+                    with make_executor("serial" if no_sensitivity else kind, workers, address=address) as ex:
+                        rep = validate(Path(staging) / "paper", model=model, environment=env, targets=names,
+                                       high_severity_kmh=high_severity_kmh, end_stop_margin_deg=margin,
+                                       sensitivity=not no_sensitivity, sensitivity_trajectories=trajectories,
+                                       seed=seed, overrides=overrides, executor=ex)
+                with od as tmp:
+                    if rep is not None:
+                        from bmh.fsutil import MANIFEST
+
+                        shutil.copytree(Path(staging) / "paper", tmp, dirs_exist_ok=True,
+                                        ignore=shutil.ignore_patterns(MANIFEST))
+                    write_suites(extra, tmp)
+            for note in od.notes():
+                click.echo(f"  {note}")
+            if rep is None:
                 failed = echo_suites(extra, out)
                 if failed:
                     raise click.ClickException(f"validation failed: {'; '.join(failed)} (see {out}/)")
                 return
-        with make_executor("serial" if no_sensitivity else kind, workers, address=address) as ex:
-            rep = validate(out, model=model, environment=env, targets=names, high_severity_kmh=high_severity_kmh,
-                           end_stop_margin_deg=margin, sensitivity=not no_sensitivity,
-                           sensitivity_trajectories=trajectories, seed=seed, overrides=overrides, executor=ex)
         first = names[0]
         rows = rep.rows[first]
         hs = rep.high_severity
@@ -81,16 +108,13 @@ def register(cli: click.Group) -> None:
         if rep.sensitivity is not None:
             f = rep.sensitivity["failed"]
             click.echo(f"  sensitivity: {rep.sensitivity['runs']} runs, {f['count']} failed")
-        parts = []
-        if suite == "all":
-            write_suites(extra, out, replace=False)
-            parts += echo_suites(extra, out)
+        parts = echo_suites(extra, out)
         if not rep.all_pass or parts:
             failed = [r["name"] for r in rows if not r["pass"]]
+            if not hs["pass"]:
+                parts.insert(0, "the high-severity check fails")
             if failed:
                 parts.insert(0, f"{len(failed)} of {len(rows)} targets of {first} fail")
-            if not hs["pass"]:
-                parts.insert(0 if not failed else 1, "the high-severity check fails")
             # one line on stderr and exit code 1 (bmh.cli.main prints a ClickException as "bmh: <message>")
             raise click.ClickException(f"validation failed: {'; '.join(parts)} (see {out}/report.md)")
 
@@ -110,27 +134,16 @@ def run_suites(suite: str, *, model: str, environment: str, overrides) -> dict:
     return out
 
 
-def write_suites(extra: dict, out, *, replace: bool) -> None:
-    """Write each suite into its own subfolder of OUT (each completely or not at all).
-    ``replace``: OUT holds only these suites (the folder is replaced as a whole)."""
+def write_suites(extra: dict, root) -> None:
+    """Write each suite into its subfolder of ``root`` (the output folder being written)."""
     from pathlib import Path
 
-    from bmh.fsutil import atomic_directory
     from bmh.validation import components, severity
 
-    def write(root: Path) -> None:
-        if "components" in extra:
-            with atomic_directory(root / "components") as tmp:
-                components.write_component_suite(extra["components"], tmp)
-        if "severity" in extra:
-            with atomic_directory(root / "severity") as tmp:
-                severity.write_severity(extra["severity"], tmp)
-
-    if replace:
-        with atomic_directory(out) as tmp:
-            write(Path(tmp))
-    else:
-        write(Path(out))
+    if "components" in extra:
+        components.write_component_suite(extra["components"], Path(root) / "components")
+    if "severity" in extra:
+        severity.write_severity(extra["severity"], Path(root) / "severity")
 
 
 def echo_suites(extra: dict, out) -> list[str]:
@@ -140,7 +153,7 @@ def echo_suites(extra: dict, out) -> list[str]:
         c = extra["components"]
         bad = [s["joint"] for s in c["segments"]["stiffness"] if not s["within"]]
         st = c.get("stemper")
-        st_text = ("Stemper 2004: not run" if st is None else
+        st_text = (f"Stemper 2004: not run ({c.get('stemper_skipped', '')})" if st is None else
                    f"Stemper 2004: ISO 18571 head-T1 angle {st['scores']['head-T1_angle']['iso18571']:.2f}, "
                    f"inside corridor {100 * st['scores']['head-T1_angle']['inside_fraction']:.0f} %")
         click.echo(f"  components: {len(bad)} of {len(c['segments']['stiffness'])} cervical levels beyond their "
