@@ -1,0 +1,198 @@
+"""Derive the component and physiological model files from the shipped ones.
+
+- ``head_neck.toml`` (Stemper 2004 head-neck case) from ``bmh50m.toml``: the bodies TS1,
+  C7..C1, head and the neck joints with their values and sources copied line by line; the
+  neck damping held at its passive pre-activation level ``damping_a`` (a PMHS neck has no
+  muscle response); no calibration bounds; landmarks t1sp, oc, head_cg, head_top and an
+  ``ic`` on TS1 (required by the responses).
+- ``bmh50m_physio_first_estimate.toml`` from ``bmh50m_first_estimate.toml``: the neck
+  stiffness inside the per-level in-vivo bounds of ``bmh.validation.components`` (values
+  and bounds written here, with their reasons), end stops stiffer than the joints, muscle
+  damping onsets bounded by the EMG onsets and the active plateau never below the passive
+  level.
+
+``python tools/derive_models.py`` prints what would change; ``--write`` writes both files.
+Rerun after a change of bmh50m.toml / bmh50m_first_estimate.toml (tests/test_components.py
+checks that head_neck.toml carries bmh50m's values).
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import tomllib
+from pathlib import Path
+
+MODELS = Path(__file__).resolve().parent.parent / "src" / "bmh" / "data" / "models"
+
+NECK_BODIES = ("ts1", "c7", "c6", "c5", "c4", "c3", "c2", "c1", "head")
+NECK_JOINTS = ("c7_t1", "c6_c7", "c5_c6", "c4_c5", "c3_c4", "c2_c3", "c1_c2", "oc_c1")
+
+
+def _block(lines: list[str], header: str) -> list[str]:
+    i = lines.index(header)
+    out = [lines[i]]
+    for ln in lines[i + 1:]:
+        if not ln.strip() or ln.startswith(("[", "#")):
+            break
+        out.append(ln)
+    return out
+
+
+def _strip_bounds(ln: str) -> str:
+    return re.sub(r', bounds = \[[^\]]*\], bounds_source = "[^"]*"', "", ln)
+
+
+def head_neck_text() -> str:
+    text = (MODELS / "bmh50m.toml").read_text()
+    lines, data = text.splitlines(), tomllib.loads(text)
+    out = [
+        "# Isolated head-neck on a fixed T1 (Stemper et al. 2004 PMHS set-up), derived from bmh50m",
+        "# by tools/derive_models.py (do not edit by hand: rerun it after a change of bmh50m.toml).",
+        "# Bodies TS1 (T1..T3, the root, welded to the mini-sled by the environment: [meta] root_fixed)",
+        "# and C7..C1 and the head, with their joints, exactly as in bmh50m.toml (values and sources",
+        "# copied; the calibrated neck of bmh50m is what this case validates). Differences:",
+        "#  - passive neck: the damping schedule of the neck joints is replaced by its passive",
+        "#    pre-activation level damping_a, held constant (PMHS: no muscle response);",
+        "#  - no calibration bounds (the case is not calibrated by itself; other models' necks are",
+        "#    given to it as overrides: bmh.validation.components.head_neck_overrides);",
+        "#  - no torso, pelvis, limbs, seat contact surfaces; the landmark `ic` (required by the",
+        "#    responses) is put on TS1, so the pelvis channels read the (zero) motion of the fixed T1.",
+        "", "[meta]", 'name = "head_neck"',
+        'description = "BMH head and neck on a fixed T1 (derived from bmh50m; passive neck) -- Stemper 2004 component case"',
+        'root = "ts1"', ""]
+    for b in NECK_BODIES:
+        out += [_strip_bounds(ln) for ln in _block(lines, f"[bodies.{b}]")] + [""]
+
+    def passive(blk: list[str], where: str, ca: float) -> list[str]:
+        res = []
+        for ln in blk:
+            key = ln.split("=")[0].strip()
+            if key in ("damping_b", "damping_c"):
+                res.append(f'{key} = {{ value = {ca}, unit = "N*m*s/rad", source = "DERIVED: bmh50m {where}.damping_a '
+                           '(passive level before the muscle onset), held constant: a PMHS neck has no muscle response" }')
+            else:
+                res.append(_strip_bounds(ln))
+        return res
+
+    out += passive(_block(lines, "[neck_defaults]"), "neck_defaults", data["neck_defaults"]["damping_a"]["value"]) + [""]
+    for j in NECK_JOINTS:
+        jd = data["joints"][j]
+        ca = jd["damping_a"]["value"] if "damping_a" in jd else data["neck_defaults"]["damping_a"]["value"]
+        out += passive(_block(lines, f"[joints.{j}]"), f"joints.{j}", ca) + [""]
+    out += ["# ---------------------------------------------------------------- landmarks"]
+    for p in ("t1sp", "oc", "head_cg", "head_top"):
+        out += _block(lines, f"[points.{p}]")
+    c = data["joints"]["c7_t1"]["centre"]["value"]
+    out += ["[points.ic]", 'body = "ts1"',
+            (f'at = {{ value = [{c[0]}, {c[1]}], unit = "mm", source = "estimate: no pelvis in the head-neck model; '
+             'at the C7-T1 centre on the fixed T1 so the IC channels read zero" }'), "",
+            "# no contact surfaces: the head-neck touches nothing", "[contact_surfaces]", "", "[contact_laws]", ""]
+    return "\n".join(out)
+
+
+BSTIFF = ("DERIVED: per-level in-vivo bounds from in-vitro segment data (bmh.validation.components."
+          "physiological_stiffness_bounds: lower = smallest secant, upper = 2 x largest end tangent of Panjabi 2001 / "
+          "Nightingale 2007; factor 2 reasoned in that module)")
+EMG_NECK = ("SRC: neck EMG onsets 59 ms (SCM, O'Driscoll et al. 2019, Chin J Traumatol) and 65.6 ms (Magnusson et al. "
+            "1999, Eur Spine J 8:118) after the impact: the muscle damping starts no earlier; t1 bounds below t2 bounds "
+            "so every sample is ordered")
+EMG_TRUNK = ("SRC: trunk EMG onsets: erector spinae 84 ms (O'Driscoll et al. 2019), initial muscle activity 90-120 ms "
+             "(Szabo & Welcher 1996, SAE 962432): the trunk muscle damping starts no earlier than 84 ms; t1 bounds below "
+             "t2 bounds so every sample is ordered")
+PASSIVE = ("estimate: passive level before the muscles switch on: up to 5 N m s/rad; the active plateau (damping_b) "
+           "starts at 5, so the damping cannot switch 'off' while the muscles are active (no b < a)")
+ACTIVE = ("estimate: active plateau after the EMG onset, at least the largest passive level (5 N m s/rad) so the "
+          "muscles never make the joint less damped than at rest; up to ~3x the critical damping of the body above the joint")
+NPASSIVE = ("estimate: passive intervertebral damping before the neck muscles switch on: up to 3 N m s/rad; the active "
+            "plateau (damping_b) starts at 3, so the damping cannot switch 'off' while the muscles are active")
+NACTIVE = ("estimate: active neck plateau after the EMG onset, at least the largest passive level (3 N m s/rad), up to "
+           "braced neck muscles")
+
+
+def _setq(line: str, key: str, value=None, source=None, bounds=None, bsrc=None) -> str:
+    m = re.match(rf'^{key} = \{{ value = ([^,]+), unit = "([^"]+)", source = "(.*?)"'
+                 r'(, bounds = \[([^\]]+)\], bounds_source = "(.*)")? \}$', line)
+    if not m:
+        raise SystemExit(f"cannot parse: {line}")
+    v, unit, s0, _, b0, bs0 = m.groups()
+    txt = f'{key} = {{ value = {value if value is not None else v}, unit = "{unit}", source = "{source or s0}"'
+    b, bs = bounds or b0, bsrc or bs0
+    if b is not None:
+        txt += f', bounds = [{b}], bounds_source = "{bs}"'
+    return txt + " }"
+
+
+def physio_text() -> str:
+    lines = (MODELS / "bmh50m_first_estimate.toml").read_text().splitlines()
+    out, table = [], None
+    for ln in lines:
+        if ln.startswith("["):
+            table = ln.strip("[]")
+        key = ln.split("=")[0].strip() if "=" in ln else ""
+        if table == "meta" and key == "name":
+            ln = 'name = "bmh50m_physio_first_estimate"'
+        elif table == "meta" and key == "description":
+            ln = ('description = "BMH model, 50th-percentile male: first estimates with a physiological neck (per-level '
+                  'stiffness inside in-vivo bounds from segment data) and muscle damping constrained by the EMG onsets -- '
+                  'the starting point of a recalibration (issue 10); NOT calibrated"')
+        elif table in ("joints.l3_l4", "joints.t11_t12", "joints.t5", "joints.t3"):
+            if key == "damping_a":
+                ln = _setq(ln, key, bounds="0.5, 5.0", bsrc=PASSIVE)
+            elif key == "damping_b":
+                ln = _setq(ln, key, bounds="5.0, 60.0", bsrc=ACTIVE)
+            elif key == "damping_t1":
+                ln = _setq(ln, key, bounds="84.0, 110.0", bsrc=EMG_TRUNK)
+        elif table == "neck_defaults":
+            if key == "stiffness":
+                ln = _setq(ln, key, value="43.0",
+                           source="estimate: geometric mean of its bounds (0.75 N m/deg per level); C2-C3 ... C7-T1 share it",
+                           bounds="18.7, 100.7", bsrc=BSTIFF + "; the intersection of the C2-C3 ... C7-T1 bounds (C7-T1 = "
+                           "C6-C7: no data), so the shared value lies inside every level's bounds")
+            elif key == "end_stiffness":
+                ln = _setq(ln, key, source="estimate: with the in-ROM torque (9.4 N m at 12.5 deg) and the hardening "
+                           "reaches 150 N m ~2.7 deg past the ROM limit (SEED §3.3 mentions 150 N m)",
+                           bsrc="estimate: 0.2x to 5x the first estimate; the lower bound (300) is 3x the largest in-range "
+                           "stiffness bound (100.7 N m/rad), so the end stop is always stiffer than the joint inside its range")
+            elif key == "damping_a":
+                ln = _setq(ln, key, bounds="0.1, 3.0", bsrc=NPASSIVE)
+            elif key == "damping_b":
+                ln = _setq(ln, key, bounds="3.0, 30.0", bsrc=NACTIVE)
+            elif key == "damping_t1":
+                ln = _setq(ln, key, bounds="59.0, 90.0", bsrc=EMG_NECK)
+        elif table in ("joints.c1_c2", "joints.oc_c1"):
+            if key == "stiffness":
+                ln = _setq(ln, key, value="20.0",
+                           source="estimate: geometric mean of its bounds (0.35 N m/deg); OC-C1 and C1-C2 share it",
+                           bounds="4.6, 84.8", bsrc=BSTIFF + "; the intersection of the C0-C1 and C1-C2 bounds, so the "
+                           "shared value lies inside both")
+            elif key == "damping_a":
+                ln = _setq(ln, key, bounds="0.1, 3.0", bsrc=NPASSIVE)
+            elif key == "damping_b":
+                ln = _setq(ln, key, bounds="3.0, 30.0", bsrc=NACTIVE)
+        out.append(ln)
+    hdr = ["# Physiological first estimate (issue 10), derived from bmh50m_first_estimate by",
+           "# tools/derive_models.py (do not edit by hand: rerun it):",
+           "#  - neck stiffness inside per-level in-vivo bounds derived from Panjabi 2001 / Nightingale 2007",
+           "#    segment data (docs/validation.md, bmh.validation.components), end stops stiffer than the joints;",
+           "#  - muscle damping onsets no earlier than the EMG onsets, active plateau never below the passive level.",
+           "# Not calibrated: the start of the recalibration under these constraints. bmh50m_first_estimate",
+           "# (the start of the shipped calibration) is kept unchanged so that the shipped model stays reproducible.",
+           ""]
+    return "\n".join(hdr + out) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--write", action="store_true", help="write the files")
+    args = ap.parse_args()
+    for name, text in (("head_neck.toml", head_neck_text()), ("bmh50m_physio_first_estimate.toml", physio_text())):
+        path = MODELS / name
+        old = path.read_text() if path.exists() else ""
+        print(f"{name}: {'unchanged' if old == text else 'changes'}")
+        if args.write and old != text:
+            path.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
