@@ -91,3 +91,24 @@ _SEAT = "shipped model: the pelvis leaves the seat pan for 56 / 68 ms during the
 def test_higher_severity_limits(sweep, dv, key):
     lim = _limit(sweep, dv, key)
     assert lim["pass"] is True, lim
+
+
+def test_cli_validate_suites(tmp_path, capsys):
+    """--suite severity writes only OUT/severity (exit 1: the shipped model misses limits);
+    the default (all) adds the paper report and components/ in the same folder, whose
+    report.md carries the severity table; a rerun into the same folder is allowed."""
+    from bmh.cli.main import main
+
+    out = tmp_path / "v"
+    rc = main(["validate", "--out", str(out), "--suite", "severity"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1 and len(err) == 1 and "severity limits fail" in err[0]
+    assert (out / "severity" / "severity.md").is_file() and not (out / "report.md").exists()
+    rc = main(["validate", "--out", str(out), "--no-sensitivity", "--executor", "serial"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1 and "cervical stiffness beyond its bounds" in err[0] and "severity limits fail" in err[0]
+    report = (out / "report.md").read_text()
+    assert "## Severity sweep" in report and "components/stemper2004.png" in report
+    for f in ("components/components.md", "components/segments.png", "components/stemper2004.png",
+              "severity/severity.csv", "validation.json"):
+        assert (out / f).is_file(), f

@@ -86,6 +86,9 @@ def register(cli: click.Group) -> None:
                         shutil.copytree(Path(staging) / "paper", tmp, dirs_exist_ok=True,
                                         ignore=shutil.ignore_patterns(MANIFEST))
                     write_suites(extra, tmp)
+                    if rep is not None:  # the report names the other suites' results
+                        report = Path(tmp) / "report.md"
+                        report.write_text(report.read_text().rstrip("\n") + "\n\n" + suites_md(extra))
             for note in od.notes():
                 click.echo(f"  {note}")
             if rep is None:
@@ -171,3 +174,26 @@ def echo_suites(extra: dict, out) -> list[str]:
         if not sw["all_pass"]:
             failed.append("severity limits fail")
     return failed
+
+
+def suites_md(extra: dict) -> str:
+    """The component and severity results as report sections (links into the subfolders)."""
+    from bmh.validation import components, severity
+
+    out = []
+    if "components" in extra:
+        c = extra["components"]
+        seg = c["segments"]
+        bad = [x["joint"] for x in seg["stiffness"] if not x["within"]]
+        out += ["## Component cases (`components/`)", "",
+                (f"Segment moment-angle: {len(seg['rows'])} comparisons, RMS rotation difference "
+                 f"{min(r['rms_rotation_deg'] for r in seg['rows']):.1f}-"
+                 f"{max(r['rms_rotation_deg'] for r in seg['rows']):.1f} deg; "
+                 f"cervical levels beyond their physiological stiffness bounds: {', '.join(bad) or 'none'} "
+                 "(tables: [components/components.md](components/components.md))."), "",
+                "![segments](components/segments.png)", ""]
+        if c.get("stemper") is not None:
+            out += [components.stemper_md(c["stemper"]).replace("](stemper2004.png)", "](components/stemper2004.png)"), ""]
+    if "severity" in extra:
+        out += ["## Severity sweep (`severity/`)", "", severity.severity_table_md(extra["severity"]), ""]
+    return "\n".join(out)
