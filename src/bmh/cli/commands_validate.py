@@ -32,15 +32,27 @@ def register(cli: click.Group) -> None:
                   show_default=True, help="Where the sensitivity runs go.")
     @click.option("--workers", type=int, default=None, help="Worker processes (default: all CPUs).")
     @click.option("--address", default=None, help="Dask scheduler address for --executor dask.")
+    @click.option("--suite", type=click.Choice(list(SUITES)), default="all", show_default=True,
+                  help="paper: targets, paper plots, 35 km/h end stops, sources, Morris (OUT/report.md); "
+                       "components: segment moment-angle and Stemper 2004 head-neck (OUT/components/); "
+                       "severity: 9.3/16/24/35 km/h sweep with plausibility limits (OUT/severity/); all: every suite.")
     def validate_cmd(out, overwrite, model, env, targets, sets, high_severity_kmh, margin, no_sensitivity, trajectories, seed,
-                     kind, workers, address):
+                     kind, workers, address, suite):
         """Validate a model: targets, paper plots, the 35 km/h end-stop check, parameter
-        sources and a Morris sensitivity screening, written to OUT/report.md.
+        sources and a Morris sensitivity screening (OUT/report.md), the component cases
+        (OUT/components/) and the severity sweep (OUT/severity/).
 
-        Exit code 0 when every target of the first target set and the high-severity
-        check pass, 1 otherwise."""
+        Exit code 0 when every check of the chosen suites passes (paper: every target of
+        the first target set and the high-severity check; components: every cervical level
+        inside its physiological stiffness bounds; severity: every plausibility limit),
+        1 otherwise."""
+        import shutil
+        import tempfile
+        from pathlib import Path
+
         from bmh.cli.commands_run import parse_set
         from bmh.errors import InputError
+        from bmh.fsutil import output_directory
         from bmh.study import make_executor
         from bmh.validation import validate
 
@@ -48,11 +60,42 @@ def register(cli: click.Group) -> None:
         if not no_sensitivity and trajectories < 2:
             raise InputError(f"--trajectories {trajectories}: expected >= 2")
         overrides = parse_set(sets)
-        with make_executor("serial" if no_sensitivity else kind, workers, address=address) as ex:
-            rep = validate(out, model=model, environment=env, targets=names, high_severity_kmh=high_severity_kmh,
-                           end_stop_margin_deg=margin, sensitivity=not no_sensitivity,
-                           sensitivity_trajectories=trajectories, seed=seed, overrides=overrides, executor=ex,
-                           overwrite=overwrite)
+        if suite == "paper":
+            with make_executor("serial" if no_sensitivity else kind, workers, address=address) as ex:
+                rep = validate(out, model=model, environment=env, targets=names, high_severity_kmh=high_severity_kmh,
+                               end_stop_margin_deg=margin, sensitivity=not no_sensitivity,
+                               sensitivity_trajectories=trajectories, seed=seed, overrides=overrides, executor=ex,
+                               overwrite=overwrite)
+            extra: dict = {}
+        else:
+            # one output folder for every suite: checked now, written completely or not at all
+            od = output_directory(out, overwrite=overwrite, kind="validate")
+            extra = run_suites(suite, model=model, environment=env, overrides=overrides)
+            with tempfile.TemporaryDirectory(prefix="bmh-validate-") as staging:
+                rep = None
+                if suite == "all":
+                    with make_executor("serial" if no_sensitivity else kind, workers, address=address) as ex:
+                        rep = validate(Path(staging) / "paper", model=model, environment=env, targets=names,
+                                       high_severity_kmh=high_severity_kmh, end_stop_margin_deg=margin,
+                                       sensitivity=not no_sensitivity, sensitivity_trajectories=trajectories,
+                                       seed=seed, overrides=overrides, executor=ex)
+                with od as tmp:
+                    if rep is not None:
+                        from bmh.fsutil import MANIFEST
+
+                        shutil.copytree(Path(staging) / "paper", tmp, dirs_exist_ok=True,
+                                        ignore=shutil.ignore_patterns(MANIFEST))
+                    write_suites(extra, tmp)
+                    if rep is not None:  # the report names the other suites' results
+                        report = Path(tmp) / "report.md"
+                        report.write_text(report.read_text().rstrip("\n") + "\n\n" + suites_md(extra))
+            for note in od.notes():
+                click.echo(f"  {note}")
+            if rep is None:
+                failed = echo_suites(extra, out)
+                if failed:
+                    raise click.ClickException(f"validation failed: {'; '.join(failed)} (see {out}/)")
+                return
         first = names[0]
         rows = rep.rows[first]
         hs = rep.high_severity
@@ -68,12 +111,89 @@ def register(cli: click.Group) -> None:
         if rep.sensitivity is not None:
             f = rep.sensitivity["failed"]
             click.echo(f"  sensitivity: {rep.sensitivity['runs']} runs, {f['count']} failed")
-        if not rep.all_pass:
+        parts = echo_suites(extra, out)
+        if not rep.all_pass or parts:
             failed = [r["name"] for r in rows if not r["pass"]]
-            parts = []
-            if failed:
-                parts.append(f"{len(failed)} of {len(rows)} targets of {first} fail")
             if not hs["pass"]:
-                parts.append("the high-severity check fails")
+                parts.insert(0, "the high-severity check fails")
+            if failed:
+                parts.insert(0, f"{len(failed)} of {len(rows)} targets of {first} fail")
             # one line on stderr and exit code 1 (bmh.cli.main prints a ClickException as "bmh: <message>")
             raise click.ClickException(f"validation failed: {'; '.join(parts)} (see {out}/report.md)")
+
+
+SUITES = ("all", "paper", "components", "severity")
+
+
+def run_suites(suite: str, *, model: str, environment: str, overrides) -> dict:
+    """The component and severity suites in memory (one public call each)."""
+    from bmh.validation import components, severity
+
+    out: dict = {}
+    if suite in ("all", "components"):
+        out["components"] = components.component_suite(model, environment, overrides=overrides)
+    if suite in ("all", "severity"):
+        out["severity"] = severity.severity_sweep(model, environment, overrides=overrides)
+    return out
+
+
+def write_suites(extra: dict, root) -> None:
+    """Write each suite into its subfolder of ``root`` (the output folder being written)."""
+    from pathlib import Path
+
+    from bmh.validation import components, severity
+
+    if "components" in extra:
+        components.write_component_suite(extra["components"], Path(root) / "components")
+    if "severity" in extra:
+        severity.write_severity(extra["severity"], Path(root) / "severity")
+
+
+def echo_suites(extra: dict, out) -> list[str]:
+    """One line per suite on stdout; returns the failed checks (empty: all pass)."""
+    failed = []
+    if "components" in extra:
+        c = extra["components"]
+        bad = [s["joint"] for s in c["segments"]["stiffness"] if not s["within"]]
+        st = c.get("stemper")
+        st_text = (f"Stemper 2004: not run ({c.get('stemper_skipped', '')})" if st is None else
+                   f"Stemper 2004: ISO 18571 head-T1 angle {st['scores']['head-T1_angle']['iso18571']:.2f}, "
+                   f"inside corridor {100 * st['scores']['head-T1_angle']['inside_fraction']:.0f} %")
+        click.echo(f"  components: {len(bad)} of {len(c['segments']['stiffness'])} cervical levels beyond their "
+                   f"stiffness bounds; {st_text} ({out}/components/components.md)")
+        if bad:
+            failed.append(f"cervical stiffness beyond its bounds at {', '.join(bad)}")
+    if "severity" in extra:
+        sw = extra["severity"]
+        for r in sw["runs"]:
+            if r["numerical_failure"]:
+                click.echo(f"  severity {r['delta_v_kmh_requested']:g} km/h: numerical failure")
+                continue
+            bad = [k for k, v in r["limits"].items() if v["pass"] is False]
+            click.echo(f"  severity {r['delta_v_kmh_requested']:g} km/h: {'PASS' if not bad else 'FAIL ' + ', '.join(bad)}")
+        if not sw["all_pass"]:
+            failed.append("severity limits fail")
+    return failed
+
+
+def suites_md(extra: dict) -> str:
+    """The component and severity results as report sections (links into the subfolders)."""
+    from bmh.validation import components, severity
+
+    out = []
+    if "components" in extra:
+        c = extra["components"]
+        seg = c["segments"]
+        bad = [x["joint"] for x in seg["stiffness"] if not x["within"]]
+        out += ["## Component cases (`components/`)", "",
+                (f"Segment moment-angle: {len(seg['rows'])} comparisons, RMS rotation difference "
+                 f"{min(r['rms_rotation_deg'] for r in seg['rows']):.1f}-"
+                 f"{max(r['rms_rotation_deg'] for r in seg['rows']):.1f} deg; "
+                 f"cervical levels beyond their physiological stiffness bounds: {', '.join(bad) or 'none'} "
+                 "(tables: [components/components.md](components/components.md))."), "",
+                "![segments](components/segments.png)", ""]
+        if c.get("stemper") is not None:
+            out += [components.stemper_md(c["stemper"]).replace("](stemper2004.png)", "](components/stemper2004.png)"), ""]
+    if "severity" in extra:
+        out += ["## Severity sweep (`severity/`)", "", severity.severity_table_md(extra["severity"]), ""]
+    return "\n".join(out)

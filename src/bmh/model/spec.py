@@ -252,6 +252,9 @@ class EnvironmentSpec:
     bodies: tuple[EnvBodySpec, ...] = ()
     foams: tuple[ContactLawSpec, ...] = ()
     head_restraint: HeadRestraintSpec | None = None
+    #: the occupant's root body is welded to the sled (fixed-root case, e.g. a head-neck on
+    #: a prescribed T1); no seat equilibrium is solved
+    root_fixed: bool = False
 
     def frame_angle(self, name: str) -> float:
         return dict(self.frames).get(name, 0.0)
