@@ -154,9 +154,9 @@ def _rear_mid_pulse():
 
 @pytest.mark.parametrize("member", MEMBERS)
 def test_member_runs_16kmh_pulse(member):
-    # the Euro NCAP Rear-Mid pulse file once the protocol work ships it, else the triangle
+    # the Euro NCAP Rear-Mid pulse file (data/pulses/*mid*.csv) once it ships, else the triangle
     pulses = resources.files("bmh.data").joinpath("pulses")
-    found = sorted(str(f) for f in pulses.iterdir() if "rear" in f.name.lower() and "mid" in f.name.lower()
+    found = sorted(str(f) for f in pulses.iterdir() if "mid" in f.name.lower()
                    and f.name.endswith(".csv")) if pulses.is_dir() else []
     r = simulate(f"bmh{member}", "jari", pulse=found[0] if found else _rear_mid_pulse())
     assert all(np.isfinite(r.raw.q).ravel())
