@@ -321,7 +321,7 @@ def dimensional_factor(dimension: str, lam_l: float, lam_m: float, lam_t: float)
     return lam_m**a * lam_l**b * lam_t**c
 
 
-def scale_contact_law_parameter(key: str, value: float, lam: float) -> float:
+def scale_contact_law_parameter(key: str, value: float, lam: float, *, dimension: str | None = None) -> float:
     """Contact pressure-law rule: the same tissue stress-strain law (lambda_E = 1).
 
     The back/limb tissue under a surface is lambda times as thick, so the same pressure
@@ -333,7 +333,7 @@ def scale_contact_law_parameter(key: str, value: float, lam: float) -> float:
     area goes with lambda x breadth). It ignores that part of the compliance is the seat's
     mat, which does not scale with the occupant (docs/scaling.md).
     """
-    dim = _LAW_DIMENSION[key]
+    dim = dimension or _LAW_DIMENSION[key]
     return value * dimensional_factor(dim, lam, lam**3, lam)
 
 
@@ -669,8 +669,11 @@ def scale_occupant(source: str | Path = REFERENCE_MODEL, target: str | Target = 
         _set(s["breadth"], math.sqrt(lam_m[body] / lg),
              f"the cross-section rule (x sqrt(lambda_m / lambda_l) = sqrt({lam_m[body]:.5g} / {lg:.5g}))", src_name)
     for law in doc["contact_laws"].values():
+        dims = _law_dimensions(law, "contact")
         for k, q in law.items():
-            f = scale_contact_law_parameter(k, 1.0, lam_l)
+            if k not in dims or not isinstance(q, dict):
+                continue
+            f = scale_contact_law_parameter(k, 1.0, lam_l, dimension=dims[k])
             if k in UNSCALED_KEYS or abs(f - 1.0) < 1e-12:
                 continue
             _set(q, f, f"the tissue pressure rule (lambda_E = 1, {rl}: x {f:.5g})", src_name)
@@ -704,15 +707,33 @@ def _wrap(s: str, width: int = 92) -> list[str]:
     return textwrap.wrap(s, width)
 
 
+def _law_dimensions(table: Any, kind: str) -> dict[str, str]:
+    """Parameter key -> dimension for a joint or contact-law table (its ``law`` entry in
+    the bmh.laws registry when there is one, else the built-in law's keys)."""
+    try:
+        from bmh import laws as lawreg
+
+        reg = lawreg.JOINT_LAWS if kind == "joint" else lawreg.CONTACT_LAWS
+        default = lawreg.DEFAULT_JOINT_LAW if kind == "joint" else lawreg.DEFAULT_CONTACT_LAW
+        entry = reg[str(table.get("law", default))]
+        return {k: v[0] for k, v in entry.schema.items()}
+    except (ImportError, AttributeError, KeyError):
+        return dict(_JOINT_DIMENSION if kind == "joint" else _LAW_DIMENSION)
+
+
 def _scale_joint_law(j: Any, lam: float, rtext: str, src_name: str) -> None:
+    dims = _law_dimensions(j, "joint")
     for k in list(j.keys()):
-        if k not in _JOINT_DIMENSION or k in UNSCALED_KEYS:
+        if k not in dims or k in UNSCALED_KEYS or not isinstance(j[k], dict):
             continue
-        dim = _JOINT_DIMENSION[k]
-        if dim in ("rot_stiffness", "rot_stiffness2"):
+        dim = dims[k]
+        if dim in ("rot_stiffness", "rot_stiffness2", "torque"):
             _set(j[k], scale_joint_stiffness(1.0, lam), f"stiffness ~ lambda^3 ({rtext})", src_name)
         elif dim == "rot_damping":
             _set(j[k], scale_joint_damping(1.0, lam), f"damping ~ lambda^3 lambda_t, lambda_t = lambda ({rtext})", src_name)
+        elif dim not in ("angle", "time", "1"):  # another law's parameter: Mertz dimensions
+            f = dimensional_factor(dim, lam, lam**3, lam)
+            _set(j[k], f, f"Mertz dimensional scaling (lambda_E = 1, lambda_t = lambda; {rtext}: x {f:.5g})", src_name)
 
 
 def write_scaled_occupant(out: str | Path, source: str | Path = REFERENCE_MODEL,
@@ -772,19 +793,22 @@ def similarity_scale_document(raw: dict[str, Any], lam_l: float, lam_m: float, l
             apply(part["cg"], "length")
             apply(part["inertia"], "inertia")
     for j in [*out["joints"].values(), out.get("neck_defaults", {})]:
+        dims = _law_dimensions(j, "joint")
         for k, q in j.items():
             if k == "centre":
                 apply(q, "length")
-            elif k in _JOINT_DIMENSION:
-                apply(q, _JOINT_DIMENSION[k])
+            elif k in dims and isinstance(q, dict):
+                apply(q, dims[k])
     for pt in out["points"].values():
         apply(pt["at"], "length")
     for s in out["contact_surfaces"].values():
         for k in ("top", "bottom", "breadth"):
             apply(s[k], "length")
     for law in out["contact_laws"].values():
+        dims = _law_dimensions(law, "contact")
         for k, q in law.items():
-            apply(q, _LAW_DIMENSION[k])
+            if k in dims and isinstance(q, dict):
+                apply(q, dims[k])
     return out
 
 
