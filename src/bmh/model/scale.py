@@ -496,6 +496,53 @@ def _bight_text() -> str:
     return f"x = {b[0]:.1f} mm, z = {b[1]:.1f} mm"
 
 
+def leg_refit_angle(knee: np.ndarray, sole: list[np.ndarray]) -> float:
+    """Seated-posture re-fit of the lower legs on the reference seat [rad].
+
+    A uniformly scaled occupant in the unscaled posture cannot touch the seat back, the pan
+    and the floor of the same seat at once: scaled about the seat bight it keeps the back
+    and pan contacts, but its feet end up above (smaller) or in (larger) the floor, and the
+    equilibrium then pitches the whole body forward off the seat back to put the feet down
+    (bmh05f on jari: -1.9 deg, no back contact at t = 0). The lower leg (shank + foot) is
+    therefore turned about the knee by the angle returned here, so that the sole (edges of
+    the ``foot`` surface, file coordinates x, z [m], already scaled) has the same clearance
+    above the reference floor as bmh50m's. It is the one posture change of the family; the
+    knee's ROM is measured from the new posture like every ROM. Returns 0 for bmh50m.
+    """
+    from bmh.model.load import load_environment
+
+    if "floor" not in _REF_CACHE:
+        env = load_environment(REFERENCE_SEAT)
+        fl = env.plane("floor")
+        n = np.array([math.cos(fl.normal_angle), math.sin(fl.normal_angle)])
+        _REF_CACHE["floor"] = (np.asarray(fl.point), n)
+    pt, n = _REF_CACHE["floor"]
+
+    def clearance(pts: list[np.ndarray]) -> float:  # file (x, z) -> internal (x, h)
+        return min(float(n @ (np.array([q[0], -q[1]]) - pt)) for q in pts)
+
+    if "floor_clearance" not in _REF_CACHE:
+        from bmh.model.load import load_model
+
+        ref = load_model(REFERENCE_MODEL)
+        f = next(sf for sf in ref.surfaces if sf.name == "foot")
+        _REF_CACHE["floor_clearance"] = clearance([np.array([v[0], -v[1]]) for v in (f.top, f.bottom)])
+    goal = _REF_CACHE["floor_clearance"]
+
+    def g(phi: float) -> float:
+        r = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
+        return clearance([knee + r @ (q - knee) for q in sole]) - goal
+
+    if abs(g(0.0)) < 1e-12:
+        return 0.0
+    lim = math.radians(30.0)
+    for lo, hi in ((-lim, 0.0), (0.0, lim)):
+        if g(lo) * g(hi) <= 0:
+            return float(brentq(g, lo, hi, xtol=1e-14, rtol=1e-14))
+    raise ModelDefinitionError("scaled occupant: no lower-leg angle within 30 deg of the posture puts "
+                               f"the feet on the {REFERENCE_SEAT} floor")
+
+
 def solve_length_scales(stature_m: float, sex: str) -> tuple[float, float]:
     """(lambda_L, lambda_N) vs bmh50m that give the target stature.
 
@@ -612,12 +659,24 @@ def scale_occupant(source: str | Path = REFERENCE_MODEL, target: str | Target = 
     c7_new = bight + lam_l * (c7 - bight)
     oc_new = c7_new + lam_n * (oc - c7)
 
+    def body_map(p_m: np.ndarray) -> np.ndarray:
+        return bight + lam_l * (np.asarray(p_m) - bight)
+
+    # the lower legs re-fitted to the reference floor (see leg_refit_angle)
+    knee_new = body_map(np.array([jc["knee"][0], -jc["knee"][1]]))
+    foot = next(sf for sf in src_spec.surfaces if sf.name == "foot")
+    sole = [body_map(np.array([v[0], -v[1]])) for v in (foot.top, foot.bottom)]
+    phi = leg_refit_angle(knee_new, sole)
+    rot = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
+
     def mapper_for(body: str):
         if body in NECK_BODIES:
             return lambda p: list(c7_new + lam_n * (np.asarray(p) * 1e-3 - c7))
         if body == "head":
             return lambda p: list(oc_new + lam_l * (np.asarray(p) * 1e-3 - oc))
-        return lambda p: list(bight + lam_l * (np.asarray(p) * 1e-3 - bight))
+        if body == "shank_foot":
+            return lambda p: list(knee_new + rot @ (body_map(np.asarray(p) * 1e-3) - knee_new))
+        return lambda p: list(body_map(np.asarray(p) * 1e-3))
 
     def in_mm(mapper):  # points in the file are mm (checked below)
         return lambda p: [c * 1e3 for c in mapper(p)]
@@ -627,6 +686,8 @@ def scale_occupant(source: str | Path = REFERENCE_MODEL, target: str | Target = 
     lenlaw = {b: (f"the neck length scale ({rn}, about C7-T1)" if b in NECK_BODIES else
                   f"the stature length scale ({rl}, head about the OC)" if b == "head" else
                   f"the stature length scale ({rl}, about the seat bight {_bight_text()})") for b in body_names}
+    lenlaw["shank_foot"] += (f", then the lower leg turned {math.degrees(phi):+.3f} deg about the knee so the "
+                             f"feet reach the {REFERENCE_SEAT} floor as in {REFERENCE_MODEL}")
 
     def check_mm(q: Any, where: str) -> None:
         if q["unit"] != "mm":
@@ -696,7 +757,7 @@ def scale_occupant(source: str | Path = REFERENCE_MODEL, target: str | Target = 
         "lambda_N_vs_bmh50m": lam_n_tgt,
         "lambda_m": {g: lam_m[m[0]] for g, m in SEGMENT_GROUPS.items()},
         "mass_kg": spec.total_mass, "stature_m": model_stature(spec),
-        "sitting_height_m": sitting_height(spec),
+        "sitting_height_m": sitting_height(spec), "knee_refit_deg": math.degrees(phi),
     }
     return text, report
 
