@@ -272,6 +272,8 @@ def test_occupant_thresholds():
     assert prop["Nkm_intercepts"]["shear_anterior_n"] == pytest.approx(507.0)  # 845 x 0.6
     assert prop["Nkm_intercepts"]["moment_extension_nm"] == pytest.approx(28.5)  # 47.5 x 0.6
     assert sc.occupant_thresholds(sex="female")["female_proposal"]["status"] == "proposal"
+    assert sc.occupant_sex("bmh50f") == "female" and sc.occupant_sex("bmh95m") == "male"
+    assert sc.occupant_sex("my_model") is None
 
 
 # ----------------------------------------------------------------------------- bad input

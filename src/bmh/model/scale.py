@@ -69,6 +69,7 @@ __all__ = [
     "dimensional_factor",
     "model_stature",
     "neck_length_scale",
+    "occupant_sex",
     "occupant_thresholds",
     "scale_breadth",
     "scale_contact_law_parameter",
@@ -747,8 +748,10 @@ def scale_occupant(source: str | Path = REFERENCE_MODEL, target: str | Target = 
         "not a model of female anatomy")
     header = (f"{new_name}: {SCALE_HEADER_MARK} {src_name}` (bmh.model.scale). Target: {tgt.sex}, "
               f"{tgt.mass_kg:.4g} kg, {tgt.stature_m:.4g} m ({tgt.source}). Ratios vs {src_name}: "
-              f"{rl}, {rn}. Every scaled parameter's source says its law; the comments below "
-              f"describe the source model and its units.")
+              f"{rl}, {rn}; lengths scaled about the seat bight of the reference seat "
+              f"({REFERENCE_SEAT}: {_bight_text()}), so the hip joint is no longer at the origin; lower legs "
+              f"turned {math.degrees(phi):+.3f} deg about the knee to reach the same floor. Every scaled "
+              f"parameter's source says its law and ratios; the comments below describe the source model.")
     text = "".join(f"# {line}\n" for line in _wrap(header)) + "\n" + tomlkit.dumps(doc)
     spec = _parse_checked(text, new_name)
     report = {
@@ -889,6 +892,13 @@ MALE_LIMITS = {
 ADSEAT_FEMALE_FACTORS = {"NIC": 0.8, "Nkm": 0.6}
 ADSEAT_SOURCE = ("SRC: ADSEAT project, http://www.adseat.eu/index.php?pageId=69 -- suggested "
                  "female reference values: NIC -20 %, Nkm -40 % (PROPOSAL, not a protocol limit)")
+
+
+def occupant_sex(model_name: str) -> str | None:
+    """Sex of a built-in family member from its model name (``bmh05f`` -> ``female``);
+    None for any other name (pass ``sex=`` to :func:`occupant_thresholds` then)."""
+    key = str(model_name).lower().removeprefix("bmh")
+    return FAMILY[key].sex if key in FAMILY else None
 
 
 def occupant_thresholds(occupant: str | Target | None = None, *, sex: str | None = None) -> dict[str, Any]:
