@@ -91,7 +91,7 @@ REFERENCE_MODEL = "bmh50m"
 
 #: Nominal stature of bmh50m [m]: the seed model is a 50th-percentile male (SEED Table 1);
 #: the Hybrid III 50th male is 69.0 in = 1.753 m (NHTSA), VIVA+ 50M 1.753 m, AnyBody 50th
-#: male 1.75 m (protocols-seats-scaling §6.1 sources).
+#: male 1.75 m (NHTSA Hybrid III 50th male; AMMR AnyManExtPercentile.any).
 REFERENCE_STATURE_M = 1.753
 
 #: Stature range in which the size-scaling laws were checked: Nie, Forman, Joodaki, Wu, Kent,
@@ -344,7 +344,7 @@ def neck_length_scale(lam_l: float, sex: str) -> float:
     The FMVSS 208 Nij intercepts of the Hybrid III 5th female vs 50th male (tension
     4287 / 6806 N, compression 3880 / 6160 N, flexion 155 / 310 N m, extension 67 / 135 N m)
     give force ratio 0.630 = lambda^2 and moment ratio 0.500 = lambda^3 with one neck
-    lambda = 0.794 (protocols-seats-scaling §6.2, crashmetrics neck.py values), smaller than
+    lambda = 0.794 (49 CFR 571.208 Nij intercepts), smaller than
     the stature ratio 1.501 / 1.753 = 0.856. Female: lambda_N = lambda_L^p, p chosen so that
     the 5th female (whose lambda_L :func:`solve_length_scales` finds with lambda_N = 0.7937)
     gets exactly 0.7937 (p = 1.55 for the shipped geometry; one data point, used for any
