@@ -293,6 +293,14 @@ def test_bad_input_one_line_error(tmp_path, capsys, args, msg):
     assert not out.exists()
 
 
+def test_source_without_the_bmh_segments_is_refused(tmp_path, capsys):
+    out = tmp_path / "t.toml"
+    assert main(["scale", str(TINY), "--to", "05f", "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "family scaling needs exactly the bmh bodies" in err and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
 def test_cli_custom_size_and_no_overwrite(tmp_path, capsys):
     out = tmp_path / "my.toml"
     assert main(["scale", "bmh50m", "--mass-kg", "61", "--stature-m", "1.62", "--sex", "female",

@@ -11,10 +11,13 @@ The laws (docs/scaling.md gives the reasoning and the sources):
 =============================  ==========================================================
 quantity                       law (ratios target / source)
 =============================  ==========================================================
-lengths (joint centres, CGs,   :func:`scale_length`: x lambda_L, lambda_L from the stature
-points, surface edges)         (:func:`solve_length_scales`); the neck with its own scale
-                               lambda_N (:func:`neck_length_scale`), the head moved with
-                               the neck and scaled by lambda_L about the OC
+lengths (joint centres, CGs,   :func:`scale_length`: x lambda_L about the seat bight of
+points, surface edges)         the reference seat (:func:`scaling_centre`), lambda_L from
+                               the stature (:func:`solve_length_scales`); the neck with its
+                               own scale lambda_N (:func:`neck_length_scale`), the head
+                               carried by the neck and scaled by lambda_L about the OC;
+                               the lower legs re-fitted about the knee to reach the same
+                               floor (:func:`leg_refit_angle`)
 segment masses                 :func:`segment_masses`: target body mass x segment mass
                                fractions (Hybrid III 5th-female fractions for head, neck
                                and arms of a female; the rest in the source's proportions)
@@ -264,7 +267,8 @@ def segment_masses(total_mass_kg: float, fractions: dict[str, float],
 
 # ----------------------------------------------------------------------------- laws
 def scale_length(x: float, lam_l: float) -> float:
-    """Length law: a length (or a coordinate about the scaling centre) x lambda_L."""
+    """Length law: a length, or a coordinate measured from the scaling centre
+    (:func:`scaling_centre`; C7/T1 for the neck, the OC for the head), x lambda_L."""
     return x * lam_l
 
 
