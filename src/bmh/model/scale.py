@@ -816,7 +816,10 @@ def write_scaled_occupant(out: str | Path, source: str | Path = REFERENCE_MODEL,
         raise InputError(f"--out {str(out)!r}: exists; expected a new file (or --force to replace it)")
     if out.suffix != ".toml":
         raise InputError(f"--out {str(out)!r}: expected a .toml file name")
-    text, report = scale_occupant(source, target, name=name or (out.stem if not isinstance(target, str) else None))
+    tgt = target_from_name(target) if isinstance(target, str) else target
+    family = FAMILY.get(tgt.name) == tgt
+    # a family member is named bmh<member>, any other size after its file
+    text, report = scale_occupant(source, tgt, name=name or (None if family else out.stem))
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
     try:
