@@ -63,7 +63,7 @@ def test_builtin_files_are_what_the_command_writes():
 def test_every_scaled_parameter_says_how(member):
     ref, new = _params(load_model("bmh50m")), _params(load_model(f"bmh{member}"))
     assert set(ref) == set(new)
-    unscaled = ("rom", "damping_t1", "damping_t2", "damping_t3", "damping_t4", "unloading_ratio",
+    unscaled = ("rom", "arc", "damping_t1", "damping_t2", "damping_t3", "damping_t4", "unloading_ratio",
                 "friction", "friction_velocity")
     for path, p in new.items():
         key = path.rsplit(".", 1)[1]

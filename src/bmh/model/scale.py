@@ -734,6 +734,16 @@ def scale_occupant(source: str | Path = REFERENCE_MODEL, target: str | Target = 
         lg = lam_n if body in NECK_BODIES else lam_l
         _set(s["breadth"], math.sqrt(lam_m[body] / lg),
              f"the cross-section rule (x sqrt(lambda_m / lambda_l) = sqrt({lam_m[body]:.5g} / {lg:.5g}))", src_name)
+    # contact contours (circles of chords, e.g. the back of the head): centre with its body,
+    # radius x the body's length scale, breadth by the cross-section rule, arc unscaled
+    for cname, cdef in doc.get("contact_contours", {}).items():
+        body = str(cdef["body"])
+        lg = lam_n if body in NECK_BODIES else lam_l
+        check_mm(cdef["centre"], f"contact_contours.{cname}.centre")
+        _set(cdef["centre"], None, lenlaw[body], src_name, in_mm(mapper_for(body)))
+        _set(cdef["radius"], lg, f"the length scale ({rn if body in NECK_BODIES else rl})", src_name)
+        _set(cdef["breadth"], math.sqrt(lam_m[body] / lg),
+             f"the cross-section rule (x sqrt(lambda_m / lambda_l) = sqrt({lam_m[body]:.5g} / {lg:.5g}))", src_name)
     for law in doc["contact_laws"].values():
         dims = _law_dimensions(law, "contact")
         for k, q in law.items():
@@ -875,6 +885,9 @@ def similarity_scale_document(raw: dict[str, Any], lam_l: float, lam_m: float, l
     for s in out["contact_surfaces"].values():
         for k in ("top", "bottom", "breadth"):
             apply(s[k], "length")
+    for c in out.get("contact_contours", {}).values():
+        for k in ("centre", "radius", "breadth"):
+            apply(c[k], "length")
     for law in out["contact_laws"].values():
         dims = _law_dimensions(law, "contact")
         for k, q in law.items():
