@@ -149,7 +149,7 @@ def _read_journal(path: Path, header: dict[str, Any]) -> dict[tuple[int, int], d
     done: dict[tuple[int, int], dict[str, Any]] = {}
     if not path.exists():
         return done
-    with path.open() as fh:
+    with path.open(encoding="utf-8") as fh:
         lines = fh.read().splitlines()
     if not lines:
         return done
@@ -220,7 +220,7 @@ def calibrate(
     t0 = time.perf_counter()
     best_f, best_u, n_total, n_now = math.inf, np.array(x0), 0, 0
     init = evaluate_point(model, environment, overrides_for(defs, np.array(x0)), ts)
-    with jpath.open("a") as jf:
+    with jpath.open("a", encoding="utf-8") as jf:
         if fresh:
             jf.write(json.dumps(header) + "\n")
         for phase, budget in enumerate(budgets):
@@ -267,8 +267,8 @@ def calibrate(
 
 def _source_text(spec_source: str) -> str:
     if spec_source.startswith("bmh:"):
-        return resources.files("bmh.data").joinpath(spec_source[4:]).read_text()
-    return Path(spec_source).read_text()
+        return resources.files("bmh.data").joinpath(spec_source[4:]).read_text(encoding="utf-8")
+    return Path(spec_source).read_text(encoding="utf-8-sig")
 
 
 def inline_entry_lines(lines: list[str]) -> dict[str, int]:
@@ -318,7 +318,7 @@ def _write_outputs(res: CalibrationResult, model: str, environment: str) -> None
             text, missing = set_values_in_toml(_source_text(spec.source_path), rest, label)
             rest = {k: rest[k] for k in missing}
             name = Path(spec.source_path.split(":", 1)[-1]).name
-            (tmp / name).write_text(text)
+            (tmp / name).write_text(text, encoding="utf-8")
         if rest:
             raise InputError(f"calibrated parameters not found in the files: {sorted(rest)}")
         report = {
