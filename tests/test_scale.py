@@ -311,5 +311,12 @@ def test_cli_custom_size_and_no_overwrite(tmp_path, capsys):
     before = out.read_text()
     assert main(["scale", "bmh50m", "--to", "05f", "--out", str(out)]) == 1
     assert "exists" in capsys.readouterr().err and out.read_text() == before
+    assert main(["scale", "bmh50m", "--to", "05f", "--out", str(out), "--overwrite"]) == 0
+    assert load_model(out).name == "bmh05f"
+    foreign = tmp_path / "mine.toml"
+    foreign.write_text("# my own occupant\n")
+    assert main(["scale", "bmh50m", "--to", "05f", "--out", str(foreign), "--overwrite"]) == 1
+    assert "not written by bmh scale" in capsys.readouterr().err
+    assert foreign.read_text() == "# my own occupant\n"
     with pytest.raises(InputError):
         sc.target_from_name("99x")

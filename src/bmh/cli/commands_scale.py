@@ -15,8 +15,8 @@ def register(cli: click.Group) -> None:
                   help="With --mass-kg/--stature-m: segment mass fractions and neck scale.")
     @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Occupant TOML to write.")
     @click.option("--name", default=None, help="meta.name of the new occupant (default: bmh<member> or the file stem).")
-    @click.option("--force", is_flag=True, help="Replace an existing --out file.")
-    def scale_cmd(source, to, mass_kg, stature_m, sex, out, name, force):
+    @click.option("--overwrite", is_flag=True, help="Replace an existing --out file that bmh scale wrote.")
+    def scale_cmd(source, to, mass_kg, stature_m, sex, out, name, overwrite):
         """Scale the occupant SOURCE (built-in name or TOML) to a family member or a size.
 
         Every scaled parameter's source names its law and ratios (docs/scaling.md).
@@ -36,7 +36,7 @@ def register(cli: click.Group) -> None:
             target = custom_target(mass_kg, stature_m, sex)
         else:
             target = target_from_name(to)
-        rep = write_scaled_occupant(out, source, target, name=name, force=force)
+        rep = write_scaled_occupant(out, source, target, name=name, overwrite=overwrite)
         t = rep["target"]
         click.echo(f"wrote {out}: {rep['name']} ({t['sex']}) from {rep['source']}, "
                    f"lambda_L {rep['lambda_L']:.4f}, neck lambda_N {rep['lambda_N']:.4f}")

@@ -610,13 +610,13 @@ def _read_source(source: str | Path) -> tuple[tomlkit.TOMLDocument, str]:
 
     s = str(source)
     if s in BUILTIN_MODELS:
-        text = resources.files("bmh.data").joinpath(BUILTIN_MODELS[s]).read_text()
+        text = resources.files("bmh.data").joinpath(BUILTIN_MODELS[s]).read_text(encoding="utf-8")
         return tomlkit.parse(_strip_scale_header(text)), s
     p = Path(s)
     if not p.is_file():
         raise InputError(f"{s!r}: neither a built-in model ({sorted(BUILTIN_MODELS)}) nor a TOML file")
     try:
-        return tomlkit.parse(_strip_scale_header(p.read_text())), p.stem
+        return tomlkit.parse(_strip_scale_header(p.read_text(encoding="utf-8"))), p.stem
     except tomlkit.exceptions.ParseError as exc:
         raise ModelDefinitionError(f"{p}: not valid TOML ({exc})") from None
 
@@ -816,14 +816,24 @@ def _scale_joint_law(j: Any, lam: float, rtext: str, src_name: str) -> None:
 
 def write_scaled_occupant(out: str | Path, source: str | Path = REFERENCE_MODEL,
                           target: str | Target = "05f", *, name: str | None = None,
-                          force: bool = False) -> dict[str, Any]:
+                          overwrite: bool = False) -> dict[str, Any]:
     """Scale (:func:`scale_occupant`) and write ``out`` completely or not at all.
 
-    An existing ``out`` is replaced only with ``force``. Returns the report dict.
+    An existing ``out`` is replaced only with ``overwrite`` and only if ``bmh scale`` wrote
+    it (its header says so): bmh never replaces a file it did not write. Returns the report.
     """
     out = Path(out)
-    if out.exists() and not force:
-        raise InputError(f"--out {str(out)!r}: exists; expected a new file (or --force to replace it)")
+    if out.exists():
+        if not overwrite:
+            raise InputError(f"--out {str(out)!r}: exists; expected a new file (or --overwrite to replace "
+                             "a file bmh scale wrote)")
+        try:
+            head = out.read_text(encoding="utf-8").split("\n\n", 1)[0]
+        except (OSError, UnicodeDecodeError):
+            head = ""
+        if SCALE_HEADER_MARK not in head:
+            raise InputError(f"--out {str(out)!r}: exists and was not written by bmh scale; not replaced "
+                             "(choose another file name)")
     if out.suffix != ".toml":
         raise InputError(f"--out {str(out)!r}: expected a .toml file name")
     tgt = target_from_name(target) if isinstance(target, str) else target
@@ -833,7 +843,7 @@ def write_scaled_occupant(out: str | Path, source: str | Path = REFERENCE_MODEL,
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
     try:
-        with os.fdopen(fd, "w") as fh:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
         os.replace(tmp, out)
     except BaseException:
