@@ -218,11 +218,8 @@ HIII_GROUPS = {"head": ("head",), "neck": ("neck",), "upper_arms": ("upper_arms"
                "forearms_hands": ("lower_arms_hands",)}
 
 
-def _group_of(body: str) -> str | None:
-    for g, members in SEGMENT_GROUPS.items():
-        if body in members:
-            return g
-    return None
+#: body -> its segment group
+SEGMENT_OF: dict[str, str] = {b: g for g, members in SEGMENT_GROUPS.items() for b in members}
 
 
 def segment_mass_fractions(sex: str, reference_group_masses: dict[str, float]) -> dict[str, float]:
@@ -582,11 +579,10 @@ def _original(source: str) -> str:
     return m.group(2) if m else source
 
 
-def _set(q: Any, factor: float | tuple[float, ...] | None, law: str, src_name: str,
-         mapper: Any = None) -> None:
+def _set(q: Any, factor: float | None, law: str, src_name: str, mapper: Any = None) -> None:
     """Scale one ``{value, unit, source}`` entry in place (factor or a point mapper)."""
     v = q["value"]
-    if mapper is not None:
+    if mapper is not None or factor is None:
         q["value"] = [_fmt(c) for c in mapper([float(v[0]), float(v[1])])]
     elif isinstance(v, list):
         q["value"] = [_fmt(float(c) * factor) for c in v]
@@ -704,8 +700,9 @@ def scale_occupant(source: str | Path = REFERENCE_MODEL, target: str | Target = 
         lg = lam_n if bname in NECK_BODIES else lam_l
         for pname, part in parts:
             where = f"bodies.{bname}" + (f".parts.{pname}" if pname else "")
+            grp = SEGMENT_OF[bname]
             _set(part["mass"], lam_m[bname], f"the segment mass law (lambda_m = {lam_m[bname]:.5g}: "
-                 f"{tgt.mass_kg:.4g} kg x {_group_of(bname)} fraction {fractions[_group_of(bname)]:.4g})", src_name)
+                 f"{tgt.mass_kg:.4g} kg x {grp} fraction {fractions[grp]:.4g})", src_name)
             check_mm(part["cg"], f"{where}.cg")
             _set(part["cg"], None, lenlaw[bname], src_name, in_mm(mapper_for(bname)))
             _set(part["inertia"], lam_m[bname] * lg**2,
@@ -910,7 +907,7 @@ def similarity_scale_document(raw: dict[str, Any], lam_l: float, lam_m: float, l
 #: Euro NCAP 2026 Rear-Mid / Rear-High limits (BioRID-50, a 50th-male dummy) for the two
 #: criteria ADSEAT proposed to lower for women [SRC: Euro NCAP `euroncap_rating_2026`
 #: 5.4.9, data/cp_template.xlsx, sheet "CP - Rear Whiplash"].
-MALE_LIMITS = {
+MALE_LIMITS: dict[str, dict[str, Any]] = {
     "NIC": {"unit": "m^2/s^2", "rear_mid": {"hpl": 11.0, "lpl": 24.0, "capping": 27.0},
             "rear_high": {"hpl": 13.0, "lpl": 23.0, "capping": 25.5},
             "source": "SRC: Euro NCAP euroncap_rating_2026 5.4.9 cp_template.xlsx 'CP - Rear Whiplash' (BioRID-50)"},
