@@ -42,3 +42,5 @@ def register(cli: click.Group) -> None:
                    f"lambda_L {rep['lambda_L']:.4f}, neck lambda_N {rep['lambda_N']:.4f}")
         click.echo(f"  mass    {rep['mass_kg']:.3f} kg (target {t['mass_kg']:.3f} kg)")
         click.echo(f"  stature {rep['stature_m']:.4f} m  (target {t['stature_m']:.4f} m; bmh definition, docs/scaling.md)")
+        click.echo(f"  sitting height {rep['sitting_height_m']:.3f} m; lower legs turned {rep['knee_refit_deg']:+.2f} deg "
+                   "about the knee to reach the reference floor")
