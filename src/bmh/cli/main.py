@@ -36,6 +36,8 @@ def _register() -> None:
     commands_validate.register(cli)
     from bmh.cli import commands_protocol
     commands_protocol.register(cli)
+    from bmh.cli import commands_scale
+    commands_scale.register(cli)
 
 
 def _numba_cache_hint(exc: BaseException) -> str | None:
