@@ -73,9 +73,9 @@ def test_range_fit_subrange_costs_short_of_the_aim_but_passes(tmp_path):
         f, rows = score({"ramping": {"t1_rise_m": rise}}, one)
         assert f == pytest.approx(cost) and rows[0]["pass"] is ok, rise
     bad = tmp_path / "t.toml"
-    bad.write_text('[meta]\nname = "x"\n[[targets]]\nname = "r"\nkind = "range"\nquantity = "a.b"\n'
+    bad.write_text('[meta]\nname = "x"\n[[targets]]\nname = "r"\nkind = "range"\nquantity = "ramping.t1_rise_m"\n'
                    'lower = 0.0\nupper = 1.0\nfit_upper = 1.5\nunit = "m"\nsource = "estimate: x"\n')
-    with pytest.raises(InputError, match=r"targets\[0\]: fit range \[0, 1\.5\], expected lower <= fit_lower < fit_upper <= upper \(\[0, 1\]\)"):
+    with pytest.raises(InputError, match=r"targets\[0\] \('r'\): fit range \[0, 1\.5\], expected lower <= fit_lower < fit_upper <= upper \(\[0, 1\]\)"):
         load_targets(bad)
 
 

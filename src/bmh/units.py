@@ -24,7 +24,9 @@ UNITS: dict[str, dict[str, float]] = {
     "time": {"s": 1.0, "ms": 1e-3},
     "velocity": {"m/s": 1.0, "km/h": KMH},
     "acceleration": {"m/s^2": 1.0, "g": G0},
+    "force": {"N": 1.0, "kN": 1e3},
     "torque": {"N*m": 1.0},
+    "nic": {"m^2/s^2": 1.0},  # unit of the Neck Injury Criterion (an acceleration x length)
     "rot_stiffness": {"N*m/rad": 1.0, "N*m/deg": 1.0 / DEG},
     "rot_stiffness2": {"N*m/rad^2": 1.0},
     "rot_damping": {"N*m*s/rad": 1.0},
@@ -43,7 +45,9 @@ SI_UNIT: dict[str, str] = {
     "time": "s",
     "velocity": "m/s",
     "acceleration": "m/s^2",
+    "force": "N",
     "torque": "N*m",
+    "nic": "m^2/s^2",
     "rot_stiffness": "N*m/rad",
     "rot_stiffness2": "N*m/rad^2",
     "rot_damping": "N*m*s/rad",
@@ -61,3 +65,9 @@ def to_si(value: float, unit: str, dimension: str) -> float:
     into a :class:`~bmh.errors.ModelDefinitionError` naming the key).
     """
     return value * UNITS[dimension][unit]
+
+
+def dimensions_of(unit: str) -> list[str]:
+    """The dimensions of the unit table that spell ``unit`` (empty: not a known unit;
+    "g" is both a mass and an acceleration)."""
+    return [dim for dim, spellings in UNITS.items() if unit in spellings]

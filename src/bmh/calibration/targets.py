@@ -4,6 +4,11 @@ A targets file (TOML, see ``src/bmh/data/targets/``) lists ``[[targets]]`` -- ea
 path into ``summary.json`` (``quantity``), a ``value`` with ``tolerance`` (kind "value") or
 a ``[lower, upper]`` range (kind "range"), a unit and a source -- and optionally a
 ``[calibration]`` table (the parameters to identify and the optimiser settings).
+
+A targets file is checked like a model file when it is loaded: every ``quantity`` must be
+a path of the summary schema (:mod:`bmh.summary_schema`, docs/summary_schema.md) -- a typo
+is an error naming the file, the target and the nearest valid path -- and every ``unit``
+must be in the unit table (:mod:`bmh.units`) and be the summary's unit for that path.
 """
 
 from __future__ import annotations
@@ -16,7 +21,13 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from bmh import summary_schema
 from bmh.errors import InputError
+from bmh.units import UNITS, dimensions_of
+
+#: where a target number may come from (the source classes of model files, without the
+#: ones that describe a fitted or user-set parameter)
+TARGET_SOURCE_CLASSES = ("seed", "src", "derived", "estimate")
 
 BUILTIN_TARGETS = {
     "himmetoglu2009_bmh": "targets/himmetoglu2009_bmh.toml",
@@ -59,8 +70,33 @@ class TargetSet:
         return sorted({t.scenario for t in self.targets if t.scenario})
 
 
-def _err(path: str, msg: str) -> InputError:
-    return InputError(f"targets {path}: {msg}")
+def _file_err(path: str, msg: str, file: str = "") -> InputError:
+    return InputError(f"targets {file + ': ' if file else ''}{path}: {msg}")
+
+
+def check_quantity_and_unit(quantity: Any, unit: Any, where: str, file: str = "") -> None:
+    """Raise InputError unless ``quantity`` is a summary path (:mod:`bmh.summary_schema`)
+    and ``unit`` is in the unit table and is that path's unit."""
+    if not isinstance(quantity, str):
+        raise _file_err(f"{where}.quantity", f"{quantity!r}, expected a path into summary.json (a string)", file)
+    entry = summary_schema.find(quantity)
+    if entry is None:
+        near = summary_schema.nearest(quantity)
+        raise _file_err(f"{where}.quantity", f"{quantity!r} is not a number of summary.json; nearest valid path: "
+                                        f"{near[0]!r} (all paths: docs/summary_schema.md)", file)
+    if not isinstance(unit, str):
+        raise _file_err(f"{where}.unit", f"{unit!r}, expected a unit string ({entry.unit!r} for {quantity})", file)
+    dims = dimensions_of(unit)
+    if not dims:
+        known = sorted({u for spellings in UNITS.values() for u in spellings if u})
+        raise _file_err(f"{where}.unit", f"{unit!r} is not in the unit table (bmh.units: {', '.join(known)}); "
+                                    f"{quantity} is in {entry.unit!r}", file)
+    if unit != entry.unit:
+        same = [d for d in dims if entry.unit in UNITS[d]]
+        hint = (f"; convert the numbers (1 {unit} = {UNITS[same[0]][unit] / UNITS[same[0]][entry.unit]:g} "
+                f"{entry.unit})") if same else ""
+        raise _file_err(f"{where}.unit", f"{unit!r}, expected {entry.unit!r}: the unit of {quantity} in "
+                                    f"summary.json{hint}", file)
 
 
 def load_targets(name_or_path: str | Path) -> TargetSet:
@@ -78,6 +114,10 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
             src = str(p)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"targets {s!r}: not valid TOML ({exc})") from None
+
+    def _err(path: str, msg: str) -> InputError:  # every message names the file
+        return _file_err(path, msg, src)
+
     for k in raw:
         if k not in ("meta", "targets", "calibration", "scenarios"):
             raise _err(k, "unknown table, expected meta, targets, calibration, scenarios")
@@ -97,7 +137,11 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
         p = f"targets[{i}]"
         if not isinstance(t, Mapping):
             raise _err(p, f"{t!r}, expected a table")
+        if isinstance(t.get("name"), str) and t["name"].strip():
+            p = f"targets[{i}] ({t['name']!r})"
         kind = t.get("kind", "value")
+        if kind not in ("value", "range"):
+            raise _err(f"{p}.kind", f"{kind!r}, expected 'value' or 'range'")
         allowed = {"name", "quantity", "kind", "unit", "source", "weight", "scenario"} | ({"value", "tolerance"} if kind == "value" else {"lower", "upper", "tolerance", "fit_lower", "fit_upper"})
         for k in t:
             if k not in allowed:
@@ -105,8 +149,13 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
         for k in allowed - {"kind", "weight", "scenario"} - ({"tolerance", "fit_lower", "fit_upper"} if kind == "range" else set()):
             if k not in t:
                 raise _err(f"{p}.{k}", "missing")
-        if kind not in ("value", "range"):
-            raise _err(f"{p}.kind", f"{kind!r}, expected 'value' or 'range'")
+        for k in ("name", "source"):
+            if not isinstance(t[k], str) or not t[k].strip():
+                raise _err(f"{p}.{k}", f"{t[k]!r}, expected a non-empty string")
+        cls, _, detail = t["source"].partition(":")
+        if cls.strip().lower() not in TARGET_SOURCE_CLASSES or not detail.strip():
+            raise _err(f"{p}.source", f"{t['source']!r}, expected 'SEED: ...', 'SRC: ...', 'DERIVED: ...' or "
+                                      "'estimate: <reasoning>' (where the target number comes from)")
 
         def num(k):
             v = t[k]
@@ -120,6 +169,7 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
             raise _err(f"{p}.scenario", f"{scen!r}, expected one of [scenarios] {sorted(raw.get('scenarios', {}))}")
         if weight < 0:
             raise _err(f"{p}.weight", f"{weight!r}, expected >= 0")
+        check_quantity_and_unit(t["quantity"], t["unit"], p, src)
         if kind == "value":
             val, tol = num("value"), num("tolerance")
             if not tol > 0:

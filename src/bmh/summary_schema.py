@@ -1,0 +1,128 @@
+"""The schema of ``summary.json``: every numeric path a target file may name, with its unit.
+
+A target's ``quantity`` is a dotted path into the summary of a run (``summary.json``,
+:func:`bmh.responses.summarize` plus the ``criteria`` object of
+:func:`bmh.criteria.criteria_summary`). This module lists those paths and the unit of the
+number found there, so that a targets file is checked like a model file: an unknown path
+(a typo) or a unit that is not the summary's unit is an error when the file is loaded,
+never a silently missing value.
+
+Paths with a placeholder in angle brackets stand for a family: ``<joint>`` is any joint
+name of the model (known only with the model, so any identifier is accepted there).
+``python -m bmh.summary_schema`` prints the schema as a Markdown table
+(docs/summary_schema.md is that table; a test keeps the two in step).
+
+A test runs the shipped case and checks that every number in its summary is described
+here and every path here exists in it -- add the path here when the summary grows.
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+from dataclasses import dataclass
+from functools import cache
+
+
+@dataclass(frozen=True)
+class SummaryPath:
+    path: str
+    unit: str
+    description: str
+
+
+JOINT = "<joint>"
+_IDENT = r"[A-Za-z0-9_]+"
+
+
+@cache
+def summary_paths() -> tuple[SummaryPath, ...]:
+    """Every numeric path of the summary (placeholders for families)."""
+    # imported here: bmh.responses pulls in the dynamics core, not needed to read the list
+    from bmh.criteria import _PEAK_CHANNELS
+    from bmh.responses import CHANNELS
+
+    rows = [
+        SummaryPath("model.total_mass_kg", "kg", "total mass of the occupant model"),
+        SummaryPath("pulse.delta_v_kmh", "km/h", "sled delta-V, integral of the sled acceleration"),
+        SummaryPath("pulse.peak_accel_g", "g", "peak sled acceleration"),
+        SummaryPath("pulse.mean_accel_g", "g", "mean sled acceleration = delta-V / duration"),
+        SummaryPath("pulse.duration_s", "s", "pulse duration (acceleration >= 0.1 % of its peak)"),
+    ]
+    for ch, (unit, long) in CHANNELS.items():
+        rows += [
+            SummaryPath(f"peaks.{ch}.max", unit, f"largest value of {long}"),
+            SummaryPath(f"peaks.{ch}.min", unit, f"smallest value of {long}"),
+            SummaryPath(f"peaks.{ch}.t_max_s", "s", f"time of the largest value of {ch}"),
+            SummaryPath(f"peaks.{ch}.t_min_s", "s", f"time of the smallest value of {ch}"),
+        ]
+    rows += [
+        SummaryPath("events.max_head_retraction_s", "s", "time of maximum head retraction (lowest oc_rel_t1_x_m)"),
+        SummaryPath("events.pelvis_seatback_separation_s", "s",
+                    "time the pelvis loses seat-back contact (absent: null, never)"),
+        SummaryPath("ramping.window_end_s", "s", "end of the ramping window (pelvis leaves the seat back)"),
+        SummaryPath("ramping.t1_rise_m", "m", "largest upward displacement of T1sp in the ramping window"),
+        SummaryPath("ramping.t1_rise_t_s", "s", "time of that T1 rise"),
+        SummaryPath("ramping.ic_rise_m", "m", "largest upward displacement of IC in the ramping window"),
+        SummaryPath("ramping.ic_rise_t_s", "s", "time of that IC rise"),
+    ]
+    rows += [SummaryPath(f"torso_max_rotation_deg.TS{i}", "deg",
+                         f"largest (signed) rotation of torso segment TS{i} vs the sled (Table 4)")
+             for i in range(1, 6)]
+    rows += [
+        SummaryPath("end_stops.max_excursion_deg", "deg", "largest rotation of any joint beyond its ROM limit"),
+        SummaryPath(f"end_stops.excursion_deg.{JOINT}", "deg", "rotation of that joint beyond its ROM limit"),
+    ]
+    rows += [
+        SummaryPath("criteria.NIC", "m^2/s^2", "Neck Injury Criterion (value of the criteria entry)"),
+        SummaryPath("criteria.Nkm", "1", "Nkm neck criterion"),
+    ]
+    rows += [SummaryPath(f"criteria.{key}", unit, f"peak of {ch} after its CFC filter")
+             for key, (ch, unit) in _PEAK_CHANNELS.items()]
+    rows += [
+        SummaryPath("criteria.head_rebound_velocity", "m/s", "head rebound velocity"),
+        SummaryPath("criteria.T_HRC", "s", "head-restraint contact time (null without a head restraint)"),
+    ]
+    return tuple(rows)
+
+
+@cache
+def _patterns() -> tuple[tuple[re.Pattern[str], SummaryPath], ...]:
+    return tuple((re.compile(re.escape(p.path).replace(re.escape(JOINT), _IDENT) + r"\Z"), p)
+                 for p in summary_paths())
+
+
+def find(path: str) -> SummaryPath | None:
+    """The schema entry of a concrete summary path (None if the summary has no such number)."""
+    for pat, entry in _patterns():
+        if pat.match(path):
+            return entry
+    return None
+
+
+def nearest(path: str, n: int = 1) -> list[str]:
+    """The schema paths closest to ``path`` (for a 'did you mean' in error messages)."""
+    names = [p.path for p in summary_paths()]
+    close = difflib.get_close_matches(path, names, n=n, cutoff=0.0)
+    return close
+
+
+def markdown() -> str:
+    """The schema as a Markdown table (docs/summary_schema.md)."""
+    lines = [
+        "# summary.json: the numbers a target may name",
+        "",
+        "Generated by `python -m bmh.summary_schema` from `src/bmh/summary_schema.py`; a test keeps",
+        "this file in step with the code. A target's `quantity` (targets files, docs/calibration.md)",
+        "is one of these paths and its `unit` is the unit listed here. `<joint>` stands for any",
+        "joint name of the model. Criteria entries are objects; the path names their `value`.",
+        "",
+        "| path | unit | meaning |",
+        "|---|---|---|",
+    ]
+    lines += [f"| `{p.path}` | {p.unit} | {p.description} |" for p in summary_paths()]
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":  # pragma: no cover - documentation generator
+    print(markdown(), end="")
