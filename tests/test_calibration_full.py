@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import tomllib
 from importlib import resources
 
+import numpy as np
 import pytest
 
 from bmh.calibration import load_targets, score
@@ -12,6 +14,7 @@ from bmh.calibration.calibrate import calibrate
 from bmh.model import load_case
 from bmh.run import simulate
 from bmh.study import make_executor
+from bmh.validation import DEFAULT_END_STOP_MARGIN_DEG
 
 PAPER = [
     "torso_max_rotation_deg.TS1", "torso_max_rotation_deg.TS2", "torso_max_rotation_deg.TS3",
@@ -29,18 +32,82 @@ def test_shipped_default_reproduces_table_4_and_events():
     assert not failed, failed
 
 
+#: targets of himmetoglu2009_bmh the shipped model misses, as docs/validation.md states them
+#: ("The verdict": every target of the first set passes) -- none
+DOCUMENTED_MISSES: frozenset[str] = frozenset()
+
+
+def test_shipped_model_passes_its_own_validation_as_documented():
+    """Every target of himmetoglu2009_bmh (the paper numbers, the pulse, the plausibility
+    ranges and the 35 km/h end-stop target of its scenario) passes, or exactly the misses
+    docs/validation.md states."""
+    ts = load_targets("himmetoglu2009_bmh")
+    base = simulate("bmh50m", "jari", criteria=False).summary
+    scen = {n: simulate("bmh50m", "jari", pulse_scale=ts.scenarios[n], criteria=False).summary
+            for n in ts.scenario_names()}
+    _, rows = score(base, ts, scen)
+    assert len(rows) == len(ts.targets) and ts.scenario_names() == ["high_severity"]
+    missed = {r["name"]: (r["model"], r.get("target", [r.get("lower"), r.get("upper")])) for r in rows if not r["pass"]}
+    assert set(missed) == DOCUMENTED_MISSES, missed
+
+
 def test_shipped_default_survives_35_kmh():
+    """The paper's §3.3 check on the shipped model: the JARI pulse scaled to 35 km/h runs
+    through (finite responses, the run reaches its full duration) and no joint rotates beyond
+    its ROM limit by more than the documented margin (5 deg, docs/validation.md) -- the
+    excursion computed here from the joint angles and ROM limits of the responses, not taken
+    from the summary. (The severity limits of issue 10 -- T1 acceleration, seat contact,
+    neck loads -- come with the severity sweep.)"""
     res = simulate("bmh50m", "jari", pulse_scale=35.0 / 9.3, criteria=False)
+    ds = res.responses
     assert res.summary["pulse"]["delta_v_kmh"] == pytest.approx(35.0, abs=0.05)
+    assert res.summary["pulse"]["peak_accel_g"] == pytest.approx(3.8 * 35.0 / 9.3, rel=0.02)
+    t = ds["time_s"].values
+    assert t[-1] == pytest.approx(res.environment.duration, abs=1e-9)
+    d = ds["joint_deflection_deg"].values  # (time, joint), + = extension
+    assert np.isfinite(d).all()
+    lo, hi = ds["joint_rom_lower_deg"].values, ds["joint_rom_upper_deg"].values
+    assert (lo < 0).all() and (hi > 0).all()
+    excursion = np.maximum(np.maximum(d.max(axis=0) - hi, lo - d.min(axis=0)), 0.0)
+    worst = str(ds["joint"].values[int(np.argmax(excursion))])
+    margin = DEFAULT_END_STOP_MARGIN_DEG
+    # the targets file and the validation report use the same documented margin
+    hs = next(t for t in load_targets("himmetoglu2009_bmh").targets if t.scenario == "high_severity")
+    assert hs.quantity == "end_stops.max_excursion_deg" and hs.upper == margin == 5.0
+    assert excursion.max() <= margin, (worst, float(excursion.max()))
+    assert res.summary["end_stops"]["max_excursion_deg"] == pytest.approx(float(excursion.max()), abs=1e-9)
+    # not vacuous: at 35 km/h the end stops take load (joints run past their ROM limits
+    # -- at 9.3 km/h they stay within about 0.6 deg of them)
+    assert excursion.max() > 1.0 and int((excursion > 0.5).sum()) >= 4, dict(zip(ds["joint"].values, excursion))
 
 
-def test_every_calibrated_parameter_is_inside_its_bounds():
+def test_shipped_calibrated_values_are_the_recorded_calibration():
+    """The parameters marked calibrated in the shipped files are exactly the [calibration]
+    parameters of himmetoglu2009_bmh, with the values, bounds and units recorded in
+    bmh50m_calibration.json, and the recorded per-target results are what the shipped
+    model gives (the shipped TOML rounds to 6 significant digits)."""
+    rec = json.loads(resources.files("bmh.data").joinpath("models/bmh50m_calibration.json").read_text())
+    ts = load_targets("himmetoglu2009_bmh")
+    assert rec["targets"] == ts.name
+    assert [tuple(p["paths"]) for p in rec["parameters"]] == list(ts.parameters)
     m, e = load_case("bmh50m", "jari")
-    cal = [p for p in m.parameters + e.parameters if p.source_class == "calibrated"]
-    assert len(cal) >= 20
-    for p in cal:
-        assert p.bounds is not None, p.path
-        assert p.bounds[0] <= p.value <= p.bounds[1], p.path
+    by_path = {p.path: p for p in m.parameters + e.parameters}
+    cal = {path for path, p in by_path.items() if p.source_class == "calibrated"}
+    assert cal == {path for group in ts.parameters for path in group}
+    for entry in rec["parameters"]:
+        for path in entry["paths"]:
+            p = by_path[path]
+            assert p.source.startswith("calibrated: himmetoglu2009_bmh"), path
+            assert p.value == pytest.approx(entry["value"], rel=1e-5), path
+            assert list(p.bounds) == entry["bounds"] and p.unit == entry["unit"], path
+    _, rows = score(simulate("bmh50m", "jari", criteria=False).summary, ts,
+                    {n: simulate("bmh50m", "jari", pulse_scale=ts.scenarios[n], criteria=False).summary
+                     for n in ts.scenario_names()})
+    assert [r["name"] for r in rows] == [r["name"] for r in rec["rows"]]
+    for now, then in zip(rows, rec["rows"]):
+        assert now["pass"] == then["pass"], now["name"]
+        # within 5 % of the target's tolerance (rounding of the shipped values only)
+        assert now["model"] == pytest.approx(then["model"], abs=0.05 * now["tolerance"]), now["name"]
 
 
 @pytest.mark.slow

@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import importlib
 import json
-import sys
-import types
 
 import numpy as np
 import pytest
@@ -19,18 +16,20 @@ CHANNELS = list(RESPONSE_CHANNELS)  # the schema of docs/conventions.md
 
 
 @pytest.fixture()
-def bmh_main(monkeypatch):
-    """bmh.cli.main.main; the run commands are stubbed if that module cannot be imported
-    (it is developed in parallel), so these tests exercise only the analysis commands."""
-    try:
-        importlib.import_module("bmh.cli.commands_run")
-    except Exception:  # noqa: BLE001 - any import failure of the other module
-        stub = types.ModuleType("bmh.cli.commands_run")
-        stub.register = lambda cli: None
-        monkeypatch.setitem(sys.modules, "bmh.cli.commands_run", stub)
+def bmh_main():
+    """bmh.cli.main.main, with every command registered (an import failure of any command
+    module is a test failure, never stubbed away)."""
     from bmh.cli.main import main
 
     return main
+
+
+def test_every_command_is_registered(bmh_main, capsys):
+    # the analysis commands share the CLI with the run commands: all of them are there
+    assert bmh_main(["--help"]) == 0
+    listed = capsys.readouterr().out
+    for cmd in ("run", "model", "criteria", "rate", "export", "calibrate", "validate"):
+        assert f"  {cmd} " in listed, cmd
 
 
 @pytest.fixture()

@@ -16,7 +16,6 @@ from bmh.criteria import (
     channel_peak,
     criteria_summary,
     head_rebound_velocity,
-    lnl,
     ndc,
     nic,
     nkm,
@@ -235,12 +234,6 @@ def test_t_hrc():
     assert r.value == pytest.approx(0.05)
     assert r.details["t_end_s"] == pytest.approx(0.08)
     assert t_hrc(t, np.zeros(t.size)).value is None
-
-
-def test_lnl_not_available():
-    r = lnl()
-    assert r.value is None
-    assert "not sourced" in r.details["reason"]
 
 
 # ---------------------------------------------------------------------------------------

@@ -77,8 +77,19 @@ def test_malformed_model_raises_named_error(path):
     assert re.search(pattern, str(info.value)), str(info.value)
 
 
-def test_bad_model_folder_is_not_empty():
-    assert len(BAD) >= 15
+def test_each_bad_model_fails_for_its_own_reason():
+    # every fixture's expected message matches its own error and no other fixture's: each
+    # file exercises a different check (a fixture rejected by an earlier, unrelated check
+    # -- e.g. a TOML typo -- would match the wrong pattern or several)
+    msgs = {}
+    for p in BAD:
+        with pytest.raises(ModelDefinitionError) as info:
+            load_model(p)
+        msgs[p.stem] = str(info.value)
+    for p in BAD:
+        pattern = p.read_text().splitlines()[0][len("# expect: "):]
+        hits = [q for q, m in msgs.items() if re.search(pattern, m)]
+        assert hits == [p.stem], (p.stem, hits)
 
 
 def test_override_is_validated_and_applied():

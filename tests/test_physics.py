@@ -110,9 +110,43 @@ def test_initial_state_is_static_equilibrium(jari_core):
     assert sum(w["cn"][k] for k, p in enumerate(names) if p == "seat_pan") > 300.0
 
 
-def test_equilibrium_is_a_seated_settling_of_the_placement(jari_core):
-    # the solved root pose is within the settling limits of a seated occupant
-    assert np.all(np.abs(jari_core.q0[:3]) <= np.array(assemble.EQUILIBRIUM_MAX_SETTLE))
+def _root_stiffness(cm) -> np.ndarray:
+    """K = -dQ_root/dq_root at the start state (central differences; friction anchored
+    where the start state left it)."""
+    v = np.zeros(cm.ndof)
+
+    def q_root(q):
+        return assemble.generalized_forces(cm, q, v, mem_p=cm.mem_p0.copy(), mem_d=cm.mem_d0.copy(),
+                                           mem_u=cm.mem_u0.copy())["Q"][:3]
+
+    h = (1e-5, 1e-5, 1e-4)  # m, m, rad
+    k = np.zeros((3, 3))
+    for j in range(3):
+        dq = np.zeros(cm.ndof)
+        dq[j] = h[j]
+        k[:, j] = -(q_root(cm.q0 + dq) - q_root(cm.q0 - dq)) / (2 * h[j])
+    return k
+
+
+def check_seated_rest_state(cm) -> None:
+    # the solver accepts any balance within its settling limits (80 mm / 11.5 deg); checked
+    # here, independently of it:
+    # (1) the balance is restoring: every small displacement of the pelvis is pushed back
+    #     (the root stiffness has eigenvalues with positive real part) -- a balance on a
+    #     seat edge or a saddle point would not be;
+    k = _root_stiffness(cm)
+    assert np.all(np.linalg.eigvals(k).real > 0), np.linalg.eigvals(k)
+    # (2) it is a seated settling: the occupant sinks into the seat (the root moves down,
+    #     q[1] is "up") by a soft-tissue compression of a few mm to a few cm, barely moves
+    #     fore-aft and hardly rotates (estimate: buttock tissue compresses ~1-3 cm under
+    #     the body weight)
+    x, up, rot = cm.q0[:3]
+    assert -0.040 <= up <= -0.002, up
+    assert abs(x) <= 0.010 and abs(np.degrees(rot)) <= 2.0, (x, np.degrees(rot))
+
+
+def test_equilibrium_is_a_restoring_seated_rest_state(jari_core):
+    check_seated_rest_state(jari_core)
 
 
 def test_equilibrium_beyond_the_settling_limits_is_refused(jari_specs, monkeypatch):

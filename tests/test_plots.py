@@ -280,32 +280,16 @@ def test_missing_channels_all_named(ds: xr.Dataset, tmp_path: pathlib.Path) -> N
     assert "'ic_x_m'" in str(info.value) and "'head_rot_deg'" in str(info.value)
 
 
-def test_required_channels_cover_layout() -> None:
+def test_required_channels_cover_layout(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
+    # required_plot_channels() is exactly what write_plots reads: a dataset with only those
+    # channels plots, and without any one of them it is refused, naming that channel
     req = required_plot_channels()
-    for name in (
-        "t1_x_m",
-        "t1_z_m",
-        "t1_rot_deg",
-        "t1_accel_x_m_s2",
-        "t1_accel_z_m_s2",
-        "head_rot_deg",
-        "head_rel_t1_rot_deg",
-        "oc_rel_t1_x_m",
-        "oc_rel_t1_z_m",
-        "head_accel_x_m_s2",
-        "head_accel_z_m_s2",
-        "ic_x_m",
-        "ic_z_m",
-        "spine_elongation_m",
-        "ts1_rot_deg",
-        "ts5_rot_deg",
-        "sled_accel_x_m_s2",
-        "seatback_force_n",
-        "seatpan_force_n",
-        "pelvis_seatback_force_n",
-    ):
-        assert name in req
-    assert len(req) == len(set(req))
+    assert len(req) == len(set(req)) and "sled_accel_x_m_s2" in req
+    files = write_plots(ds[req], tmp_path / "only")
+    assert files and all(pathlib.Path(f).is_file() for f in files)
+    for name in req:
+        with pytest.raises(InputError, match=f"'{name}'"):
+            write_plots(ds[[c for c in req if c != name]], tmp_path / name)
     assert "SAE J211" in SIGN_NOTE
 
 

@@ -43,9 +43,10 @@ def report(tmp_path_factory) -> ValidationReport:
 def test_report_files_exist(report):
     out = report.out_dir
     files = ["report.md", "validation.json", "motion.png", "sensitivity.png", "sensitivity_runs.csv",
+             "motion_high_severity.png",
              *(f"plots/{n}" for n in ("fig11_t1.png", "fig12_head.png", "fig13_ic_spine.png", "fig15_torso.png", "pulse.png"))]
-    if not report.high_severity["numerical_failure"]:
-        files.append("motion_high_severity.png")
+    # the shipped model runs through at 35 km/h (docs/validation.md), so its motion strip is there
+    assert report.high_severity["numerical_failure"] is False
     for f in files:
         assert (out / f).is_file() and (out / f).stat().st_size > 0, f
         if f.endswith(".png"):
@@ -72,8 +73,9 @@ def test_report_md_tables_and_images(report):
     for section in ("## 3. High-severity check", "## 4. Parameters and their sources", "### Parameters with bounds",
                     "## 5. Sensitivity (Morris screening)"):
         assert section in md
-    verdict = "**Overall: PASS**" if report.all_pass else "**Overall: FAIL**"
-    assert verdict in md
+    # the shipped model passes its own validation (docs/validation.md, "The verdict")
+    assert report.all_pass is True
+    assert "**Overall: PASS**" in md and "**Overall: FAIL**" not in md
 
 
 def test_validation_json_rows_agree_with_score(report):
@@ -100,9 +102,11 @@ def test_validation_json_rows_agree_with_score(report):
                     assert a[k] == pytest.approx(c[k], rel=1e-6, abs=1e-9)  # rerun: solver round-off only
         assert doc["targets"][name]["objective"] == pytest.approx(f_json, rel=1e-9)
         assert report.objectives[name] == pytest.approx(f_run, rel=1e-6)
-    # the verdict: every target of the first set and the high-severity check
-    first_ok = all(r["pass"] for r in doc["targets"][TARGET_SETS[0]]["rows"])
-    assert doc["all_pass"] == (first_ok and doc["high_severity"]["pass"])
+    # the verdict of the shipped model: every target of the first set and the high-severity
+    # check pass (a failing target or check is test_target_miss_fails_the_verdict and
+    # test_soft_end_stop_fails_the_high_severity_check)
+    assert [r["name"] for r in doc["targets"][TARGET_SETS[0]]["rows"] if not r["pass"]] == []
+    assert doc["high_severity"]["pass"] is True and doc["all_pass"] is True
 
 
 def test_parameter_listing_and_counts(report):
@@ -136,9 +140,11 @@ def test_high_severity_reports_every_joint(report):
         d = ds["joint_deflection_deg"].sel(joint=r["joint"]).values
         lo = float(ds["joint_rom_lower_deg"].sel(joint=r["joint"]))
         hi = float(ds["joint_rom_upper_deg"].sel(joint=r["joint"]))
-        assert r["excursion_deg"] == pytest.approx(max(0.0, d.max() - hi, lo - d.min()), rel=1e-6, abs=1e-6)
-        assert r["pass"] == (r["excursion_deg"] <= 5.0)
-    assert hs["pass"] == all(r["pass"] for r in hs["joints"])
+        excursion = max(0.0, d.max() - hi, lo - d.min())
+        assert r["excursion_deg"] == pytest.approx(excursion, rel=1e-6, abs=1e-6)
+        # the shipped model: every joint within the 5 deg margin (docs/validation.md)
+        assert excursion <= 5.0 and r["pass"] is True, r["joint"]
+    assert hs["pass"] is True and hs["failed_joints"] == []
     md = (report.out_dir / "report.md").read_text()
     for r in hs["joints"]:
         assert re.search(rf"^\| `{r['joint']}` \|.*\| {r['excursion_deg']:.2f} \|", md, re.M), r["joint"]
@@ -184,8 +190,22 @@ def test_soft_end_stop_fails_the_high_severity_check(tmp_path):
     assert w["side"] == "extension"  # the torso bends rearward over the seat back
     md = (tmp_path / "soft" / "report.md").read_text()
     assert "high-severity check (35 km/h): FAIL" in md
+    assert "**Overall: FAIL**" in md and "**Overall: PASS**" not in md
     assert "Overrides: `joints.t11_t12.end_stiffness = 200.0`" in md
     assert "Not run (`--no-sensitivity`)" in md
+
+
+def test_target_miss_fails_the_verdict(tmp_path):
+    """A target of the first set that misses fails the verdict even when the 35 km/h check
+    passes: with the T5 damping at its lower bound the head-retraction time moves far
+    beyond its 89 +- 8 ms."""
+    rep = validate(tmp_path / "miss", sensitivity=False, overrides={"joints.t5.damping_a": 0.5})
+    failed = [r["name"] for r in rep.rows["himmetoglu2009_bmh"] if not r["pass"]]
+    assert "time of maximum head retraction (most prominent S-shape)" in failed
+    assert rep.high_severity["pass"] is True
+    assert rep.all_pass is False
+    md = (tmp_path / "miss" / "report.md").read_text()
+    assert "**Overall: FAIL**" in md
 
 
 def test_bad_input_leaves_the_folder_alone(tmp_path):
