@@ -22,13 +22,13 @@ calibration of these (docs/calibration.md): after a geometry change, recalibrate
 from __future__ import annotations
 
 import argparse
-import re
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
-from bmh.calibration.calibrate import inline_entry_lines
+from bmh.tomledit import literal
+from bmh.tomledit import set_entries as _set_fields
 
 DEG = np.pi / 180
 DATA = Path(__file__).resolve().parents[1] / "src" / "bmh" / "data"
@@ -146,15 +146,10 @@ def _toml_value(v: np.ndarray | float) -> str:
 
 
 def set_entries(text: str, values: dict[str, str]) -> tuple[str, list[str]]:
-    """Replace the ``value`` of one-line inline-table entries ``[table] key = {value = ...}``
-    by dotted path; returns the text and the paths not found."""
-    lines = text.split("\n")
-    index = inline_entry_lines(lines)
-    for path, v in values.items():
-        if path in index:
-            k = index[path]
-            lines[k] = re.sub(r"value\s*=\s*(\[[^\]]*\]|[-+0-9.eE]+)", f"value = {v}", lines[k], count=1)
-    return "\n".join(lines), sorted(set(values) - set(index))
+    """Replace the ``value`` of ``{ value, unit, source }`` entries by dotted path (TOML
+    text of the new value); returns the text and the paths not found."""
+    text, missing = _set_fields(text, {path: {"value": literal(v)} for path, v in values.items()})
+    return text, sorted(missing)
 
 
 def _normal_angle(text: str) -> float:

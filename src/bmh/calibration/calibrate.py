@@ -19,7 +19,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import re
 import time
 from collections.abc import Callable, Mapping
 from concurrent.futures import Executor, as_completed
@@ -35,6 +34,7 @@ from bmh.errors import BmhError, InputError
 from bmh.fsutil import atomic_directory
 from bmh.model import load_case
 from bmh.model.spec import Parameter
+from bmh.tomledit import literal, set_entries
 
 FAILED_OBJECTIVE = 1e4
 
@@ -271,40 +271,14 @@ def _source_text(spec_source: str) -> str:
     return Path(spec_source).read_text()
 
 
-def inline_entry_lines(lines: list[str]) -> dict[str, int]:
-    """Line number of each one-line inline-table entry ``key = { ... }``, by its dotted
-    path (``[table]`` header + key). Hand-written: ``tomllib`` reads but cannot write, and
-    a TOML writer would drop the comments and layout the data files are documented by."""
-    table = ""
-    index: dict[str, int] = {}
-    for i, ln in enumerate(lines):
-        m = re.match(r"^\s*\[([^\[\]]+)\]\s*(#.*)?$", ln)
-        if m:
-            table = m.group(1).strip()
-            continue
-        m = re.match(r"^\s*([A-Za-z0-9_]+)\s*=\s*\{", ln)
-        if m:
-            index[f"{table}.{m.group(1)}"] = i
-    return index
-
-
 def set_values_in_toml(text: str, values: Mapping[str, float], label: str) -> tuple[str, list[str]]:
-    """Replace ``value`` and ``source`` of the parameters at ``values``' paths in TOML text
-    (one-line inline tables), keeping every comment and the layout. Returns the new text
-    and the paths not found in it."""
-    missing = []
-    lines = text.split("\n")
-    index = inline_entry_lines(lines)
-    for path, v in values.items():
-        i = index.get(path)
-        if i is None:
-            missing.append(path)
-            continue
-        ln = lines[i]
-        ln = re.sub(r"value\s*=\s*[-+0-9.eE]+", f"value = {v:.6g}", ln, count=1)
-        ln = re.sub(r'source\s*=\s*"([^"]*)"', lambda m: f'source = "calibrated: {label} (first estimate: {m.group(1).replace(chr(92), "")})"', ln, count=1)
-        lines[i] = ln
-    return "\n".join(lines), missing
+    """Replace ``value`` and ``source`` of the parameters at ``values``' paths in TOML text,
+    keeping every comment and the layout (:func:`bmh.tomledit.set_entries`, ``tomlkit``).
+    Returns the new text and the paths not found in it."""
+    edits = {path: {"value": literal(f"{v:.6g}"),
+                    "source": lambda old: f"calibrated: {label} (first estimate: {old})"}
+             for path, v in values.items()}
+    return set_entries(text, edits)
 
 
 def _write_outputs(res: CalibrationResult, model: str, environment: str) -> None:
