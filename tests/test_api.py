@@ -64,3 +64,8 @@ def test_py_typed_marks_the_package():
     assert (pkg / "__init__.py").is_file() and (pkg / "py.typed").is_file()
     data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["bmh"]
     assert "py.typed" in data
+
+
+def test_all_lists_exactly_the_lazy_names_and_the_errors():
+    assert set(bmh.__all__) == set(bmh._LAZY) | {"BmhError", "InputError", "ModelDefinitionError",
+                                                 "SimulationError", "__version__"}

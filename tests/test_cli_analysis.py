@@ -8,9 +8,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from bmh.responses import CHANNELS as RESPONSE_CHANNELS
-
 from bmh.io.isomme import read_isomme
+from bmh.responses import CHANNELS as RESPONSE_CHANNELS
 
 CHANNELS = list(RESPONSE_CHANNELS)  # the schema of docs/conventions.md
 

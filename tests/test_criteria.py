@@ -9,8 +9,6 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from bmh.responses import CHANNELS as RESPONSE_CHANNELS
-
 from bmh.criteria import (
     NkmIntercepts,
     channel_peak,
@@ -22,6 +20,7 @@ from bmh.criteria import (
     t_hrc,
 )
 from bmh.errors import InputError
+from bmh.responses import CHANNELS as RESPONSE_CHANNELS
 
 DT_S = 1e-4  # 10 kHz, the model's default output rate
 
@@ -87,7 +86,7 @@ def test_nic_bad_inputs():
     with pytest.raises(InputError, match="'t1_accel_x_m_s2': has 10 samples but the time "
                                          "base has 101"):
         nic(t, z, z[:10])
-    with pytest.raises(InputError, match="t_end_s = 0.5 s is outside the record"):
+    with pytest.raises(InputError, match=r"t_end_s = 0\.5 s is outside the record"):
         nic(t, z, z, t_end_s=0.5)
     t_bad = t.copy()
     t_bad[50] += 0.5e-4
@@ -101,7 +100,7 @@ def test_nic_bad_inputs():
         nic(t[:2], z[:2], z[:2])
     # 500 Hz < 600 Hz, the minimum for CFC 60
     t_slow = np.arange(20) * 2e-3
-    with pytest.raises(InputError, match="channel 'head_accel_x_m_s2'.*too low for CFC 60"):
+    with pytest.raises(InputError, match=r"channel 'head_accel_x_m_s2'.*too low for CFC 60"):
         nic(t_slow, np.zeros(20), np.zeros(20))
 
 
@@ -158,7 +157,7 @@ def test_nkm_custom_intercepts_and_bad_intercept():
     r = nkm(t, fx, my, intercepts=NkmIntercepts(200.0, 400.0, 40.0, 20.0), cfc_force=None,
             cfc_moment=None)
     assert r.value == pytest.approx(1.0)
-    with pytest.raises(InputError, match="moment_extension_nm = 0.0"):
+    with pytest.raises(InputError, match=r"moment_extension_nm = 0\.0"):
         nkm(t, fx, my, intercepts=NkmIntercepts(845.0, 845.0, 88.1, 0.0))
 
 
@@ -200,7 +199,7 @@ def test_channel_peak_keeps_sign_of_largest_magnitude():
 
 def test_channel_peak_sample_rate_too_low_names_channel():
     t = np.arange(100) * 2e-4  # 5 kHz < 10 kHz for CFC 1000
-    with pytest.raises(InputError, match="channel 'upper_neck_fx_n'.*too low for CFC 1000"):
+    with pytest.raises(InputError, match=r"channel 'upper_neck_fx_n'.*too low for CFC 1000"):
         channel_peak(t, np.zeros(100), name="upper_neck_fx_n", unit="N", cfc=1000)
 
 
@@ -319,7 +318,7 @@ def test_criteria_summary_missing_channel_and_node():
 
 
 def test_criteria_summary_sample_rate_too_low():
-    with pytest.raises(InputError, match="upper_neck_fx_n.*too low for CFC 1000"):
+    with pytest.raises(InputError, match=r"upper_neck_fx_n.*too low for CFC 1000"):
         criteria_summary(make_responses(dt_s=2e-4))
 
 

@@ -17,7 +17,7 @@ def test_readme_python_example_runs():
     assert blocks, "README.md has no ```python example"
     namespace: dict = {"__name__": "readme_example"}  # shared: later blocks may build on earlier ones
     for code in blocks:
-        exec(compile(code, "README.md", "exec"), namespace)  # noqa: S102 - the README's own example
+        exec(compile(code, "README.md", "exec"), namespace)
     # the example simulates: what it made is a run with responses and a summary
     results = [v for v in namespace.values() if hasattr(v, "responses") and hasattr(v, "summary")]
     assert results, "the README example made no simulation result"

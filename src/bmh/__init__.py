@@ -65,7 +65,27 @@ _LAZY = {
     "make_executor": "bmh.study",
 }
 
-__all__ = [*_LAZY, "BmhError", "InputError", "ModelDefinitionError", "SimulationError", "__version__"]
+__all__ = [
+    "BmhError",
+    "InputError",
+    "ModelDefinitionError",
+    "Result",
+    "SimulationError",
+    "__version__",
+    "calibrate",
+    "cfc_filter",
+    "criteria_summary",
+    "iso18571",
+    "load_case",
+    "load_environment",
+    "load_model",
+    "load_targets",
+    "make_executor",
+    "run_case",
+    "score",
+    "simulate",
+    "validate",
+]
 
 
 def _read_version() -> str:

@@ -157,7 +157,7 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
             raise _err(f"{p}.source", f"{t['source']!r}, expected 'SEED: ...', 'SRC: ...', 'DERIVED: ...' or "
                                       "'estimate: <reasoning>' (where the target number comes from)")
 
-        def num(k):
+        def num(k: str, t: Mapping[str, Any] = t, p: str = p) -> float:
             v = t[k]
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise _err(f"{p}.{k}", f"{v!r}, expected a finite number")

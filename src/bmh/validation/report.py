@@ -331,7 +331,7 @@ def _sensitivity_md(sens: Mapping[str, Any] | None, top: int) -> list[str]:
             f"{f['invalid']} parameter combinations rejected by the model loader). Missing values (failed runs, or a "
             f"run that does not produce the output) are replaced by the output's mean over the successful runs, "
             "which pulls the affected elementary effects towards zero.", "",
-            f"mu* (mean absolute elementary effect) and sigma are in the output's unit per full bounds range of the "
+            "mu* (mean absolute elementary effect) and sigma are in the output's unit per full bounds range of the "
             "parameter; ± is the bootstrap 95 % half-width of mu*; 'valid' counts the parameter's elementary "
             "effects whose two runs both produced the output. With few trajectories the ranking is a screening, "
             "not a measurement.", ""]
@@ -539,7 +539,7 @@ def validate(
         doc = {
             "report": "bmh-validation",
             "bmh_version": _version(),
-            "generated_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "generated_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
             "model": str(model), "environment": str(environment), "overrides": overrides,
             "all_pass": all_pass,
             "verdict": {"targets": sets[0].name, "targets_pass": first_pass, "high_severity_pass": bool(hs["pass"])},
