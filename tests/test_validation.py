@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+import bmh
 from bmh.calibration.calibrate import ParamDef
 from bmh.calibration.targets import load_targets, score
 from bmh.cli.main import main
@@ -81,6 +82,7 @@ def test_report_md_tables_and_images(report):
 def test_validation_json_rows_agree_with_score(report):
     doc = json.loads((report.out_dir / "validation.json").read_text())
     assert doc["report"] == "bmh-validation" and doc["all_pass"] == report.all_pass
+    assert doc["bmh_version"] == bmh.__version__ != "unknown"
     # the same summary scored again, and an independent rerun of the deterministic model
     fresh = simulate("bmh50m", "jari").summary
     for name in TARGET_SETS:

@@ -182,12 +182,10 @@ def _sensitivity_md(sens: Mapping[str, Any] | None, top: int) -> list[str]:
 
 
 def version() -> str:
-    try:
-        from importlib.metadata import version
+    """The bmh version written into the report (:data:`bmh.__version__`)."""
+    from bmh import __version__
 
-        return version("bmh")
-    except Exception:  # pragma: no cover - not installed as a distribution
-        return "unknown"
+    return __version__
 
 
 def write_design_csv(sens: Mapping[str, Any], path: Path) -> None:
