@@ -7,6 +7,8 @@ import sys
 import tomllib
 from pathlib import Path
 
+import pytest
+
 import bmh
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -69,3 +71,17 @@ def test_py_typed_marks_the_package():
 def test_all_lists_exactly_the_lazy_names_and_the_errors():
     assert set(bmh.__all__) == set(bmh._LAZY) | {"BmhError", "InputError", "ModelDefinitionError",
                                                  "SimulationError", "__version__"}
+
+
+def test_run_case_writes_a_readable_run_folder(tmp_path):
+    import json
+
+    import xarray as xr
+
+    out = tmp_path / "run"
+    res = bmh.run_case(out, plots=False, animation=False, criteria=False)
+    with xr.open_dataset(out / "responses.nc", engine="h5netcdf") as ds:
+        assert float(ds["t1_x_m"].min()) == res.summary["peaks"]["t1_x_m"]["min"]
+        assert ds["t1_x_m"].attrs["units"] == "m"
+    written = json.loads((out / "summary.json").read_text(encoding="utf-8"))  # numbers rounded for the file
+    assert written["pulse"]["delta_v_kmh"] == pytest.approx(res.summary["pulse"]["delta_v_kmh"], rel=1e-6)

@@ -112,7 +112,7 @@ def test_schema_describes_exactly_the_numbers_of_a_real_summary(shipped_summary)
     rest = {k: v for k, v in s.items() if k not in ("criteria", "run")}
     numbers = {**_numeric_leaves(rest), **{k: v["value"] for k, v in crit.items()}}
     undocumented = sorted(set(numbers) - set(concrete))
-    absent = sorted(set(concrete) - set(numbers))
+    absent = sorted(set(concrete) - set(numbers) - {k for k, p in concrete.items() if p.optional})
     assert not undocumented, f"numbers of summary.json missing in bmh.summary_schema: {undocumented}"
     assert not absent, f"bmh.summary_schema paths not in summary.json: {absent}"
     # units: the peaks and the criteria carry theirs in the summary -- the schema agrees
@@ -133,7 +133,8 @@ def test_schema_paths_are_what_score_reads(shipped_summary):
     # every schema path of the real summary is found by the scorer (no path it cannot read)
     ts = load_targets("representative_volunteer")
     for p in summary_schema.summary_paths():
-        if summary_schema.JOINT in p.path or p.path == "criteria.T_HRC" or p.path.startswith("events.pelvis"):
+        if (summary_schema.JOINT in p.path or p.optional or p.path == "criteria.T_HRC"
+                or p.path.startswith("events.pelvis")):
             continue  # families; values that are legitimately null
         t = ts.targets[0].__class__(p.path, p.path, "value", 0.0, 1.0, None, None, p.unit, "estimate: x")
         one = ts.__class__("x", "", "m", "e", (t,))
@@ -144,3 +145,14 @@ def test_schema_paths_are_what_score_reads(shipped_summary):
 def test_docs_summary_schema_is_in_step_with_the_code():
     doc = (ROOT / "docs" / "summary_schema.md").read_text()
     assert doc == summary_schema.markdown(), "regenerate: python -m bmh.summary_schema > docs/summary_schema.md"
+
+
+def test_optional_paths_appear_when_the_pulse_record_is_longer_than_the_run():
+    s = simulate("bmh50m", "jari", duration_s=0.05, criteria=False, force=True).summary  # pulse cut by the run
+    optional = [p for p in summary_schema.summary_paths() if p.optional]
+    assert optional
+    for p in optional:
+        node = s
+        for k in p.path.split("."):
+            node = node[k]
+        assert isinstance(node, float), p.path

@@ -29,6 +29,8 @@ class SummaryPath:
     path: str
     unit: str
     description: str
+    #: present only in some runs (e.g. ``pulse.record.*``: a pulse file longer than the run)
+    optional: bool = False
 
 
 JOINT = "<joint>"
@@ -48,7 +50,13 @@ def summary_paths() -> tuple[SummaryPath, ...]:
         SummaryPath("pulse.peak_accel_g", "g", "peak sled acceleration"),
         SummaryPath("pulse.mean_accel_g", "g", "mean sled acceleration = delta-V / duration"),
         SummaryPath("pulse.duration_s", "s", "pulse duration (acceleration >= 0.1 % of its peak)"),
+        SummaryPath("pulse.window_end_s", "s", "end of the simulated window the pulse metrics are taken over"),
     ]
+    rows += [SummaryPath(f"pulse.record.{k}", unit, f"{what}, over the whole pulse record (only when the "
+                                                    "record is longer than the run)", optional=True)
+             for k, unit, what in (("delta_v_kmh", "km/h", "sled delta-V"), ("peak_accel_g", "g", "peak sled acceleration"),
+                                   ("mean_accel_g", "g", "mean sled acceleration"), ("duration_s", "s", "pulse duration"),
+                                   ("end_s", "s", "end of the pulse record"))]
     for ch, (unit, long) in CHANNELS.items():
         rows += [
             SummaryPath(f"peaks.{ch}.max", unit, f"largest value of {long}"),

@@ -189,7 +189,7 @@ def version() -> str:
 
 
 def write_design_csv(sens: Mapping[str, Any], path: Path) -> None:
-    with open(path, "w", newline="") as fh:
+    with open(path, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(["run", *(f"u:{p}" for p in sens["parameters"]), *sens["outputs"], "failure"])
         for i, (u, y, f) in enumerate(zip(sens["samples_u"], sens["values"], sens["failures"])):
