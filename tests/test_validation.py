@@ -220,6 +220,9 @@ def test_bad_input_leaves_the_folder_alone(tmp_path):
         validate(out, end_stop_margin_deg=-1.0, sensitivity=False)
     with pytest.raises(InputError, match="not a joint"):
         validate(out, end_stop_joints=["t99"], sensitivity=False)
+    with pytest.raises(InputError, match=r"sensitivity_outputs: 'torso_max_rotation_deg\.TS6' is not a number of "
+                                         r"summary\.json; nearest valid path: 'torso_max_rotation_deg\.TS[1-5]'"):
+        validate(out, sensitivity_outputs=["peaks.t1_x_m.min", "torso_max_rotation_deg.TS6"])
     with pytest.raises(InputError, match="no \\[calibration\\] parameters"):
         validate(out, targets=["representative_volunteer"])
     assert [p.name for p in out.iterdir()] == ["keep.txt"]

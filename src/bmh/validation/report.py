@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bmh import summary_schema
 from bmh.calibration.targets import TargetSet, load_targets, score
 from bmh.errors import InputError, SimulationError
 from bmh.fsutil import json_safe, output_directory
@@ -204,7 +205,11 @@ def validate(
                                  "put one that has first, or switch the sensitivity off (--no-sensitivity)")
             sens_defs = parameter_defs(sets[0], model, environment)
         if sensitivity_outputs is not None:
-            sens_outputs = list(sensitivity_outputs)
+            sens_outputs = [str(q) for q in sensitivity_outputs]
+            for q in sens_outputs:  # a typo would screen an output no run produces
+                if summary_schema.find(q) is None:
+                    raise InputError(f"sensitivity_outputs: {q!r} is not a number of summary.json; nearest valid "
+                                     f"path: {summary_schema.nearest(q)[0]!r} (docs/summary_schema.md)")
         else:
             sens_outputs = list(dict.fromkeys(t.quantity for t in sets[0].targets
                                               if not t.quantity.startswith("pulse.") and not t.scenario))
