@@ -132,14 +132,19 @@ def test_schema_describes_exactly_the_numbers_of_a_real_summary(shipped_summary)
 def test_schema_paths_are_what_score_reads(shipped_summary):
     # every schema path of the real summary is found by the scorer (no path it cannot read)
     ts = load_targets("representative_volunteer")
+    checked = 0
     for p in summary_schema.summary_paths():
-        if (summary_schema.JOINT in p.path or p.optional or p.path == "criteria.T_HRC"
-                or p.path.startswith("events.pelvis")):
-            continue  # families; values that are legitimately null
+        node = shipped_summary
+        for k in p.path.split("."):
+            node = (node or {}).get(k) if summary_schema.JOINT not in p.path and not p.optional else None
+        if node is None or (isinstance(node, dict) and node.get("value") is None):
+            continue  # families, optional paths, values that are null in this run (no head restraint)
         t = ts.targets[0].__class__(p.path, p.path, "value", 0.0, 1.0, None, None, p.unit, "estimate: x")
         one = ts.__class__("x", "", "m", "e", (t,))
         _, rows = score(shipped_summary, one)
         assert rows[0]["model"] is not None and np.isfinite(rows[0]["model"]), p.path
+        checked += 1
+    assert checked > 100
 
 
 def test_docs_summary_schema_is_in_step_with_the_code():
