@@ -67,7 +67,7 @@ def test_every_scaled_parameter_says_how(member):
                 "friction", "friction_velocity")
     for path, p in new.items():
         key = path.rsplit(".", 1)[1]
-        if key in unscaled or path.startswith("contact_laws") and key == "damping":
+        if key in unscaled or (path.startswith("contact_laws") and key == "damping"):
             assert p.value == ref[path].value and p.source == ref[path].source, path
         else:
             assert p.source.startswith("DERIVED: scaled from bmh50m by "), path
