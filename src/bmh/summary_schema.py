@@ -65,7 +65,14 @@ def summary_paths() -> tuple[SummaryPath, ...]:
             SummaryPath(f"peaks.{ch}.t_min_s", "s", f"time of the smallest value of {ch}"),
         ]
     rows += [
-        SummaryPath("events.max_head_retraction_s", "s", "time of maximum head retraction (lowest oc_rel_t1_x_m)"),
+        SummaryPath("events.max_head_retraction_s", "s",
+                    "time of maximum head retraction (most prominent S-shape: lowest oc_rel_t1_x_m while "
+                    "the head is not yet extended relative to T1)"),
+        SummaryPath("head_retraction.time_s", "s", "time of maximum head retraction (= events.max_head_retraction_s)"),
+        SummaryPath("head_retraction.value_m", "m", "oc_rel_t1_x_m at that time (- = OC rearward of T1)"),
+        SummaryPath("head_retraction.window_end_s", "s",
+                    "end of the S-shape window: first time the head is extended relative to T1 beyond the threshold"),
+        SummaryPath("head_retraction.threshold_deg", "deg", "head-T1 extension that ends the S-shape window"),
         SummaryPath("events.pelvis_seatback_separation_s", "s",
                     "time the pelvis loses seat-back contact (absent: null, never)"),
         SummaryPath("events.head_restraint_contact_start_s", "s",
