@@ -1,4 +1,4 @@
-"""Tests of bmh.plots: response figures, stick-figure animation and motion strip.
+"""Tests of bmh.plots / bmh.viz: response figures, stick-figure animation and motion strip.
 
 The dataset is synthetic (see :func:`make_synthetic_responses`) and follows the responses
 schema of ``docs/conventions.md``; no dynamics are run.
@@ -67,8 +67,10 @@ _EDGES = [
     ["elbow", "wrist"],
     ["wrist", "hand"],
 ]
+# each line runs along its plane's tangent (normal turned +90 deg, bmh.viz.geometry), so the
+# seat material lies on its right-hand side (x right, z down): under the pan, behind the back
 _SEAT = [
-    {"name": "seatpan", "x_m": [-0.15, 0.40], "z_m": [0.07, 0.02]},
+    {"name": "seatpan", "x_m": [0.40, -0.15], "z_m": [0.02, 0.07]},
     {"name": "seatback", "x_m": [-0.15, -0.36], "z_m": [0.07, -0.66]},
 ]
 
@@ -107,7 +109,7 @@ def make_synthetic_responses(
     -------
     xarray.Dataset
     """
-    n = int(round(duration_s * rate_hz)) + 1
+    n = round(duration_s * rate_hz) + 1
     t = np.arange(n) / rate_hz
     s = np.clip(t / 0.2, 0.0, 1.0)
     bump = np.sin(np.pi * np.clip(t / 0.3, 0.0, 1.0)) ** 2  # 0 -> 1 -> 0
@@ -397,9 +399,19 @@ def test_motion_strip(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
     out = write_motion_strip(ds, tmp_path / "strip.png")
     im = _assert_png(out)
     w, h = im.size
-    assert w > 2 * h, "seven panels side by side"
+    # seven instants in a 4-column grid (2 rows) at a size where 8-pt tick labels are
+    # readable when the image is shown whole: not wider than 2000 px
+    assert w <= 2000 and 1.2 < w / h < 3.0, im.size
+    assert _red_blobs(np.asarray(im, dtype=int)) == 7 + 1  # and the legend's head-CG entry
     one = _assert_png(write_motion_strip(ds, tmp_path / "one.png", times_s=(0.1,)), min_size=(100, 100))
     assert one.size[0] < w
+    row = _assert_png(write_motion_strip(ds, tmp_path / "row.png", ncols=7))
+    assert row.size[0] > 2 * row.size[1], "seven panels side by side"
+
+
+def test_motion_strip_bad_ncols(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
+    with pytest.raises(InputError, match="ncols"):
+        write_motion_strip(ds, tmp_path / "s.png", ncols=0)
 
 
 def test_motion_strip_time_outside_run(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
@@ -421,26 +433,34 @@ def test_netcdf_roundtrip_plots(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
         assert im.n_frames == 4
 
 
-def _red_rows(rgb: np.ndarray) -> np.ndarray:
-    red = (rgb[..., 0] > 150) & (rgb[..., 1] < 110) & (rgb[..., 2] < 110)
-    return np.flatnonzero(red.any(axis=1))
+def _red_mask(rgb: np.ndarray) -> np.ndarray:
+    return (rgb[..., 0] > 150) & (rgb[..., 1] < 110) & (rgb[..., 2] < 110)
+
+
+def _red_blobs(rgb: np.ndarray) -> int:
+    """Number of separate head-CG dots (red blobs of more than a few pixels)."""
+    from scipy import ndimage
+
+    lab, n = ndimage.label(_red_mask(rgb))
+    sizes = ndimage.sum_labels(np.ones(lab.shape), lab, index=np.arange(1, n + 1))
+    return int(np.sum(sizes > 8))
 
 
 def test_motion_strip_upright(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
-    """Head CG dots (red) of every instant are in the upper part of the strip."""
-    im = _assert_png(write_motion_strip(ds, tmp_path / "strip.png"))
+    """Head CG dots (red) of every instant are in the upper part of a one-row strip."""
+    im = _assert_png(write_motion_strip(ds, tmp_path / "strip.png", ncols=7))
     rgb = np.asarray(im, dtype=int)
-    rows = _red_rows(rgb)
+    rows = np.flatnonzero(_red_mask(rgb).any(axis=1))
     assert rows.size
     assert rows.max() < rgb.shape[0] / 2
-    # seven separate head dots along x
-    cols = np.flatnonzero(((rgb[..., 0] > 150) & (rgb[..., 1] < 110) & (rgb[..., 2] < 110)).any(axis=0))
+    # seven separate head dots along x, and the legend's head-CG entry right of them
+    cols = np.flatnonzero(_red_mask(rgb).any(axis=0))
     groups = 1 + int(np.sum(np.diff(cols) > 5))
-    assert groups == 7
+    assert groups == 7 + 1
 
 
 def test_decimate_keeps_peaks() -> None:
-    from bmh.plots import _decimate
+    from bmh.viz.figures import _decimate
 
     t = np.linspace(0.0, 0.3, 3001)
     y = np.sin(2 * np.pi * t / 0.3)
@@ -457,7 +477,7 @@ def test_decimate_keeps_peaks() -> None:
 
 
 def test_time_label_resolution() -> None:
-    from bmh.plots import _time_label
+    from bmh.viz.scene import _time_label
 
     assert _time_label(0.12, 0.01) == "t = 120 ms"
     assert _time_label(0.1205, 0.0005) == "t = 120.5 ms"
@@ -468,9 +488,7 @@ def test_motion_strip_default_times_short_run(tmp_path: pathlib.Path) -> None:
     """The default instants are clipped to a run shorter than 300 ms (no error)."""
     short = make_synthetic_responses(duration_s=0.12)
     im = _assert_png(write_motion_strip(short, tmp_path / "strip.png"))
-    rgb = np.asarray(im, dtype=int)
-    cols = np.flatnonzero(((rgb[..., 0] > 150) & (rgb[..., 1] < 110) & (rgb[..., 2] < 110)).any(axis=0))
-    assert 1 + int(np.sum(np.diff(cols) > 5)) == 4  # 0, 50, 100 ms and the end, 120 ms
+    assert _red_blobs(np.asarray(im, dtype=int)) == 4 + 1  # 0, 50, 100 ms, the end (120 ms), legend
     # explicit times outside the run are an error
     with pytest.raises(InputError, match="0.3 s"):
         write_motion_strip(short, tmp_path / "s.png", times_s=(0.0, 0.3))

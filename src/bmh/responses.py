@@ -5,9 +5,6 @@ Pure functions of the recorded samples. Axes, signs and frames: docs/conventions
 
 from __future__ import annotations
 
-import json
-import math
-
 import numpy as np
 import xarray as xr
 
@@ -15,6 +12,7 @@ from bmh.core import dynamics as dyn
 from bmh.core.assemble import RawResult
 from bmh.env.pulse import pulse_metrics
 from bmh.units import G0
+from bmh.viz import geometry
 
 CHANNELS: dict[str, tuple[str, str]] = {
     "sled_accel_x_m_s2": ("m/s^2", "sled acceleration, +x forward"),
@@ -52,75 +50,6 @@ CHANNELS: dict[str, tuple[str, str]] = {
 CONTACT_THRESHOLD_N = 1.0
 
 
-def _nodes(raw: RawResult) -> tuple[list[str], list[int], np.ndarray, list[list[str]]]:
-    cm = raw.cm
-    names, bodies, local = [], [], []
-    for i, j in enumerate(cm.model.joints, start=1):  # hinge centres = body origins
-        names.append(j.name)
-        bodies.append(i)
-        local.append((0.0, 0.0))
-    for p in cm.model.points:
-        names.append(p.name)
-        b = cm.body_names.index(p.body)
-        bodies.append(b)
-        local.append(tuple(np.asarray(p.at) - cm.origin_ref[b]))
-    # draw the tree: every hinge to its parent's hinge, plus landmark points to their hinge
-    edges = []
-    hinge_of = {cm.body_names[i]: j.name for i, j in enumerate(cm.model.joints, start=1)}
-    for j in cm.model.joints:
-        if j.parent in hinge_of:
-            edges.append([hinge_of[j.parent], j.name])
-    for p in cm.model.points:
-        if p.body in hinge_of and p.name not in ("oc",):
-            edges.append([hinge_of[p.body], p.name])
-    # the root body has no hinge of its own: draw it as a ring through its child hinges
-    # and its landmark points
-    root = cm.body_names[0]
-    ring = [j.name for j in cm.model.joints if j.parent == root]
-    ring += [p.name for p in cm.model.points if p.body == root]
-    edges += [[a, b] for a, b in zip(ring, ring[1:] + ring[:1]) if a != b]
-    return names, bodies, np.array(local), edges
-
-
-def _seat_lines(raw: RawResult) -> list[dict]:
-    """Seat planes as drawable segments: each plane's ``extent`` (default +-0.35 m along
-    its tangent from its point), minus the part lying inside another seat plane."""
-    env = raw.cm.env
-    lines = []
-    for pl in env.planes:
-        px, ph = pl.point
-        nx, nh = math.cos(pl.normal_angle), math.sin(pl.normal_angle)
-        tx, th = -nh, nx
-        lo, hi = pl.extent if pl.extent is not None else (-0.35, 0.35)
-        for other in env.planes:
-            if other is pl:
-                continue
-            ox, oh = other.point
-            mx, mh = math.cos(other.normal_angle), math.sin(other.normal_angle)
-            # signed distance from the other plane along our segment: d(s) = d0 + s*dd
-            d0 = (px - ox) * mx + (ph - oh) * mh
-            dd = tx * mx + th * mh
-            if abs(dd) < 1e-9:
-                continue
-            s_cross = -d0 / dd
-            # only where the crossing lies on the drawn part of the other plane (a corner)
-            cx, ch = px + s_cross * tx, ph + s_cross * th
-            o_lo, o_hi = other.extent if other.extent is not None else (-0.35, 0.35)
-            s_other = (cx - ox) * (-mh) + (ch - oh) * mx
-            if not o_lo <= s_other <= o_hi:
-                continue
-            if dd > 0:  # inside the other seat part for s < s_cross
-                lo = max(lo, s_cross)
-            else:
-                hi = min(hi, s_cross)
-        if hi <= lo:
-            continue
-        x0, x1 = px + lo * tx, px + hi * tx
-        h0, h1 = ph + lo * th, ph + hi * th
-        lines.append({"name": pl.name, "x_m": [x0, x1], "z_m": [-h0, -h1]})
-    return lines
-
-
 def _rotate_into(ax: np.ndarray, ah: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World (x, h) components -> frame rotated by phi: returns (x, z-down) components."""
     c, s = np.cos(phi), np.sin(phi)
@@ -132,7 +61,7 @@ def _rotate_into(ax: np.ndarray, ah: np.ndarray, phi: np.ndarray) -> tuple[np.nd
 def compute_responses(raw: RawResult) -> xr.Dataset:
     """Channels of docs/conventions.md from the recorded samples."""
     cm = raw.cm
-    names, bodies, local, edges = _nodes(raw)
+    names, bodies, local, edges = geometry.stick_nodes(raw)
     react_names = ["head", "c7"]
     react_body = np.array([cm.body_names.index(b) for b in react_names], dtype=np.int64)
     ns = raw.t.size
@@ -209,8 +138,7 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
             "model_name": cm.model.name,
             "environment_name": env.name,
             "dt_s": float(raw.t[1] - raw.t[0]) if ns > 1 else 0.0,
-            "stick_edges": json.dumps(edges),
-            "seat_lines": json.dumps(_seat_lines(raw)),
+            **geometry.drawing_attrs(raw, edges),
             "conventions": "SAE J211: x forward, z down, + rotation about y = rearward/extension; docs/conventions.md",
         },
     )

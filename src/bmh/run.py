@@ -126,12 +126,14 @@ def run_case(
     *,
     plots: bool = True,
     animation: bool = True,
+    viewer: bool | None = None,
     **kwargs: Any,
 ) -> Result:
     """Simulate and write ``out_dir`` (replaced as a whole; see module docstring).
 
     Files: ``responses.csv`` (+ ``responses_units.csv``), ``responses.nc``, ``summary.json``,
-    ``parameters.csv``, ``plots/*.png``, ``animation.gif``, ``motion.png``.
+    ``parameters.csv``, ``plots/*.png``, ``animation.gif``, ``motion.png``, ``viewer.html``
+    (``viewer``: default as ``animation``).
     """
     result = simulate(model, environment, **kwargs)
     with atomic_directory(out_dir) as tmp:
@@ -147,6 +149,10 @@ def run_case(
             if animation:
                 plotmod.write_animation(result.responses, tmp / "animation.gif")
                 plotmod.write_motion_strip(result.responses, tmp / "motion.png")
+        if animation if viewer is None else viewer:  # the viewer follows `animation` by default
+            from bmh.viz.viewer import write_viewer
+
+            write_viewer(result.responses, tmp / "viewer.html")
         result.timings_s["write"] = time.perf_counter() - t0
         (tmp / "summary.json").write_text(json.dumps(result.summary, indent=2, default=json_default) + "\n")
     return result

@@ -1,0 +1,405 @@
+"""Response figures of a run (the layout of Himmetoglu et al. 2009, section 4).
+
+========================  =====================================================
+file                      content
+========================  =====================================================
+``fig11_t1.png``          T1 x/z displacement, rotation, x/z acceleration and the
+                          T1 x-z trajectory (Fig. 11)
+``fig12_head.png``        head rotation (sled, T1), OC relative to T1 x/z, head
+                          x/z acceleration (Fig. 12)
+``fig13_ic_spine.png``    IC x/z displacement and spine elongation (Fig. 13)
+``fig15_torso.png``       rotations of the torso segments TS1..TS5 (Fig. 15(a))
+``pulse.png``             sled acceleration [g] and seat contact forces
+========================  =====================================================
+
+Display units: time in ms, displacements in mm, angles in deg, accelerations in m/s^2
+(the sled pulse in g). Signs are those of the dataset (SAE J211: x forward, z down,
+positive rotation = rearward rotation = extension).
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from bmh.errors import InputError
+from bmh.units import G0
+from bmh.viz._common import (
+    _MAX_LINE_POINTS,
+    _MM,
+    _MS,
+    _NBINS,
+    _PLOT_DPI,
+    _TIME,
+    SIGN_NOTE,
+    _new_figure,
+    _require_channels,
+    _save_png,
+    _time_s,
+    _title,
+)
+
+if TYPE_CHECKING:  # pragma: no cover
+    import xarray as xr
+    from matplotlib.axes import Axes
+
+__all__ = ["required_plot_channels", "write_plots"]
+
+# --------------------------------------------------------------------------- layout
+
+
+@dataclass(frozen=True)
+class _Panel:
+    """One axes of a figure.
+
+    Parameters
+    ----------
+    channels
+        Channels drawn as curves against time (or, for a trajectory, ``(x, z)``).
+    ylabel
+        Y-axis label including its unit.
+    scale
+        Factor from the channel's SI unit (deg for angles) to the displayed unit.
+    labels
+        Legend label of each channel (when there is more than one).
+    trajectory
+        Draw ``channels[1]`` against ``channels[0]`` (z down, inverted axis).
+    xlabel
+        X-axis label of a trajectory panel.
+    """
+
+    channels: tuple[str, ...]
+    ylabel: str
+    scale: float = 1.0
+    labels: tuple[str, ...] = ()
+    trajectory: bool = False
+    xlabel: str = ""
+
+
+@dataclass(frozen=True)
+class _FigureSpec:
+    filename: str
+    title: str
+    nrows: int
+    ncols: int
+    size_in: tuple[float, float]
+    panels: tuple[_Panel, ...]
+
+
+_ACC = "[m/s²]"
+
+_FIGURES: tuple[_FigureSpec, ...] = (
+    _FigureSpec(
+        "fig11_t1.png",
+        "T1 responses (Fig. 11)",
+        2,
+        3,
+        (12.0, 7.0),
+        (
+            _Panel(("t1_x_m",), "T1 x displacement [mm]", _MM),
+            _Panel(("t1_z_m",), "T1 z displacement [mm]", _MM),
+            _Panel(("t1_rot_deg",), "T1 rotation [deg]"),
+            _Panel(("t1_accel_x_m_s2",), f"T1 x acceleration {_ACC}"),
+            _Panel(("t1_accel_z_m_s2",), f"T1 z acceleration {_ACC}"),
+            _Panel(
+                ("t1_x_m", "t1_z_m"),
+                "T1 z displacement [mm] (down)",
+                _MM,
+                trajectory=True,
+                xlabel="T1 x displacement [mm] (forward)",
+            ),
+        ),
+    ),
+    _FigureSpec(
+        "fig12_head.png",
+        "Head responses (Fig. 12)",
+        2,
+        3,
+        (12.0, 7.0),
+        (
+            _Panel(("head_rot_deg",), "head rotation (sled) [deg]"),
+            _Panel(("head_rel_t1_rot_deg",), "head rotation relative to T1 [deg]"),
+            _Panel(("oc_rel_t1_x_m",), "OC x relative to T1 [mm]", _MM),
+            _Panel(("oc_rel_t1_z_m",), "OC z relative to T1 [mm]", _MM),
+            _Panel(("head_accel_x_m_s2",), f"head CG x acceleration {_ACC}"),
+            _Panel(("head_accel_z_m_s2",), f"head CG z acceleration {_ACC}"),
+        ),
+    ),
+    _FigureSpec(
+        "fig13_ic_spine.png",
+        "IC displacements and spine elongation (Fig. 13)",
+        1,
+        3,
+        (12.0, 4.0),
+        (
+            _Panel(("ic_x_m",), "IC x displacement [mm]", _MM),
+            _Panel(("ic_z_m",), "IC z displacement [mm]", _MM),
+            _Panel(("spine_elongation_m",), "spine elongation (IC-T1) [mm]", _MM),
+        ),
+    ),
+    _FigureSpec(
+        "fig15_torso.png",
+        "Torso-segment rotations (Fig. 15(a))",
+        1,
+        1,
+        (7.0, 5.0),
+        (
+            _Panel(
+                tuple(f"ts{i}_rot_deg" for i in range(1, 6)),
+                "torso-segment rotation [deg]",
+                labels=tuple(f"TS{i}" for i in range(1, 6)),
+            ),
+        ),
+    ),
+    _FigureSpec(
+        "pulse.png",
+        "Sled pulse and seat contact forces",
+        1,
+        2,
+        (11.0, 4.5),
+        (
+            _Panel(("sled_accel_x_m_s2",), "sled x acceleration [g]", 1.0 / G0),
+            _Panel(
+                ("seatback_force_n", "seatpan_force_n", "pelvis_seatback_force_n"),
+                "normal contact force [N]",
+                labels=("seat back (total)", "seat pan", "seat back on pelvis (TS5)"),
+            ),
+        ),
+    ),
+)
+
+_OVERLAY_STYLES = ("--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 3)))
+
+
+def required_plot_channels() -> list[str]:
+    """Channels that :func:`write_plots` needs, in figure order.
+
+    Returns
+    -------
+    list of str
+        Channel names (each once).
+    """
+    out: list[str] = []
+    for spec in _FIGURES:
+        for panel in spec.panels:
+            out.extend(c for c in panel.channels if c not in out)
+    return out
+
+
+
+def _decimate(x: np.ndarray, *ys: np.ndarray, max_points: int = _MAX_LINE_POINTS) -> list[np.ndarray]:
+    """Thin curves for plotting while keeping their peaks.
+
+    The samples are split in buckets; each bucket keeps the samples holding the minimum
+    and the maximum of the first of ``ys`` (in time order), so that no peak is lost at
+    screen resolution. Nothing is done when there are at most ``max_points`` samples.
+
+    Parameters
+    ----------
+    x
+        Abscissa (time), 1-D.
+    *ys
+        Ordinates of the same length; the first one chooses the kept samples.
+    max_points
+        Upper bound of the returned length.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        ``[x, *ys]`` thinned with the same indices.
+    """
+    n = x.size
+    if n <= max_points or not ys:
+        return [x, *ys]
+    per_bucket = math.ceil(2 * n / max_points)
+    nb = n // per_bucket
+    head = nb * per_bucket
+    ref = np.where(np.isfinite(ys[0]), ys[0], 0.0)
+    block = ref[:head].reshape(nb, per_bucket)
+    base = np.arange(nb) * per_bucket
+    i_min = base + np.argmin(block, axis=1)
+    i_max = base + np.argmax(block, axis=1)
+    idx = np.sort(np.stack([i_min, i_max], axis=1), axis=1).ravel()
+    idx = np.concatenate([[0], idx, np.arange(head, n), [n - 1]])
+    idx = np.unique(idx)
+    return [x[idx], *(y[idx] for y in ys)]
+
+
+def _channel(ds: xr.Dataset, name: str) -> np.ndarray:
+    return np.asarray(ds[name].values, dtype=float)
+
+
+def _overlay_has(ds: xr.Dataset, names: Sequence[str]) -> bool:
+    return _TIME in ds.variables and all(n in ds.variables and ds[n].dims == (_TIME,) for n in names)
+
+
+def _draw_panel(
+    ax: Axes,
+    panel: _Panel,
+    runs: Sequence[tuple[str, xr.Dataset]],
+) -> None:
+    """Draw one panel for the main run (first of ``runs``) and the overlays."""
+    nlines = 0
+    for k, (label, run) in enumerate(runs):
+        if k > 0 and not _overlay_has(run, panel.channels):
+            continue
+        style = "-" if k == 0 else _OVERLAY_STYLES[(k - 1) % len(_OVERLAY_STYLES)]
+        t_ms = np.asarray(run[_TIME].values, dtype=float) * _MS
+        if panel.trajectory:
+            x = _channel(run, panel.channels[0]) * panel.scale
+            z = _channel(run, panel.channels[1]) * panel.scale
+            stride = max(1, math.ceil(x.size / _MAX_LINE_POINTS))
+            x, z = np.append(x[::stride], x[-1]), np.append(z[::stride], z[-1])
+            color = "C0" if k == 0 else f"C{k % 10}"
+            ax.plot(x, z, linestyle=style, color=color, linewidth=1.3, label=label)
+            if k == 0 and x.size:
+                ax.plot(x[:1], z[:1], "o", color=color, markersize=4)
+            nlines += 1
+            continue
+        multi = len(panel.channels) > 1
+        for j, ch in enumerate(panel.channels):
+            y = _channel(run, ch) * panel.scale
+            tt, yy = _decimate(t_ms, y)
+            if multi:  # colour = channel, line style = run
+                color = f"C{j % 10}"
+                lab = (panel.labels[j] if panel.labels else ch) if k == 0 else None
+            else:  # colour and line style = run
+                color = "C0" if k == 0 else f"C{k % 10}"
+                lab = label
+            ax.plot(tt, yy, linestyle=style, color=color, linewidth=1.3, label=lab)
+            nlines += 1
+        if multi and len(runs) > 1:
+            # one legend entry per run, in grey with the run's line style
+            ax.plot([], [], linestyle=style, color="0.35", linewidth=1.3, label=label)
+    if panel.trajectory:
+        ax.yaxis.set_inverted(True)  # z is down: draw it downwards
+        ax.set_xlabel(panel.xlabel)
+    else:
+        ax.set_xlabel("time [ms]")
+        ax.axhline(0.0, color="0.6", linewidth=0.6, zorder=0)
+    ax.set_ylabel(panel.ylabel)
+    if nlines > 1:
+        ax.legend(fontsize=7, loc="best", frameon=False)
+
+
+def _grid_rects(
+    nrows: int, ncols: int, size_in: tuple[float, float]
+) -> list[tuple[float, float, float, float]]:
+    """Axes rectangles (figure fraction) of a row-major grid with fixed margins in inches.
+
+    Fixed margins are much faster than tight or constrained layout.
+    """
+    w_in, h_in = size_in
+    left, right = 0.8 / w_in, 1.0 - 0.2 / w_in
+    bottom, top = 0.75 / h_in, 1.0 - 0.45 / h_in
+    wgap, hgap = 0.85 / w_in, 0.75 / h_in
+    cw = (right - left - (ncols - 1) * wgap) / ncols
+    rh = (top - bottom - (nrows - 1) * hgap) / nrows
+    return [
+        (left + c * (cw + wgap), top - (r + 1) * rh - r * hgap, cw, rh)
+        for r in range(nrows)
+        for c in range(ncols)
+    ]
+
+
+def _clear_axes(ax: Axes) -> None:
+    """Remove the curves, legend and axis inversion of a reused axes (keep its ticks)."""
+    for artist in [*ax.lines, *ax.collections, *ax.texts, *ax.patches]:
+        artist.remove()
+    legend = ax.get_legend()
+    if legend is not None:
+        legend.remove()
+    ax.yaxis.set_inverted(False)
+    ax.set_autoscale_on(True)
+
+
+def _normalise_overlays(
+    ds: xr.Dataset, overlays: Mapping[str, xr.Dataset] | None
+) -> list[tuple[str, xr.Dataset]]:
+    main_label = str(ds.attrs.get("model_name", "model"))
+    runs: list[tuple[str, xr.Dataset]] = [(main_label, ds)]
+    if overlays:
+        for label, other in overlays.items():
+            if _TIME not in getattr(other, "variables", {}):
+                raise InputError(f"overlay '{label}' has no '{_TIME}' coordinate")
+            runs.append((str(label), other))
+    return runs
+
+
+# --------------------------------------------------------------------------- response plots
+
+
+def write_plots(
+    ds: xr.Dataset,
+    outdir: str | pathlib.Path,
+    *,
+    overlays: Mapping[str, xr.Dataset] | None = None,
+) -> list[pathlib.Path]:
+    """Write the response figures of a run as PNG files.
+
+    Parameters
+    ----------
+    ds
+        Responses dataset (schema in ``docs/conventions.md``). The channels listed by
+        :func:`required_plot_channels` must be present; the attributes ``model_name``
+        and ``environment_name`` name the figures.
+    outdir
+        Directory to write into (created if missing). The files are ``fig11_t1.png``,
+        ``fig12_head.png``, ``fig13_ic_spine.png``, ``fig15_torso.png`` and ``pulse.png``;
+        existing files are overwritten.
+    overlays
+        Optional mapping ``label -> dataset`` of other runs or reference curves drawn on
+        the same axes with dashed/dotted lines. An overlay needs ``time_s`` and may hold
+        any subset of the channels; panels whose channels it lacks are left without it.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The written files, in the order above.
+
+    Raises
+    ------
+    bmh.errors.InputError
+        If ``ds`` lacks ``time_s`` or a needed channel (the message names every missing
+        channel); nothing is written in that case.
+    """
+    from matplotlib.ticker import MaxNLocator
+
+    _time_s(ds, "the response plots")
+    _require_channels(ds, required_plot_channels(), "the response plots")
+    runs = _normalise_overlays(ds, overlays)
+    out = pathlib.Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+
+    # One figure and one pool of axes serve all five files: creating axes and their tick
+    # artists is the dominant cost of a matplotlib figure, so they are reused (moved,
+    # cleared and redrawn) instead of being created again for every file.
+    fig = _new_figure(_FIGURES[0].size_in, _PLOT_DPI)
+    pool = [fig.add_axes((0.1, 0.1, 0.2, 0.2)) for _ in range(max(len(s.panels) for s in _FIGURES))]
+    for ax in pool:
+        ax.grid(True, linewidth=0.4, color="0.85")
+        # a few ticks are enough to read the curves, and tick labels are the costliest
+        # artists to draw
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=_NBINS, steps=[1, 2, 2.5, 5, 10]))
+        ax.yaxis.set_major_locator(MaxNLocator(nbins=_NBINS, steps=[1, 2, 2.5, 5, 10]))
+    fig.text(0.005, 0.005, f"Sign convention {SIGN_NOTE}", fontsize=7, color="0.3")
+    written: list[pathlib.Path] = []
+    for spec in _FIGURES:
+        fig.set_size_inches(spec.size_in)
+        rects = _grid_rects(spec.nrows, spec.ncols, spec.size_in)
+        for k, ax in enumerate(pool):
+            _clear_axes(ax)
+            ax.set_visible(k < len(spec.panels))
+            if k < len(spec.panels):
+                ax.set_position(rects[k])
+                _draw_panel(ax, spec.panels[k], runs)
+                ax.relim()
+                ax.autoscale_view()
+        fig.suptitle(_title(ds, spec.title), fontsize=11)
+        written.append(_save_png(fig, out / spec.filename))
+    return written

@@ -1,0 +1,313 @@
+"""Tests of bmh.viz: drawing geometry, moving seat parts, and viewer.html in headless Chromium.
+
+The seat-part attributes (``seat_parts``, ``seat_back_pivot_m``, channels
+``seatback_rot_deg`` and ``head_restraint_force_n``) follow the interface agreed with the
+environment-bodies work; they are fabricated here on the synthetic dataset of
+``tests/test_plots.py`` so that these tests do not depend on that work.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import pathlib
+import shutil
+import tempfile
+
+import numpy as np
+import pytest
+import xarray as xr
+from PIL import Image
+from test_plots import make_synthetic_responses
+
+from bmh.errors import InputError
+from bmh.viz import write_animation, write_motion_strip, write_viewer
+from bmh.viz.scene import scene
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMEDRIVER = "/usr/bin/chromedriver"
+
+_PIVOT = (-0.15, 0.07)  # [m] seat-back pivot (x, z) of the synthetic seat
+_BACK_TOP = (-0.36, -0.66)
+
+
+def _with_seat_parts(ds: xr.Dataset, rot_end_deg: float = 20.0) -> xr.Dataset:
+    """The synthetic dataset plus a rotating seat back with a head restraint on it."""
+    out = ds.copy()
+    t = out["time_s"].values
+    rot = rot_end_deg * np.clip(t / 0.15, 0.0, 1.0)
+    out["seatback_rot_deg"] = ("time_s", rot, {"units": "deg", "long_name": "seat back rotation"})
+    hr = 400.0 * np.sin(np.pi * np.clip((t - 0.08) / 0.1, 0.0, 1.0)) ** 2
+    out["head_restraint_force_n"] = ("time_s", hr, {"units": "N", "long_name": "head restraint force"})
+    parts = [
+        {"name": "pan", "role": "seat_pan", "frame": "sled", "kind": "polygon",
+         "x_m": [0.40, -0.15, -0.15, 0.40], "z_m": [0.02, 0.07, 0.12, 0.07]},
+        {"name": "back", "role": "seat_back", "frame": "seat_back", "kind": "polygon",
+         "x_m": [-0.15, _BACK_TOP[0], _BACK_TOP[0] - 0.08, -0.22], "z_m": [0.07, _BACK_TOP[1], _BACK_TOP[1], 0.09]},
+        {"name": "hr", "role": "head_restraint", "frame": "seat_back", "kind": "polygon",
+         "x_m": [-0.12, -0.08, -0.14, -0.18], "z_m": [-0.70, -0.80, -0.82, -0.72]},
+        {"name": "floor", "role": "floor", "frame": "sled", "kind": "line", "x_m": [0.3, 1.0], "z_m": [0.42, 0.42]},
+    ]
+    out.attrs = dict(ds.attrs, seat_parts=json.dumps(parts), seat_back_pivot_m=json.dumps(list(_PIVOT)))
+    return out
+
+
+@pytest.fixture(scope="module")
+def ds() -> xr.Dataset:
+    return make_synthetic_responses()
+
+
+# --------------------------------------------------------------------------- seat parts
+
+
+def test_seat_back_turns_rearward_about_its_pivot(ds: xr.Dataset) -> None:
+    """phi > 0 (SAE rearward) moves the top of the seat back to -x; the pivot stays."""
+    d = _with_seat_parts(ds, rot_end_deg=90.0)
+    sc = scene(d, "test")
+    names = [p.name for p in sc.seats]
+    back0 = sc.seat_points(0)[names.index("back")]
+    end = int(np.argmin(np.abs(sc.t_s - 0.2)))  # rotation 90 deg from 150 ms on
+    back = sc.seat_points(end)[names.index("back")]
+    # hand-computed: (x, z) relative to the pivot = (-0.21, -0.73) m; at 90 deg
+    # x' = x cos + z sin = -0.73 m, z' = -x sin + z cos = +0.21 m
+    top = back[1] - np.array(_PIVOT) * 1e3
+    assert top == pytest.approx([-730.0, 210.0], abs=1e-6)
+    assert back[0] == pytest.approx(back0[0])  # the pivot point itself
+    # the head restraint turns with the seat back, the pan and the floor do not
+    hr0, hr = sc.seat_points(0)[names.index("hr")], sc.seat_points(end)[names.index("hr")]
+    assert np.all(hr[:, 0] < hr0[:, 0])
+    for n in ("pan", "floor"):
+        assert np.array_equal(sc.seat_points(end)[names.index(n)], sc.seat_points(0)[names.index(n)])
+
+
+def test_static_seat_lines_drawn_as_solids_behind_the_surface(ds: xr.Dataset) -> None:
+    """Without seat_parts, each seat line becomes a solid on the side opposite its normal."""
+    sc = scene(ds, "test")
+    pan = next(p for p in sc.seats if p.name == "seatpan").pts
+    back = next(p for p in sc.seats if p.name == "seatback").pts
+    # [p0, p1, p1 + off, p0 + off]: the solid's far side is offset by `off` from the line
+    for part, axis, sign in ((pan, 1, +1), (back, 0, -1)):  # pan: down (+z); back: rearward (-x)
+        assert part.shape == (4, 2)
+        off = part[3] - part[0]
+        assert np.allclose(part[2] - part[1], off)
+        assert sign * off[axis] > 10.0
+
+
+@pytest.mark.parametrize(
+    ("change", "needle"),
+    [
+        (lambda p: p[1].update(frame="recliner"), "frame 'recliner'"),
+        (lambda p: p[0].update(kind="mesh"), "kind 'mesh'"),
+        (lambda p: p[0].update(x_m=[0.0]), "entry 0"),
+    ],
+)
+def test_bad_seat_parts(ds: xr.Dataset, change, needle: str) -> None:
+    d = _with_seat_parts(ds)
+    parts = json.loads(d.attrs["seat_parts"])
+    change(parts)
+    d.attrs = dict(d.attrs, seat_parts=json.dumps(parts))
+    with pytest.raises(InputError, match=needle):
+        scene(d, "test")
+
+
+def test_missing_pivot_is_an_error(ds: xr.Dataset) -> None:
+    d = _with_seat_parts(ds)
+    d.attrs = {k: v for k, v in d.attrs.items() if k != "seat_back_pivot_m"}
+    with pytest.raises(InputError, match="seat_back_pivot_m"):
+        scene(d, "test")
+
+
+def _hr_centroid_x(path: pathlib.Path, frame: int) -> float:
+    """Mean column of the head-restraint grey (#6f6f6f) in one GIF frame."""
+    with Image.open(path) as im:
+        im.seek(frame)
+        rgb = np.asarray(im.convert("RGB"), dtype=int)
+    grey = (np.abs(rgb - 111) <= 6).all(axis=2)
+    cols = np.nonzero(grey)[1]
+    assert cols.size > 20, "head restraint not drawn"
+    return float(cols.mean())
+
+
+def test_animation_draws_the_turning_seat_back(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
+    """The head restraint (on the seat back) moves rearward (left) when the seat back turns."""
+    still = write_animation(_with_seat_parts(ds, rot_end_deg=0.0), tmp_path / "still.gif", frame_interval_s=0.1)
+    turn = write_animation(_with_seat_parts(ds, rot_end_deg=25.0), tmp_path / "turn.gif", frame_interval_s=0.1)
+    assert _hr_centroid_x(still, 3) == pytest.approx(_hr_centroid_x(still, 0), abs=4.0)  # head passes by
+    assert _hr_centroid_x(turn, 3) < _hr_centroid_x(turn, 0) - 15.0
+    write_motion_strip(_with_seat_parts(ds), tmp_path / "strip.png")  # draws too
+
+
+# --------------------------------------------------------------------------- model geometry
+
+
+@pytest.fixture(scope="module")
+def jari_short() -> xr.Dataset:
+    from bmh.run import simulate
+
+    return simulate("bmh50m", "jari", duration_s=0.12, criteria=False).responses
+
+
+def test_outlines_move_rigidly_with_their_body(jari_short: xr.Dataset) -> None:
+    """A node carried like an outline (by the two anchor nodes of its body) lands on the
+    node the core computed, at every instant: the reconstruction is a rigid motion."""
+    from bmh.model import load_case
+    from bmh.viz.geometry import _node_table
+    from bmh.viz.scene import Carried
+
+    model, _ = load_case("bmh50m", "jari")
+    pos, _on = _node_table(model)
+    sc = scene(jari_short, "test")
+    index = {n: i for i, n in enumerate(sc.nodes)}
+    checked = 0
+    for shape in sc.shapes:
+        a, b = sc.nodes[shape.ia], sc.nodes[shape.ib]
+        body = shape.name
+        others = [n for n in _on[body] if n not in (a, b)]
+        for n in others:
+            probe = Carried(n, "probe", "near", shape.ia, shape.ib, shape.ref,
+                            np.array([[pos[n][0], -pos[n][1]]]) * 1e3)
+            for i in (0, sc.t_s.size // 2, sc.t_s.size - 1):
+                got = sc.carried([probe], i)[0][0]
+                assert got == pytest.approx([sc.x_mm[i, index[n]], sc.z_mm[i, index[n]]], abs=1e-6), (body, n)
+                checked += 1
+    assert checked > 20
+
+
+def test_model_shapes_cover_every_body(jari_short: xr.Dataset) -> None:
+    shapes = json.loads(jari_short.attrs["body_shapes"])
+    bodies = {s["body"] for s in shapes}
+    from bmh.model import load_case
+
+    model, _ = load_case("bmh50m", "jari")
+    assert bodies == {b.name for b in model.bodies}
+    kinds = {s["body"]: (s["kind"], s["layer"]) for s in shapes}
+    assert kinds["head"] == ("head", "near")
+    assert kinds["ts3"][0] == "torso" and kinds["c4"][0] == "neck"
+    assert kinds["upper_arm"] == ("limb", "far") and kinds["forearm_hand"][1] == "far"
+    assert kinds["thigh"] == ("limb", "near")
+    # the head contour reaches the vertex (head_top) and no farther
+    head = next(s for s in shapes if s["body"] == "head")
+    top = model.point("head_top").at
+    cg = model.point("head_cg").at
+    up = np.subtract(top, cg) / np.hypot(*np.subtract(top, cg))
+    reach = max((x - cg[0]) * up[0] + (-z - cg[1]) * up[1] for x, z in zip(head["x_m"], head["z_m"], strict=True))
+    assert reach == pytest.approx(np.hypot(*np.subtract(top, cg)), abs=1e-3)
+    # every contact surface is drawn, carried by its own body
+    surf = json.loads(jari_short.attrs["contact_surfaces"])
+    assert {s["name"] for s in surf} == {s.name for s in model.surfaces}
+    assert json.loads(jari_short.attrs["landmarks"])["T1"] == "t1sp"
+
+
+def test_heel_below_floor_is_contact_penetration(jari_short: xr.Dataset) -> None:
+    """The heel node is the rear edge of the foot contact surface; at t = 0 (after the
+    initial equilibrium) it lies below the floor plane by the static penetration of the
+    foot contact law -- the drawing shows physics, not an offset."""
+    from bmh.model import load_case
+
+    model, env = load_case("bmh50m", "jari")
+    foot = next(s for s in model.surfaces if s.name == "foot")
+    assert np.allclose(foot.top, model.point("heel").at)
+    floor = env.plane("floor")
+    assert math.isclose(math.sin(floor.normal_angle), 1.0)  # horizontal, facing up
+    nodes = list(jari_short["node"].values)
+    heel_z = float(jari_short["node_z_m"].values[0, nodes.index("heel")])
+    depth = heel_z - (-floor.point[1])
+    # penetration of the limb law carrying the lower leg's share of weight: the force of a
+    # linear-quadratic pressure law over the sole is p(d) = k1 d + k2 d^2 -- at 10-20 mm
+    # heel depth a few hundred N, the order of the shank and foot weight
+    assert 0.005 < depth < 0.025
+
+
+# --------------------------------------------------------------------------- viewer
+
+
+def test_viewer_file_is_self_contained(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
+    path = write_viewer(_with_seat_parts(ds), tmp_path / "viewer.html")
+    html = path.read_text(encoding="utf-8")
+    assert path.stat().st_size < 3_000_000
+    assert "<script src" not in html and "<link" not in html and "@import" not in html
+    urls = {u.split('"')[0] for u in html.split("http")[1:]}
+    assert urls <= {"://www.w3.org/2000/svg"}, urls  # the SVG namespace only: nothing fetched
+    data = json.loads(html.split('<script id="bmh-data" type="application/json">')[1].split("</script>")[0])
+    titles = [c["title"] for c in data["charts"]]
+    assert "head-restraint force" in titles and "head rotation relative to T1" in titles
+    assert len(data["frames"]["t_ms"]) == 301
+
+
+def test_viewer_bad_limits(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
+    with pytest.raises(InputError, match="max_frames"):
+        write_viewer(ds, tmp_path / "v.html", max_frames=1)
+
+
+def _chromium_driver(tmp: pathlib.Path):
+    """Selenium driving the system Chromium through the system chromedriver."""
+    webdriver = pytest.importorskip("selenium.webdriver")
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for arg in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                "--disable-component-update", "--disable-sync", "--no-first-run",
+                f"--user-data-dir={tmp}", "--window-size=1400,1000"):
+        opts.add_argument(arg)
+    return webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
+
+
+@pytest.mark.skipif(not (os.access(CHROMIUM, os.X_OK) and shutil.which(CHROMEDRIVER)),
+                    reason="needs /usr/bin/chromium and /usr/bin/chromedriver (Debian: apt-get install chromium chromium-driver)")
+def test_viewer_slider_moves_figure_and_cursors(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
+    from selenium.webdriver.common.by import By
+
+    d = _with_seat_parts(ds)
+    path = write_viewer(d, tmp_path / "viewer.html")
+    frame_t = json.loads(path.read_text().split('type="application/json">')[1].split("</script>")[0])["frames"]["t_ms"]
+    nodes = list(d["node"].values)
+    head_x = d["node_x_m"].values[:, nodes.index("head_cg")] * 1e3
+    t_ms = d["time_s"].values * 1e3
+    driver = _chromium_driver(pathlib.Path(tempfile.mkdtemp(dir=tmp_path)))
+    try:
+        driver.get(path.as_uri())
+
+        def state() -> dict:
+            return {
+                "time": driver.find_element(By.ID, "time").text,
+                "cx": float(driver.find_element(By.ID, "head-cg").get_attribute("cx")),
+                "cursor": [float(e.get_attribute("x1")) for e in driver.find_elements(By.CSS_SELECTOR, "line.cursor")],
+                "back": driver.find_element(By.CSS_SELECTOR, 'polygon[data-role="seat_back"]').get_attribute("points"),
+                "frame": driver.find_element(By.TAG_NAME, "body").get_attribute("data-frame"),
+            }
+
+        before = state()
+        assert before["time"] == "t = 0.0 ms" and before["frame"] == "0"
+        assert before["cx"] == pytest.approx(head_x[0], abs=0.06)
+        k = 200  # move the slider as a user does: set its value and fire 'input'
+        driver.execute_script(
+            "const s = document.getElementById('slider'); s.value = arguments[0];"
+            "s.dispatchEvent(new Event('input', {bubbles: true}));", k)
+        after = state()
+        assert after["frame"] == str(k)
+        assert after["time"] == f"t = {frame_t[k]:.1f} ms"
+        i = int(np.argmin(np.abs(t_ms - frame_t[k])))
+        assert after["cx"] == pytest.approx(head_x[i], abs=0.06)  # the figure moved with the data
+        assert abs(after["cx"] - before["cx"]) > 5.0
+        assert len(after["cursor"]) >= 6 and all(a > b + 50 for a, b in zip(after["cursor"], before["cursor"], strict=True))
+        assert after["back"] != before["back"]  # the seat back turned
+        # keyboard on the slider moves it one frame
+        from selenium.webdriver.common.keys import Keys
+
+        driver.find_element(By.ID, "slider").send_keys(Keys.ARROW_RIGHT)
+        assert driver.find_element(By.TAG_NAME, "body").get_attribute("data-frame") == str(k + 1)
+        errors = [e for e in driver.get_log("browser") if e.get("level") == "SEVERE"]
+        assert not errors, errors
+    finally:
+        driver.quit()
+
+
+def test_run_case_writes_viewer(tmp_path: pathlib.Path) -> None:
+    from bmh.run import run_case
+
+    run_case(tmp_path / "a", duration_s=0.05, plots=False, animation=False, viewer=True)
+    assert (tmp_path / "a" / "viewer.html").is_file()
+    run_case(tmp_path / "b", duration_s=0.05, plots=False, animation=False)
+    assert not (tmp_path / "b" / "viewer.html").exists()  # follows `animation` by default
