@@ -3,10 +3,13 @@
 Usage::
 
     /work/venv/bin/python benchmarks/plots.py [--rate-hz 10000] [--repeat 3] [--outdir DIR]
+                                              [--dataset responses.nc]
 
 Prints the time to import matplotlib, then the wall times of ``write_plots`` (five
-PNGs), ``write_animation`` (31-frame GIF) and ``write_motion_strip`` for ``--repeat``
-calls. The first call of a process is the one ``bmh run`` pays (fonts are loaded then),
+PNGs), ``write_animation`` (31-frame GIF), ``write_motion_strip`` and ``write_viewer``
+(when the installed bmh has it) for ``--repeat`` calls. The synthetic dataset has no
+body outlines (a stick figure only); ``--dataset DIR/responses.nc`` of a real run (e.g.
+``bmh run jari --out DIR``) measures the drawing of the outlines. The first call of a process is the one ``bmh run`` pays (fonts are loaded then),
 so the last line, ``plots_s=<value> animation_s=<value>``, gives the first call
 (matplotlib already imported); a line before it gives the best later call. The synthetic
 dataset is the one of the tests (``tests/test_plots.py::make_synthetic_responses``).
@@ -51,15 +54,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rate-hz", type=float, default=10_000.0)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--outdir", type=pathlib.Path, default=None, help="keep the files here")
+    ap.add_argument("--dataset", type=pathlib.Path, default=None, help="responses.nc of a run instead")
     args = ap.parse_args(argv)
 
-    ds = _synthetic(args.rate_hz)
+    if args.dataset is not None:
+        import xarray as xr
+
+        with xr.open_dataset(args.dataset, engine="h5netcdf") as f:
+            ds = f.load()
+    else:
+        ds = _synthetic(args.rate_hz)
     t0 = time.perf_counter()
-    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.backends.backend_agg
     import matplotlib.figure  # noqa: F401
 
     import_s = time.perf_counter() - t0
+    from bmh import plots as plotmod
     from bmh.plots import write_animation, write_motion_strip, write_plots
+
+    write_viewer = getattr(plotmod, "write_viewer", None)
 
     print(f"samples={ds.sizes['time_s']} nodes={ds.sizes['node']}")
     print(f"matplotlib_import_s={import_s:.3f}")
@@ -75,7 +88,10 @@ def main(argv: list[str] | None = None) -> int:
             t2 = time.perf_counter()
             write_motion_strip(ds, out / "motion_strip.png")
             t3 = time.perf_counter()
-            runs.append({"plots": t1 - t0, "animation": t2 - t1, "strip": t3 - t2})
+            if write_viewer is not None:
+                write_viewer(ds, out / "viewer.html")
+            t4 = time.perf_counter()
+            runs.append({"plots": t1 - t0, "animation": t2 - t1, "strip": t3 - t2, "viewer": t4 - t3})
             print(f"call {k}: " + " ".join(f"{name}_s={v:.3f}" for name, v in runs[-1].items()))
         first = runs[0]
         if len(runs) > 1:
@@ -84,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"first call incl. matplotlib import: "
             f"{import_s + first['plots'] + first['animation']:.3f} s (plots + animation), "
-            f"motion_strip_s={first['strip']:.3f}"
+            f"motion_strip_s={first['strip']:.3f} viewer_s={first['viewer']:.3f}"
         )
         print(f"plots_s={first['plots']:.3f} animation_s={first['animation']:.3f}")
     return 0

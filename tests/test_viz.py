@@ -142,10 +142,15 @@ def test_animation_draws_the_turning_seat_back(ds: xr.Dataset, tmp_path: pathlib
 
 
 @pytest.fixture(scope="module")
-def jari_short() -> xr.Dataset:
+def jari_result():
     from bmh.run import simulate
 
-    return simulate("bmh50m", "jari", duration_s=0.12, criteria=False).responses
+    return simulate("bmh50m", "jari", duration_s=0.12, criteria=False)
+
+
+@pytest.fixture(scope="module")
+def jari_short(jari_result) -> xr.Dataset:
+    return jari_result.responses
 
 
 def test_outlines_move_rigidly_with_their_body(jari_short: xr.Dataset) -> None:
@@ -199,24 +204,26 @@ def test_model_shapes_cover_every_body(jari_short: xr.Dataset) -> None:
     assert json.loads(jari_short.attrs["landmarks"])["T1"] == "t1sp"
 
 
-def test_heel_below_floor_is_contact_penetration(jari_short: xr.Dataset) -> None:
-    """The heel node is the rear edge of the foot contact surface; at t = 0 (after the
-    initial equilibrium) it lies below the floor plane by the static penetration of the
-    foot contact law -- the drawing shows physics, not an offset."""
-    from bmh.model import load_case
-
-    model, env = load_case("bmh50m", "jari")
+def test_heel_below_floor_is_contact_penetration(jari_result) -> None:
+    """The heel drawn 14 mm below the floor is the foot contact's penetration, not a
+    drawing offset: the sole drawn (the foot contact surface, carried by the shank-foot
+    nodes) sinks into the floor by depths whose pressure, integrated by hand with the
+    limb law p(d) = k1 d + k2 d^2 over the sole, is the floor force the core computed."""
+    model, env = jari_result.model, jari_result.environment
     foot = next(s for s in model.surfaces if s.name == "foot")
-    assert np.allclose(foot.top, model.point("heel").at)
+    assert np.allclose(foot.top, model.point("heel").at)  # the heel node is the sole's rear edge
+    law = next(lw for lw in model.laws if lw.name == foot.law)
     floor = env.plane("floor")
     assert math.isclose(math.sin(floor.normal_angle), 1.0)  # horizontal, facing up
-    nodes = list(jari_short["node"].values)
-    heel_z = float(jari_short["node_z_m"].values[0, nodes.index("heel")])
-    depth = heel_z - (-floor.point[1])
-    # penetration of the limb law carrying the lower leg's share of weight: the force of a
-    # linear-quadratic pressure law over the sole is p(d) = k1 d + k2 d^2 -- at 10-20 mm
-    # heel depth a few hundred N, the order of the shank and foot weight
-    assert 0.005 < depth < 0.025
+    sc = scene(jari_result.responses, "test")
+    sole = sc.carried([c for c in sc.surfaces if c.name == "foot"], 0)[0] * 1e-3  # [m]
+    d0, d1 = sole[:, 1] - (-floor.point[1])  # depth below the floor (z down)
+    assert 0.010 < d0 < 0.020 and d1 > 0  # the heel is ~14 mm deep
+    length = float(np.hypot(*(sole[1] - sole[0])))
+    mean_p = law.loading_linear * (d0 + d1) / 2 + law.loading_quadratic * (d0 * d0 + d0 * d1 + d1 * d1) / 3
+    force = mean_p * foot.breadth * length
+    k = jari_result.raw.cm.pair_names.index(("foot", "floor"))
+    assert force == pytest.approx(float(jari_result.raw.cn[0, k]), rel=0.02)
 
 
 # --------------------------------------------------------------------------- viewer
