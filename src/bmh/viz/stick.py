@@ -209,7 +209,7 @@ def legend_handles(sc: Scene) -> list[Any]:
 
     out: list[Any] = []
     if sc.shapes:
-        out.append(Patch(facecolor=_BODY_FILL, edgecolor=_BODY_EDGE, label="body segment (outline: display estimate)"))
+        out.append(Patch(facecolor=_BODY_FILL, edgecolor=_BODY_EDGE, label="body segment (display outline)"))
         if any(c.layer == "far" for c in sc.shapes):
             out.append(Patch(facecolor=_FAR_FILL, edgecolor=_FAR_EDGE, label="arm (beside torso and seat back)"))
     if sc.surfaces:
