@@ -159,17 +159,27 @@ class SceneArtists:
         self.head = None
         if sc.head is not None:
             (self.head,) = ax.plot([], [], "o", color=_HEAD_COLOR, markersize=7, linestyle="none", zorder=7, **kw)
-        self.marks = []
-        if labels:
-            from matplotlib.transforms import offset_copy
+        # landmark labels as text outlines in one path collection offset to the nodes:
+        # drawn like any other collection (no glyph rendering per frame of the animation)
+        self.labels = None
+        self._label_nodes = [n for _, n in sc.landmarks] if labels else []
+        if self._label_nodes:
+            from matplotlib.collections import PathCollection
+            from matplotlib.textpath import TextPath
 
-            for lab, n in sc.landmarks:
+            paths = []
+            for lab, _n in sc.landmarks:
                 ox, oy, ha = _LABEL_POS.get(lab, (5.0, 3.0, "left"))
-                txt = ax.text(0.0, 0.0, lab, transform=offset_copy(tr, ax.figure, x=ox, y=oy, units="points"),
-                              ha=ha, va="center", fontsize=7, color="#1b2631", zorder=8, animated=animated)
-                self.marks.append((txt, n))
-        for a in (self.seat_poly, self.seat_line, self.far, self.near, self.surf, self.bones):
-            ax.add_collection(a, autolim=False)
+                tp = TextPath((0.0, 0.0), lab, size=7.0)
+                ext = tp.get_extents()
+                dx = ox - (ext.x1 if ha == "right" else ext.x0)
+                paths.append(tp.transformed(Affine2D().translate(dx, oy - 0.5 * (ext.y0 + ext.y1))))
+            self.labels = PathCollection(paths, offsets=np.zeros((len(paths), 2)), offset_transform=tr,
+                                         transform=Affine2D().scale(ax.figure.dpi / 72.0),
+                                         facecolors="#1b2631", edgecolors="none", zorder=8, animated=animated)
+        for a in (self.seat_poly, self.seat_line, self.far, self.near, self.surf, self.bones, self.labels):
+            if a is not None:
+                ax.add_collection(a, autolim=False)
         self.update(i)
 
     def artists(self) -> list[Any]:
@@ -177,7 +187,7 @@ class SceneArtists:
         out = [self.seat_poly, self.seat_line, self.far, self.near, self.surf, self.bones, self.dots]
         if self.head is not None:
             out.append(self.head)
-        return out + [a for a, _ in self.marks]
+        return out + ([self.labels] if self.labels is not None else [])
 
     def update(self, i: int) -> None:
         """Move every artist to sample ``i``."""
@@ -198,8 +208,9 @@ class SceneArtists:
         if self.head is not None:
             h = sc.head
             self.head.set_data(sc.x_mm[i, h : h + 1], sc.z_mm[i, h : h + 1])
-        for ann, n in self.marks:
-            ann.set_position((float(sc.x_mm[i, n]), float(sc.z_mm[i, n])))
+        if self.labels is not None:
+            k = self._label_nodes
+            self.labels.set_offsets(np.column_stack([sc.x_mm[i, k], sc.z_mm[i, k]]))
 
 
 def legend_handles(sc: Scene) -> list[Any]:
@@ -317,7 +328,8 @@ def write_motion_strip(
     loc = MaxNLocator(nbins=4, steps=[1, 2, 5, 10])
     xt = [v for v in loc.tick_values(x0, x1) if x0 <= v <= x1]
     zt = [v for v in loc.tick_values(z0, z1) if z0 <= v <= z1]
-    ax.xaxis.set_major_locator(FixedLocator([v + c * px for c in range(cols) for v in xt]))
+    last_row = n - (rows - 1) * cols  # panels in the bottom row: x tick labels only under them
+    ax.xaxis.set_major_locator(FixedLocator([v + c * px for c in range(last_row) for v in xt]))
     ax.yaxis.set_major_locator(FixedLocator([v + r * pz for r in range(rows) for v in zt]))
     ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{_local(v, x0, px):g}"))
     ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{_local(v, z0, pz):g}"))
