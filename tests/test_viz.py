@@ -248,8 +248,11 @@ def test_viewer_bad_limits(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
 
 
 def _chromium_driver(tmp: pathlib.Path):
-    """Selenium driving the system Chromium through the system chromedriver."""
-    webdriver = pytest.importorskip("selenium.webdriver")
+    """Selenium driving the system Chromium through the system chromedriver.
+
+    Selenium is in the test extra: a missing client is a failure, not a skip.
+    """
+    from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
     opts = webdriver.ChromeOptions()
@@ -262,7 +265,8 @@ def _chromium_driver(tmp: pathlib.Path):
 
 
 @pytest.mark.skipif(not (os.access(CHROMIUM, os.X_OK) and shutil.which(CHROMEDRIVER)),
-                    reason="needs /usr/bin/chromium and /usr/bin/chromedriver (Debian: apt-get install chromium chromium-driver)")
+                    reason="Chromium is absent: needs /usr/bin/chromium and /usr/bin/chromedriver "
+                           "(Debian: apt-get install -y chromium chromium-driver)")
 def test_viewer_slider_moves_figure_and_cursors(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
     from selenium.webdriver.common.by import By
 
