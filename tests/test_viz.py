@@ -322,3 +322,21 @@ def test_run_case_writes_viewer(tmp_path: pathlib.Path) -> None:
     assert (tmp_path / "a" / "viewer.html").is_file()
     run_case(tmp_path / "b", duration_s=0.05, plots=False, animation=False)
     assert not (tmp_path / "b" / "viewer.html").exists()  # follows `animation` by default
+
+
+def test_pulse_figure_adds_the_head_restraint_force(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
+    """pulse.png draws head_restraint_force_n with the seat forces when the run has it; an
+    overlay without the channel is drawn without it."""
+    from bmh.viz import write_plots
+
+    def grey(path: pathlib.Path) -> np.ndarray:
+        with Image.open(path) as im:
+            return np.asarray(im.convert("L"), dtype=int)
+
+    plain = write_plots(ds, tmp_path / "plain")
+    with_hr = write_plots(_with_seat_parts(ds), tmp_path / "hr")
+    a, b = grey(plain[-1]), grey(with_hr[-1])
+    assert a.shape == b.shape and np.mean(a != b) > 1e-3
+    assert np.array_equal(grey(plain[0]), grey(with_hr[0]))  # fig11 has no such channel
+    over = write_plots(_with_seat_parts(ds), tmp_path / "over", overlays={"no head restraint": ds})
+    assert np.mean(grey(over[-1]) != b) > 1e-4  # the overlay's seat forces are drawn

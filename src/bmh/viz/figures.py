@@ -71,6 +71,9 @@ class _Panel:
         Draw ``channels[1]`` against ``channels[0]`` (z down, inverted axis).
     xlabel
         X-axis label of a trajectory panel.
+    optional
+        ``(channel, label)`` pairs drawn after ``channels`` when the main run has them
+        (e.g. the head-restraint force of an environment with a head restraint).
     """
 
     channels: tuple[str, ...]
@@ -79,6 +82,7 @@ class _Panel:
     labels: tuple[str, ...] = ()
     trajectory: bool = False
     xlabel: str = ""
+    optional: tuple[tuple[str, str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -168,6 +172,7 @@ _FIGURES: tuple[_FigureSpec, ...] = (
                 ("seatback_force_n", "seatpan_force_n", "pelvis_seatback_force_n"),
                 "normal contact force [N]",
                 labels=("seat back (total)", "seat pan", "seat back on pelvis (TS5)"),
+                optional=(("head_restraint_force_n", "head restraint"),),
             ),
         ),
     ),
@@ -245,6 +250,9 @@ def _draw_panel(
 ) -> None:
     """Draw one panel for the main run (first of ``runs``) and the overlays."""
     nlines = 0
+    extra = [(c, lab) for c, lab in panel.optional if _overlay_has(runs[0][1], [c])]
+    channels = (*panel.channels, *(c for c, _ in extra))
+    labels = (*panel.labels, *(lab for _, lab in extra)) if panel.labels else ()
     for k, (label, run) in enumerate(runs):
         if k > 0 and not _overlay_has(run, panel.channels):
             continue
@@ -261,13 +269,15 @@ def _draw_panel(
                 ax.plot(x[:1], z[:1], "o", color=color, markersize=4)
             nlines += 1
             continue
-        multi = len(panel.channels) > 1
-        for j, ch in enumerate(panel.channels):
+        multi = len(channels) > 1
+        for j, ch in enumerate(channels):
+            if k > 0 and not _overlay_has(run, [ch]):
+                continue  # an optional channel the overlay lacks
             y = _channel(run, ch) * panel.scale
             tt, yy = _decimate(t_ms, y)
             if multi:  # colour = channel, line style = run
                 color = f"C{j % 10}"
-                lab = (panel.labels[j] if panel.labels else ch) if k == 0 else None
+                lab = (labels[j] if labels else ch) if k == 0 else None
             else:  # colour and line style = run
                 color = "C0" if k == 0 else f"C{k % 10}"
                 lab = label
