@@ -203,7 +203,7 @@ def _seat_from_lines(raw: Any) -> list[SeatPart]:
     return parts
 
 
-def _seat_parts(ds: xr.Dataset, raw: Any) -> list[SeatPart]:
+def _seat_parts(raw: Any) -> list[SeatPart]:
     if not isinstance(raw, list):
         raise InputError("attribute 'seat_parts' must be a JSON list of {name, role, frame, kind, x_m, z_m} objects")
     parts = []
@@ -262,7 +262,7 @@ def scene(ds: xr.Dataset, what: str) -> Scene:
     seats = _seat_from_lines(lines)
     pivot = rot = None
     if "seat_parts" in ds.attrs:
-        seats = _seat_parts(ds, _json_attr(ds, "seat_parts", what))
+        seats = _seat_parts(_json_attr(ds, "seat_parts", what))
         if any(p.frame == "seat_back" for p in seats):
             pv = np.asarray(_json_attr(ds, "seat_back_pivot_m", what), dtype=float).ravel()
             if pv.shape != (2,) or not np.all(np.isfinite(pv)):
