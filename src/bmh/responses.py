@@ -5,6 +5,8 @@ Pure functions of the recorded samples. Axes, signs and frames: docs/conventions
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import xarray as xr
 
@@ -139,7 +141,9 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
             "model_name": cm.model.name,
             "environment_name": env.name,
             "dt_s": float(raw.t[1] - raw.t[0]) if ns > 1 else 0.0,
-            **geometry.drawing_attrs(raw, edges),
+            "stick_edges": json.dumps(edges),
+            "seat_lines": json.dumps(geometry.seat_lines(env)),
+            **geometry.shape_attrs(cm.model),
             "conventions": "SAE J211: x forward, z down, + rotation about y = rearward/extension; docs/conventions.md",
         },
     )

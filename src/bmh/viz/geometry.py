@@ -1,9 +1,9 @@
 """Drawing geometry of a model and its environment (model side; no matplotlib).
 
 :func:`stick_nodes` lists the nodes whose positions the responses record (hinge centres and
-landmark points) and the stick-figure edges between them; :func:`drawing_attrs` gives the
-JSON attributes of the responses dataset from which :mod:`bmh.viz.scene` rebuilds the
-figure at every instant:
+landmark points) and the stick-figure edges between them; :func:`seat_lines` and
+:func:`shape_attrs` give the JSON attributes of the responses dataset from which
+:mod:`bmh.viz.scene` rebuilds the figure at every instant:
 
 ``stick_edges``
     ``[[node_a, node_b], ...]``: the skeleton.
@@ -47,16 +47,14 @@ if TYPE_CHECKING:  # pragma: no cover
     from bmh.core.assemble import RawResult
     from bmh.model.spec import EnvironmentSpec, ModelSpec
 
-__all__ = ["body_shapes", "contact_surfaces", "drawing_attrs", "landmarks", "seat_lines", "stick_nodes"]
+__all__ = ["body_shapes", "contact_surfaces", "landmarks", "seat_lines", "shape_attrs", "stick_nodes"]
 
-#: label -> node name of the landmarks drawn with a label (when the model has the node)
-LANDMARKS: dict[str, str] = {
-    "T1": "t1sp",
-    "OC": "oc",
-    "head CG": "head_cg",
-    "IC": "ic",
-    "hip (H-point)": "hip",
-}
+#: label -> landmark role of the points drawn with a label (points are found by their
+#: ``role``, or by the shipped point names of :data:`_DEFAULT_ROLE` when they have none)
+LANDMARKS: dict[str, str] = {"T1": "t1", "OC": "oc", "head CG": "head_cg", "IC": "ic"}
+#: the hip joint centre (origin of the model, ~ the H-point) is labelled too
+HIP_LABEL, HIP_JOINT = "hip (H-point)", "hip"
+_DEFAULT_ROLE = {"t1sp": "t1", "oc": "oc", "head_cg": "head_cg", "ic": "ic", "head_top": "head_top"}
 
 _DEFAULT_EXTENT = (-0.35, 0.35)  # drawn part of a plane without an extent [m]
 _TISSUE_DENSITY = 1000.0  # [kg/m^3] water: radius of a limb tube of the segment's mass
@@ -219,8 +217,17 @@ def _spine_chain(model: ModelSpec, head_body: str | None) -> list[str]:
     return chain[::-1]
 
 
-def _body_of_point(model: ModelSpec, name: str) -> str | None:
-    return next((p.body for p in model.points if p.name == name), None)
+def _point(model: ModelSpec, role: str) -> Any:
+    """The point with landmark role ``role`` (its ``role``, else the shipped name), or None."""
+    for p in model.points:
+        if (getattr(p, "role", "") or _DEFAULT_ROLE.get(p.name, "")) == role:
+            return p
+    return None
+
+
+def _body_of_point(model: ModelSpec, role: str) -> str | None:
+    p = _point(model, role)
+    return None if p is None else p.body
 
 
 def _anchor(nodes: list[str], pos: dict[str, np.ndarray]) -> tuple[str, str] | None:
@@ -258,7 +265,8 @@ def body_shapes(model: ModelSpec) -> list[dict]:
     for s in model.surfaces:
         surf_pts[s.body] += [np.asarray(s.top, float), np.asarray(s.bottom, float)]
     head_body = _body_of_point(model, "head_cg")
-    t1_body = _body_of_point(model, "t1sp")
+    t1_body = _body_of_point(model, "t1")
+    top = _point(model, "head_top")
     chain = _spine_chain(model, head_body)
     torso = chain[: chain.index(t1_body) + 1] if t1_body in chain else []
     neck = [b for b in chain if b not in torso and b != head_body]
@@ -282,8 +290,8 @@ def body_shapes(model: ModelSpec) -> list[dict]:
         if pair is None:
             continue
         cg = np.asarray(b.cg, float)
-        if b.name == head_body and "head_top" in pos:
-            up = pos["head_top"] - cg
+        if b.name == head_body and top is not None:
+            up = pos[top.name] - cg
             s = float(np.hypot(*up)) / _HEAD_VERTEX_MM * 1e3  # m per reference mm
             u = up / np.hypot(*up)
             f = np.array([u[1], -u[0]])  # forward = up turned -90 deg (x-h)
@@ -359,18 +367,18 @@ def contact_surfaces(model: ModelSpec) -> list[dict]:
 
 def landmarks(model: ModelSpec) -> dict[str, str]:
     """Labelled landmarks present in ``model`` (label -> node name)."""
-    names = {j.name for j in model.joints} | {p.name for p in model.points}
-    return {label: node for label, node in LANDMARKS.items() if node in names}
+    out = {label: p.name for label, role in LANDMARKS.items() if (p := _point(model, role)) is not None}
+    if any(j.name == HIP_JOINT for j in model.joints):
+        out[HIP_LABEL] = HIP_JOINT
+    return out
 
 
-def drawing_attrs(raw: RawResult, edges: list[list[str]]) -> dict[str, str]:
-    """JSON attributes of the responses dataset for drawing (module docstring)."""
+def shape_attrs(model: ModelSpec) -> dict[str, str]:
+    """JSON attributes ``body_shapes``, ``contact_surfaces`` and ``landmarks`` of the
+    responses dataset (module docstring)."""
     import json
 
-    model, env = raw.cm.model, raw.cm.env
     return {
-        "stick_edges": json.dumps(edges),
-        "seat_lines": json.dumps(seat_lines(env)),
         "body_shapes": json.dumps(body_shapes(model)),
         "contact_surfaces": json.dumps(contact_surfaces(model)),
         "landmarks": json.dumps(landmarks(model)),
