@@ -145,7 +145,7 @@ def test_animation_draws_the_turning_seat_back(ds: xr.Dataset, tmp_path: pathlib
 def jari_result():
     from bmh.run import simulate
 
-    return simulate("bmh50m", "jari", duration_s=0.12, criteria=False)
+    return simulate("bmh50m", "jari", duration_s=0.15, criteria=False)
 
 
 @pytest.fixture(scope="module")
@@ -318,9 +318,9 @@ def test_viewer_slider_moves_figure_and_cursors(ds: xr.Dataset, tmp_path: pathli
 def test_run_case_writes_viewer(tmp_path: pathlib.Path) -> None:
     from bmh.run import run_case
 
-    run_case(tmp_path / "a", duration_s=0.05, plots=False, animation=False, viewer=True)
+    run_case(tmp_path / "a", duration_s=0.05, plots=False, animation=False, viewer=True, force=True)
     assert (tmp_path / "a" / "viewer.html").is_file()
-    run_case(tmp_path / "b", duration_s=0.05, plots=False, animation=False)
+    run_case(tmp_path / "b", duration_s=0.05, plots=False, animation=False, force=True)
     assert not (tmp_path / "b" / "viewer.html").exists()  # follows `animation` by default
 
 

@@ -25,7 +25,8 @@ def draw(env: str, out: pathlib.Path) -> pathlib.Path:
     from bmh.viz.scene import scene
     from bmh.viz.stick import CAPTION, SceneArtists, legend_handles, stick_axes
 
-    res = simulate("bmh50m", env, duration_s=0.001, criteria=False)
+    # only t = 0 is drawn: a 1 ms run (force: the pulse goes on after it, on purpose)
+    res = simulate("bmh50m", env, duration_s=0.001, criteria=False, force=True)
     ds = res.responses
     sc = scene(ds, "the environment picture")
     fig = _new_figure((9.8, 6.6), 110)
