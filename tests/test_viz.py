@@ -340,3 +340,30 @@ def test_pulse_figure_adds_the_head_restraint_force(ds: xr.Dataset, tmp_path: pa
     assert np.array_equal(grey(plain[0]), grey(with_hr[0]))  # fig11 has no such channel
     over = write_plots(_with_seat_parts(ds), tmp_path / "over", overlays={"no head restraint": ds})
     assert np.mean(grey(over[-1]) != b) > 1e-4  # the overlay's seat forces are drawn
+
+
+@pytest.mark.skipif(not (os.access(CHROMIUM, os.X_OK) and shutil.which(CHROMEDRIVER)),
+                    reason="Chromium is absent: needs /usr/bin/chromium and /usr/bin/chromedriver "
+                           "(Debian: apt-get install -y chromium chromium-driver)")
+def test_viewer_of_a_real_run_moves_the_outlines(jari_result, tmp_path: pathlib.Path) -> None:
+    """The outline path of the page (body shapes, contact surfaces, landmarks) runs without
+    a script error and moves the head outline with the slider."""
+    from selenium.webdriver.common.by import By
+
+    path = write_viewer(jari_result.responses, tmp_path / "viewer.html")
+    driver = _chromium_driver(pathlib.Path(tempfile.mkdtemp(dir=tmp_path)))
+    try:
+        driver.get(path.as_uri())
+        head = driver.find_element(By.CSS_SELECTOR, 'polygon[data-body="head"]')
+        before = head.get_attribute("points")
+        assert len(driver.find_elements(By.CSS_SELECTOR, "polygon[data-body]")) >= 17
+        assert len(driver.find_elements(By.CSS_SELECTOR, "polyline[data-surface]")) == len(jari_result.model.surfaces)
+        driver.execute_script(
+            "const s = document.getElementById('slider'); s.value = 90;"
+            "s.dispatchEvent(new Event('input', {bubbles: true}));")
+        assert head.get_attribute("points") != before
+        assert driver.find_element(By.ID, "lm-T1").get_attribute("cx") not in ("", None)
+        errors = [e for e in driver.get_log("browser") if e.get("level") == "SEVERE"]
+        assert not errors, errors
+    finally:
+        driver.quit()
