@@ -7,8 +7,9 @@ Usage::
 For each environment (default: every built-in one) the shipped occupant is put into its
 initial equilibrium (a 1 ms run) and drawn with :class:`bmh.viz.stick.SceneArtists`: body
 outlines, contact surfaces, labelled landmarks, the seat parts as solids with their names,
-and the seat-back angle (from vertical) and H-point position printed in the caption. The
-output is ``OUT/env_<name>.png``.
+and the plane angles, the head-restraint placement (``summary.json`` ``seat``, when the
+environment has one) and the hip joint centre position printed beside it. The output is
+``OUT/env_<name>.png``.
 """
 
 from __future__ import annotations
@@ -48,6 +49,11 @@ def draw(env: str, out: pathlib.Path) -> pathlib.Path:
             lines.append(f"{pl.name}: {ang:.1f} deg from vertical (outward normal {ang:.1f} deg above +x)")
         else:
             lines.append(f"{pl.name}: outward normal {ang:.1f} deg from +x")
+    seat = res.summary.get("seat") or {}
+    for key, label in (("backset_mm", "backset"), ("height_mm", "head-restraint height (top above head top)"),
+                       ("back_angle_deg", "seat-back angle from vertical")):
+        if seat.get(key) is not None:
+            lines.append(f"{label}: {seat[key]:.0f} {key.rsplit('_', 1)[1]} (as placed, summary.json seat)")
     nodes = list(ds["node"].values)
     if "hip" in nodes:
         i = nodes.index("hip")
