@@ -415,7 +415,7 @@ def test_motion_strip_bad_ncols(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
 
 
 def test_motion_strip_time_outside_run(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
-    with pytest.raises(InputError, match="0.5 s"):
+    with pytest.raises(InputError, match=r"0\.5 s"):
         write_motion_strip(ds, tmp_path / "s.png", times_s=(0.0, 0.5))
     with pytest.raises(InputError):
         write_motion_strip(ds, tmp_path / "s.png", times_s=())
@@ -490,5 +490,5 @@ def test_motion_strip_default_times_short_run(tmp_path: pathlib.Path) -> None:
     im = _assert_png(write_motion_strip(short, tmp_path / "strip.png"))
     assert _red_blobs(np.asarray(im, dtype=int)) == 4 + 1  # 0, 50, 100 ms, the end (120 ms), legend
     # explicit times outside the run are an error
-    with pytest.raises(InputError, match="0.3 s"):
+    with pytest.raises(InputError, match=r"0\.3 s"):
         write_motion_strip(short, tmp_path / "s.png", times_s=(0.0, 0.3))

@@ -168,14 +168,14 @@ def seat_lines(env: EnvironmentSpec) -> list[dict]:
 
 def _hull(points: np.ndarray) -> np.ndarray:
     """Convex hull (counter-clockwise in x-h) of ``points`` ``(n, 2)``."""
-    from scipy.spatial import ConvexHull
+    from scipy.spatial import ConvexHull, QhullError
 
     pts = np.unique(np.round(points, 9), axis=0)
     if pts.shape[0] < 3:
         return pts
     try:
         return pts[ConvexHull(pts).vertices]
-    except Exception:  # noqa: BLE001 - collinear points: keep the two extremes
+    except QhullError:  # collinear points: keep the two extremes
         k = np.argsort(pts @ (pts[-1] - pts[0]))
         return pts[[k[0], k[-1]]]
 
