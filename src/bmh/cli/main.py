@@ -34,6 +34,8 @@ def _register() -> None:
     commands_calibrate.register(cli)
     from bmh.cli import commands_validate
     commands_validate.register(cli)
+    from bmh.cli import commands_protocol
+    commands_protocol.register(cli)
 
 
 def _numba_cache_hint(exc: BaseException) -> str | None:
