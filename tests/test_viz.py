@@ -47,7 +47,7 @@ def _with_seat_parts(ds: xr.Dataset, rot_end_deg: float = 20.0) -> xr.Dataset:
          "x_m": [-0.15, _BACK_TOP[0], _BACK_TOP[0] - 0.08, -0.22], "z_m": [0.07, _BACK_TOP[1], _BACK_TOP[1], 0.09]},
         {"name": "hr", "role": "head_restraint", "frame": "seat_back", "kind": "polygon",
          "x_m": [-0.12, -0.08, -0.14, -0.18], "z_m": [-0.70, -0.80, -0.82, -0.72]},
-        {"name": "floor", "role": "floor", "frame": "sled", "kind": "line", "x_m": [0.3, 1.0], "z_m": [0.42, 0.42]},
+        {"name": "floor", "role": "floor", "frame": "sled", "kind": "line", "x_m": [1.0, 0.3], "z_m": [0.42, 0.42]},
     ]
     out.attrs = dict(ds.attrs, seat_parts=json.dumps(parts), seat_back_pivot_m=json.dumps(list(_PIVOT)))
     return out
@@ -97,7 +97,6 @@ def test_static_seat_lines_drawn_as_solids_behind_the_surface(ds: xr.Dataset) ->
 @pytest.mark.parametrize(
     ("change", "needle"),
     [
-        (lambda p: p[1].update(frame="recliner"), "frame 'recliner'"),
         (lambda p: p[0].update(kind="mesh"), "kind 'mesh'"),
         (lambda p: p[0].update(x_m=[0.0]), "entry 0"),
     ],
@@ -109,6 +108,29 @@ def test_bad_seat_parts(ds: xr.Dataset, change, needle: str) -> None:
     d.attrs = dict(d.attrs, seat_parts=json.dumps(parts))
     with pytest.raises(InputError, match=needle):
         scene(d, "test")
+
+
+def test_part_of_an_unknown_frame_is_drawn_static(ds: xr.Dataset) -> None:
+    """A part on an environment body the drawing cannot move stays at t = 0 and says so."""
+    from bmh.viz.stick import legend_handles
+
+    d = _with_seat_parts(ds)
+    parts = json.loads(d.attrs["seat_parts"])
+    parts[2].update(frame="hr_hinge")  # the head restraint on a hinge of its own
+    d.attrs = dict(d.attrs, seat_parts=json.dumps(parts))
+    sc = scene(d, "test")
+    k = [p.name for p in sc.seats].index("hr")
+    assert np.array_equal(sc.seat_points(250)[k], sc.seat_points(0)[k])
+    assert any("t = 0 position" in h.get_label() for h in legend_handles(sc))
+
+
+def test_seat_part_lines_drawn_as_solids(ds: xr.Dataset) -> None:
+    """A two-point line part (an unbounded plane) is drawn as a solid like the seat lines."""
+    sc = scene(_with_seat_parts(ds), "test")
+    floor = next(p for p in sc.seats if p.name == "floor")
+    assert floor.kind == "polygon" and floor.pts.shape == (4, 2)
+    # the floor line runs -x (its normal, up, turned +90 deg), so the material is below it
+    assert np.allclose(floor.pts[3] - floor.pts[0], [0.0, 30.0])
 
 
 def test_missing_pivot_is_an_error(ds: xr.Dataset) -> None:

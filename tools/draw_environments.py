@@ -53,7 +53,7 @@ def draw(env: str, out: pathlib.Path) -> pathlib.Path:
     for key, label in (("backset_mm", "backset"), ("height_mm", "head-restraint height (top above head top)"),
                        ("back_angle_deg", "seat-back angle from vertical")):
         if seat.get(key) is not None:
-            lines.append(f"{label}: {seat[key]:.0f} {key.rsplit('_', 1)[1]} (as placed, summary.json seat)")
+            lines.append(f"{label}: {seat[key]:.1f} {key.rsplit('_', 1)[1]} (as placed, summary.json seat)")
     nodes = list(ds["node"].values)
     if "hip" in nodes:
         i = nodes.index("hip")

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from bmh.errors import InputError
-from bmh.viz._common import _ANIM_DPI, SIGN_NOTE, _new_figure, _title
+from bmh.viz._common import _ANIM_DPI, _HEAD_COLOR, SIGN_NOTE, _new_figure, _title
 from bmh.viz.scene import _nearest_indices, _time_label, scene
 from bmh.viz.stick import CAPTION, SceneArtists, legend_handles, stick_axes
 
@@ -19,21 +19,32 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["write_animation"]
 
 
-def _palette(frames: list[Any]) -> Any:
-    """One 256-colour palette for every frame, from the first, middle and last frames.
+def _palette() -> Any:
+    """A fixed 256-colour palette for the animation.
 
-    The frames share their colours (fixed background, the same fills and lines moving), so
-    one palette built from three of them maps every frame faithfully without per-frame
-    quantisation.
+    The frames hold white, black, greys (axes, text, grid), the drawing's own colours
+    (:mod:`bmh.viz.stick`) and the antialiasing blends of each of them towards white, so a
+    palette made of those ramps maps every frame faithfully and needs no per-run colour
+    quantisation (and keeps each drawing colour exact, whatever the run).
     """
+    from matplotlib.colors import to_rgb
     from PIL import Image
 
-    pick = [frames[0], frames[len(frames) // 2], frames[-1]]
-    w, h = pick[0].size
-    sheet = Image.new("RGB", (w, h * len(pick)))
-    for k, im in enumerate(pick):
-        sheet.paste(im, (0, k * h))
-    return sheet.quantize(colors=256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
+    from bmh.viz import stick
+
+    base = [stick._BODY_FILL, stick._BODY_EDGE, stick._FAR_FILL, stick._FAR_EDGE, stick._NECK_FILL,
+            stick._SURF, stick._SEAT_DEFAULT, stick._SEAT_EDGE, *stick._SEAT_FILL.values(), "#5d6d7e",
+            "#1b2631", _HEAD_COLOR]
+    rgb = [np.array(to_rgb(c)) * 255.0 for c in dict.fromkeys(base)]
+    cols = [np.linspace(0, 255, 64)[:, None] * np.ones(3)]  # grey ramp black -> white
+    steps = (256 - 64) // len(rgb)
+    s = np.linspace(0.0, 1.0, steps, endpoint=False)[:, None]
+    cols += [c + s * (255.0 - c) for c in rgb]  # each colour -> white
+    pal = np.rint(np.concatenate(cols)).clip(0, 255).astype(np.uint8)[:256]
+    pal = np.concatenate([pal, np.zeros((256 - pal.shape[0], 3), np.uint8)])
+    img = Image.new("P", (1, 1))
+    img.putpalette(pal.ravel().tolist())
+    return img
 
 
 def write_animation(
@@ -81,7 +92,7 @@ def write_animation(
     -----
     One figure is drawn once (axes, ticks, legend); every frame restores that background
     and draws only the moving artists (blitting on the Agg canvas), and the frames are
-    mapped to one palette and assembled with Pillow.
+    mapped to a fixed palette of the drawing's colours and assembled with Pillow.
     """
     from PIL import Image
 
@@ -130,7 +141,7 @@ def write_animation(
         ax.draw_artist(label)
         rgba = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
         frames.append(rgba.convert("RGB"))
-    palette = _palette(frames)
+    palette = _palette()
     images = [f.quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
 
     out = pathlib.Path(path)

@@ -6,6 +6,8 @@
 ``seat_back_pivot_m`` and the channel ``seatback_rot_deg``; see
 :mod:`bmh.viz.geometry` and ``docs/conventions.md``) and returns a :class:`Scene` that
 gives every outline at any sample, in mm in the sled frame (x forward, z down).
+Parts of any other frame (a body of the environment the drawing does not know how to
+move) are drawn at their t = 0 position and say so in the legend.
 
 Environment parts (``seat_parts``: ``[{name, role, frame: "sled" | "seat_back",
 kind: "line" | "polygon", x_m, z_m}]`` at t = 0) of frame ``seat_back`` turn with the seat
@@ -13,7 +15,8 @@ back: a point (x, z) relative to ``seat_back_pivot_m`` goes to
 ``x' = x cos(phi) + z sin(phi)``, ``z' = -x sin(phi) + z cos(phi)`` with
 ``phi = seatback_rot_deg`` (SAE positive = rearward: the top of the seat back, above the
 pivot (z < 0), moves to -x). Without ``seat_parts`` the static ``seat_lines`` are drawn as
-solid parts on the side opposite the planes' normals.
+solid parts on the side opposite the planes' normals; a two-point ``line`` part is drawn
+the same way.
 """
 
 from __future__ import annotations
@@ -185,38 +188,51 @@ def _carried(raw: Any, what: str, index: dict[str, int]) -> list[Carried]:
     return out
 
 
+def _solid(p0: np.ndarray, p1: np.ndarray) -> np.ndarray | None:
+    """A seat surface line as a solid: the material on the right-hand side of the direction
+    of travel (x right, z down), i.e. opposite the plane's outward normal
+    (bmh.viz.geometry.seat_lines), :data:`SEAT_SOLID_MM` thick; None for a zero length."""
+    d = p1 - p0
+    length = float(np.hypot(*d))
+    if length <= 0:
+        return None
+    off = SEAT_SOLID_MM * np.array([d[1], -d[0]]) / length
+    return np.array([p0, p1, p1 + off, p0 + off])
+
+
 def _seat_from_lines(raw: Any) -> list[SeatPart]:
     if not isinstance(raw, list):
         raise InputError("attribute 'seat_lines' must be a JSON list of {name, x_m, z_m} objects")
     parts = []
     for k, seg in enumerate(raw):
         p = _points(seg, "seat_lines", k, n_exact=2)
-        d = p[1] - p[0]
-        length = float(np.hypot(*d))
-        if length <= 0:
-            continue
-        # material on the right-hand side of the direction of travel (x right, z down):
-        # the side opposite the plane's outward normal (bmh.viz.geometry.seat_lines)
-        off = SEAT_SOLID_MM * np.array([d[1], -d[0]]) / length
-        name = str(seg.get("name", f"seat{k}"))
-        parts.append(SeatPart(name, name, "sled", "polygon", np.array([p[0], p[1], p[1] + off, p[0] + off])))
+        solid = _solid(p[0], p[1])
+        if solid is not None:
+            name = str(seg.get("name", f"seat{k}"))
+            parts.append(SeatPart(name, name, "sled", "polygon", solid))
     return parts
 
 
-def _seat_parts(raw: Any) -> list[SeatPart]:
+def _seat_parts(raw: Any, static: list[SeatPart]) -> list[SeatPart]:
+    """``seat_parts`` entries; a two-point line becomes a solid like the static seat lines
+    (the corner-trimmed one of ``static`` when it is the same sled-fixed plane)."""
     if not isinstance(raw, list):
         raise InputError("attribute 'seat_parts' must be a JSON list of {name, role, frame, kind, x_m, z_m} objects")
+    trimmed = {p.name: p.pts for p in static}
     parts = []
     for k, e in enumerate(raw):
         if not isinstance(e, dict):
             raise InputError(f"attribute 'seat_parts': entry {k} is not an object")
         frame, kind = str(e.get("frame", "sled")), str(e.get("kind", "polygon"))
-        if frame not in ("sled", "seat_back"):
-            raise InputError(f"attribute 'seat_parts': entry {k} has frame '{frame}', expected 'sled' or 'seat_back'")
         if kind not in ("line", "polygon"):
             raise InputError(f"attribute 'seat_parts': entry {k} has kind '{kind}', expected 'line' or 'polygon'")
         pts = _points(e, "seat_parts", k, 2 if kind == "line" else 3)
         name = str(e.get("name", f"part{k}"))
+        if kind == "line" and pts.shape[0] == 2:
+            solid = trimmed.get(name) if frame == "sled" else None
+            solid = solid if solid is not None else _solid(pts[0], pts[1])
+            if solid is not None:
+                kind, pts = "polygon", solid
         parts.append(SeatPart(name, str(e.get("role", name)), frame, kind, pts))
     return parts
 
@@ -262,7 +278,7 @@ def scene(ds: xr.Dataset, what: str) -> Scene:
     seats = _seat_from_lines(lines)
     pivot = rot = None
     if "seat_parts" in ds.attrs:
-        seats = _seat_parts(_json_attr(ds, "seat_parts", what))
+        seats = _seat_parts(_json_attr(ds, "seat_parts", what), seats)
         if any(p.frame == "seat_back" for p in seats):
             pv = np.asarray(_json_attr(ds, "seat_back_pivot_m", what), dtype=float).ravel()
             if pv.shape != (2,) or not np.all(np.isfinite(pv)):

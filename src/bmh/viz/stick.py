@@ -231,8 +231,10 @@ def legend_handles(sc: Scene) -> list[Any]:
             roles.append(p.role)
     for r in roles:
         moving = any(p.role == r and p.frame == "seat_back" for p in sc.seats) and sc.seat_rot_rad is not None
+        frozen = any(p.role == r and p.frame not in ("sled", "seat_back") for p in sc.seats)
+        note = " (turns with the seat back)" if moving else " (drawn at its t = 0 position)" if frozen else ""
         out.append(Patch(facecolor=_SEAT_FILL.get(r, _SEAT_DEFAULT), edgecolor=_SEAT_EDGE,
-                         label=r.replace("_", " ") + (" (turns with the seat back)" if moving else "")))
+                         label=r.replace("_", " ") + note))
     if sc.head is not None:
         out.append(Line2D([], [], color=_HEAD_COLOR, marker="o", linestyle="none", label="head CG"))
     return out
