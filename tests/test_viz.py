@@ -262,6 +262,12 @@ def test_viewer_file_is_self_contained(ds: xr.Dataset, tmp_path: pathlib.Path) -
     titles = [c["title"] for c in data["charts"]]
     assert "head-restraint force" in titles and "head rotation relative to T1" in titles
     assert len(data["frames"]["t_ms"]) == 301
+    # a run without a head restraint writes a zero channel (and has_head_restraint = 0): no chart
+    plain = ds.copy()
+    plain["head_restraint_force_n"] = ("time_s", np.zeros(plain.sizes["time_s"]))
+    html = write_viewer(plain, tmp_path / "plain.html").read_text(encoding="utf-8")
+    data = json.loads(html.split('<script id="bmh-data" type="application/json">')[1].split("</script>")[0])
+    assert "head-restraint force" not in [c["title"] for c in data["charts"]]
 
 
 def test_viewer_bad_limits(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:

@@ -72,8 +72,9 @@ class _Panel:
     xlabel
         X-axis label of a trajectory panel.
     optional
-        ``(channel, label)`` pairs drawn after ``channels`` when the main run has them
-        (e.g. the head-restraint force of an environment with a head restraint).
+        ``(channel, label)`` pairs drawn after ``channels`` when the main run has them and
+        they are not identically zero (e.g. the head-restraint force of an environment
+        with a head restraint; a run with attribute ``has_head_restraint`` = 0 has none).
     """
 
     channels: tuple[str, ...]
@@ -243,6 +244,15 @@ def _overlay_has(ds: xr.Dataset, names: Sequence[str]) -> bool:
     return _TIME in ds.variables and all(n in ds.variables and ds[n].dims == (_TIME,) for n in names)
 
 
+def _optional_present(ds: xr.Dataset, name: str) -> bool:
+    """An optional channel is drawn when present and not identically zero."""
+    if not _overlay_has(ds, [name]):
+        return False
+    if name.startswith("head_restraint") and not int(ds.attrs.get("has_head_restraint", 1)):
+        return False
+    return bool(np.any(np.asarray(ds[name].values) != 0.0))
+
+
 def _draw_panel(
     ax: Axes,
     panel: _Panel,
@@ -250,7 +260,7 @@ def _draw_panel(
 ) -> None:
     """Draw one panel for the main run (first of ``runs``) and the overlays."""
     nlines = 0
-    extra = [(c, lab) for c, lab in panel.optional if _overlay_has(runs[0][1], [c])]
+    extra = [(c, lab) for c, lab in panel.optional if _optional_present(runs[0][1], c)]
     channels = (*panel.channels, *(c for c, _ in extra))
     labels = (*panel.labels, *(lab for _, lab in extra)) if panel.labels else ()
     for k, (label, run) in enumerate(runs):

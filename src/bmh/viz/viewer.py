@@ -33,7 +33,9 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["VIEWER_CHARTS", "write_viewer"]
 
 #: charts of the viewer: (title, unit, [(channel, label, factor to the unit)]); a chart is
-#: shown when at least one of its channels is in the dataset
+#: shown when at least one of its channels is in the dataset (the head-restraint and
+#: seat-back charts only when not identically zero: environments without those parts
+#: write zeros)
 VIEWER_CHARTS: tuple[tuple[str, str, tuple[tuple[str, str, float], ...]], ...] = (
     ("head rotation relative to T1", "deg", (("head_rel_t1_rot_deg", "head rel. T1", 1.0),)),
     ("OC x relative to T1 (retraction < 0)", "mm", (("oc_rel_t1_x_m", "OC rel. T1 x", _MM),)),
@@ -46,6 +48,9 @@ VIEWER_CHARTS: tuple[tuple[str, str, tuple[tuple[str, str, float], ...]], ...] =
     ("seat-back rotation (+ rearward)", "deg", (("seatback_rot_deg", "seat back", 1.0),)),
     ("seat contact forces", "N", (("seatback_force_n", "seat back", 1.0), ("seatpan_force_n", "seat pan", 1.0))),
 )
+
+
+_IF_NONZERO = frozenset({"head_restraint_force_n", "seatback_rot_deg"})
 
 
 def _round(a: np.ndarray, decimals: int) -> list:
@@ -71,6 +76,8 @@ def _viewer_data(ds: xr.Dataset, max_frames: int, max_points: int) -> dict:
         out = []
         for ch, label, factor in series:
             if ch not in ds.variables or ds[ch].dims != ("time_s",):
+                continue
+            if ch in _IF_NONZERO and not np.any(np.asarray(ds[ch].values) != 0.0):
                 continue
             y = np.asarray(ds[ch].values, dtype=float) * factor
             if not np.all(np.isfinite(y)):
