@@ -216,12 +216,12 @@ def check_case_plausible(
     what = f"pulse {espec.pulse.name}" if pulse is None else (
         f"pulse file {str(pulse)!r}" if isinstance(pulse, (str, Path)) else "pulse")
     if pulse_scale == 0:  # no pulse on purpose (e.g. a settling run): nothing to check
-        return warnings + check_masses(mspec, force=force)
+        return warnings + check_masses(mspec, force=force, whole_occupant=not espec.root_fixed)
     _, problems = pulse_mod.check_pulse_plausible(
         np.asarray(espec.pulse.time_s), np.asarray(espec.pulse.accel_m_s2) * pulse_scale,
         what=what, run_duration_s=duration, column=column, force=force)
     warnings += problems
-    warnings += check_masses(mspec, force=force)
+    warnings += check_masses(mspec, force=force, whole_occupant=not espec.root_fixed)
     return warnings
 
 
