@@ -15,6 +15,7 @@ from bmh.core import dynamics as dyn
 from bmh.core.assemble import RawResult
 from bmh.env.pulse import pulse_metrics
 from bmh.units import G0
+from bmh.viz import geometry
 
 CHANNELS: dict[str, tuple[str, str]] = {
     "sled_accel_x_m_s2": ("m/s^2", "sled acceleration, +x forward"),
@@ -55,75 +56,6 @@ CHANNELS: dict[str, tuple[str, str]] = {
 
 #: threshold below which a contact force counts as "no contact" for events [N]
 CONTACT_THRESHOLD_N = 1.0
-
-
-def _nodes(raw: RawResult) -> tuple[list[str], list[int], np.ndarray, list[list[str]]]:
-    cm = raw.cm
-    names, bodies, local = [], [], []
-    for i, j in enumerate(cm.model.joints, start=1):  # hinge centres = body origins
-        names.append(j.name)
-        bodies.append(i)
-        local.append((0.0, 0.0))
-    for p in cm.model.points:
-        names.append(p.name)
-        b = cm.body_names.index(p.body)
-        bodies.append(b)
-        local.append(tuple(np.asarray(p.at) - cm.origin_ref[b]))
-    # draw the tree: every hinge to its parent's hinge, plus landmark points to their hinge
-    edges = []
-    hinge_of = {cm.body_names[i]: j.name for i, j in enumerate(cm.model.joints, start=1)}
-    for j in cm.model.joints:
-        if j.parent in hinge_of:
-            edges.append([hinge_of[j.parent], j.name])
-    for p in cm.model.points:
-        if p.body in hinge_of and p.name not in ("oc",):
-            edges.append([hinge_of[p.body], p.name])
-    # the root body has no hinge of its own: draw it as a ring through its child hinges
-    # and its landmark points
-    root = cm.body_names[0]
-    ring = [j.name for j in cm.model.joints if j.parent == root]
-    ring += [p.name for p in cm.model.points if p.body == root]
-    edges += [[a, b] for a, b in zip(ring, ring[1:] + ring[:1]) if a != b]
-    return names, bodies, np.array(local), edges
-
-
-def _seat_lines(raw: RawResult) -> list[dict]:
-    """Seat planes as drawable segments: each plane's ``extent`` (default +-0.35 m along
-    its tangent from its point), minus the part lying inside another seat plane."""
-    env = raw.cm.env
-    lines = []
-    for pl in env.planes:
-        px, ph = pl.point
-        nx, nh = math.cos(pl.normal_angle), math.sin(pl.normal_angle)
-        tx, th = -nh, nx
-        lo, hi = pl.extent if pl.extent is not None else (-0.35, 0.35)
-        for other in env.planes:
-            if other is pl:
-                continue
-            ox, oh = other.point
-            mx, mh = math.cos(other.normal_angle), math.sin(other.normal_angle)
-            # signed distance from the other plane along our segment: d(s) = d0 + s*dd
-            d0 = (px - ox) * mx + (ph - oh) * mh
-            dd = tx * mx + th * mh
-            if abs(dd) < 1e-9:
-                continue
-            s_cross = -d0 / dd
-            # only where the crossing lies on the drawn part of the other plane (a corner)
-            cx, ch = px + s_cross * tx, ph + s_cross * th
-            o_lo, o_hi = other.extent if other.extent is not None else (-0.35, 0.35)
-            s_other = (cx - ox) * (-mh) + (ch - oh) * mx
-            if not o_lo <= s_other <= o_hi:
-                continue
-            if dd > 0:  # inside the other seat part for s < s_cross
-                lo = max(lo, s_cross)
-            else:
-                hi = min(hi, s_cross)
-        if hi <= lo:
-            continue
-        x0, x1 = px + lo * tx, px + hi * tx
-        h0, h1 = ph + lo * th, ph + hi * th
-        lines.append({"name": pl.name, "x_m": [x0, x1], "z_m": [-h0, -h1]})
-    return lines
 
 
 #: drawn depth of a bounded seat face (foam and frame behind it) [m] -- drawing only
@@ -231,7 +163,7 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
     seat parts by the ``role`` of the environment's planes, surfaces and bodies.
     """
     cm = raw.cm
-    names, bodies, local, edges = _nodes(raw)
+    names, bodies, local, edges = geometry.stick_nodes(raw)
     lm = landmark_names(cm.model)
     lower_neck = _lower_neck_joint(cm.model)
     head_body = cm.model.landmark("head_cg").body
@@ -326,7 +258,8 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
             "environment_name": env.name,
             "dt_s": float(raw.t[1] - raw.t[0]) if ns > 1 else 0.0,
             "stick_edges": json.dumps(edges),
-            "seat_lines": json.dumps(_seat_lines(raw)),
+            "seat_lines": json.dumps(geometry.seat_lines(env)),
+            **geometry.shape_attrs(cm.model),
             "seat_parts": json.dumps(seat_parts(raw)),
             "seat_back_pivot_m": json.dumps(_seat_back_pivot(raw)),
             "has_head_restraint": int(cm.env.head_restraint is not None),

@@ -254,6 +254,7 @@ def run_case(
     *,
     plots: bool = True,
     animation: bool = True,
+    viewer: bool | None = None,
     overwrite: bool = False,
     **kwargs: Any,
 ) -> Result:
@@ -264,7 +265,8 @@ def run_case(
     The folder is checked before the simulation (files bmh did not write, permission, disk
     space for the requested duration). Files: ``responses.csv`` (+ ``responses_units.csv``),
     ``responses.nc``, ``summary.json``, ``parameters.csv``, ``plots/*.png``,
-    ``animation.gif``, ``motion.png`` and the manifest ``.bmh-run.json``.
+    ``animation.gif``, ``motion.png``, ``viewer.html`` (``viewer``: default as
+    ``animation``) and the manifest ``.bmh-run.json``.
     """
     from bmh.model.load import load_environment
 
@@ -293,6 +295,10 @@ def run_case(
             if animation:
                 plotmod.write_animation(result.responses, tmp / "animation.gif")
                 plotmod.write_motion_strip(result.responses, tmp / "motion.png")
+        if animation if viewer is None else viewer:  # the viewer follows `animation` by default
+            from bmh.viz.viewer import write_viewer
+
+            write_viewer(result.responses, tmp / "viewer.html")
         result.timings_s["write"] = time.perf_counter() - t0
         write_summary_json(result.summary, tmp / "summary.json")
     result.output_notes = od.notes()
