@@ -19,11 +19,11 @@ import numpy as np
 import pytest
 import xarray as xr
 from PIL import Image
-from test_plots import make_synthetic_responses
 
 from bmh.errors import InputError
 from bmh.viz import write_animation, write_motion_strip, write_viewer
 from bmh.viz.scene import scene
+from test_plots import make_synthetic_responses
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMEDRIVER = "/usr/bin/chromedriver"
