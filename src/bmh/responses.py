@@ -380,7 +380,7 @@ def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
                  "definition": "largest rotation beyond the ROM limit (end stop) of each joint"}
     pm = pulse_metrics(np.asarray(cm.env.pulse.time_s), np.interp(np.asarray(cm.env.pulse.time_s), np.arange(cm.tab_a.size) * cm.tab_dt, cm.tab_a))
     return {
-        "model": {"name": cm.model.name, "total_mass_kg": round(float(cm.mass.sum()), 6)},
+        "model": {"name": cm.model.name, "total_mass_kg": round(float(cm.mass[:cm.nocc or cm.mass.size].sum()), 6)},
         "environment": {"name": cm.env.name},
         "seat": seat_summary(cm, ds),
         "pulse": {"delta_v_kmh": pm["delta_v"] * 3.6, "peak_accel_g": pm["peak"] / G0,
