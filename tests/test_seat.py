@@ -273,7 +273,7 @@ def test_bad_seat_file_is_one_clear_error_and_nothing_written(path, tmp_path):
 def test_bad_seat_file_via_cli_is_one_line(tmp_path):
     out = tmp_path / "run"
     p = subprocess.run([sys.executable, "-m", "bmh.cli.main", "run", str(DATA / "bad_envs" / "negative_backset.toml"),
-                        "--out", str(out)], capture_output=True, text=True,
+                        "--out", str(out)], capture_output=True, text=True, check=False,
                        env={**__import__("os").environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")})
     assert p.returncode != 0
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]

@@ -62,7 +62,7 @@ def register(cli: click.Group) -> None:
     def run_cmd(case, out, overwrite, force, pulse_sign, model, env, pulse, pulse_scale, sets, dt, duration, output_interval, integrator, no_plots, no_animation):
         """Simulate a case and write DIR: responses.csv/.nc, summary.json, plots, animation.
 
-        CASE is a built-in environment (jari). Without CASE, --env or --pulse is needed
+        CASE is a built-in environment (jari, generic_seat). Without CASE, --env or --pulse is needed
         (--pulse alone runs the JARI seat with that pulse).
         """
         from bmh.run import run_case
