@@ -1,0 +1,266 @@
+"""Environment files: seat planes, faces, bodies and foams, head restraint, contacts, posture,
+pulse, frames and simulation settings -> :class:`bmh.model.spec.EnvironmentSpec`."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from bmh.env import pulse as pulse_mod
+from bmh.laws import (
+    CONTACT_LAWS,
+    DEFAULT_CONTACT_LAW,
+    HINGE_LAWS,
+)
+from bmh.model.quantities import (
+    _check_keys,
+    _err,
+    _law_name,
+    _quantity,
+    _role,
+    _str,
+    _table,
+    _xz_to_xh,
+)
+from bmh.model.spec import (
+    PART_ROLES,
+    ContactLawSpec,
+    EnvBodySpec,
+    EnvironmentSpec,
+    HeadRestraintSpec,
+    Parameter,
+    PlaneSpec,
+    PulseSpec,
+)
+
+
+def parse_environment(
+    raw: Mapping[str, Any], src: str = "<dict>", *, pulse: Any = None
+) -> EnvironmentSpec:
+    params: list[Parameter] = []
+    allowed_top = {"meta", "seat", "contacts", "posture", "pulse", "frames", "simulation", "head_restraint"}
+    for k in raw:
+        if k not in allowed_top:
+            raise _err(k, f"unknown table, expected one of {sorted(allowed_top)} (an environment feature "
+                          "bmh does not support is refused, not ignored)")
+    for k in ("meta", "seat", "contacts", "pulse", "simulation"):
+        _table(raw, k, "")
+    meta = raw["meta"]
+    _check_keys(meta, "meta", {"name", "description"}, {"name"})
+    name = _str(meta, "name", "meta")
+    seat = raw["seat"]
+    _check_keys(seat, "seat", {"planes", "surfaces", "bodies", "foams"}, set())
+    if not seat.get("planes") and not seat.get("surfaces"):
+        raise _err("seat", "no planes or surfaces, expected [seat.planes.NAME] or [seat.surfaces.NAME]")
+
+    # foam laws of the seat (same law registry as the occupant's contact laws)
+    foams = []
+    for fname, fl in seat.get("foams", {}).items():
+        p = f"seat.foams.{fname}"
+        if not isinstance(fl, Mapping):
+            raise _err(p, f"{fl!r}, expected a table")
+        kind = _law_name(fl, p, CONTACT_LAWS, DEFAULT_CONTACT_LAW)
+        schema = CONTACT_LAWS[kind].schema
+        _check_keys(fl, p, set(schema) | {"law"}, set(schema))
+        vals = {k: _quantity(fl, k, p, sc, params) for k, sc in schema.items()}
+        foams.append(ContactLawSpec(fname, **vals, law=kind))
+    foam_names = {f.name for f in foams}
+
+    # environment bodies on hinges fixed to the sled
+    bodies = []
+    for bname, bd in seat.get("bodies", {}).items():
+        p = f"seat.bodies.{bname}"
+        if not isinstance(bd, Mapping):
+            raise _err(p, f"{bd!r}, expected a table")
+        lawname = bd.get("law")
+        if lawname not in HINGE_LAWS:
+            raise _err(f"{p}.law", f"{lawname!r}, expected one of the hinge laws {sorted(HINGE_LAWS)}")
+        schema = HINGE_LAWS[lawname].schema
+        base = {"role", "hinge", "mass", "cg", "inertia", "law", "top"}
+        _check_keys(bd, p, base | set(schema), (base - {"top"}) | set(schema))
+        role = _role(bd, p, PART_ROLES)
+        hinge = _xz_to_xh(_quantity(bd, "hinge", p, ("length", "vec2", "any"), params))
+        mass = _quantity(bd, "mass", p, ("mass", "scalar", ">0"), params)
+        cg = _xz_to_xh(_quantity(bd, "cg", p, ("length", "vec2", "any"), params))
+        inertia = _quantity(bd, "inertia", p, ("inertia", "scalar", ">0"), params)
+        top = _xz_to_xh(_quantity(bd, "top", p, ("length", "vec2", "any"), params)) if "top" in bd else None
+        lp = {k: _quantity(bd, k, p, sc, params) for k, sc in schema.items()}
+        if lawname == "recliner" and not lp["post_yield_stiffness"] < lp["stiffness"]:
+            raise _err(f"{p}.post_yield_stiffness",
+                       f"{bd['post_yield_stiffness']['value']!r} {bd['post_yield_stiffness']['unit']}, "
+                       "expected less than the elastic stiffness (a yielding back softens)")
+        bodies.append(EnvBodySpec(bname, role, hinge, mass, cg, inertia, lawname, tuple(lp.items()), top))
+    body_names = {b.name for b in bodies}
+
+    planes = []
+    for pname, pl in seat.get("planes", {}).items():
+        p = f"seat.planes.{pname}"
+        if not isinstance(pl, Mapping):
+            raise _err(p, f"{pl!r}, expected a table")
+        _check_keys(pl, p, {"point", "normal_angle", "extent", "role"}, {"point", "normal_angle"})
+        pt = _xz_to_xh(_quantity(pl, "point", p, ("length", "vec2", "any"), params))
+        ang = _quantity(pl, "normal_angle", p, ("angle", "scalar", "any"), params)
+        ext = None
+        if "extent" in pl:
+            ext = _quantity(pl, "extent", p, ("length", "vec2", "any"), params)
+            if not ext[0] < ext[1]:
+                raise _err(f"{p}.extent.value", f"{list(pl['extent']['value'])}, expected [lower, upper] with lower < upper")
+        role = _role(pl, p, PART_ROLES, default=pname if pname in PART_ROLES else "")
+        planes.append(PlaneSpec(pname, pt, ang, ext, role))
+    for sname, sf in seat.get("surfaces", {}).items():
+        p = f"seat.surfaces.{sname}"
+        if not isinstance(sf, Mapping):
+            raise _err(p, f"{sf!r}, expected a table")
+        _check_keys(sf, p, {"point", "normal_angle", "extent", "role", "body", "foam"},
+                    {"point", "normal_angle", "extent", "role", "body"})
+        if sname in {x.name for x in planes}:
+            raise _err(p, "has the name of a seat plane; names must be unique")
+        role = _role(sf, p, PART_ROLES)
+        body = _str(sf, "body", p)
+        if body != "sled" and body not in body_names:
+            raise _err(f"{p}.body", f"{body!r}, expected 'sled' or one of the seat bodies {sorted(body_names)}")
+        pt = _xz_to_xh(_quantity(sf, "point", p, ("length", "vec2", "any"), params))
+        ang = _quantity(sf, "normal_angle", p, ("angle", "scalar", "any"), params)
+        ext = _quantity(sf, "extent", p, ("length", "vec2", "any"), params)
+        if not ext[0] < ext[1]:
+            raise _err(f"{p}.extent.value", f"{list(sf['extent']['value'])}, expected [lower, upper] with lower < upper")
+        foam = sf.get("foam")
+        if foam is not None and foam not in foam_names:
+            raise _err(f"{p}.foam", f"{foam!r}, expected one of the seat foams {sorted(foam_names)}")
+        planes.append(PlaneSpec(sname, pt, ang, ext, role, None if body == "sled" else body, True, foam))
+
+    hr = None
+    if "head_restraint" in raw:
+        hr = _parse_head_restraint(raw["head_restraint"], params, body_names, foam_names)
+    plane_names = {pl.name for pl in planes} | ({hr.name} if hr else set())
+    contacts = raw["contacts"]
+    _check_keys(contacts, "contacts", {"pairs"}, {"pairs"})
+    pairs = []
+    for i, pair in enumerate(contacts["pairs"]):
+        if not (isinstance(pair, Sequence) and not isinstance(pair, str) and len(pair) == 2
+                and all(isinstance(x, str) for x in pair)):
+            raise _err(f"contacts.pairs[{i}]", f"{pair!r}, expected [surface, plane]")
+        if pair[1] not in plane_names:
+            raise _err(f"contacts.pairs[{i}]", f"plane {pair[1]!r}, expected one of {sorted(plane_names)}")
+        if hr is not None and pair[1] == hr.name:
+            raise _err(f"contacts.pairs[{i}]", f"{pair!r}: the head restraint's pairs are set by head_restraint.surfaces")
+        pairs.append((pair[0], pair[1]))
+    posture = []
+    for jname, q in raw.get("posture", {}).items():
+        posture.append((jname, _quantity(raw["posture"], jname, "posture", ("angle", "scalar", "any"), params)))
+    frames = []
+    for fname in raw.get("frames", {}):
+        if fname not in ("t1_accelerometer", "t1_anatomical", "head"):
+            raise _err(f"frames.{fname}", "unknown frame, expected t1_accelerometer, t1_anatomical or head")
+        frames.append((fname, _quantity(raw["frames"], fname, "frames", ("angle", "scalar", "any"), params)))
+    sim = raw["simulation"]
+    _check_keys(sim, "simulation", {"duration", "dt", "output_interval", "integrator"}, {"duration", "dt", "output_interval", "integrator"})
+    duration = _quantity(sim, "duration", "simulation", ("time", "scalar", ">0"), params)
+    dt = _quantity(sim, "dt", "simulation", ("time", "scalar", ">0"), params)
+    out_dt = _quantity(sim, "output_interval", "simulation", ("time", "scalar", ">0"), params)
+    integrator = sim["integrator"]
+    check_sim_settings(duration, dt, out_dt, integrator)
+
+    pulse_spec = _parse_pulse(raw["pulse"], params, pulse)
+    return EnvironmentSpec(
+        name, tuple(planes), tuple(pairs), tuple(posture), pulse_spec, tuple(frames),
+        duration, dt, out_dt, integrator, tuple(params), src, tuple(bodies), tuple(foams), hr,
+    )
+
+
+def _parse_head_restraint(h: Any, params: list[Parameter], body_names: set[str],
+                          foam_names: set[str]) -> HeadRestraintSpec | None:
+    p = "head_restraint"
+    if not isinstance(h, Mapping):
+        raise _err(p, f"{h!r}, expected a table")
+    keys = {"enabled", "role", "body", "backset", "height", "normal_angle", "pad_height", "thickness",
+            "round_radius", "max_reach", "foam", "surfaces"}
+    _check_keys(h, p, keys, keys - {"enabled", "foam", "role"})
+    enabled = h.get("enabled", True)
+    if not isinstance(enabled, bool):
+        raise _err(f"{p}.enabled", f"{enabled!r}, expected true or false")
+    _role(h, p, ("head_restraint",), default="head_restraint")
+    body = _str(h, "body", p)
+    if body != "sled" and body not in body_names:
+        raise _err(f"{p}.body", f"{body!r}, expected 'sled' or one of the seat bodies {sorted(body_names)}")
+    backset = _quantity(h, "backset", p, ("length", "scalar", "any"), params)
+    if not backset > 0:
+        raise _err(f"{p}.backset.value", f"{h['backset']['value']!r} {h['backset']['unit']}, expected > 0 "
+                   "(horizontal distance from the back of the head rearward to the head restraint; "
+                   "0 or less puts the head restraint into the head)")
+    height = _quantity(h, "height", p, ("length", "scalar", "any"), params)
+    ang = _quantity(h, "normal_angle", p, ("angle", "scalar", "any"), params)
+    pad = _quantity(h, "pad_height", p, ("length", "scalar", ">0"), params)
+    thick = _quantity(h, "thickness", p, ("length", "scalar", ">0"), params)
+    rr = _quantity(h, "round_radius", p, ("length", "scalar", ">=0"), params)
+    if not 2 * rr < pad:
+        raise _err(f"{p}.round_radius.value", f"{h['round_radius']['value']!r}, expected less than half the pad_height")
+    if not rr <= thick:
+        raise _err(f"{p}.round_radius.value", f"{h['round_radius']['value']!r}, expected at most the thickness")
+    reach = _quantity(h, "max_reach", p, ("length", "scalar", ">=0"), params)
+    foam = h.get("foam")
+    if foam is not None and foam not in foam_names:
+        raise _err(f"{p}.foam", f"{foam!r}, expected one of the seat foams {sorted(foam_names)}")
+    surfs = h["surfaces"]
+    if not (isinstance(surfs, Sequence) and not isinstance(surfs, str) and surfs and all(isinstance(x, str) for x in surfs)):
+        raise _err(f"{p}.surfaces", f"{surfs!r}, expected a list of occupant surface or contour names")
+    if not enabled:
+        return None
+    return HeadRestraintSpec("head_restraint", None if body == "sled" else body, backset, height, ang, pad,
+                             thick, rr, reach, foam, tuple(surfs))
+
+
+INTEGRATORS = ("euler", "rk4")
+
+
+def check_sim_settings(duration: float, dt: float, out_dt: float, integrator: Any) -> None:
+    """Validate simulation settings (also used for CLI overrides)."""
+    if integrator not in INTEGRATORS:
+        raise _err("simulation.integrator", f"{integrator!r}, expected one of {list(INTEGRATORS)}")
+    if not 1e-7 <= dt <= 2e-3:
+        raise _err("simulation.dt", f"{dt * 1e3:.6g} ms, expected 0.0001 ms <= dt <= 2 ms")
+    ratio = out_dt / dt
+    if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+        raise _err(
+            "simulation.output_interval",
+            f"{out_dt * 1e3:.6g} ms, expected a whole multiple of dt = {dt * 1e3:.6g} ms",
+        )
+    if not duration >= 10 * dt:
+        raise _err("simulation.duration", f"{duration * 1e3:.6g} ms, expected at least 10 steps of dt")
+
+
+def _parse_pulse(p: Mapping[str, Any], params: list[Parameter], override: Any) -> PulseSpec:
+    if override is not None:
+        if isinstance(override, (str, Path)):
+            t, a = pulse_mod.read_pulse_csv(override)
+            name = f"csv:{Path(override).name}"
+        else:
+            t, a = (list(map(float, override[0])), list(map(float, override[1])))
+            import numpy as np
+
+            t, a = np.asarray(t), np.asarray(a)
+            pulse_mod.check_pulse(t, a)
+            name = "array"
+        return PulseSpec(name, tuple(map(float, t)), tuple(map(float, a)), "user pulse")
+    shape = p.get("shape")
+    if shape == "power_triangle":
+        keys = {"shape", "delta_v", "peak", "mean", "peak_time_fraction", "start"}
+        _check_keys(p, "pulse", keys, keys)
+        dv = _quantity(p, "delta_v", "pulse", ("velocity", "scalar", ">0"), params)
+        peak = _quantity(p, "peak", "pulse", ("acceleration", "scalar", ">0"), params)
+        mean = _quantity(p, "mean", "pulse", ("acceleration", "scalar", ">0"), params)
+        frac = _quantity(p, "peak_time_fraction", "pulse", ("1", "scalar", "ratio"), params)
+        start = _quantity(p, "start", "pulse", ("time", "scalar", ">=0"), params)
+        try:
+            t, a = pulse_mod.power_triangle(dv, peak, mean, frac, start_s=start)
+        except Exception as exc:  # InputError -> model definition error with the path
+            raise _err("pulse", str(exc)) from None
+        return PulseSpec("power_triangle", tuple(t.tolist()), tuple(a.tolist()), "built-in power_triangle")
+    if shape == "csv":
+        _check_keys(p, "pulse", {"shape", "file"}, {"shape", "file"})
+        t, a = pulse_mod.read_pulse_csv(p["file"])
+        return PulseSpec(f"csv:{p['file']}", tuple(t.tolist()), tuple(a.tolist()), "csv")
+    raise _err("pulse.shape", f"{shape!r}, expected 'power_triangle' or 'csv'")
+
+
