@@ -286,3 +286,77 @@ def test_landmark_role_typo_is_refused():
     raw["points"]["t1sp"]["role"] = "t_1"
     with pytest.raises(BmhError, match=r"points\.t1sp\.role: 't_1', expected one of the landmark roles"):
         parse_model(raw)
+
+
+def _hr_on_its_own_hinge(stiffness_nm_deg):
+    raw = _raw_env()
+    src = "estimate: test case -- head restraint on posts with their own hinge and spring"
+    raw["seat"]["bodies"]["hr_frame"] = {
+        "role": "head_restraint", "parent": "seat_back", "law": "recliner",
+        "hinge": {"value": [-429.0, -569.0], "unit": "mm", "source": src},
+        "mass": {"value": 0.2, "unit": "kg", "source": src},
+        "cg": {"value": [-330.0, -690.0], "unit": "mm", "source": src},
+        "inertia": {"value": 0.002, "unit": "kg*m^2", "source": src},
+        "stiffness": {"value": stiffness_nm_deg, "unit": "N*m/deg", "source": src},
+        "yield_moment": {"value": 1e8, "unit": "N*m", "source": src},
+        "post_yield_stiffness": {"value": 0.0, "unit": "N*m/deg", "source": src},
+        "damping": {"value": 1.0, "unit": "N*m*s/rad", "source": src},
+    }
+    raw["head_restraint"]["body"] = "hr_frame"
+    m, _ = load_case("bmh50m", "generic_seat")
+    env = parse_environment(raw, "hr_hinge")
+    check_case(m, env)
+    cm = assemble.equilibrate(assemble.build(m, env))
+    return cm, resp.compute_responses(assemble.run(cm))
+
+
+def test_head_restraint_on_its_own_hinge():
+    """A head restraint on its own hinge and spring on the seat back: a very stiff spring
+    is the rigid head restraint; a soft one lets it rotate rearward under the head."""
+    rigid = simulate("bmh50m", "generic_seat").responses
+    cm, stiff = _hr_on_its_own_hinge(2e4)  # light (0.2 kg) and stiff: omega dt ~ 1.3 < 2
+    assert cm.parent[-1] == cm.env_body("seat_back") and cm.ndof == cm.parent.size + 2
+    assert cm.seat["backset_mm"] == pytest.approx(50.0, abs=1e-6)
+    assert np.abs(np.degrees(assemble.run(cm).q[:, -1] - cm.q0[-1])).max() < 0.05
+    for k in ("head_restraint_force_n", "head_rot_deg", "seatback_rot_deg", "upper_neck_my_nm"):
+        a, b = stiff[k].values, rigid[k].values
+        assert abs(a.max() - b.max()) <= 0.03 * np.abs(b).max(), k
+    cm_soft, soft = _hr_on_its_own_hinge(5.0)
+    raw_soft = assemble.run(cm_soft)
+    assert np.degrees(raw_soft.q[:, -1] - raw_soft.q[0, -1]).max() > 2.0  # pushed rearward
+    assert soft["head_restraint_force_n"].values.max() > 0.0
+
+
+def test_nested_seat_bodies_match_mujoco():
+    """Seat back on its recliner with the head restraint on its own hinge on the seat back
+    (a chain of two seat bodies) against MuJoCo: gravity and the springs' linear parts."""
+    mujoco = pytest.importorskip("mujoco")
+    from bmh.io.mjcf import to_mjcf
+
+    cm, _ = _hr_on_its_own_hinge(2.0)
+    cm.jl[:, dyn.JL_TONE] = 0.0
+    cm.jl[:, dyn.JL_LO] = np.where(cm.joints.code == 0, -100.0, cm.jl[:, dyn.JL_LO])
+    cm.jl[:, dyn.JL_HI] = np.where(cm.joints.code == 0, 100.0, cm.jl[:, dyn.JL_HI])
+    cm.jl[1:, dyn.JL_CA] = cm.jl[1:, dyn.JL_CB] = cm.jl[1:, dyn.JL_CC] = 0.0
+    cm.jl[cm.nocc:, RL_MY] = 1e9
+    cm.tab_a[:] = 0.0
+    n = cm.ndof
+    rng = np.random.default_rng(5)
+    q0 = np.zeros(n)
+    q0[3:] = cm.jl[1:, dyn.JL_QREF] + rng.uniform(-0.05, 0.05, n - 3)
+    v0 = rng.uniform(-0.5, 0.5, n)
+    dt = 1e-4
+    raw = assemble.run(cm, duration=0.3, dt=dt, output_interval=dt, integrator="euler", q0=q0, v0=v0,
+                       with_contact=False)
+    mm = mujoco.MjModel.from_xml_string(to_mjcf(cm, timestep=dt, integrator="Euler"))
+    d = mujoco.MjData(mm)
+    d.qpos[:] = q0
+    d.qvel[:] = v0
+    mujoco.mj_forward(mm, d)
+    out = [d.qpos.copy()]
+    for _ in range(raw.t.size - 1):
+        mujoco.mj_step(mm, d)
+        out.append(d.qpos.copy())
+    out = np.array(out)
+    assert np.ptp(raw.q[:, -1]) > 0.002 and np.ptp(raw.q[:, -2]) > 0.005, (np.ptp(raw.q[:, -1]), np.ptp(raw.q[:, -2]))
+    assert np.abs(out - raw.q).max() <= 1e-6, np.abs(out - raw.q).max()

@@ -140,10 +140,15 @@ def seat_parts(raw: RawResult) -> list[dict]:
     parts = []
 
     def frame_of(body):
-        if body is None:
-            return "sled"
-        bs = next(b for b in cm.env.bodies if b.name == body)
-        return "seat_back" if bs.role == "seat_back" else bs.name
+        # the frame a part moves with: the sled, or the seat back (a part on a body hinged
+        # to the seat back, e.g. a head restraint on its own spring, is drawn with the seat
+        # back; its own rotation is not drawn)
+        while body is not None:
+            bs = next(b for b in cm.env.bodies if b.name == body)
+            if bs.role == "seat_back":
+                return "seat_back"
+            body = bs.parent
+        return "sled"
 
     for pl in cm.env.planes:
         px, ph = pl.point
@@ -165,7 +170,7 @@ def seat_parts(raw: RawResult) -> list[dict]:
 
         base = len(cm.plane_names) - len(HR_FACES)
         body = None if hr.body is None else cm.body_names.index(hr.body)
-        origin = np.zeros(2) if body is None else cm.tree.jpos[body]
+        origin = np.zeros(2) if body is None else cm.origin_ref[body]
         ends = []
         for i in range(len(HR_FACES)):
             pt = cm.contacts.pl_pt[base + i] + origin

@@ -159,8 +159,13 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
     for i, bs in enumerate(env.bodies, start=nocc):
         names.append(bs.name)
         origin[i] = bs.hinge
-        jpos[i] = bs.hinge
-        root_of[i] = i
+        if bs.parent is None:  # hinged to the sled
+            jpos[i] = bs.hinge
+            root_of[i] = i
+        else:  # hinged to another seat body (defined before it)
+            parent[i] = names.index(bs.parent)
+            jpos[i] = np.asarray(bs.hinge) - origin[parent[i]]
+            root_of[i] = root_of[parent[i]]
         cgl[i] = np.asarray(bs.cg) - np.asarray(bs.hinge)
         mass[i] = bs.mass
         inertia[i] = bs.inertia
@@ -407,14 +412,16 @@ def place_head_restraint(cm: CoreModel) -> None:
         faces[face] = (p1, nn, (min(e1, e2), max(e1, e2)))
     # reach: the top may be at most max_reach above the top of the seat-back frame
     body = None if hr.body is None else cm.body_names.index(hr.body)
-    if body is not None:
-        bs = next(b for b in cm.env.bodies if b.name == hr.body)
+    bs = None if hr.body is None else next(b for b in cm.env.bodies if b.name == hr.body)
+    while bs is not None and bs.top is None and bs.parent is not None:  # the frame it is mounted on
+        bs = next(b for b in cm.env.bodies if b.name == bs.parent)
+    if bs is not None:
         if bs.top is not None and h_top - bs.top[1] > hr.max_reach + 1e-12:
             raise ModelDefinitionError(
                 f"head_restraint.height: {hr.height * 1e3:.4g} mm puts the head-restraint top "
-                f"{(h_top - bs.top[1]) * 1e3:.0f} mm above the top of {hr.body!r}, beyond its reach "
+                f"{(h_top - bs.top[1]) * 1e3:.0f} mm above the top of {bs.name!r}, beyond its reach "
                 f"of {hr.max_reach * 1e3:.4g} mm (head_restraint.max_reach)")
-    origin = np.zeros(2) if body is None else cm.tree.jpos[body]  # design position: angle 0
+    origin = np.zeros(2) if body is None else cm.origin_ref[body]  # design position: angle 0
     base = len(cm.plane_names) - len(HR_FACES)
     for i, face in enumerate(HR_FACES):
         pt, nn, ext = faces[face]

@@ -77,8 +77,12 @@ def parse_environment(
         if lawname not in HINGE_LAWS:
             raise _err(f"{p}.law", f"{lawname!r}, expected one of the hinge laws {sorted(HINGE_LAWS)}")
         schema = HINGE_LAWS[lawname].schema
-        base = {"role", "hinge", "mass", "cg", "inertia", "law", "top"}
-        _check_keys(bd, p, base | set(schema), (base - {"top"}) | set(schema))
+        base = {"role", "hinge", "mass", "cg", "inertia", "law", "top", "parent"}
+        _check_keys(bd, p, base | set(schema), (base - {"top", "parent"}) | set(schema))
+        parent = bd.get("parent", "sled")
+        if parent != "sled" and parent not in {b.name for b in bodies}:
+            raise _err(f"{p}.parent", f"{parent!r}, expected 'sled' or a seat body defined before it "
+                       f"{sorted(b.name for b in bodies)}")
         role = _role(bd, p, PART_ROLES)
         hinge = _xz_to_xh(_quantity(bd, "hinge", p, ("length", "vec2", "any"), params))
         mass = _quantity(bd, "mass", p, ("mass", "scalar", ">0"), params)
@@ -90,7 +94,8 @@ def parse_environment(
             raise _err(f"{p}.post_yield_stiffness",
                        f"{bd['post_yield_stiffness']['value']!r} {bd['post_yield_stiffness']['unit']}, "
                        "expected less than the elastic stiffness (a yielding back softens)")
-        bodies.append(EnvBodySpec(bname, role, hinge, mass, cg, inertia, lawname, tuple(lp.items()), top))
+        bodies.append(EnvBodySpec(bname, role, hinge, mass, cg, inertia, lawname, tuple(lp.items()), top,
+                                  None if parent == "sled" else parent))
     body_names = {b.name for b in bodies}
 
     planes = []

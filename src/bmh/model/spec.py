@@ -186,8 +186,9 @@ class PlaneSpec:
 
 @dataclass(frozen=True, slots=True)
 class EnvBodySpec:
-    """A rigid environment body on a hinge fixed to the sled (the seat back about its
-    recliner). hinge, cg in the sled frame at t = 0 [m]; law: name in
+    """A rigid environment body on its own hinge: fixed to the sled (the seat back about
+    its recliner) or to another seat body (``parent``: a head restraint on its own hinge
+    and spring on the seat back). hinge, cg in the sled frame at t = 0 [m]; law: name in
     bmh.laws.HINGE_LAWS with its SI parameters."""
 
     name: str
@@ -199,6 +200,7 @@ class EnvBodySpec:
     law: str
     law_params: tuple[tuple[str, float], ...]
     top: Vec2 | None = None  # [m] top of the seat-back frame (head-restraint reach)
+    parent: str | None = None  # seat body it is hinged to (None = the sled)
 
 
 @dataclass(frozen=True, slots=True)
