@@ -110,7 +110,7 @@ def test_series_foam_same_pressure_deflections_add():
         pt = contact_pressure_static(x, 1e300, 0.0, *law[0, :5])
         pf = contact_pressure_static(d - x, 1e300, 0.0, *law[1, :5])
         assert 0.0 < x < d
-        assert pt == pytest.approx(p, rel=1e-8) and pf == pytest.approx(p, rel=1e-8)
+        assert pt == pytest.approx(p, rel=1e-6) and pf == pytest.approx(p, rel=1e-6)  # solver tolerance 1e-7
         # in series the pressure is below that of either layer alone at the full penetration
         assert p < contact_pressure_static(d, 1e300, 0.0, *law[1, :5])
 

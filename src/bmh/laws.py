@@ -303,7 +303,8 @@ def series_pressure(d, pt_prev, dt_prev, pf_prev, df_prev, law, it, jf):
     root is bracketed. It is found by Newton's method on g (slopes from
     :func:`contact_pressure_and_slope`) kept inside the bracket (bisection when a Newton
     step leaves it), started from the previous step's split of the deflection; the laws
-    are piecewise quadratic, so no closed form covers the hysteresis branches.
+    are piecewise quadratic, so no closed form covers the hysteresis branches. It stops
+    when the two pressures agree to 1e-7 of their sum (2-3 iterations in practice).
 
     Parameters
     ----------
@@ -337,7 +338,7 @@ def series_pressure(d, pt_prev, dt_prev, pf_prev, df_prev, law, it, jf):
                                             law[jf, CL_UO], law[jf, CL_KH])
         g = pt - pf
         p = 0.5 * (pt + pf)
-        if np.abs(g) <= 1e-9 * (pt + pf) + 1e-12:
+        if np.abs(g) <= 1e-7 * (pt + pf) + 1e-12:  # 1e-7 of the pressure: ~2-3 iterations
             break
         if g < 0.0:
             lo = x
