@@ -223,7 +223,7 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
     tab_a = np.interp(tab_t, t, a, left=0.0, right=0.0)
     if t[0] == 0.0:
         tab_a[0] = a[0]
-    tree = dyn.Tree(parent, jpos, cgl, mass, inertia, root_of)
+    tree = dyn.Tree(parent, jpos, cgl, mass, inertia, root_of, int(env.root_fixed))
     joints = dyn.Joints(jcode, jl)
     contacts = dyn.Contacts(
         pr_body, pr_a, pr_b, pr_w, pr_law, np.array(pr_plane, dtype=np.int64),
@@ -279,6 +279,8 @@ def equilibrate(cm: CoreModel) -> CoreModel:
     # friction anchors at the placement pose (root at the reference position): settling
     # into equilibrium loads the friction "bristles" like sitting down does
     anchors = fresh_memory(cm).u
+    if cm.tree.root_fixed:
+        return _equilibrate_fixed_root(cm, q, v)
     generalized_forces(cm, q, v, mem_u=anchors, commit=True)
 
     def residual(x):
@@ -346,6 +348,19 @@ def equilibrate(cm: CoreModel) -> CoreModel:
     if cm.env.head_restraint is not None:
         place_head_restraint(cm)
     _seat_summary(cm)
+    return cm
+
+
+def _equilibrate_fixed_root(cm: CoreModel, q: np.ndarray, v: np.ndarray) -> CoreModel:
+    """Fixed root: the root stays where the reference posture puts it; only the tone
+    that holds the posture under gravity is solved (no seat)."""
+    mem = fresh_memory(cm)
+    w = generalized_forces(cm, q, v, mem=mem, commit=True)
+    cm.jl[:, dyn.JL_TONE] = 0.0
+    cm.jl[1:cm.nocc, dyn.JL_TONE] = -w["Q"][3:cm.nocc + 2]
+    cm.q0 = q
+    cm.mem0 = mem
+    cm.seat = {}
     return cm
 
 

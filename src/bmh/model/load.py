@@ -43,13 +43,17 @@ from bmh.model.spec import EnvironmentSpec, ModelSpec
 __all__ = [
     "BODY_SCHEMA", "BUILTIN_ENVIRONMENTS", "BUILTIN_MODELS", "INTEGRATORS", "JOINT_LAW_SCHEMA",
     "LAW_SCHEMA", "SOURCE_CLASSES", "apply_overrides", "check_case", "check_sim_settings",
-    "load_case", "load_environment", "load_model", "parse_environment", "parse_model",
+    "default_model", "load_case", "load_environment", "load_model", "parse_environment", "parse_model",
 ]
 
-BUILTIN_MODELS = {"bmh50m": "models/bmh50m.toml", "bmh50m_first_estimate": "models/bmh50m_first_estimate.toml"}
+BUILTIN_MODELS = {"bmh50m": "models/bmh50m.toml", "bmh50m_first_estimate": "models/bmh50m_first_estimate.toml",
+                  "bmh50m_physio_first_estimate": "models/bmh50m_physio_first_estimate.toml",
+                  "head_neck": "models/head_neck.toml",
+                  "bmh05f": "models/bmh05f.toml", "bmh50f": "models/bmh50f.toml", "bmh95m": "models/bmh95m.toml"}
 BUILTIN_ENVIRONMENTS = {"jari": "environments/jari_rigid_seat.toml",
                         "jari_first_estimate": "environments/jari_rigid_seat_first_estimate.toml",
-                        "generic_seat": "environments/generic_seat.toml"}
+                        "generic_seat": "environments/generic_seat.toml",
+                        "head_neck": "environments/head_neck_stemper2004.toml"}
 
 
 # --------------------------------------------------------------------------- model
@@ -80,6 +84,14 @@ def _resolve(name_or_path: str | Path, builtins: Mapping[str, str]) -> tuple[Pat
     raise ModelDefinitionError(
         f"{s!r}: neither a built-in name ({sorted(builtins)}) nor a TOML file"
     )
+
+
+def default_model(environment: str | Path) -> str:
+    """The occupant model an environment is built for (``[meta] model``; bmh50m if none)."""
+    path, builtin = _resolve(environment, BUILTIN_ENVIRONMENTS)
+    raw, _ = _read_toml(path, builtin)
+    m = raw.get("meta", {}).get("model", "bmh50m") if isinstance(raw.get("meta"), Mapping) else "bmh50m"
+    return str(m)
 
 
 def load_model(
