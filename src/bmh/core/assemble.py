@@ -170,8 +170,11 @@ def generalized_forces(cm: CoreModel, q: np.ndarray, v: np.ndarray, t: float = 0
     return w
 
 
-def equilibrate(cm: CoreModel) -> CoreModel:
-    """Solve the initial static equilibrium and the joint tone; sets q0 and the memory."""
+def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:
+    """Solve the initial static equilibrium and the joint tone; sets q0 and the memory.
+
+    ``x0``: a root pose (x, h, theta) to try first (e.g. the solution of a nearby case).
+    """
     n = cm.ndof
     q = np.zeros(n)
     for i in range(1, cm.parent.size):
@@ -200,8 +203,9 @@ def equilibrate(cm: CoreModel) -> CoreModel:
     x = np.zeros(3)
     res = residual(x)
     why, far = "", None
-    for x0 in EQUILIBRIUM_STARTS:
-        sol = optimize.root(residual, np.array(x0), method="hybr", options={"xtol": 1e-13})
+    starts = EQUILIBRIUM_STARTS if x0 is None else (tuple(np.asarray(x0, dtype=float)), *EQUILIBRIUM_STARTS)
+    for start in starts:
+        sol = optimize.root(residual, np.array(start), method="hybr", options={"xtol": 1e-13})
         x, res = sol.x, residual(sol.x)
         why = " ".join(str(sol.message).split())
         if solved(x, res):
