@@ -6,23 +6,27 @@
   a list of paths in the targets file is one parameter shared by all of them.
 - Runs go through the one executor interface (:func:`bmh.study.make_executor`): local
   processes by default, a Dask cluster on request.
-- Every evaluation is appended to a journal (JSON lines, flushed and fsynced). A rerun
+- Every evaluation is appended to the journal (``OUT/journal.jsonl``, :mod:`bmh.study.journal`:
+  JSON lines, flushed and fsynced, one writer per folder). A rerun
   with the same journal replays the CMA-ES generations from it and evaluates only what is
   missing, so an interrupted calibration resumes, and a fixed seed gives the same result.
-- The output folder (written completely or not at all) holds the calibrated model and
-  environment TOML files -- calibrated values marked ``calibrated: <targets>`` -- and
-  ``calibration.json`` (objective, per-target rows, parameters, evaluations, time).
+- The runs use the fast path of :mod:`bmh.study.fastcase` (one parsed case, no warm start:
+  bit-identical to :func:`bmh.run.simulate`), several evaluations per task.
+- The output folder holds the journal while the calibration runs and, at the end, the
+  calibrated model and environment files (``<model>_calibrated.toml``,
+  ``<environment>_calibrated.toml``: calibrated values marked ``calibrated: <targets>``,
+  the description saying so) and ``calibration.json`` (objective, per-target rows,
+  parameters, evaluations, time); each file is written complete or not at all.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import os
 import re
 import time
-from collections.abc import Callable, Mapping
-from concurrent.futures import Executor, as_completed
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -32,36 +36,16 @@ import numpy as np
 
 from bmh.calibration.targets import TargetSet, load_targets, score
 from bmh.errors import BmhError, InputError
-from bmh.fsutil import atomic_directory
 from bmh.model import load_case
 from bmh.model.spec import Parameter
+from bmh.study.params import ParamDef
+
+__all__ = ["CalibrationResult", "ParamDef", "calibrate", "evaluate_point", "parameter_defs"]
 
 FAILED_OBJECTIVE = 1e4
-
-
-@dataclass(frozen=True)
-class ParamDef:
-    paths: tuple[str, ...]
-    lower: float
-    upper: float
-    log: bool
-    initial: float
-    unit: str
-    bounds_source: str
-
-    def value(self, u: float) -> float:
-        u = min(max(float(u), 0.0), 1.0)
-        if self.log:
-            v = math.exp(math.log(self.lower) + u * (math.log(self.upper) - math.log(self.lower)))
-        else:
-            v = self.lower + u * (self.upper - self.lower)
-        return float(min(max(v, self.lower), self.upper))  # exp/log round-off at the bounds
-
-    def u(self, value: float) -> float:
-        v = min(max(value, self.lower), self.upper)
-        if self.log:
-            return (math.log(v) - math.log(self.lower)) / (math.log(self.upper) - math.log(self.lower))
-        return (v - self.lower) / (self.upper - self.lower)
+JOURNAL = "journal.jsonl"
+#: files `bmh calibrate` writes into its output folder (besides ``*_calibrated.toml``)
+CALIBRATION_FILES = {JOURNAL, ".bmh.lock", "calibration.json"}
 
 
 def parameter_defs(targets: TargetSet, model: str | Path, environment: str | Path) -> list[ParamDef]:
@@ -99,9 +83,60 @@ def overrides_for(defs: list[ParamDef], u: np.ndarray) -> dict[str, float]:
     return out
 
 
+def _case_specs(model: str, environment: str, targets: TargetSet) -> dict[str, Any]:
+    """One fast-path case per scenario ("" = the case itself), keeping the target quantities.
+
+    No warm start: a calibration is bit-identical to one built on :func:`bmh.run.simulate`."""
+    from bmh.study.fastcase import CaseSpec
+
+    specs = {}
+    for name in ["", *targets.scenario_names()]:
+        qs = tuple(sorted({t.quantity for t in targets.targets if t.scenario == name}))
+        scale = 1.0 if name == "" else float(targets.scenarios[name])
+        specs[name] = CaseSpec(str(model), str(environment), pulse_scale=scale, responses=qs, warm_start=False)
+    return specs
+
+
+def _nest(values: Mapping[str, Any]) -> dict[str, Any]:
+    """{"a.b.c": 1} -> {"a": {"b": {"c": 1}}}: a summary holding only the kept values."""
+    out: dict[str, Any] = {}
+    for path, v in values.items():
+        node = out
+        keys = path.split(".")
+        for k in keys[:-1]:
+            node = node.setdefault(k, {})
+        node[keys[-1]] = v
+    return out
+
+
+def _score_one(cases: Mapping[str, Any], overrides: Mapping[str, float], targets: TargetSet) -> dict[str, Any]:
+    from bmh.study.fastcase import get_case
+
+    try:
+        summaries = {name: _nest(get_case(spec).simulate(overrides)["responses"]) for name, spec in cases.items()}
+    except BmhError as exc:
+        return {"objective": FAILED_OBJECTIVE, "values": {}, "rows": [], "error": " ".join(str(exc).split())}
+    base = summaries.pop("")
+    f, rows = score(base, targets, summaries)
+    return {"objective": f, "rows": rows, "error": None,
+            "values": {(r["scenario"] + ":" if r["scenario"] else "") + r["quantity"]: r["model"] for r in rows}}
+
+
+def evaluate_chunk(context: tuple[Mapping[str, Any], TargetSet], chunk: Sequence[tuple[Any, Mapping[str, float]]]) -> list[dict[str, Any]]:
+    """Score the points ``[(key, overrides), ...]`` of one task (top level: runs in workers)."""
+    cases, targets = context
+    return [{"key": key, **_score_one(cases, overrides, targets)} for key, overrides in chunk]
+
+
+def evaluate_point(model: str, environment: str, overrides: Mapping[str, float], targets: TargetSet) -> dict[str, Any]:
+    """One model run (and its scenarios) and its score."""
+    return _score_one(_case_specs(model, environment, targets), overrides, targets)
+
+
 def run_and_score(model: str, environment: str, overrides: Mapping[str, float],
                   targets: TargetSet) -> tuple[float, list[dict[str, Any]], dict[str, Any]]:
-    """Run the case and every scenario its targets need; score them (raises BmhError)."""
+    """Run the case and every scenario its targets need with :func:`bmh.run.simulate` and
+    score them (raises BmhError): the reference the fast path is tested against."""
     from bmh.run import simulate
 
     base = simulate(model, environment, overrides=overrides, criteria=False).summary
@@ -110,16 +145,6 @@ def run_and_score(model: str, environment: str, overrides: Mapping[str, float],
             for name in targets.scenario_names()}
     f, rows = score(base, targets, scen)
     return f, rows, base
-
-
-def evaluate_point(model: str, environment: str, overrides: Mapping[str, float], targets: TargetSet) -> dict[str, Any]:
-    """One model run (and its scenarios) and its score (top level: runs in worker processes)."""
-    try:
-        f, rows, _ = run_and_score(model, environment, overrides, targets)
-    except BmhError as exc:
-        return {"objective": FAILED_OBJECTIVE, "values": {}, "error": " ".join(str(exc).split())}
-    return {"objective": f, "values": {(r["scenario"] + ":" if r["scenario"] else "") + r["quantity"]: r["model"] for r in rows},
-            "error": None}
 
 
 @dataclass
@@ -135,40 +160,34 @@ class CalibrationResult:
     evaluated_now: int
     elapsed_s: float
     out_dir: Path
+    files: tuple[str, ...] = ()
 
 
 def _journal_header(targets: TargetSet, defs: list[ParamDef], seed: int, popsize: int, sigma0: float,
                     refine: float, max_ev: int, model: str, environment: str) -> dict[str, Any]:
-    return {"journal": "bmh-calibration", "targets": targets.name, "model": str(model), "environment": str(environment),
+    return {"targets": targets.name, "model": str(model), "environment": str(environment),
             "seed": seed, "popsize": popsize, "sigma0": sigma0, "refine": refine, "max_evaluations": max_ev,
             "scenarios": dict(targets.scenarios),
             "parameters": [[list(d.paths), d.lower, d.upper, d.log, d.initial] for d in defs]}
 
 
-def _read_journal(path: Path, header: dict[str, Any]) -> dict[tuple[int, int], dict[str, Any]]:
-    done: dict[tuple[int, int], dict[str, Any]] = {}
-    if not path.exists():
-        return done
-    with path.open() as fh:
-        lines = fh.read().splitlines()
-    if not lines:
-        return done
-    try:
-        head = json.loads(lines[0])
-    except json.JSONDecodeError:
-        raise InputError(f"journal {str(path)!r}: first line is not a journal header") from None
-    if head != json.loads(json.dumps(header)):
-        raise InputError(
-            f"journal {str(path)!r}: written for another calibration (targets, parameters, seed "
-            "or settings differ); remove it or pass another --journal"
-        )
-    for ln in lines[1:]:
-        try:
-            rec = json.loads(ln)
-        except json.JSONDecodeError:
-            continue  # a line cut by an interruption: that point is evaluated again
-        done[(rec.get("phase", 0), rec["generation"], rec["member"])] = rec
-    return done
+def prepare_output(out: Path, journal: Path) -> None:
+    """``out`` must be new, empty, or a calibration folder (its journal inside); anything
+    else is refused before any run (nothing is deleted)."""
+    # TODO(hygiene-io): use bmh.fsutil.output_directory once it is on main
+    if out.exists() and not out.is_dir():
+        raise InputError(f"output {str(out)!r}: exists and is not a directory")
+    if out.is_dir():
+        names = {p.name for p in out.iterdir()}
+        ours = CALIBRATION_FILES | {n for n in names if n.endswith("_calibrated.toml") or n.startswith(".tmp-")}
+        if names and (JOURNAL not in names and journal.parent.resolve() == out.resolve()):
+            raise InputError(f"output folder {str(out)!r} holds files bmh calibrate did not write "
+                             f"(e.g. {sorted(names - ours or names)[0]!r}); choose a new or empty folder")
+        foreign = sorted(names - ours)
+        if foreign:
+            raise InputError(f"output folder {str(out)!r}: {foreign[0]!r} was not written by bmh calibrate; "
+                             "move it away or choose another folder")
+    out.mkdir(parents=True, exist_ok=True)
 
 
 def calibrate(
@@ -181,17 +200,26 @@ def calibrate(
     executor: Executor | None = None,
     max_evaluations: int | None = None,
     seed: int | None = None,
-    progress: Callable[[int, int, float], None] | None = None,
+    progress: Callable[..., None] | None = None,
+    notify: Callable[[str], None] | None = None,
 ) -> CalibrationResult:
     """Calibrate the parameters named in ``targets`` and write ``out_dir``.
 
     ``model``/``environment`` default to the targets file's; ``journal`` to
-    ``<out_dir>.journal.jsonl``; ``executor`` to a serial one. ``progress(done, total,
-    best)`` is called after every generation.
+    ``<out_dir>/journal.jsonl`` (an existing one of the same calibration is resumed: only
+    missing evaluations are computed); ``executor`` to a serial one.
+
+    The budget ``max_evaluations`` counts the CMA-ES evaluations exactly (the last
+    generation of a phase is cut to it); the starting point is evaluated once more, as
+    the reference ``initial_objective``. ``progress(done, total, best, computed)`` is
+    called after every generation: ``done`` of ``total`` evaluations (start point
+    included), ``computed`` of them in this call (the others replayed from the journal).
     """
     import cma
 
-    from bmh.study.executor import SerialExecutor
+    from bmh.study.engine import chunk_size_for, run_chunks
+    from bmh.study.executor import SerialExecutor, worker_count
+    from bmh.study.journal import Journal
 
     ts = targets if isinstance(targets, TargetSet) else load_targets(targets)
     model = str(model or ts.model)
@@ -205,24 +233,70 @@ def calibrate(
     if max_ev < popsize:
         raise InputError(f"max_evaluations {max_ev}: expected at least one generation ({popsize})")
     out = Path(out_dir)
-    jpath = Path(journal) if journal is not None else out.with_name(out.name + ".journal.jsonl")
+    jpath = Path(journal) if journal is not None else out / JOURNAL
     refine = float(settings.get("refine", 0.2))
+    prepare_output(out, jpath)
     header = _journal_header(ts, defs, seed, popsize, sigma0, refine, max_ev, model, environment)
-    done = _read_journal(jpath, header)
-    jpath.parent.mkdir(parents=True, exist_ok=True)
-    fresh = not jpath.exists() or jpath.stat().st_size == 0
     ex = executor or SerialExecutor()
+    workers = worker_count(ex)
+    cases = _case_specs(model, environment, ts)
+    context = (cases, ts)
     x0 = [d.u(d.initial) for d in defs]
-    refine = float(settings.get("refine", 0.2))
     # phase 0: global search with sigma0 on 60 % of the budget; phase 1: a local CMA-ES
     # restarted from the best point with refine*sigma0 on the rest
     budgets = [int(0.6 * max_ev), max_ev - int(0.6 * max_ev)] if refine > 0 else [max_ev]
+    total = max_ev + 1
     t0 = time.perf_counter()
-    best_f, best_u, n_total, n_now = math.inf, np.array(x0), 0, 0
-    init = evaluate_point(model, environment, overrides_for(defs, np.array(x0)), ts)
-    with jpath.open("a") as jf:
-        if fresh:
-            jf.write(json.dumps(header) + "\n")
+    best_f, best_u, best_rows = math.inf, np.array(x0), []
+    n_total, n_now = 0, 0
+    with Journal(jpath, header, kind="bmh-calibration", what="bmh calibrate", notify=notify) as jf:
+        done = {}
+        for rec in jf.records:
+            try:
+                done[(int(rec["phase"]), int(rec["generation"]), int(rec["member"]))] = rec
+            except (KeyError, TypeError, ValueError):
+                raise InputError(f"journal {str(jpath)!r}: a record without phase/generation/member; "
+                                 "it was not written by this version of bmh calibrate") from None
+
+        def evaluate(points: list[tuple[tuple[int, int, int], np.ndarray]]) -> dict[tuple[int, int, int], dict[str, Any]]:
+            nonlocal n_now
+            res: dict[tuple[int, int, int], dict[str, Any]] = {}
+            todo = []
+            for key, x in points:
+                rec = done.get(key)
+                if rec is not None and np.allclose(rec["u"], x, rtol=0, atol=1e-12):
+                    res[key] = rec
+                else:
+                    todo.append((key, overrides_for(defs, x)))
+            xs = dict(points)
+
+            def on_done(chunk, results):
+                nonlocal n_now
+                recs = []
+                for r in results:
+                    ph, g, m = r["key"]
+                    recs.append({"phase": ph, "generation": g, "member": m, "u": [float(v) for v in xs[r["key"]]],
+                                 "objective": r["objective"], "values": r["values"], "rows": r["rows"],
+                                 "error": r["error"]})
+                jf.append(recs)
+                for rec in recs:
+                    res[(rec["phase"], rec["generation"], rec["member"])] = rec
+                n_now += len(recs)
+
+            def on_lost(chunk, msg):
+                return [{"key": key, "objective": FAILED_OBJECTIVE, "values": {}, "rows": [], "error": msg}
+                        for key, _ in chunk]
+
+            run_chunks(ex, evaluate_chunk, context, todo, chunk_size=chunk_size_for(len(todo), workers),
+                       workers=workers, on_done=on_done, on_lost=on_lost)
+            return res
+
+        init = evaluate([((-1, 0, 0), np.array(x0))])[(-1, 0, 0)]
+        n_total += 1
+        if init["error"] is None:
+            best_f, best_rows = float(init["objective"]), init["rows"]
+        if progress is not None:
+            progress(n_total, total, best_f, n_now)
         for phase, budget in enumerate(budgets):
             start = list(x0) if phase == 0 else [float(v) for v in best_u]
             sig = sigma0 if phase == 0 else sigma0 * refine
@@ -231,37 +305,26 @@ def calibrate(
             n_phase, gen = 0, 0
             while n_phase < budget and not es.stop():
                 X = es.ask()
-                F: list[float | None] = [None] * len(X)
-                for i, x in enumerate(X):
-                    rec = done.get((phase, gen, i))
-                    if rec is not None and np.allclose(rec["u"], x, rtol=0, atol=1e-12):
-                        F[i] = rec["objective"]
-                todo = {ex.submit(evaluate_point, model, environment, overrides_for(defs, X[i]), ts): i
-                        for i in range(len(X)) if F[i] is None}
-                for fut in as_completed(todo):
-                    i = todo[fut]
-                    r = fut.result()
-                    F[i] = r["objective"]
-                    rec = {"phase": phase, "generation": gen, "member": i, "u": [float(v) for v in X[i]],
-                           "objective": r["objective"], "values": r["values"], "error": r["error"]}
-                    jf.write(json.dumps(rec) + "\n")
-                    n_now += 1
-                jf.flush()
-                os.fsync(jf.fileno())
-                es.tell(X, [float(f) for f in F])
+                n = min(len(X), budget - n_phase)  # the last generation is cut to the budget
+                res = evaluate([((phase, gen, i), np.asarray(X[i])) for i in range(n)])
+                F = [float(res[(phase, gen, i)]["objective"]) for i in range(n)]
+                if n == len(X):
+                    es.tell(X, F)
                 for i, f in enumerate(F):
                     if f < best_f:
-                        best_f, best_u = float(f), np.array(X[i])
-                n_total += len(X)
-                n_phase += len(X)
+                        best_f, best_u, best_rows = f, np.array(X[i]), res[(phase, gen, i)]["rows"]
+                n_total += n
+                n_phase += n
                 gen += 1
                 if progress is not None:
-                    progress(n_total, max_ev, best_f)
+                    progress(n_total, total, best_f, n_now)
     best = overrides_for(defs, best_u)
-    f_final, rows, _ = run_and_score(model, environment, best, ts)
+    if not best_rows:
+        raise InputError("calibration: no evaluation succeeded (every run failed); see the journal's error messages")
     elapsed = time.perf_counter() - t0
-    result = CalibrationResult(ts, defs, best_u, best, f_final, init["objective"], rows, n_total, n_now, elapsed, out)
-    _write_outputs(result, model, environment)
+    result = CalibrationResult(ts, defs, best_u, best, best_f, float(init["objective"]), best_rows, n_total, n_now,
+                               elapsed, out)
+    result.files = _write_outputs(result, model, environment)
     return result
 
 
@@ -307,30 +370,58 @@ def set_values_in_toml(text: str, values: Mapping[str, float], label: str) -> tu
     return "\n".join(lines), missing
 
 
-def _write_outputs(res: CalibrationResult, model: str, environment: str) -> None:
+def calibrated_name(source_path: str) -> str:
+    """File stem of a calibrated copy: ``bmh50m_first_estimate.toml`` -> ``bmh50m_calibrated``."""
+    stem = Path(source_path.split(":", 1)[-1]).stem
+    for suffix in ("_first_estimate", "_calibrated"):
+        stem = stem.removesuffix(suffix)
+    return f"{stem}_calibrated"
+
+
+def set_meta(text: str, name: str, description: str) -> str:
+    """Replace ``[meta] name`` and ``description`` in TOML text (tomlkit keeps comments/layout)."""
+    import tomlkit
+
+    doc = tomlkit.parse(text)
+    if "meta" in doc:
+        doc["meta"]["name"] = name
+        doc["meta"]["description"] = description
+    return tomlkit.dumps(doc)
+
+
+def _write_outputs(res: CalibrationResult, model: str, environment: str) -> tuple[str, ...]:
+    """Write the calibrated model and environment files and calibration.json into the
+    output folder (each file complete or absent: temporary file + rename)."""
     from bmh.run import json_default
+    from bmh.study.report import _write_atomic
 
     mspec, espec = load_case(model, environment)
     label = f"{res.targets.name} by bmh calibrate"
-    with atomic_directory(res.out_dir) as tmp:
-        rest = dict(res.best_overrides)
-        for spec in (mspec, espec):
-            text, missing = set_values_in_toml(_source_text(spec.source_path), rest, label)
-            rest = {k: rest[k] for k in missing}
-            name = Path(spec.source_path.split(":", 1)[-1]).name
-            (tmp / name).write_text(text)
-        if rest:
-            raise InputError(f"calibrated parameters not found in the files: {sorted(rest)}")
-        report = {
-            "targets": res.targets.name, "targets_source": res.targets.source_path,
-            "model": str(model), "environment": str(environment),
-            "objective": res.objective, "initial_objective": res.initial_objective,
-            "evaluations": res.evaluations, "evaluated_in_this_call": res.evaluated_now,
-            "elapsed_s": res.elapsed_s,
-            "parameters": [{"paths": list(d.paths), "value": d.value(u), "initial": d.initial, "unit": d.unit,
-                            "bounds": [d.lower, d.upper], "log_scale": d.log, "bounds_source": d.bounds_source}
-                           for d, u in zip(res.parameters, res.best_u)],
-            "rows": res.rows,
-            "all_pass": all(r["pass"] for r in res.rows),
-        }
-        (tmp / "calibration.json").write_text(json.dumps(report, indent=2, default=json_default) + "\n")
+    rest = dict(res.best_overrides)
+    files: list[tuple[str, str]] = []
+    for spec in (mspec, espec):
+        text, missing = set_values_in_toml(_source_text(spec.source_path), rest, label)
+        rest = {k: rest[k] for k in missing}
+        stem = calibrated_name(spec.source_path)
+        desc = (f"{spec.name} calibrated by `bmh calibrate {res.targets.name}` (objective {res.initial_objective:.4g} "
+                f"-> {res.objective:.4g} after {res.evaluations} evaluations) from {spec.source_path}")
+        files.append((f"{stem}.toml", set_meta(text, stem, desc)))
+    if rest:
+        raise InputError(f"calibrated parameters not found in the files: {sorted(rest)}")
+    report = {
+        "targets": res.targets.name, "targets_source": res.targets.source_path,
+        "model": str(model), "environment": str(environment),
+        "files": [f for f, _ in files],
+        "objective": res.objective, "initial_objective": res.initial_objective,
+        "evaluations": res.evaluations, "evaluated_in_this_call": res.evaluated_now,
+        "elapsed_s": res.elapsed_s,
+        "parameters": [{"paths": list(d.paths), "value": d.value(u), "initial": d.initial, "unit": d.unit,
+                        "bounds": [d.lower, d.upper], "log_scale": d.log, "bounds_source": d.bounds_source}
+                       for d, u in zip(res.parameters, res.best_u)],
+        "rows": res.rows,
+        "all_pass": all(r["pass"] for r in res.rows),
+    }
+    for name, text in files:
+        _write_atomic(res.out_dir / name, text.encode())
+    _write_atomic(res.out_dir / "calibration.json", (json.dumps(report, indent=2, default=json_default) + "\n").encode())
+    return tuple(f for f, _ in files)

@@ -118,7 +118,7 @@ def register(cli: click.Group) -> None:
             v = p.value if not isinstance(p.value, list) else "[" + ", ".join(f"{x:g}" for x in p.value) + "]"
             if isinstance(v, float):
                 v = f"{v:g}"
-            click.echo(f"{p.path:<{w}}  {str(v):>18}  {p.unit:<10}  {p.source}")
+            click.echo(f"{p.path:<{w}}  {v!s:>18}  {p.unit:<10}  {p.source}")
         counts: dict[str, int] = {}
         for _, p in rows:
             counts[p.source_class] = counts.get(p.source_class, 0) + 1

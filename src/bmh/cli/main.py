@@ -33,7 +33,7 @@ def _register() -> None:
     commands_calibrate.register(cli)
     from bmh.cli import commands_validate
     commands_validate.register(cli)
-    from bmh.cli import commands_study; commands_study.register(cli)  # noqa: E702
+    from bmh.cli import commands_study; commands_study.register(cli)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -80,7 +80,7 @@ def run_chunks(
                 except BrokenProcessPool as exc:
                     lost = exc
                     continue
-                except Exception as exc:  # noqa: BLE001 - inspected below
+                except Exception as exc:
                     if _is_killed_worker(exc) and on_lost is not None:
                         res = on_lost(chunk, "a Dask worker died while running this run, more often than the "
                                              f"scheduler retries ({' '.join(str(exc).split())[:200]})")

@@ -41,7 +41,7 @@ class SerialExecutor(Executor):
         fut: Future = Future()
         try:
             fut.set_result(fn(*args, **kwargs))
-        except BaseException as exc:  # noqa: BLE001 - delivered through the future
+        except BaseException as exc:
             if isinstance(exc, KeyboardInterrupt):
                 raise
             fut.set_exception(exc)
@@ -84,7 +84,7 @@ def process_pool(workers: int | None = None) -> ProcessPoolExecutor:
                                initializer=_die_with_parent, initargs=(os.getpid(),))
 
 
-def dask_client(address: str, *, timeout_s: float = DASK_CONNECT_TIMEOUT_S):
+def dask_client(address: str, *, timeout_s: float | None = None):
     """A ``distributed.Client`` connected to the scheduler at ``address``; an unreachable
     scheduler is one :class:`InputError` line."""
     try:
@@ -94,7 +94,8 @@ def dask_client(address: str, *, timeout_s: float = DASK_CONNECT_TIMEOUT_S):
     if not address:
         raise InputError("executor 'dask' needs the address of a running Dask scheduler (tcp://host:port)")
     try:
-        return Client(address, timeout=timeout_s, set_as_default=False)
+        return Client(address, timeout=DASK_CONNECT_TIMEOUT_S if timeout_s is None else timeout_s,
+                      set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:
         why = " ".join(str(exc).split()) or type(exc).__name__
         raise InputError(f"cannot reach the Dask scheduler at {address}: {why}") from None

@@ -41,7 +41,7 @@ from bmh.model.spec import EnvironmentSpec, ModelSpec, Parameter
 from bmh.study.paths import lookup
 from bmh.units import UNITS
 
-__all__ = ["CaseSpec", "FastCase", "PULSE_SCALE", "get_case", "run_chunk"]
+__all__ = ["PULSE_SCALE", "CaseSpec", "FastCase", "get_case", "run_chunk"]
 
 #: pseudo-path of a factor on the sled pulse amplitude (``simulate(pulse_scale=...)``)
 PULSE_SCALE = "pulse_scale"
@@ -216,9 +216,7 @@ class FastCase:
             mspec, espec = self._parse(mover, eover)
             cm = assemble.build(mspec, espec, pulse_scale=scale)
         else:
-            b = self.base
-            cm = dataclasses.replace(b, jl=b.jl.copy(), law=b.law.copy(), pl_n=b.pl_n.copy(),
-                                     q0=np.zeros(0), mem_p0=np.zeros(0), mem_d0=np.zeros(0), mem_u0=np.zeros(0))
+            cm = _copy_case(self.base)
         touched_t = set()
         for plan, v in direct:
             arr, row, col, factor = plan[0], plan[1], plan[2], plan[3]
@@ -264,6 +262,18 @@ class FastCase:
         return out
 
 
+def _copy_case(b: assemble.CoreModel) -> assemble.CoreModel:
+    """A copy of a compiled case that shares the arrays no variant writes: fresh joint-law,
+    contact-law and plane-normal tables, no equilibrium yet. Works with the flat array
+    layout and with the bundled one (``joints``/``contacts`` NamedTuples)."""
+    fresh = {"q0": np.zeros(0), "mem_p0": np.zeros(0), "mem_d0": np.zeros(0), "mem_u0": np.zeros(0)}
+    if hasattr(b, "joints") and hasattr(b.joints, "_replace"):
+        return dataclasses.replace(
+            b, joints=b.joints._replace(p=b.jl.copy()),
+            contacts=b.contacts._replace(pl_n=b.pl_n.copy(), claw=b.law.copy()), **fresh)
+    return dataclasses.replace(b, jl=b.jl.copy(), law=b.law.copy(), pl_n=b.pl_n.copy(), **fresh)
+
+
 _CACHE: dict[CaseSpec, FastCase] = {}
 _CACHE_MAX = 4
 
@@ -290,7 +300,10 @@ def run_chunk(spec: CaseSpec, chunk: Sequence[tuple[Any, Mapping[str, Any]]]) ->
             r = case.simulate(overrides)
             out.append({"run": run_id, "status": "ok", "error": None, **r})
         except BmhError as exc:
+            from bmh.errors import SimulationError
+
             out.append({"run": run_id, "status": "failed", "error": " ".join(str(exc).split()),
+                        "failure": "numerical" if isinstance(exc, SimulationError) else "invalid",
                         "responses": {k: None for k in spec.responses}, "timing_ms": {}})
     if out and t_case > 1e-3:
         out[0]["timing_ms"]["case_setup"] = 1e3 * t_case

@@ -33,8 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from bmh.calibration.calibrate import ParamDef
-from bmh.errors import BmhError, InputError, SimulationError
+from bmh.errors import BmhError, InputError
+from bmh.study.params import ParamDef
 
 __all__ = ["morris_screening", "param_label", "write_morris_chart"]
 
@@ -68,45 +68,6 @@ def param_label(paths: Sequence[str]) -> str:
             seg = "{" + ",".join(p[i] for p in parts) + "}"
             return ".".join([*parts[0][:i], seg, *parts[0][i + 1:]])
     return "+".join(paths)
-
-
-def morris_point(
-    model: str,
-    environment: str,
-    overrides: Mapping[str, float],
-    outputs: Sequence[str],
-    pulse_scale: float = 1.0,
-) -> dict[str, Any]:
-    """One design point: run the model and read the outputs (top level, picklable).
-
-    Parameters
-    ----------
-    model, environment : str
-        Built-in names or TOML paths.
-    overrides : mapping
-        Parameter path -> value (file unit), the sampled values and any fixed overrides.
-    outputs : sequence of str
-        Dotted summary paths (:func:`bmh.calibration.targets.lookup`).
-    pulse_scale : float
-        Factor on the sled pulse.
-
-    Returns
-    -------
-    dict
-        ``values`` (one float or None per output), ``failure`` (None, ``"numerical"`` for a
-        :class:`~bmh.errors.SimulationError`, ``"invalid"`` for a parameter combination
-        rejected by the loader) and ``error`` (the one-line message or None).
-    """
-    from bmh.calibration.targets import lookup
-    from bmh.run import simulate
-
-    try:
-        res = simulate(model, environment, overrides=dict(overrides), pulse_scale=pulse_scale, criteria=False)
-    except SimulationError as exc:
-        return {"values": [None] * len(outputs), "failure": "numerical", "error": " ".join(str(exc).split())}
-    except BmhError as exc:
-        return {"values": [None] * len(outputs), "failure": "invalid", "error": " ".join(str(exc).split())}
-    return {"values": [lookup(res.summary, q) for q in outputs], "failure": None, "error": None}
 
 
 def _check_args(parameters: Sequence[ParamDef], outputs: Sequence[str], trajectories: int, levels: int) -> None:
@@ -207,7 +168,9 @@ def morris_screening(
     from SALib.analyze import morris as morris_analyze
     from SALib.sample import morris as morris_sample
 
-    from bmh.study.executor import SerialExecutor
+    from bmh.study.engine import chunk_size_for, run_chunks
+    from bmh.study.executor import SerialExecutor, worker_count
+    from bmh.study.fastcase import CaseSpec, get_case, run_chunk
 
     parameters = list(parameters)
     outputs = list(outputs)
@@ -216,6 +179,7 @@ def morris_screening(
     problem = {"num_vars": len(parameters), "names": labels, "bounds": [[0.0, 1.0]] * len(parameters)}
     X = morris_sample.sample(problem, trajectories, num_levels=levels, seed=seed)
     base = dict(overrides or {})
+    sampled = {path for d in parameters for path in d.paths}
 
     def point_overrides(u: np.ndarray) -> dict[str, float]:
         out = dict(base)
@@ -227,9 +191,27 @@ def morris_screening(
         return out
 
     ex = executor if executor is not None else SerialExecutor()
-    futures = [ex.submit(morris_point, str(model), str(environment), point_overrides(x), outputs, float(pulse_scale))
-               for x in X]
-    recs = [f.result() for f in futures]
+    # the study machinery: one parsed case, several runs per task (no warm start: each
+    # run equals simulate(model, environment, overrides=...))
+    case = CaseSpec(str(model), str(environment), pulse_scale=float(pulse_scale),
+                    overrides=tuple(sorted(base.items())), responses=tuple(outputs), warm_start=False)
+    try:
+        get_case(case)  # the base case must load: one clear error before any run
+    except BmhError as exc:
+        raise InputError(f"morris_screening: base case: {exc}") from None
+    items = [(i, {k: v for k, v in point_overrides(x).items() if k in sampled})
+             for i, x in enumerate(X)]
+    got: dict[int, dict[str, Any]] = {}
+
+    def on_done(chunk, results):
+        for r in results:
+            got[r["run"]] = {"values": [r["responses"].get(q) for q in outputs],
+                             "failure": r.get("failure") if r["status"] != "ok" else None, "error": r["error"]}
+
+    workers = worker_count(ex)
+    run_chunks(ex, run_chunk, case, items, chunk_size=chunk_size_for(len(items), workers), workers=workers,
+               on_done=on_done)
+    recs = [got[i] for i in range(len(X))]
 
     Y = np.array([[np.nan if v is None else float(v) for v in r["values"]] for r in recs], dtype=float).reshape(len(X), len(outputs))
     failures = [r for r in recs if r["failure"] is not None]
