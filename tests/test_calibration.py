@@ -97,25 +97,42 @@ def test_parameter_defs_need_bounds():
 
 
 def test_calibration_reduces_objective_resumes_and_is_reproducible(tmp_path):
-    ts = _small_targets()
-    a = calibrate(ts, tmp_path / "a", journal=tmp_path / "a.jsonl", max_evaluations=24)
+    ts = _small_targets()  # popsize 6
+    a = calibrate(ts, tmp_path / "a", max_evaluations=26)
     assert a.objective < a.initial_objective
-    lines = (tmp_path / "a.jsonl").read_text().splitlines()
-    assert len(lines) == 1 + a.evaluations  # header + one line per evaluation
-    assert a.evaluations >= 24
-    # same seed, fresh journal: identical result
-    b = calibrate(ts, tmp_path / "b", journal=tmp_path / "b.jsonl", max_evaluations=24)
+    lines = (tmp_path / "a" / "journal.jsonl").read_text().splitlines()
+    # exactly the budget: 26 CMA-ES evaluations (phases of 15 and 11, each cut to its
+    # budget) + the start point, one journal line each after the header
+    assert a.evaluations == 26 + 1
+    assert len(lines) == 1 + a.evaluations
+    assert sum(json.loads(x).get("phase") == 0 for x in lines[1:]) == int(0.6 * 26)
+    # same seed, fresh folder: identical result
+    b = calibrate(ts, tmp_path / "b", max_evaluations=26)
     np.testing.assert_array_equal(a.best_u, b.best_u)
     # interrupted: the journal keeps its header, 10 evaluations and half a line
+    (tmp_path / "c").mkdir()
     cut = lines[:11] + [lines[11][: len(lines[11]) // 2]]
-    (tmp_path / "c.jsonl").write_text("\n".join(cut))
-    c = calibrate(ts, tmp_path / "c", journal=tmp_path / "c.jsonl", max_evaluations=24)
+    (tmp_path / "c" / "journal.jsonl").write_text("\n".join(cut))
+    seen = []
+    c = calibrate(ts, tmp_path / "c", max_evaluations=26, progress=lambda *a: seen.append(a))
     assert c.evaluated_now == a.evaluations - 10
     np.testing.assert_array_equal(a.best_u, c.best_u)
-    # outputs: calibrated TOML loads, values inside bounds and marked calibrated
+    assert c.objective == a.objective
+    c_lines = (tmp_path / "c" / "journal.jsonl").read_text().splitlines()
+    assert len(c_lines) == len(lines) and all(json.loads(x) for x in c_lines)  # the cut line was repaired
+    # progress: (done, total, best, computed now); the replayed ones are not "computed"
+    assert seen[-1][0] == seen[-1][1] == 27 and seen[-1][3] == 17
+    # outputs: named and described as calibrated, load, values inside bounds and marked
     rep = json.loads((tmp_path / "a" / "calibration.json").read_text())
     assert rep["evaluations"] == a.evaluations
-    m, e = load_case(tmp_path / "a" / "bmh50m_first_estimate.toml", tmp_path / "a" / "jari_rigid_seat_first_estimate.toml")
+    assert rep["files"] == ["bmh50m_calibrated.toml", "jari_rigid_seat_calibrated.toml"]
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == [
+        "bmh50m_calibrated.toml", "calibration.json", "jari_rigid_seat_calibrated.toml", "journal.jsonl"]
+    m, e = load_case(tmp_path / "a" / "bmh50m_calibrated.toml", tmp_path / "a" / "jari_rigid_seat_calibrated.toml")
+    assert m.name == "bmh50m_calibrated"
+    meta = tomllib.loads((tmp_path / "a" / "bmh50m_calibrated.toml").read_text())["meta"]
+    assert "calibrated by `bmh calibrate himmetoglu2009_bmh`" in meta["description"]
+    assert "before calibration" not in meta["description"]
     cal = {p.path: p for p in m.parameters + e.parameters if p.source_class == "calibrated"}
     assert set(cal) == {"joints.t11_t12.damping_a", "joints.l3_l4.damping_a", "contact_laws.torso.friction"}
     for p in cal.values():
@@ -123,12 +140,33 @@ def test_calibration_reduces_objective_resumes_and_is_reproducible(tmp_path):
         assert lo <= p.value <= hi
 
 
+def test_fast_path_scores_like_simulate():
+    """The calibration's fast path (no warm start) gives bmh.run.simulate's score exactly."""
+    from bmh.calibration.calibrate import evaluate_point, run_and_score
+
+    ts = load_targets("himmetoglu2009_bmh")
+    over = {"joints.t3.damping_a": 3.0, "contact_laws.torso.friction": 0.45}
+    f, rows, _ = run_and_score(ts.model, ts.environment, over, ts)
+    r = evaluate_point(ts.model, ts.environment, over, ts)
+    assert r["objective"] == f and r["rows"] == rows
+
+
 def test_journal_of_another_calibration_is_refused(tmp_path):
     ts = _small_targets()
-    calibrate(ts, tmp_path / "a", journal=tmp_path / "j.jsonl", max_evaluations=6)
+    calibrate(ts, tmp_path / "a", max_evaluations=6)
     other = _small_targets(2)
-    with pytest.raises(InputError, match="written for another calibration"):
-        calibrate(other, tmp_path / "b", journal=tmp_path / "j.jsonl", max_evaluations=6)
+    before = (tmp_path / "a" / "journal.jsonl").read_text()
+    with pytest.raises(InputError, match=r"written for another calibration \(differs in: parameters\)"):
+        calibrate(other, tmp_path / "a", max_evaluations=6)
+    assert (tmp_path / "a" / "journal.jsonl").read_text() == before
+
+
+def test_calibration_output_folder_with_user_files_is_refused(tmp_path):
+    (tmp_path / "o").mkdir()
+    (tmp_path / "o" / "notes.txt").write_text("mine")
+    with pytest.raises(InputError, match="holds files bmh calibrate did not write"):
+        calibrate(_small_targets(), tmp_path / "o", max_evaluations=6)
+    assert [p.name for p in (tmp_path / "o").iterdir()] == ["notes.txt"]
 
 
 def test_set_values_in_toml_keeps_comments():
