@@ -248,7 +248,7 @@ class FastCase:
         raw = assemble.run(cm, duration=self.spec.duration_s)
         t3 = time.perf_counter()
         ds = resp.compute_responses(raw)
-        summary = resp.summarize(ds, raw)
+        summary = resp.summarize(_Variables(ds), raw)
         if self.need_criteria or full:
             from bmh.criteria import criteria_summary
 
@@ -260,6 +260,20 @@ class FastCase:
         if full:
             out["summary"] = summary
         return out
+
+
+class _Variables:
+    """``ds[name]`` as the dataset's stored variable (``.values``, ``.attrs``) instead of a
+    new DataArray per access: :func:`bmh.responses.summarize` reads ~70 of them, and
+    building a DataArray each time costs about as much as the rest of the summary."""
+
+    __slots__ = ("_v",)
+
+    def __init__(self, ds: Any) -> None:
+        self._v = ds.variables
+
+    def __getitem__(self, name: str) -> Any:
+        return self._v[name]
 
 
 def _copy_case(b: assemble.CoreModel) -> assemble.CoreModel:

@@ -1,0 +1,152 @@
+"""Throughput of many-run work: `bmh study` end to end, before/after the fast path.
+
+    PYTHONPATH=src python benchmarks/study_throughput.py [--runs 1000] [--workers 2]
+
+Prints (one ``key=value`` per line, times in ms per run):
+
+- ``before_*``: the path every many-run job took before ``bmh.study``: one
+  ``bmh.run.simulate(..., criteria=False)`` per run (read + validate the TOML files, build,
+  equilibrium from the fixed starts, integrate, every response), serially and through a
+  2-process pool with one task per run (pool already started);
+- ``after_*``: the fast path (:mod:`bmh.study.fastcase`) per run, and ``bmh.study.run_study``
+  end to end on ~1000 JARI variants (5 factors, Latin hypercube, 5 kept responses):
+  ``runs_per_s_serial=``, ``runs_per_s_2workers=`` (pool start excluded and included);
+- the 12 000-evaluation calibration (``bmh calibrate himmetoglu2009_bmh``: two runs per
+  evaluation) estimated from a short measured calibration on the same machinery.
+
+No timing is asserted. The machine may be shared: the load average is printed before and
+after; compare the ratios (before/after, serial/2 workers) rather than absolute numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+FACTORS = [
+    {"path": "joints.t3.damping_a", "range": [1.0, 10.0], "unit": "N*m*s/rad"},
+    {"path": "joints.l3_l4.damping_a", "range": [1.0, 10.0], "unit": "N*m*s/rad", "scale": "log"},
+    {"path": "contact_laws.torso.friction", "range": [0.3, 0.6], "unit": "1"},
+    {"path": "posture.l3_l4", "range": [0.0, 4.0], "unit": "deg"},
+    {"path": "seat.planes.seat_back.normal_angle", "range": [20.0, 28.0], "unit": "deg"},
+]
+KEEP = ["torso_max_rotation_deg.TS1", "peaks.head_rel_t1_rot_deg.max", "events.max_head_retraction_s",
+        "peaks.t1_x_m.min", "events.pelvis_seatback_separation_s"]
+
+
+def study(runs: int) -> dict:
+    return {"study": {"name": "throughput", "seed": 1}, "base": {"model": "bmh50m", "environment": "jari"},
+            "factors": FACTORS, "design": {"method": "lhs", "runs": runs}, "responses": {"keep": KEEP},
+            "report": {"best": 0}}
+
+
+def old_point(overrides: dict) -> dict:
+    """One run the way many-run work did it before bmh.study (top level: picklable)."""
+    from bmh.run import simulate
+    from bmh.study.paths import lookup
+
+    res = simulate("bmh50m", "jari", overrides=overrides, criteria=False)
+    return {"values": [lookup(res.summary, q) for q in KEEP], "timings_s": res.timings_s}
+
+
+def variants(n: int) -> list[dict]:
+    from bmh.study.study import _variant, design_points, load_study, validate_study
+
+    spec, _, _ = validate_study(load_study(study(n)))
+    return [_variant(spec, u)[1] for u in design_points(spec)]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=1000)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--before-runs", type=int, default=60)
+    ap.add_argument("--calibration-evaluations", type=int, default=120)
+    args = ap.parse_args()
+
+    from bmh.calibration.calibrate import calibrate
+    from bmh.study import make_executor
+    from bmh.study.fastcase import CaseSpec, FastCase
+    from bmh.study.study import run_study
+
+    print(f"load_average_start={os.getloadavg()[0]:.2f} cpus={os.cpu_count()}")
+    old_point({})  # compile / load the Numba cache
+    var = variants(max(args.before_runs, 50))
+
+    # ---------------------------------------------------------------- before
+    t0 = time.perf_counter()
+    tim = [old_point(v)["timings_s"] for v in var[:args.before_runs]]
+    dt = time.perf_counter() - t0
+    print(f"before_runs_per_s_serial={args.before_runs / dt:.1f}")
+    for k in ("setup", "integrate", "responses"):
+        print(f"before_ms_{k}={1e3 * np.mean([t[k] for t in tim]):.2f}")
+    print(f"before_ms_total_wall={1e3 * dt / args.before_runs:.2f}")
+    with make_executor("process", args.workers) as ex:
+        list(ex.map(old_point, var[:args.workers * 2]))  # start the workers
+        n = args.before_runs * 2
+        vv = (var * 4)[:n]
+        t0 = time.perf_counter()
+        list(ex.map(old_point, vv))
+        dt = time.perf_counter() - t0
+    print(f"before_runs_per_s_{args.workers}workers={n / dt:.1f}  (one task per run, pool started)")
+
+    # ---------------------------------------------------------------- after: per run
+    fc = FastCase(CaseSpec("bmh50m", "jari", responses=tuple(KEEP)))
+    fc.simulate(var[0])
+    tms = [fc.simulate(v)["timing_ms"] for v in var[:50]]
+    for k in ("setup", "equilibrium", "integrate", "responses"):
+        print(f"after_ms_{k}={np.mean([t[k] for t in tms]):.2f}")
+    print(f"after_ms_total={np.mean([sum(t.values()) for t in tms]):.2f}")
+
+    # ---------------------------------------------------------------- after: end to end
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        run_study(study(args.runs), Path(tmp) / "serial", report=False)
+        dt = time.perf_counter() - t0
+        print(f"runs_per_s_serial={args.runs / dt:.1f}  ({args.runs} runs, {dt:.1f} s, validation included)")
+        t0 = time.perf_counter()
+        with make_executor("process", args.workers) as ex:
+            # start the workers and load the base case in each (a small study)
+            run_study(study(4 * args.workers), Path(tmp) / "warm", executor=ex, report=False)
+            t1 = time.perf_counter()
+            run_study(study(args.runs), Path(tmp) / "pool", executor=ex, report=False)
+            t2 = time.perf_counter()
+        par = args.runs / (t2 - t1)
+        print(f"runs_per_s_{args.workers}workers={par:.1f}  (workers started; {args.runs / (t2 - t0):.1f} "
+              f"including the pool start and a warm-up study, {t1 - t0:.1f} s)")
+        print(f"speedup_{args.workers}workers_vs_serial={par / (args.runs / dt):.2f}")
+
+        # ------------------------------------------------------------ calibration
+        from bmh.calibration.calibrate import _case_specs, evaluate_chunk, overrides_for, parameter_defs
+        from bmh.calibration.targets import load_targets
+
+        ts = load_targets("himmetoglu2009_bmh")
+        defs = parameter_defs(ts, ts.model, ts.environment)
+        rng = np.random.default_rng(1)
+        pts = [(i, overrides_for(defs, rng.uniform(0.3, 0.7, len(defs)))) for i in range(args.calibration_evaluations)]
+        ctx = (_case_specs(ts.model, ts.environment, ts), ts)
+        evaluate_chunk(ctx, pts[:1])
+        t0 = time.perf_counter()
+        evaluate_chunk(ctx, pts)
+        ms_ev = 1e3 * (time.perf_counter() - t0) / len(pts)
+        print(f"calibration_ms_per_evaluation_serial={ms_ev:.1f}  (2 runs: the case + the 35 km/h scenario)")
+        print(f"calibration_12000_estimate_min={12001 * ms_ev / 1e3 / par * (args.runs / dt) / 60:.1f}  "
+              f"(serial time / the measured {args.workers}-worker speedup)")
+        with make_executor("process", args.workers) as ex:
+            calibrate("himmetoglu2009_bmh", Path(tmp) / "calw", executor=ex, max_evaluations=30)
+            t0 = time.perf_counter()
+            res = calibrate("himmetoglu2009_bmh", Path(tmp) / "cal", executor=ex, max_evaluations=args.calibration_evaluations)
+            dtc = time.perf_counter() - t0
+        print(f"calibration_evaluations_per_s_{args.workers}workers={res.evaluated_now / dtc:.1f}  "
+              f"(bmh.calibration.calibrate, {res.evaluated_now} evaluations in {dtc:.1f} s, workers started)")
+        print(f"calibration_12000_measured_rate_estimate_min={12001 / (res.evaluated_now / dtc) / 60:.1f}")
+    print(f"load_average_end={os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
