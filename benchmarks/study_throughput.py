@@ -54,6 +54,27 @@ def old_point(overrides: dict) -> dict:
     return {"values": [lookup(res.summary, q) for q in KEEP], "timings_s": res.timings_s}
 
 
+def old_phases_cpu(overrides: dict) -> dict:
+    """CPU ms of the phases of bmh.run.simulate (criteria=False), timed one by one."""
+    from bmh import responses as resp
+    from bmh.core import assemble
+    from bmh.model import load_case
+
+    c = time.process_time
+    t0 = c()
+    m, e = load_case("bmh50m", "jari", overrides=overrides)
+    t1 = c()
+    cm = assemble.equilibrate(assemble.build(m, e))
+    t2 = c()
+    raw = assemble.run(cm)
+    t3 = c()
+    ds = resp.compute_responses(raw)
+    resp.summarize(ds, raw)
+    t4 = c()
+    return {"parse": 1e3 * (t1 - t0), "build+equilibrium": 1e3 * (t2 - t1), "integrate": 1e3 * (t3 - t2),
+            "responses": 1e3 * (t4 - t3)}
+
+
 def variants(n: int) -> list[dict]:
     from bmh.study.study import _variant, design_points, load_study, validate_study
 
@@ -86,6 +107,10 @@ def main() -> None:
     for k in ("setup", "integrate", "responses"):
         print(f"before_ms_{k}={1e3 * np.mean([t[k] for t in tim]):.2f}")
     print(f"before_ms_total_wall={1e3 * dt / args.before_runs:.2f}")
+    cpu = [old_phases_cpu(v) for v in var[:30]]
+    for k in cpu[0]:
+        print(f"before_cpu_ms_{k}={np.mean([t[k] for t in cpu]):.2f}")
+    print(f"before_cpu_ms_total={np.mean([sum(t.values()) for t in cpu]):.2f}")
     with make_executor("process", args.workers) as ex:
         list(ex.map(old_point, var[:args.workers * 2]))  # start the workers
         n = args.before_runs * 2
@@ -98,10 +123,13 @@ def main() -> None:
     # ---------------------------------------------------------------- after: per run
     fc = FastCase(CaseSpec("bmh50m", "jari", responses=tuple(KEEP)))
     fc.simulate(var[0])
-    tms = [fc.simulate(v)["timing_ms"] for v in var[:50]]
-    for k in ("setup", "equilibrium", "integrate", "responses"):
-        print(f"after_ms_{k}={np.mean([t[k] for t in tms]):.2f}")
-    print(f"after_ms_total={np.mean([sum(t.values()) for t in tms]):.2f}")
+    res = [fc.simulate(v) for v in var[:50]]
+    for key in ("timing_ms", "cpu_ms"):
+        tms = [r[key] for r in res]
+        name = "ms" if key == "timing_ms" else "cpu_ms"
+        for k in ("setup", "equilibrium", "integrate", "responses"):
+            print(f"after_{name}_{k}={np.mean([t[k] for t in tms]):.2f}")
+        print(f"after_{name}_total={np.mean([sum(t.values()) for t in tms]):.2f}")
 
     # ---------------------------------------------------------------- after: end to end
     with tempfile.TemporaryDirectory() as tmp:

@@ -71,6 +71,24 @@ def test_fast_path_pulse_scale_and_fixed_overrides():
     assert got == {q: lookup(ref, q) for q in KEEP}
 
 
+def test_fast_path_computes_only_the_kept_criteria_and_equals_simulate():
+    keep = ("criteria.NIC", "criteria.Nkm", "criteria.upper_neck_fx.value", "torso_max_rotation_deg.TS1")
+    over = {"joints.t3.damping_a": 2.0}
+    ref = simulate("bmh50m", "jari", overrides=over, criteria=True).summary
+    fc = FastCase(CaseSpec("bmh50m", "jari", responses=keep, warm_start=False))
+    assert fc.criteria == ["NIC", "Nkm", "upper_neck_fx"]
+    got = fc.simulate(over)["responses"]
+    assert got == {q: lookup(ref, q) for q in keep}
+    assert all(v is not None for v in got.values())
+    from bmh.criteria import criteria_summary
+    from bmh.run import simulate as sim
+
+    ds = sim("bmh50m", "jari", criteria=False).responses
+    part = criteria_summary(ds, strict=False, only=["NIC"])
+    assert set(part) == {"NIC", "T_HRC", "LNL"}
+    assert part["NIC"] == criteria_summary(ds, strict=False)["NIC"]
+
+
 def test_fast_path_refuses_what_the_loader_refuses():
     fc = FastCase(CaseSpec("bmh50m", "jari", responses=tuple(KEEP)))
     with pytest.raises(ModelDefinitionError, match="outside its bounds") as e1:

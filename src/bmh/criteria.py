@@ -591,7 +591,7 @@ def _channel(ds: Any, name: str) -> NDArray[np.float64]:
 
 
 def criteria_summary(ds: Any, *, nic_t_end_s: float | None = None,
-                     strict: bool = True) -> dict[str, Any]:
+                     strict: bool = True, only: Any = None) -> dict[str, Any]:
     """Evaluate all criteria on a responses dataset; return the ``criteria`` object.
 
     Parameters
@@ -607,6 +607,9 @@ def criteria_summary(ds: Any, *, nic_t_end_s: float | None = None,
         If True (default), any bad channel raises. If False, a criterion that cannot be
         evaluated (missing channel, sample rate too low for its filter class, ...) gets
         ``value = None``, ``status = "not evaluated"`` and the error message as ``reason``.
+    only : collection of str, optional
+        Evaluate only these criteria (keys of the result; ``T_HRC`` is always evaluated,
+        it ends the NIC window, and ``LNL`` is always present); default: all.
 
     Returns
     -------
@@ -630,7 +633,11 @@ def criteria_summary(ds: Any, *, nic_t_end_s: float | None = None,
     c = CFC_CHOICE
     out: dict[str, Any] = {}
 
+    wanted = None if only is None else {*only, "T_HRC"}  # T-HRC ends the NIC window
+
     def evaluate(key: str, unit: str | None, compute: Any) -> None:
+        if wanted is not None and key not in wanted:
+            return
         try:
             out[key] = compute()
         except InputError as exc:
@@ -683,4 +690,4 @@ def criteria_summary(ds: Any, *, nic_t_end_s: float | None = None,
     evaluate("head_rebound_velocity", "m/s", rebound_result)
     out["LNL"] = lnl().to_dict()
     order = ["NIC", "Nkm", "NDC", *_PEAK_CHANNELS, "head_rebound_velocity", "T_HRC", "LNL"]
-    return {k: out[k] for k in order}
+    return {k: out[k] for k in order if k in out}

@@ -288,7 +288,7 @@ def calibrate(
                         for key, _ in chunk]
 
             run_chunks(ex, evaluate_chunk, context, todo, chunk_size=chunk_size_for(len(todo), workers),
-                       workers=workers, on_done=on_done, on_lost=on_lost)
+                       workers=workers, on_done=on_done, on_lost=on_lost, what="calibration")
             return res
 
         init = evaluate([((-1, 0, 0), np.array(x0))])[(-1, 0, 0)]

@@ -51,6 +51,8 @@ def run_chunks(
     workers: int,
     on_done: Callable[[list[Any], list[Any]], None],
     on_lost: Callable[[list[Any], str], list[Any]] | None = None,
+    what: str = "study",
+    journaled: bool = True,
 ) -> None:
     """Run ``fn(context, chunk)`` (a top-level, picklable function returning one result
     per item of ``chunk``) for every chunk of ``items``.
@@ -92,9 +94,10 @@ def run_chunks(
                 for fut in list(pending):
                     if fut.done() and not fut.cancelled() and fut.exception() is None:
                         on_done(pending.pop(fut), fut.result())
+                hint = ("every finished run is kept in the journal: run the same command again to resume"
+                        if journaled else "run it again")
                 raise WorkerLost(
-                    "a worker process died (killed, or out of memory?) while running part of the study; "
-                    "every finished run is kept in the journal: run the same command again to resume"
+                    f"a worker process died (killed, or out of memory?) while running part of the {what}; {hint}"
                 ) from None
     finally:
         for fut in pending:

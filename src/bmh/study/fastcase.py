@@ -115,7 +115,9 @@ class FastCase:
         assemble.equilibrate(self.base)
         self.x_eq = self.base.q0[:3].copy()
         self._plans: dict[str, Any] = {}
-        self.need_criteria = any(r.split(".", 1)[0] == "criteria" for r in spec.responses)
+        #: criteria the kept responses name ("criteria.NIC" -> "NIC"); computed only those
+        self.criteria = sorted({r.split(".")[1] for r in spec.responses if r.startswith("criteria.")})
+        self.need_criteria = bool(self.criteria)
 
     # ---------------------------------------------------------------- parsing
     def _parse(self, mover: Mapping[str, Any], eover: Mapping[str, Any]) -> tuple[ModelSpec, EnvironmentSpec]:
@@ -134,6 +136,12 @@ class FastCase:
                  if (eover or not hasattr(self, "espec")) else self.espec)
         if mover or eover:
             loader.check_case(mspec, espec)
+        if isinstance(espec.pulse.time_s, tuple):
+            # the pulse as arrays once: the summary converts the (~15 000-sample) tuple for
+            # every run otherwise (same values, so the same results)
+            espec = dataclasses.replace(espec, pulse=dataclasses.replace(
+                espec.pulse, time_s=np.asarray(espec.pulse.time_s, dtype=float),
+                accel_m_s2=np.asarray(espec.pulse.accel_m_s2, dtype=float)))
         return mspec, espec
 
     def where(self, path: str) -> str:
@@ -238,25 +246,30 @@ class FastCase:
         return cm
 
     def simulate(self, overrides: Mapping[str, Any], *, full: bool = False) -> dict[str, Any]:
-        """Run one variant; returns ``{"responses": {path: value}, "timing_ms": {...}}``
+        """Run one variant; returns ``{"responses": {path: value}, "timing_ms": {...}, "cpu_ms": {...}}``
         (``"summary"`` too with ``full``). Raises BmhError for an invalid or failed variant."""
-        t0 = time.perf_counter()
+        clock = (time.perf_counter, time.process_time)
+        t0 = [c() for c in clock]
         cm = self.core_model(overrides)
-        t1 = time.perf_counter()
+        t1 = [c() for c in clock]
         assemble.equilibrate(cm, self.x_eq if self.spec.warm_start else None)
-        t2 = time.perf_counter()
+        t2 = [c() for c in clock]
         raw = assemble.run(cm, duration=self.spec.duration_s)
-        t3 = time.perf_counter()
+        t3 = [c() for c in clock]
         ds = resp.compute_responses(raw)
         summary = resp.summarize(_Variables(ds), raw)
         if self.need_criteria or full:
             from bmh.criteria import criteria_summary
 
-            summary["criteria"] = criteria_summary(ds, strict=False)
-        t4 = time.perf_counter()
+            summary["criteria"] = criteria_summary(ds, strict=False, only=None if full else self.criteria)
+        t4 = [c() for c in clock]
+
+        def phases(k: int) -> dict[str, float]:
+            return {"setup": 1e3 * (t1[k] - t0[k]), "equilibrium": 1e3 * (t2[k] - t1[k]),
+                    "integrate": 1e3 * (t3[k] - t2[k]), "responses": 1e3 * (t4[k] - t3[k])}
+
         out: dict[str, Any] = {"responses": {r: lookup(summary, r) for r in self.spec.responses},
-                               "timing_ms": {"setup": 1e3 * (t1 - t0), "equilibrium": 1e3 * (t2 - t1),
-                                             "integrate": 1e3 * (t3 - t2), "responses": 1e3 * (t4 - t3)}}
+                               "timing_ms": phases(0), "cpu_ms": phases(1)}
         if full:
             out["summary"] = summary
         return out

@@ -128,10 +128,17 @@ def _plain(o: Any) -> Any:
     return o
 
 
-def _timing(records: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+def _timing(records: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, float]]:
+    """Mean wall and CPU time per run and phase [ms] (the runs computed in any call)."""
     keys = ("setup", "equilibrium", "integrate", "responses")
-    vals = {k: [r.get("timing_ms", {}).get(k) for r in records] for k in keys}
-    return {k: float(np.mean([x for x in v if x is not None])) for k, v in vals.items() if any(x is not None for x in v)}
+    out: dict[str, dict[str, float]] = {}
+    for field, label in (("timing_ms", "wall"), ("cpu_ms", "CPU")):
+        vals = {k: [r.get(field, {}).get(k) for r in records] for k in keys}
+        got = {k: float(np.mean([x for x in v if x is not None])) for k, v in vals.items()
+               if any(x is not None for x in v)}
+        if got:
+            out[label] = got
+    return out
 
 
 # --------------------------------------------------------------------------- figures
@@ -260,7 +267,7 @@ def _fmt(v: Any) -> str:
 
 
 def render_html(spec: Any, table: Any, units: Mapping[str, str], best: Any, best_dirs: Sequence[tuple[int, Path]],
-                *, elapsed_s: float, timing: Mapping[str, float]) -> str:
+                *, elapsed_s: float, timing: Mapping[str, Mapping[str, float]]) -> str:
     n = len(table)
     failed = table[table["status"] != "ok"]
     e = html.escape
@@ -279,8 +286,9 @@ def render_html(spec: Any, table: Any, units: Mapping[str, str], best: Any, best
         parts.append(f"<tr><td>{e(f.name)}</td><td>{e(f.path)}</td><td>{rl}</td><td>{e(f.unit)}</td>"
                      f"<td>{'log' if f.log else 'linear'}</td></tr>")
     parts.append("</table>")
-    if timing:
-        parts.append("<p>Mean time per run [ms]: " + ", ".join(f"{k} {v:.2f}" for k, v in timing.items()) + "</p>")
+    for label, tm in timing.items():
+        parts.append(f"<p>Mean {label} time per run [ms] (in the worker): "
+                     + ", ".join(f"{k} {v:.2f}" for k, v in tm.items()) + "</p>")
     if n and len(table) > len(failed):
         parts.append(f"<h2>Main effects</h2><img src='{main_effects_figure(spec, table, units)}' alt='main effects'>")
         parts.append(f"<h2>Scatter matrix</h2><img src='{scatter_matrix_figure(spec, table)}' alt='scatter matrix'>")

@@ -210,7 +210,7 @@ def morris_screening(
 
     workers = worker_count(ex)
     run_chunks(ex, run_chunk, case, items, chunk_size=chunk_size_for(len(items), workers), workers=workers,
-               on_done=on_done)
+               on_done=on_done, what="sensitivity screening", journaled=False)
     recs = [got[i] for i in range(len(X))]
 
     Y = np.array([[np.nan if v is None else float(v) for v in r["values"]] for r in recs], dtype=float).reshape(len(X), len(outputs))

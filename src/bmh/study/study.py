@@ -410,7 +410,8 @@ def _variant(spec: StudySpec, u: Sequence[float]) -> tuple[dict[str, float], dic
 
 def _record(rid: int, u: Sequence[float], vals: Mapping[str, float], r: Mapping[str, Any]) -> dict[str, Any]:
     return {"run": rid, "u": [float(x) for x in u], "factors": dict(vals), "status": r["status"],
-            "error": r["error"], "responses": r["responses"], "timing_ms": r.get("timing_ms", {})}
+            "error": r["error"], "responses": r["responses"], "timing_ms": r.get("timing_ms", {}),
+            "cpu_ms": r.get("cpu_ms", {})}
 
 
 def _lost(spec: StudySpec) -> Callable[[list[Any], str], list[Any]]:
