@@ -127,7 +127,8 @@ def test_calibration_reduces_objective_resumes_and_is_reproducible(tmp_path):
     assert rep["evaluations"] == a.evaluations
     assert rep["files"] == ["bmh50m_calibrated.toml", "jari_rigid_seat_calibrated.toml"]
     assert sorted(p.name for p in (tmp_path / "a").iterdir()) == [
-        "bmh50m_calibrated.toml", "calibration.json", "jari_rigid_seat_calibrated.toml", "journal.jsonl"]
+        ".bmh-run.json", "bmh50m_calibrated.toml", "calibration.json", "jari_rigid_seat_calibrated.toml",
+        "journal.jsonl"]
     m, e = load_case(tmp_path / "a" / "bmh50m_calibrated.toml", tmp_path / "a" / "jari_rigid_seat_calibrated.toml")
     assert m.name == "bmh50m_calibrated"
     meta = tomllib.loads((tmp_path / "a" / "bmh50m_calibrated.toml").read_text())["meta"]
@@ -164,7 +165,7 @@ def test_journal_of_another_calibration_is_refused(tmp_path):
 def test_calibration_output_folder_with_user_files_is_refused(tmp_path):
     (tmp_path / "o").mkdir()
     (tmp_path / "o" / "notes.txt").write_text("mine")
-    with pytest.raises(InputError, match="holds files bmh calibrate did not write"):
+    with pytest.raises(InputError, match=r"holds 1 file bmh did not write \(notes\.txt\)"):
         calibrate(_small_targets(), tmp_path / "o", max_evaluations=6)
     assert [p.name for p in (tmp_path / "o").iterdir()] == ["notes.txt"]
 

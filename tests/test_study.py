@@ -147,9 +147,12 @@ def test_cli_bad_input_and_unreachable_scheduler(tmp_path, capsys, monkeypatch):
 def test_output_folder_with_user_files_is_refused(tmp_path):
     (tmp_path / "o").mkdir()
     (tmp_path / "o" / "notes.txt").write_text("mine")
-    with pytest.raises(InputError, match=r"holds files bmh study did not write \(e\.g\. 'notes\.txt'\)"):
+    with pytest.raises(InputError, match=r"holds 1 file bmh did not write \(notes\.txt\).*--overwrite"):
         run_study(study_dict(), tmp_path / "o")
-    assert (tmp_path / "o" / "notes.txt").read_text() == "mine"
+    assert [p.name for p in (tmp_path / "o").iterdir()] == ["notes.txt"]
+    # with overwrite the study is written beside it
+    run_study(study_dict(), tmp_path / "o", overwrite=True, report=False)
+    assert (tmp_path / "o" / "notes.txt").read_text() == "mine" and (tmp_path / "o" / "runs.csv").exists()
 
 
 # ---------------------------------------------------------------- running
@@ -207,7 +210,7 @@ def test_full_factorial_morris_saltelli_cmaes_and_report(tmp_path):
     best = df.sort_values(KEEP[0]).iloc[0]
     assert (tmp_path / "m" / "best" / f"{int(best['run']):06d}" / "summary.json").exists()
     s = json.loads((tmp_path / "m" / "best" / f"{int(best['run']):06d}" / "summary.json").read_text())
-    assert s["torso_max_rotation_deg"]["TS1"] == pytest.approx(best[KEEP[0]], rel=1e-9)
+    assert s["torso_max_rotation_deg"]["TS1"] == pytest.approx(best[KEEP[0]], rel=1e-6)  # summary.json: 7 digits
 
     d = study_dict(method="cmaes", objective=KEEP[1], max_evaluations=8, popsize=4,
                    constraints=[f"{KEEP[0]} <= 30"])

@@ -44,8 +44,6 @@ __all__ = ["CalibrationResult", "ParamDef", "calibrate", "evaluate_point", "para
 
 FAILED_OBJECTIVE = 1e4
 JOURNAL = "journal.jsonl"
-#: files `bmh calibrate` writes into its output folder (besides ``*_calibrated.toml``)
-CALIBRATION_FILES = {JOURNAL, ".bmh.lock", "calibration.json"}
 
 
 def parameter_defs(targets: TargetSet, model: str | Path, environment: str | Path) -> list[ParamDef]:
@@ -171,25 +169,6 @@ def _journal_header(targets: TargetSet, defs: list[ParamDef], seed: int, popsize
             "parameters": [[list(d.paths), d.lower, d.upper, d.log, d.initial] for d in defs]}
 
 
-def prepare_output(out: Path, journal: Path) -> None:
-    """``out`` must be new, empty, or a calibration folder (its journal inside); anything
-    else is refused before any run (nothing is deleted)."""
-    # TODO(hygiene-io): use bmh.fsutil.output_directory once it is on main
-    if out.exists() and not out.is_dir():
-        raise InputError(f"output {str(out)!r}: exists and is not a directory")
-    if out.is_dir():
-        names = {p.name for p in out.iterdir()}
-        ours = CALIBRATION_FILES | {n for n in names if n.endswith("_calibrated.toml") or n.startswith(".tmp-")}
-        if names and (JOURNAL not in names and journal.parent.resolve() == out.resolve()):
-            raise InputError(f"output folder {str(out)!r} holds files bmh calibrate did not write "
-                             f"(e.g. {sorted(names - ours or names)[0]!r}); choose a new or empty folder")
-        foreign = sorted(names - ours)
-        if foreign:
-            raise InputError(f"output folder {str(out)!r}: {foreign[0]!r} was not written by bmh calibrate; "
-                             "move it away or choose another folder")
-    out.mkdir(parents=True, exist_ok=True)
-
-
 def calibrate(
     targets: str | Path | TargetSet,
     out_dir: str | Path,
@@ -202,12 +181,16 @@ def calibrate(
     seed: int | None = None,
     progress: Callable[..., None] | None = None,
     notify: Callable[[str], None] | None = None,
+    overwrite: bool = False,
 ) -> CalibrationResult:
     """Calibrate the parameters named in ``targets`` and write ``out_dir``.
 
     ``model``/``environment`` default to the targets file's; ``journal`` to
     ``<out_dir>/journal.jsonl`` (an existing one of the same calibration is resumed: only
-    missing evaluations are computed); ``executor`` to a serial one.
+    missing evaluations are computed); ``executor`` to a serial one. The folder rule is
+    :func:`bmh.fsutil.output_directory`'s (kind ``calibrate``; the journal and its lock are
+    kept while the results are replaced; ``overwrite`` writes into a folder holding other
+    files, keeping them), checked before any run.
 
     The budget ``max_evaluations`` counts the CMA-ES evaluations exactly (the last
     generation of a phase is cut to it); the starting point is evaluated once more, as
@@ -235,7 +218,11 @@ def calibrate(
     out = Path(out_dir)
     jpath = Path(journal) if journal is not None else out / JOURNAL
     refine = float(settings.get("refine", 0.2))
-    prepare_output(out, jpath)
+    from bmh.fsutil import output_directory
+    from bmh.study.journal import LOCK_NAME
+
+    preserve = [JOURNAL, LOCK_NAME] if jpath.resolve().parent == out.resolve() else []
+    od = output_directory(out, overwrite=overwrite, kind="calibrate", preserve=preserve)
     header = _journal_header(ts, defs, seed, popsize, sigma0, refine, max_ev, model, environment)
     ex = executor or SerialExecutor()
     workers = worker_count(ex)
@@ -324,14 +311,16 @@ def calibrate(
     elapsed = time.perf_counter() - t0
     result = CalibrationResult(ts, defs, best_u, best, best_f, float(init["objective"]), best_rows, n_total, n_now,
                                elapsed, out)
-    result.files = _write_outputs(result, model, environment)
+    result.files = _write_outputs(result, model, environment, od)
+    for line in od.notes():
+        (notify or (lambda m: None))(line)
     return result
 
 
 def _source_text(spec_source: str) -> str:
     if spec_source.startswith("bmh:"):
-        return resources.files("bmh.data").joinpath(spec_source[4:]).read_text()
-    return Path(spec_source).read_text()
+        return resources.files("bmh.data").joinpath(spec_source[4:]).read_text(encoding="utf-8")
+    return Path(spec_source).read_text(encoding="utf-8-sig")
 
 
 def inline_entry_lines(lines: list[str]) -> dict[str, int]:
@@ -389,11 +378,10 @@ def set_meta(text: str, name: str, description: str) -> str:
     return tomlkit.dumps(doc)
 
 
-def _write_outputs(res: CalibrationResult, model: str, environment: str) -> tuple[str, ...]:
+def _write_outputs(res: CalibrationResult, model: str, environment: str, od: Any) -> tuple[str, ...]:
     """Write the calibrated model and environment files and calibration.json into the
-    output folder (each file complete or absent: temporary file + rename)."""
+    output folder (``od``: :func:`bmh.fsutil.output_directory`; all files or none)."""
     from bmh.run import json_default
-    from bmh.study.report import _write_atomic
 
     mspec, espec = load_case(model, environment)
     label = f"{res.targets.name} by bmh calibrate"
@@ -421,7 +409,9 @@ def _write_outputs(res: CalibrationResult, model: str, environment: str) -> tupl
         "rows": res.rows,
         "all_pass": all(r["pass"] for r in res.rows),
     }
-    for name, text in files:
-        _write_atomic(res.out_dir / name, text.encode())
-    _write_atomic(res.out_dir / "calibration.json", (json.dumps(report, indent=2, default=json_default) + "\n").encode())
+    with od as tmp:
+        for name, text in files:
+            (tmp / name).write_text(text, encoding="utf-8")
+        (tmp / "calibration.json").write_text(json.dumps(report, indent=2, default=json_default) + "\n",
+                                              encoding="utf-8")
     return tuple(f for f, _ in files)

@@ -9,6 +9,7 @@ def register(cli: click.Group) -> None:
     @cli.command("calibrate")
     @click.argument("targets")
     @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Output folder: journal.jsonl while it runs, then the calibrated model/environment TOML and calibration.json. An unfinished calibration there is resumed.")
+    @click.option("--overwrite", is_flag=True, help="Write into a folder holding other files too (bmh replaces only its own files and keeps the others).")
     @click.option("--model", default=None, help="Occupant model to start from (default: the targets file's).")
     @click.option("--env", "env", default=None, help="Environment (default: the targets file's).")
     @click.option("--executor", "kind", type=click.Choice(["process", "serial", "dask"]), default="process", show_default=True)
@@ -16,7 +17,7 @@ def register(cli: click.Group) -> None:
     @click.option("--address", "--scheduler", "address", default=None, help="Dask scheduler address (tcp://HOST:PORT); implies --executor dask.")
     @click.option("--max-evaluations", "max_evaluations", type=click.IntRange(min=1), default=None, help="CMA-ES evaluations, exactly (default: the targets file's); the start point is evaluated once more.")
     @click.option("--seed", type=int, default=None, help="Random seed (default: the targets file's).")
-    def calibrate_cmd(targets, out, model, env, kind, workers, address, max_evaluations, seed):
+    def calibrate_cmd(targets, out, overwrite, model, env, kind, workers, address, max_evaluations, seed):
         """Identify the parameters named in TARGETS (built-in name or TOML) with CMA-ES."""
         from tqdm import tqdm
 
@@ -46,7 +47,7 @@ def register(cli: click.Group) -> None:
         with make_executor(kind, workers, address=address) as ex:
             try:
                 res = calibrate(targets, out, model=model, environment=env, executor=ex,
-                                max_evaluations=max_evaluations, seed=seed, progress=progress,
+                                max_evaluations=max_evaluations, seed=seed, progress=progress, overwrite=overwrite,
                                 notify=lambda m: click.echo(f"bmh: {m}", err=True))
             finally:
                 if bar is not None:

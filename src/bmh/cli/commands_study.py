@@ -11,13 +11,15 @@ def register(cli: click.Group) -> None:
     @click.option("--out", "out", required=True, type=click.Path(file_okay=False),
                   help="Output folder: runs.parquet/csv, journal.jsonl, report.html, best/. An unfinished "
                        "study there is resumed.")
+    @click.option("--overwrite", is_flag=True,
+                  help="Write into a folder holding other files too (bmh replaces only its own files and keeps the others).")
     @click.option("--workers", type=click.IntRange(min=1), default=None,
                   help="Local worker processes (default: all CPUs).")
     @click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
                   help="Run on the Dask cluster of this scheduler instead of local processes.")
     @click.option("--serial", is_flag=True, help="Run in this process (debugging).")
     @click.option("--no-report", is_flag=True, help="Write the table only (no report.html, no best/ runs).")
-    def study_cmd(study_file, out, workers, scheduler, serial, no_report):
+    def study_cmd(study_file, out, overwrite, workers, scheduler, serial, no_report):
         """Run the design study STUDY.toml (factors, design, responses) into --out."""
         from bmh.study import make_executor
         from bmh.study.study import load_study, run_study
@@ -44,7 +46,7 @@ def register(cli: click.Group) -> None:
         # connect (and fail on an unreachable scheduler) before any run
         with make_executor(kind, workers, address=scheduler) as ex:
             try:
-                df = run_study(spec, out, executor=ex, progress=progress, report=not no_report,
+                df = run_study(spec, out, executor=ex, progress=progress, report=not no_report, overwrite=overwrite,
                                notify=lambda m: click.echo(f"bmh: {m}", err=True))
             finally:
                 if bar is not None:

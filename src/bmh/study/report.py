@@ -11,8 +11,6 @@ import html
 import io
 import json
 import math
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -21,46 +19,14 @@ import numpy as np
 
 from bmh.errors import InputError
 
-#: files a study writes into its folder (anything else there is the user's)
-STUDY_FILES = {"journal.jsonl", ".bmh.lock", "study.toml", "runs.parquet", "runs.csv", "runs_units.csv",
-               "report.html", "best", "study.json"}
+def output_folder(out: Path, *, overwrite: bool = False) -> Any:
+    """The study's output folder (:func:`bmh.fsutil.output_directory`, kind ``study``),
+    checked now, before any run: new, empty, or written by ``bmh study`` (the journal and
+    its lock are the study's own files, kept while the results are replaced)."""
+    from bmh.fsutil import output_directory
+    from bmh.study.journal import LOCK_NAME
 
-
-def prepare_output(out: Path) -> None:
-    """Check that ``out`` may hold a study: new, empty, or a study folder (journal inside).
-
-    A folder holding anything else is refused before any run (nothing is deleted).
-    """
-    # TODO(hygiene-io): use bmh.fsutil.output_directory once it is on main
-    if out.exists() and not out.is_dir():
-        raise InputError(f"output {str(out)!r}: exists and is not a directory")
-    if out.is_dir():
-        names = {p.name for p in out.iterdir()}
-        if names and "journal.jsonl" not in names:
-            other = sorted(names - STUDY_FILES) or sorted(names)
-            raise InputError(f"output folder {str(out)!r} holds files bmh study did not write (e.g. {other[0]!r}); "
-                             "choose a new or empty folder")
-        foreign = sorted(n for n in names - STUDY_FILES if not n.startswith(".tmp-"))
-        if foreign:
-            raise InputError(f"output folder {str(out)!r}: {foreign[0]!r} was not written by bmh study; "
-                             "move it away or choose another folder")
-    out.mkdir(parents=True, exist_ok=True)
-    if not os.access(out, os.W_OK):
-        raise InputError(f"output folder {str(out)!r}: not writable")
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a result file is ordinary
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    return output_directory(out, overwrite=overwrite, kind="study", preserve=("journal.jsonl", LOCK_NAME))
 
 
 def write_table(table: Any, units: Mapping[str, str], out: Path) -> None:
@@ -72,12 +38,11 @@ def write_table(table: Any, units: Mapping[str, str], out: Path) -> None:
     meta = dict(t.schema.metadata or {})
     meta[b"bmh.units"] = json.dumps({c: units.get(c, "") for c in table.columns}).encode()
     t = t.replace_schema_metadata(meta)
-    buf = io.BytesIO()
-    pq.write_table(t, buf)
-    _write_atomic(out / "runs.parquet", buf.getvalue())
-    _write_atomic(out / "runs.csv", table.to_csv(index=False, float_format="%.10g").encode())
+    pq.write_table(t, out / "runs.parquet")
+    (out / "runs.csv").write_text(table.to_csv(index=False, float_format="%.10g"), encoding="utf-8")
     cols = list(table.columns)
-    _write_atomic(out / "runs_units.csv", (",".join(cols) + "\n" + ",".join(units.get(c, "") for c in cols) + "\n").encode())
+    (out / "runs_units.csv").write_text(",".join(cols) + "\n" + ",".join(units.get(c, "") for c in cols) + "\n",
+                                        encoding="utf-8")
 
 
 def best_runs(spec: Any, table: Any) -> Any:
@@ -87,17 +52,18 @@ def best_runs(spec: Any, table: Any) -> Any:
 
 def write_outputs(spec: Any, table: Any, records: Sequence[Mapping[str, Any]], out: Path, *,
                   base_summary: Mapping[str, Any], report: bool = True, elapsed_s: float = 0.0) -> None:
+    """Write the results into ``out`` (the temporary folder of :func:`output_folder`)."""
     from bmh.study.study import units_of
 
     units = units_of(spec, base_summary)
     table.attrs["units"] = units
     write_table(table, units, out)
     if spec.source_text:
-        _write_atomic(out / "study.toml", spec.source_text.encode())
+        (out / "study.toml").write_text(spec.source_text, encoding="utf-8")
     else:
         import tomlkit
 
-        _write_atomic(out / "study.toml", tomlkit.dumps(_plain(spec.raw)).encode())
+        (out / "study.toml").write_text(tomlkit.dumps(_plain(spec.raw)), encoding="utf-8")
     if not report:
         return
     best = best_runs(spec, table)
@@ -117,7 +83,7 @@ def write_outputs(spec: Any, table: Any, records: Sequence[Mapping[str, Any]], o
             best_dirs.append((rid, d))
     page = render_html(spec, table, units, best, best_dirs, elapsed_s=elapsed_s,
                        timing=_timing(records))
-    _write_atomic(out / "report.html", page.encode())
+    (out / "report.html").write_text(page, encoding="utf-8")
 
 
 def _plain(o: Any) -> Any:

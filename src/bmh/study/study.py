@@ -440,6 +440,7 @@ def run_study(
     executor: Any = None,
     progress: Callable[[int, int, int], None] | None = None,
     report: bool = True,
+    overwrite: bool = False,
     notify: Callable[[str], None] | None = None,
 ) -> Any:
     """Run a design study; returns its table (a pandas DataFrame, one row per run).
@@ -453,7 +454,9 @@ def run_study(
         same study is resumed: only missing runs are computed), and at the end
         ``runs.parquet``, ``runs.csv`` (+ ``runs_units.csv``), ``study.toml``,
         ``report.html`` and ``best/<run>/`` (with ``report``). Without ``out`` nothing is
-        written and nothing is resumed.
+        written and nothing is resumed. The folder rule is :func:`bmh.fsutil.output_directory`'s
+        (new, empty, or written by ``bmh study``; ``overwrite`` writes into a folder holding
+        other files, keeping them).
     executor : concurrent.futures.Executor, optional
         Where the runs go (:func:`bmh.study.make_executor`); default: this process.
     progress : callable, optional
@@ -469,11 +472,12 @@ def run_study(
     workers = worker_count(ex)
     journal = None
     outp = Path(out) if out is not None else None
+    od = None
     if outp is not None:
         from bmh.study.journal import Journal
-        from bmh.study.report import prepare_output
+        from bmh.study.report import output_folder
 
-        prepare_output(outp)
+        od = output_folder(outp, overwrite=overwrite)
         journal = Journal(outp / JOURNAL, journal_header(spec), kind="bmh-study", what="bmh study", notify=notify)
         journal.open()
     try:
@@ -489,11 +493,14 @@ def run_study(
         if journal is not None:
             journal.close()
     table = make_table(spec, records)
-    if outp is not None:
+    if od is not None:
         from bmh.study.report import write_outputs
 
-        write_outputs(spec, table, records, outp, base_summary=base_summary, report=report,
-                      elapsed_s=time.perf_counter() - t_start)
+        with od as tmp:
+            write_outputs(spec, table, records, tmp, base_summary=base_summary, report=report,
+                          elapsed_s=time.perf_counter() - t_start)
+        for line in od.notes():
+            (notify or (lambda m: None))(line)
     return table
 
 
