@@ -153,6 +153,6 @@ def worker_count(executor: Executor) -> int:
     if client is not None:
         try:
             return max(1, sum(client.nthreads().values()))
-        except Exception:  # noqa: BLE001 - a guess for chunking only
+        except Exception:
             return 2
     return os.cpu_count() or 1

@@ -75,14 +75,14 @@ class FolderLock:
                     holder = self._read()
                     if not holder:
                         raise InputError(f"output folder {str(self.folder)!r}: lock file {str(self.path)!r} is "
-                                         "unreadable; if no bmh run uses this folder, remove it")
+                                         "unreadable; if no bmh run uses this folder, remove it") from None
                     continue
                 raise InputError(
                     f"output folder {str(self.folder)!r} is in use by {holder.get('what', 'bmh')} "
                     f"(pid {pid} on {host}, since {holder.get('started', '?')}); wait for it to finish or stop it"
                     + ("" if host == socket.gethostname() else
                        f" -- if that run is gone, remove {str(self.path)!r}")
-                )
+                ) from None
             with os.fdopen(fd, "w") as fh:
                 fh.write(json.dumps(self._info()) + "\n")
             self.held = True

@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 
-from bmh.errors import InputError
 
 def output_folder(out: Path, *, overwrite: bool = False) -> Any:
     """The study's output folder (:func:`bmh.fsutil.output_directory`, kind ``study``),

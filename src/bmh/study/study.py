@@ -578,7 +578,7 @@ def _run_cmaes(spec, ex, workers, journal, done, progress) -> list[dict[str, Any
             else:
                 items.append((rid, over))
 
-        def on_done(chunk, results):
+        def on_done(chunk, results, info=info, recs=recs):
             new = [_record(r["run"], info[r["run"]][0], info[r["run"]][1], r) for r in results]
             if journal is not None:
                 journal.append(new)
