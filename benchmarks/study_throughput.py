@@ -11,6 +11,7 @@ Prints (one ``key=value`` per line, times in ms per run):
 - ``after_*``: the fast path (:mod:`bmh.study.fastcase`) per run, and ``bmh.study.run_study``
   end to end on ~1000 JARI variants (5 factors, Latin hypercube, 5 kept responses):
   ``runs_per_s_serial=``, ``runs_per_s_2workers=`` (pool start excluded and included);
+- with ``--dask``: the same study on a ``distributed.LocalCluster`` (``runs_per_s_dask_2workers=``);
 - the 12 000-evaluation calibration (``bmh calibrate himmetoglu2009_bmh``: two runs per
   evaluation) estimated from a short measured calibration on the same machinery.
 
@@ -88,6 +89,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--before-runs", type=int, default=60)
     ap.add_argument("--calibration-evaluations", type=int, default=120)
+    ap.add_argument("--dask", action="store_true", help="also a distributed.LocalCluster with --workers processes")
     args = ap.parse_args()
 
     from bmh.calibration.calibrate import calibrate
@@ -148,6 +150,19 @@ def main() -> None:
         print(f"runs_per_s_{args.workers}workers={par:.1f}  (workers started; {args.runs / (t2 - t0):.1f} "
               f"including the pool start and a warm-up study, {t1 - t0:.1f} s)")
         print(f"speedup_{args.workers}workers_vs_serial={par / (args.runs / dt):.2f}")
+
+        if args.dask:
+            import distributed
+
+            with distributed.LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
+                                          dashboard_address=None) as cluster:
+                with make_executor("dask", address=cluster.scheduler_address) as ex:
+                    run_study(study(4 * args.workers), Path(tmp) / "dwarm", executor=ex, report=False)
+                    t1 = time.perf_counter()
+                    run_study(study(args.runs), Path(tmp) / "dask", executor=ex, report=False)
+                    t2 = time.perf_counter()
+            print(f"runs_per_s_dask_{args.workers}workers={args.runs / (t2 - t1):.1f}  (LocalCluster, workers started; "
+                  f"ratio to the process pool {args.runs / (t2 - t1) / par:.2f})")
 
         # ------------------------------------------------------------ calibration
         from bmh.calibration.calibrate import _case_specs, evaluate_chunk, overrides_for, parameter_defs

@@ -44,6 +44,9 @@ VARIANTS = [
     {"joints.t3.stiffness": 400.0, "contact_laws.torso.friction": 0.5, "posture.l3_l4": -2.0,
      "seat.planes.seat_back.normal_angle": 22.0, "joints.l3_l4.damping_t1": 60.0},
     {"bodies.head.mass": 4.8, "joints.t3.stiffness": 400.0},  # a body mass: re-parsed
+    {"neck_defaults.stiffness": 900.0, "neck_defaults.damping_t1": 40.0},  # every neck joint using it
+    {"pulse.peak_time_fraction": 0.35, "contact_laws.torso.friction": 0.5},  # the pulse table only
+    {"pulse.delta_v": 12.0, "seat.planes.seat_back.point": [-265.0, -206.3]},  # pulse + geometry: re-built
 ]
 
 
@@ -56,9 +59,10 @@ def test_fast_path_equals_simulate(overrides):
     for q in KEEP:
         assert cold["responses"][q] == lookup(ref, q), q
         assert warm["responses"][q] == pytest.approx(lookup(ref, q), rel=1e-12, abs=1e-12), q
-    # the whole summary (every peak of every channel), not only the kept values
+    # the whole summary (every peak of every channel, the pulse), not only the kept values
     for ch, pk in ref["peaks"].items():
         assert cold["summary"]["peaks"][ch] == pk, ch
+    assert cold["summary"]["pulse"] == ref["pulse"]
 
 
 def test_fast_path_pulse_scale_and_fixed_overrides():
@@ -96,6 +100,12 @@ def test_fast_path_refuses_what_the_loader_refuses():
     with pytest.raises(ModelDefinitionError) as e2:
         simulate("bmh50m", "jari", overrides={"joints.t3.damping_a": 100.0})
     assert str(e1.value) == str(e2.value)
+    # the plausibility checks of simulate: an implausible head mass is refused the same way
+    with pytest.raises(InputError) as e3:
+        fc.core_model({"bodies.head.mass": 100.0})
+    with pytest.raises(InputError) as e4:
+        simulate("bmh50m", "jari", overrides={"bodies.head.mass": 100.0})
+    assert str(e3.value) == str(e4.value) and "head" in str(e3.value)
     with pytest.raises(ModelDefinitionError, match=r"t1 <= t2 <= t3 <= t4"):
         fc.core_model({"joints.t3.damping_t3": 100.0})  # below t2 = 110 ms
 

@@ -26,6 +26,8 @@ def register(cli: click.Group) -> None:
 
         if scheduler and (workers or serial):
             raise click.UsageError("--scheduler runs on the Dask cluster: do not combine it with --workers/--serial")
+        if serial and workers:
+            raise click.UsageError("--serial runs in this process: do not combine it with --workers")
         spec = load_study(study_file)
         kind = "dask" if scheduler else ("serial" if serial else "process")
         from tqdm import tqdm

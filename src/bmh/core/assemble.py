@@ -88,6 +88,18 @@ class CoreModel:
         return dyn.make_workspace(self.tree.parent.size, self.contacts.body.size)
 
 
+def pulse_table(env: EnvironmentSpec, pulse_scale: float = 1.0) -> np.ndarray:
+    """The sled pulse on the core's uniform table (step PULSE_TABLE_DT, 0 outside)."""
+    t = np.asarray(env.pulse.time_s)
+    a = np.asarray(env.pulse.accel_m_s2) * pulse_scale
+    nt = int(np.ceil(t[-1] / PULSE_TABLE_DT)) + 2
+    tab_t = np.arange(nt) * PULSE_TABLE_DT
+    tab_a = np.interp(tab_t, t, a, left=0.0, right=0.0)
+    if t[0] == 0.0:
+        tab_a[0] = a[0]
+    return tab_a
+
+
 def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -> CoreModel:
     """Arrays for the core; the initial state is not solved yet (see :func:`equilibrate`)."""
     names = [b.name for b in model.bodies]
@@ -131,13 +143,7 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
     law = np.array([[lw.loading_linear, lw.loading_quadratic, lw.unloading_ratio, lw.unloading_offset,
                      lw.hysteresis_slope, lw.damping, lw.friction, lw.friction_velocity,
                      lw.friction_stick_length] for lw in model.laws]).reshape(-1, dyn.N_CL)
-    t = np.asarray(env.pulse.time_s)
-    a = np.asarray(env.pulse.accel_m_s2) * pulse_scale
-    nt = int(np.ceil(t[-1] / PULSE_TABLE_DT)) + 2
-    tab_t = np.arange(nt) * PULSE_TABLE_DT
-    tab_a = np.interp(tab_t, t, a, left=0.0, right=0.0)
-    if t[0] == 0.0:
-        tab_a[0] = a[0]
+    tab_a = pulse_table(env, pulse_scale)
     tree = dyn.Tree(parent, jpos, cgl, mass, inertia)
     joints = dyn.Joints(jcode, jl)
     contacts = dyn.Contacts(pr_body, pr_a, pr_b, pr_w, pr_law, pr_plane, pl_pt, pl_n, law)

@@ -6,12 +6,13 @@ a few parameters of one base case, so :class:`FastCase` does the per-case work o
 
 - the model and environment files are read, validated and compiled once (the raw TOML is
   kept for the paths that need a re-parse);
-- a factor whose path maps onto one entry of the compiled arrays (joint-law scalars,
-  contact-law scalars, posture angles, seat-plane angles) is written into a copy of that
-  array, converted to SI exactly as the loader does (``value * unit factor``), and checked
-  like the loader checks it (sign, bounds, damping-time order); any other path (body
-  masses, geometry, the pulse, ...) is applied to the cached raw TOML and re-parsed -- still
-  without reading a file;
+- a factor whose path maps onto entries of the compiled arrays (joint-law scalars, the
+  neck defaults, contact-law scalars, posture angles, seat-plane angles) is written into a
+  copy of that array, converted to SI exactly as the loader does (``value * unit factor``), and checked
+  like the loader checks it (sign, bounds, damping-time order); a pulse parameter re-parses
+  the environment and rebuilds only the pulse table; any other path (body masses,
+  geometry, ...) is applied to the cached raw TOML and re-parsed -- still without reading a
+  file;
 - the equilibrium solve starts from the base case's solution (optional, ``warm_start``);
 - only the summary the kept responses need is computed (criteria only when a kept
   response is a criterion).
@@ -35,7 +36,7 @@ import numpy as np
 from bmh import responses as resp
 from bmh.core import assemble
 from bmh.core import dynamics as dyn
-from bmh.errors import BmhError, InputError
+from bmh.errors import BmhError, InputError, SimulationError
 from bmh.model import load as loader
 from bmh.model.spec import EnvironmentSpec, ModelSpec, Parameter
 from bmh.study.paths import lookup
@@ -111,6 +112,9 @@ class FastCase:
             self.params[p.path] = ("model", p)
         for p in self.espec.parameters:
             self.params.setdefault(p.path, ("environment", p))
+        # the checks bmh.run.simulate makes before a run (pulse and mass plausibility)
+        self._plausible(self.mspec, self.espec, spec.pulse_scale)
+        self._pulse_sections: dict[float, dict[str, Any]] = {}
         self.base = assemble.build(self.mspec, self.espec, pulse_scale=spec.pulse_scale)
         assemble.equilibrate(self.base)
         self.x_eq = self.base.q0[:3].copy()
@@ -143,6 +147,28 @@ class FastCase:
                 espec.pulse, time_s=np.asarray(espec.pulse.time_s, dtype=float),
                 accel_m_s2=np.asarray(espec.pulse.accel_m_s2, dtype=float)))
         return mspec, espec
+
+    def _plausible(self, mspec: ModelSpec, espec: EnvironmentSpec, scale: float) -> None:
+        from bmh.run import check_case_plausible
+
+        check_case_plausible(mspec, espec, pulse=self.spec.pulse, pulse_scale=scale, duration_s=self.spec.duration_s)
+
+    def pulse_section(self, env: EnvironmentSpec, scale: float, old: Mapping[str, Any]) -> dict[str, Any]:
+        """``summary["pulse"]`` as :func:`bmh.run.simulate` writes it (over the simulated
+        window), computed once per pulse."""
+        from bmh.env import pulse as pulse_mod
+        from bmh.run import _pulse_summary
+
+        same = env is self.espec
+        if same and scale in self._pulse_sections:
+            return self._pulse_sections[scale]
+        duration = self.spec.duration_s or env.duration
+        prep, _ = pulse_mod.pulse_problems(np.asarray(env.pulse.time_s), np.asarray(env.pulse.accel_m_s2) * scale,
+                                           run_duration_s=duration)
+        sec = _pulse_summary(prep, old)
+        if same:
+            self._pulse_sections[scale] = sec
+        return sec
 
     def where(self, path: str) -> str:
         """``"model"``, ``"environment"`` or ``"pulse_scale"`` for a factor path (InputError if neither)."""
@@ -178,22 +204,29 @@ class FastCase:
                 if j is not None:
                     dim, _, check = loader.JOINT_LAW_SCHEMA[parts[2]]
                     row = self.base.body_names.index(j.child)
-                    plan = ("jl", row, _JOINT_COLS[parts[2]], UNITS[dim][p.unit], check, p.bounds, path)
+                    plan = ("jl", (row,), _JOINT_COLS[parts[2]], UNITS[dim][p.unit], check, p.bounds, path)
             elif what == "model" and len(parts) == 3 and parts[0] == "contact_laws" and parts[2] in _LAW_COLS:
                 names = [lw.name for lw in self.mspec.laws]
                 if parts[1] in names:
                     dim, _, check = loader.LAW_SCHEMA[parts[2]]
-                    plan = ("law", names.index(parts[1]), _LAW_COLS[parts[2]], UNITS[dim][p.unit], check, p.bounds, path)
+                    plan = ("law", (names.index(parts[1]),), _LAW_COLS[parts[2]], UNITS[dim][p.unit], check, p.bounds, path)
+            elif what == "model" and len(parts) == 2 and parts[0] == "neck_defaults" and parts[1] in _JOINT_COLS:
+                # every neck joint that does not set the key itself takes the default
+                joints = self.mraw.get("joints", {})
+                rows = tuple(self.base.body_names.index(j.child) for j in self.mspec.joints
+                             if j.neck and parts[1] not in joints.get(j.name, {}))
+                dim, _, check = loader.JOINT_LAW_SCHEMA[parts[1]]
+                plan = ("jl", rows, _JOINT_COLS[parts[1]], UNITS[dim][p.unit], check, p.bounds, path)
             elif what == "environment" and len(parts) == 2 and parts[0] == "posture":
                 jn = [jj.name for jj in self.mspec.joints]
                 if parts[1] in jn:
                     row = self.base.body_names.index(self.mspec.joints[jn.index(parts[1])].child)
-                    plan = ("jl", row, dyn.JL_QREF, UNITS["angle"][p.unit], "any", p.bounds, path)
+                    plan = ("jl", (row,), dyn.JL_QREF, UNITS["angle"][p.unit], "any", p.bounds, path)
             elif (what == "environment" and len(parts) == 4 and parts[:2] == ["seat", "planes"]
                   and parts[3] == "normal_angle"):
                 names = [pl.name for pl in self.espec.planes]
                 if parts[2] in names:
-                    plan = ("plane_angle", names.index(parts[2]), 0, UNITS["angle"][p.unit], "any", p.bounds, path)
+                    plan = ("plane_angle", (names.index(parts[2]),), 0, UNITS["angle"][p.unit], "any", p.bounds, path)
         self._plans[path] = plan
         return plan
 
@@ -220,23 +253,31 @@ class FastCase:
                 mover[path] = value
             else:
                 eover[path] = value
-        if mover or eover or scale != self.spec.pulse_scale:
+        pulse_only = bool(eover) and all(k.split(".", 1)[0] == "pulse" for k in eover)
+        if mover or (eover and not pulse_only):
             mspec, espec = self._parse(mover, eover)
+            self._plausible(mspec, espec, scale)
             cm = assemble.build(mspec, espec, pulse_scale=scale)
         else:
             cm = _copy_case(self.base)
+            if pulse_only or scale != self.spec.pulse_scale:
+                # only the pulse changes: a new (validated) environment, a new pulse table
+                espec = self._parse({}, eover)[1] if pulse_only else self.espec
+                self._plausible(self.mspec, espec, scale)
+                cm = dataclasses.replace(cm, env=espec, tab_a=assemble.pulse_table(espec, scale))
         touched_t = set()
         for plan, v in direct:
-            arr, row, col, factor = plan[0], plan[1], plan[2], plan[3]
+            arr, rows, col, factor = plan[0], plan[1], plan[2], plan[3]
             si = v * factor
-            if arr == "jl":
-                cm.jl[row, col] = si
-                if dyn.JL_T1 <= col <= dyn.JL_T4:
-                    touched_t.add(row)
-            elif arr == "law":
-                cm.law[row, col] = si
-            else:  # plane normal angle
-                cm.pl_n[row] = np.array([[np.cos(si), np.sin(si)]])[0]
+            for row in rows:
+                if arr == "jl":
+                    cm.jl[row, col] = si
+                    if dyn.JL_T1 <= col <= dyn.JL_T4:
+                        touched_t.add(row)
+                elif arr == "law":
+                    cm.law[row, col] = si
+                else:  # plane normal angle
+                    cm.pl_n[row] = np.array([[np.cos(si), np.sin(si)]])[0]
         for row in touched_t:
             times = cm.jl[row, dyn.JL_T1:dyn.JL_T4 + 1]
             if np.any(np.diff(times) < 0):
@@ -252,12 +293,22 @@ class FastCase:
         t0 = [c() for c in clock]
         cm = self.core_model(overrides)
         t1 = [c() for c in clock]
-        assemble.equilibrate(cm, self.x_eq if self.spec.warm_start else None)
-        t2 = [c() for c in clock]
-        raw = assemble.run(cm, duration=self.spec.duration_s)
+        try:
+            assemble.equilibrate(cm, self.x_eq if self.spec.warm_start else None)
+            t2 = [c() for c in clock]
+            raw = assemble.run(cm, duration=self.spec.duration_s)
+        except SimulationError as exc:  # the same wording as bmh.run.simulate's
+            from bmh.run import _SCIPY_WORDS
+
+            msg = _SCIPY_WORDS.sub("", str(exc))
+            if msg != str(exc):
+                raise SimulationError(msg) from None
+            raise
         t3 = [c() for c in clock]
         ds = resp.compute_responses(raw)
         summary = resp.summarize(_Variables(ds), raw)
+        summary["pulse"] = self.pulse_section(cm.env, float(overrides.get(PULSE_SCALE, self.spec.pulse_scale)),
+                                              summary["pulse"])
         if self.need_criteria or full:
             from bmh.criteria import criteria_summary
 
@@ -327,8 +378,6 @@ def run_chunk(spec: CaseSpec, chunk: Sequence[tuple[Any, Mapping[str, Any]]]) ->
             r = case.simulate(overrides)
             out.append({"run": run_id, "status": "ok", "error": None, **r})
         except BmhError as exc:
-            from bmh.errors import SimulationError
-
             out.append({"run": run_id, "status": "failed", "error": " ".join(str(exc).split()),
                         "failure": "numerical" if isinstance(exc, SimulationError) else "invalid",
                         "responses": {k: None for k in spec.responses}, "timing_ms": {}})

@@ -467,17 +467,19 @@ def run_study(
     t_start = time.perf_counter()
     if not isinstance(spec, StudySpec):
         spec = load_study(spec)
+    outp = Path(out) if out is not None else None
+    od = None
+    if outp is not None:  # the folder rule first: refused before anything runs
+        from bmh.study.report import output_folder
+
+        od = output_folder(outp, overwrite=overwrite)
     spec, _case, base_summary = validate_study(spec)
     ex = executor if executor is not None else SerialExecutor()
     workers = worker_count(ex)
     journal = None
-    outp = Path(out) if out is not None else None
-    od = None
     if outp is not None:
         from bmh.study.journal import Journal
-        from bmh.study.report import output_folder
 
-        od = output_folder(outp, overwrite=overwrite)
         journal = Journal(outp / JOURNAL, journal_header(spec), kind="bmh-study", what="bmh study", notify=notify)
         journal.open()
     try:
