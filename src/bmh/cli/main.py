@@ -34,7 +34,9 @@ def _register() -> None:
     commands_calibrate.register(cli)
     from bmh.cli import commands_validate
     commands_validate.register(cli)
-    from bmh.cli import commands_study; commands_study.register(cli)
+    from bmh.cli import commands_protocol
+    commands_protocol.register(cli)
+    from bmh.cli import commands_study; commands_study.register(cli)  # noqa: E702
 
 
 def _numba_cache_hint(exc: BaseException) -> str | None:

@@ -7,11 +7,12 @@ a few parameters of one base case, so :class:`FastCase` does the per-case work o
 - the model and environment files are read, validated and compiled once (the raw TOML is
   kept for the paths that need a re-parse);
 - a factor whose path maps onto entries of the compiled arrays (joint-law scalars, the
-  neck defaults, contact-law scalars, posture angles, seat-plane angles) is written into a
+  neck defaults, contact-law scalars, posture angles) is written into a
   copy of that array, converted to SI exactly as the loader does (``value * unit factor``), and checked
   like the loader checks it (sign, bounds, damping-time order); a pulse parameter re-parses
   the environment and rebuilds only the pulse table; any other path (body masses,
-  geometry, ...) is applied to the cached raw TOML and re-parsed -- still without reading a
+  geometry, seat planes -- the seat summary reads the plane angles from the spec -- ...) is
+  applied to the cached raw TOML and re-parsed -- still without reading a
   file;
 - the equilibrium solve starts from the base case's solution (optional, ``warm_start``);
 - only the summary the kept responses need is computed (criteria only when a kept
@@ -222,11 +223,6 @@ class FastCase:
                 if parts[1] in jn:
                     row = self.base.body_names.index(self.mspec.joints[jn.index(parts[1])].child)
                     plan = ("jl", (row,), dyn.JL_QREF, UNITS["angle"][p.unit], "any", p.bounds, path)
-            elif (what == "environment" and len(parts) == 4 and parts[:2] == ["seat", "planes"]
-                  and parts[3] == "normal_angle"):
-                names = [pl.name for pl in self.espec.planes]
-                if parts[2] in names:
-                    plan = ("plane_angle", (names.index(parts[2]),), 0, UNITS["angle"][p.unit], "any", p.bounds, path)
         self._plans[path] = plan
         return plan
 
@@ -274,10 +270,8 @@ class FastCase:
                     cm.jl[row, col] = si
                     if dyn.JL_T1 <= col <= dyn.JL_T4:
                         touched_t.add(row)
-                elif arr == "law":
+                else:
                     cm.law[row, col] = si
-                else:  # plane normal angle
-                    cm.pl_n[row] = np.array([[np.cos(si), np.sin(si)]])[0]
         for row in touched_t:
             times = cm.jl[row, dyn.JL_T1:dyn.JL_T4 + 1]
             if np.any(np.diff(times) < 0):
@@ -341,15 +335,24 @@ class _Variables:
 
 
 def _copy_case(b: assemble.CoreModel) -> assemble.CoreModel:
-    """A copy of a compiled case that shares the arrays no variant writes: fresh joint-law,
-    contact-law and plane-normal tables, no equilibrium yet. Works with the flat array
-    layout and with the bundled one (``joints``/``contacts`` NamedTuples)."""
-    fresh = {"q0": np.zeros(0), "mem_p0": np.zeros(0), "mem_d0": np.zeros(0), "mem_u0": np.zeros(0)}
+    """A copy of a compiled, not yet equilibrated case whose arrays a variant may write
+    (every array of the tree/joint/contact tables: the equilibrium writes the tone and
+    the seat preload, the head-restraint placement the face planes); the large pulse table
+    is shared (read only). Works with the flat array layout and with the bundled one."""
+    def cp(nt: Any) -> Any:
+        return nt._replace(**{k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in nt._asdict().items()})
+
+    names = {f.name for f in dataclasses.fields(b)}
+    fresh: dict[str, Any] = {k: np.zeros(0) for k in ("q0", "mem_p0", "mem_d0", "mem_u0") if k in names}
+    if "mem0" in names:
+        fresh["mem0"] = None
+    if "seat" in names:
+        fresh["seat"] = {}
     if hasattr(b, "joints") and hasattr(b.joints, "_replace"):
-        return dataclasses.replace(
-            b, joints=b.joints._replace(p=b.jl.copy()),
-            contacts=b.contacts._replace(pl_n=b.pl_n.copy(), claw=b.law.copy()), **fresh)
-    return dataclasses.replace(b, jl=b.jl.copy(), law=b.law.copy(), pl_n=b.pl_n.copy(), **fresh)
+        return dataclasses.replace(b, tree=cp(b.tree), joints=cp(b.joints), contacts=cp(b.contacts),
+                                   origin_ref=b.origin_ref.copy(), **fresh)
+    return dataclasses.replace(b, jl=b.jl.copy(), law=b.law.copy(), pl_n=b.pl_n.copy(),
+                               pl_pt=b.pl_pt.copy(), **fresh)
 
 
 _CACHE: dict[CaseSpec, FastCase] = {}
