@@ -65,6 +65,23 @@ def test_fast_path_equals_simulate(overrides):
     assert cold["summary"]["pulse"] == ref["pulse"]
 
 
+def test_fast_path_equals_simulate_on_the_generic_seat_at_rear_mid():
+    """Seat bodies, foams and a head restraint placed at equilibrium: array-path and
+    re-parsed factors, warm start, against simulate."""
+    from bmh.study.study import _builtin_pulse
+
+    pulse = _builtin_pulse("euroncap-mid")
+    keep = ("criteria.NIC", "criteria.T_HRC", "peaks.head_rel_t1_rot_deg.max", "seat.back_angle_deg")
+    over = {"head_restraint.backset": 35.0, "seat.bodies.seat_back.stiffness": 80.0, "joints.t3.damping_a": 3.0}
+    ref = simulate("bmh50m", "generic_seat", pulse=pulse, overrides=over, criteria=True).summary
+    fc = FastCase(CaseSpec("bmh50m", "generic_seat", pulse=pulse, responses=keep))
+    got = fc.simulate(over)["responses"]
+    for q in keep:
+        assert got[q] == pytest.approx(lookup(ref, q), rel=1e-9, abs=1e-9), q
+    cold = FastCase(CaseSpec("bmh50m", "generic_seat", pulse=pulse, responses=keep, warm_start=False))
+    assert cold.simulate(over)["responses"] == {q: lookup(ref, q) for q in keep}  # bit-identical
+
+
 def test_fast_path_pulse_scale_and_fixed_overrides():
     spec = CaseSpec("bmh50m", "jari", pulse_scale=1.3, overrides=(("joints.t5.damping_a", 5.0),),
                     responses=tuple(KEEP), warm_start=False)
@@ -123,6 +140,7 @@ def test_fast_path_refuses_what_the_loader_refuses():
     (lambda d: d["design"].update(runs=0), r"design\.runs: 0, the study has no runs"),
     (lambda d: d["factors"][2].update(levels=[]), r"factors\[2\] \(posture\.l3_l4\)\.levels: \[\], expected a non-empty list"),
     (lambda d: d["design"].update(method="latin"), r"design\.method: 'latin', expected one of"),
+    (lambda d: d["base"].update(pulse="euroncap-middle"), r"base\.pulse: 'euroncap-middle', expected a CSV file or a built-in pulse"),
 ])
 def test_bad_study_is_one_clear_error_before_any_run(tmp_path, change, message):
     d = study_dict()
@@ -226,6 +244,13 @@ def test_full_factorial_morris_saltelli_cmaes_and_report(tmp_path):
     d["factors"] = d["factors"][:2]
     df = run_study(d)
     assert len(df) == 8 and list(df["run"]) == list(range(8))
+
+
+def test_builtin_protocol_pulse_as_base_pulse():
+    d = study_dict()
+    d["base"]["pulse"] = "euroncap-mid"
+    spec = load_study(d)
+    assert spec.case.pulse.endswith("euroncap_mid.csv")
 
 
 def test_saltelli_and_halton_sizes():

@@ -9,7 +9,7 @@
     [base]                       # the case every variant starts from
     model = "bmh50m"             # built-in name or TOML path (relative to the study file)
     environment = "jari"
-    # pulse = "pulse.csv"        # replaces the environment's pulse (optional)
+    # pulse = "pulse.csv"        # replaces the environment's pulse (or "euroncap-mid", ...)
     # pulse_scale = 1.0
     # [base.overrides]           # fixed parameter values (file units)
     # "joints.t3.stiffness" = 600.0
@@ -181,6 +181,8 @@ def load_study(study: str | Path | Mapping[str, Any], *, base_dir: str | Path | 
     model = file_ref(base.get("model"), "model", "bmh50m")
     env = file_ref(base.get("environment"), "environment", "jari")
     pulse = file_ref(base.get("pulse"), "pulse", None)
+    if pulse is not None and not pulse.endswith(".csv"):
+        pulse = _builtin_pulse(pulse)
     pscale = _num(base.get("pulse_scale", 1.0), "base.pulse_scale")
     if pscale < 0:
         raise _err(f"base.pulse_scale: {pscale!r}, expected >= 0")
@@ -283,6 +285,16 @@ def load_study(study: str | Path | Mapping[str, Any], *, base_dir: str | Path | 
                     bool(base.get("warm_start", True)), dur)
     return StudySpec(str(name), str(meta.get("description", "")), seed, case, tuple(factors), design,
                      tuple(keep), best, rank_by, minimize, text, src, raw)
+
+
+def _builtin_pulse(name: str) -> str:
+    """A protocol pulse by name (``euroncap-mid``, ...: :data:`bmh.protocols.pulses.BUILTIN_PULSES`)
+    -> the path of its CSV."""
+    from bmh.protocols import pulses
+
+    if name not in pulses.BUILTIN_PULSES:
+        raise _err(f"base.pulse: {name!r}, expected a CSV file or a built-in pulse {sorted(pulses.BUILTIN_PULSES)}")
+    return str(pulses.load_pulse(name).csv_path)
 
 
 # --------------------------------------------------------------------------- validation
