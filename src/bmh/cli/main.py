@@ -36,6 +36,8 @@ def _register() -> None:
     commands_validate.register(cli)
     from bmh.cli import commands_protocol
     commands_protocol.register(cli)
+    from bmh.cli import commands_scale
+    commands_scale.register(cli)
     from bmh.cli import commands_study; commands_study.register(cli)  # noqa: E702
 
 

@@ -224,7 +224,7 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
                      lw.hysteresis_slope, lw.damping, lw.friction, lw.friction_velocity,
                      lw.friction_stick_length] for lw in (*model.laws, *env.foams)]).reshape(-1, dyn.N_CL)
     tab_a = pulse_table(env, pulse_scale)
-    tree = dyn.Tree(parent, jpos, cgl, mass, inertia, root_of)
+    tree = dyn.Tree(parent, jpos, cgl, mass, inertia, root_of, int(env.root_fixed))
     joints = dyn.Joints(jcode, jl)
     contacts = dyn.Contacts(
         pr_body, pr_a, pr_b, pr_w, pr_law, np.array(pr_plane, dtype=np.int64),
@@ -282,6 +282,8 @@ def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:
     # friction anchors at the placement pose (root at the reference position): settling
     # into equilibrium loads the friction "bristles" like sitting down does
     anchors = fresh_memory(cm).u
+    if cm.tree.root_fixed:
+        return _equilibrate_fixed_root(cm, q, v)
     generalized_forces(cm, q, v, mem_u=anchors, commit=True)
 
     def residual(x):
@@ -350,6 +352,19 @@ def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:
     if cm.env.head_restraint is not None:
         place_head_restraint(cm)
     _seat_summary(cm)
+    return cm
+
+
+def _equilibrate_fixed_root(cm: CoreModel, q: np.ndarray, v: np.ndarray) -> CoreModel:
+    """Fixed root: the root stays where the reference posture puts it; only the tone
+    that holds the posture under gravity is solved (no seat)."""
+    mem = fresh_memory(cm)
+    w = generalized_forces(cm, q, v, mem=mem, commit=True)
+    cm.jl[:, dyn.JL_TONE] = 0.0
+    cm.jl[1:cm.nocc, dyn.JL_TONE] = -w["Q"][3:cm.nocc + 2]
+    cm.q0 = q
+    cm.mem0 = mem
+    cm.seat = {}
     return cm
 
 

@@ -50,10 +50,14 @@ from bmh.model.spec import (
 )
 from bmh.units import SI_UNIT, UNITS
 
-BUILTIN_MODELS = {"bmh50m": "models/bmh50m.toml", "bmh50m_first_estimate": "models/bmh50m_first_estimate.toml"}
+BUILTIN_MODELS = {"bmh50m": "models/bmh50m.toml", "bmh50m_first_estimate": "models/bmh50m_first_estimate.toml",
+                  "bmh50m_physio_first_estimate": "models/bmh50m_physio_first_estimate.toml",
+                  "head_neck": "models/head_neck.toml",
+                  "bmh05f": "models/bmh05f.toml", "bmh50f": "models/bmh50f.toml", "bmh95m": "models/bmh95m.toml"}
 BUILTIN_ENVIRONMENTS = {"jari": "environments/jari_rigid_seat.toml",
                         "jari_first_estimate": "environments/jari_rigid_seat_first_estimate.toml",
-                        "generic_seat": "environments/generic_seat.toml"}
+                        "generic_seat": "environments/generic_seat.toml",
+                        "head_neck": "environments/head_neck_stemper2004.toml"}
 
 SOURCE_CLASSES = ("seed", "src", "derived", "estimate", "calibrated", "user")
 
@@ -543,11 +547,14 @@ def parse_environment(
     for k in ("meta", "seat", "contacts", "pulse", "simulation"):
         _table(raw, k, "")
     meta = raw["meta"]
-    _check_keys(meta, "meta", {"name", "description"}, {"name"})
+    _check_keys(meta, "meta", {"name", "description", "root_fixed", "model"}, {"name"})
     name = _str(meta, "name", "meta")
+    root_fixed = meta.get("root_fixed", False)
+    if not isinstance(root_fixed, bool):
+        raise _err("meta.root_fixed", f"{root_fixed!r}, expected true or false")
     seat = raw["seat"]
     _check_keys(seat, "seat", {"planes", "surfaces", "bodies", "foams"}, set())
-    if not seat.get("planes") and not seat.get("surfaces"):
+    if not root_fixed and not seat.get("planes") and not seat.get("surfaces"):
         raise _err("seat", "no planes or surfaces, expected [seat.planes.NAME] or [seat.surfaces.NAME]")
 
     # foam laws of the seat (same law registry as the occupant's contact laws)
@@ -658,10 +665,11 @@ def parse_environment(
     integrator = sim["integrator"]
     check_sim_settings(duration, dt, out_dt, integrator)
 
-    pulse_spec = _parse_pulse(raw["pulse"], params, pulse)
+    pulse_spec = _parse_pulse(raw["pulse"], params, pulse, src)
     return EnvironmentSpec(
         name, tuple(planes), tuple(pairs), tuple(posture), pulse_spec, tuple(frames),
         duration, dt, out_dt, integrator, tuple(params), src, tuple(bodies), tuple(foams), hr,
+        root_fixed,
     )
 
 
@@ -738,7 +746,26 @@ def check_sim_settings(duration: float, dt: float, out_dt: float, integrator: An
         raise _err("simulation.duration", f"{duration * 1e3:.6g} ms, expected at least 10 steps of dt")
 
 
-def _parse_pulse(p: Mapping[str, Any], params: list[Parameter], override: Any) -> PulseSpec:
+def _pulse_file(name: Any, src: str) -> Path:
+    """A pulse CSV named in an environment file: relative to that file (a built-in's to
+    the bmh.data folder it lives in)."""
+    f = Path(str(name))
+    if f.is_absolute():
+        return f
+    if src.startswith("bmh:"):
+        return Path(str(resources.files("bmh.data").joinpath(src[4:]))).parent / f
+    return Path(src).parent / f if src and not src.startswith("<") else f
+
+
+def default_model(environment: str | Path) -> str:
+    """The occupant model an environment is built for (``[meta] model``; bmh50m if none)."""
+    path, builtin = _resolve(environment, BUILTIN_ENVIRONMENTS)
+    raw, _ = _read_toml(path, builtin)
+    m = raw.get("meta", {}).get("model", "bmh50m") if isinstance(raw.get("meta"), Mapping) else "bmh50m"
+    return str(m)
+
+
+def _parse_pulse(p: Mapping[str, Any], params: list[Parameter], override: Any, src: str = "") -> PulseSpec:
     if override is not None:
         if isinstance(override, (str, Path)):
             t, a = pulse_mod.read_pulse_csv(override)
@@ -767,8 +794,9 @@ def _parse_pulse(p: Mapping[str, Any], params: list[Parameter], override: Any) -
         return PulseSpec("power_triangle", tuple(t.tolist()), tuple(a.tolist()), "built-in power_triangle")
     if shape == "csv":
         _check_keys(p, "pulse", {"shape", "file"}, {"shape", "file"})
-        t, a = pulse_mod.read_pulse_csv(p["file"])
-        return PulseSpec(f"csv:{p['file']}", tuple(t.tolist()), tuple(a.tolist()), "csv")
+        f = _pulse_file(p["file"], src)
+        t, a = pulse_mod.read_pulse_csv(f)
+        return PulseSpec(f"csv:{f}", tuple(t.tolist()), tuple(a.tolist()), "csv")
     raise _err("pulse.shape", f"{shape!r}, expected 'power_triangle' or 'csv'")
 
 

@@ -41,8 +41,11 @@ def _reference() -> dict[str, tuple[float, float]]:
     return {b.name: (b.mass, math.sqrt(b.inertia / b.mass)) for b in ref.bodies}
 
 
-def mass_problems(model: ModelSpec) -> list[str]:
+def mass_problems(model: ModelSpec, *, whole_occupant: bool = True) -> list[str]:
     """The implausible masses and inertias of ``model``, one message each (empty: none).
+
+    ``whole_occupant=False`` (a component case such as the head-neck on a fixed T1, whose
+    model is a part of an occupant): the total mass is not checked, every body still is.
 
     A body's mass is compared with the body of the same name in the shipped bmh50m, scaled
     by the median mass ratio of all such bodies (the size of this occupant; one wrong body
@@ -74,15 +77,15 @@ def mass_problems(model: ModelSpec) -> list[str]:
                        f"radius of gyration of {k * 1e3:.4g} mm, expected {klo * 1e3:.3g}-{khi * 1e3:.3g} mm "
                        f"for {b.name}{whyk}; check the value and its unit")
     lo, hi = TOTAL_MASS_KG
-    if not lo <= total <= hi:
+    if whole_occupant and not lo <= total <= hi:
         out.append(f"total mass {total:.4g} kg, expected {lo:g}-{hi:g} kg for a human occupant")
     return out
 
 
-def check_masses(model: ModelSpec, *, force: bool = False) -> list[str]:
+def check_masses(model: ModelSpec, *, force: bool = False, whole_occupant: bool = True) -> list[str]:
     """Raise :class:`InputError` on the first implausible mass or inertia of ``model``
     (naming the key and the range), unless ``force``; return the problems found."""
-    problems = mass_problems(model)
+    problems = mass_problems(model, whole_occupant=whole_occupant)
     if problems and not force:
         more = f" ({len(problems) - 1} more)" if len(problems) > 1 else ""
         raise InputError(f"model {model.name}: {problems[0]}{more}; pass --force to run anyway")
