@@ -32,13 +32,15 @@ def register(cli: click.Group) -> None:
         def progress(done, total, best, computed):
             nonlocal bar, last
             if bar is None:
-                # initial = evaluations replayed from the journal: the rate counts only
-                # the evaluations computed now
-                bar = tqdm(total=total, initial=done - computed, unit="run", desc="calibrate", leave=True,
-                           smoothing=0.1)
-                if done - computed:
-                    click.echo(f"resuming: {done - computed} evaluations replayed from the journal", err=True)
-                bar.update(computed)
+                if computed == 0 and done < total:
+                    return  # still replaying the journal (fast): the bar starts with the first computed run
+                # the bar starts here: initial = what is done (replayed from the journal, and
+                # the first computed batch, which finished before the bar's clock started), so
+                # the rate counts only evaluations computed while the bar runs
+                replayed = done - computed
+                if replayed:
+                    click.echo(f"resuming: {replayed} evaluations replayed from the journal", err=True)
+                bar = tqdm(total=total, initial=done, unit="run", desc="calibrate", leave=True, smoothing=0.1)
             else:
                 bar.update(computed - last)
             last = computed
