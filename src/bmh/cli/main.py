@@ -38,6 +38,7 @@ def _register() -> None:
     commands_protocol.register(cli)
     from bmh.cli import commands_scale
     commands_scale.register(cli)
+    from bmh.cli import commands_study; commands_study.register(cli)  # noqa: E702
 
 
 def _numba_cache_hint(exc: BaseException) -> str | None:

@@ -123,6 +123,18 @@ def _expand_surfaces(model: ModelSpec, names) -> list[str]:
     return out
 
 
+def pulse_table(env: EnvironmentSpec, pulse_scale: float = 1.0) -> np.ndarray:
+    """The sled pulse on the core's uniform table (step PULSE_TABLE_DT, 0 outside)."""
+    t = np.asarray(env.pulse.time_s)
+    a = np.asarray(env.pulse.accel_m_s2) * pulse_scale
+    nt = int(np.ceil(t[-1] / PULSE_TABLE_DT)) + 2
+    tab_t = np.arange(nt) * PULSE_TABLE_DT
+    tab_a = np.interp(tab_t, t, a, left=0.0, right=0.0)
+    if t[0] == 0.0:
+        tab_a[0] = a[0]
+    return tab_a
+
+
 def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -> CoreModel:
     """Arrays for the core; the initial state is not solved yet (see :func:`equilibrate`)."""
     names = [b.name for b in model.bodies]
@@ -216,13 +228,7 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
     law = np.array([[lw.loading_linear, lw.loading_quadratic, lw.unloading_ratio, lw.unloading_offset,
                      lw.hysteresis_slope, lw.damping, lw.friction, lw.friction_velocity,
                      lw.friction_stick_length] for lw in (*model.laws, *env.foams)]).reshape(-1, dyn.N_CL)
-    t = np.asarray(env.pulse.time_s)
-    a = np.asarray(env.pulse.accel_m_s2) * pulse_scale
-    nt = int(np.ceil(t[-1] / PULSE_TABLE_DT)) + 2
-    tab_t = np.arange(nt) * PULSE_TABLE_DT
-    tab_a = np.interp(tab_t, t, a, left=0.0, right=0.0)
-    if t[0] == 0.0:
-        tab_a[0] = a[0]
+    tab_a = pulse_table(env, pulse_scale)
     tree = dyn.Tree(parent, jpos, cgl, mass, inertia, root_of, int(env.root_fixed))
     joints = dyn.Joints(jcode, jl)
     contacts = dyn.Contacts(
@@ -256,8 +262,10 @@ def generalized_forces(cm: CoreModel, q: np.ndarray, v: np.ndarray, t: float = 0
     return ws._asdict()
 
 
-def equilibrate(cm: CoreModel) -> CoreModel:
+def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:
     """Solve the initial static equilibrium and the joint tone; sets q0 and the memory.
+
+    ``x0``: a root pose (x, h, theta) to try first (e.g. the solution of a nearby case).
 
     Environment bodies stay at their design position (the seat back at its design angle
     with the occupant in it): their hinge law gets the preload that holds them there
@@ -298,8 +306,9 @@ def equilibrate(cm: CoreModel) -> CoreModel:
     x = np.zeros(3)
     res = residual(x)
     why, far = "", None
-    for x0 in EQUILIBRIUM_STARTS:
-        sol = optimize.root(residual, np.array(x0), method="hybr", options={"xtol": 1e-13})
+    starts = EQUILIBRIUM_STARTS if x0 is None else (tuple(np.asarray(x0, dtype=float)), *EQUILIBRIUM_STARTS)
+    for start in starts:
+        sol = optimize.root(residual, np.array(start), method="hybr", options={"xtol": 1e-13})
         x, res = sol.x, residual(sol.x)
         why = " ".join(str(sol.message).split())
         if solved(x, res):
