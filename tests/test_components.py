@@ -93,8 +93,6 @@ def test_shipped_neck_within_physiological_bounds(shipped):
     assert bad == []
 
 
-@pytest.mark.xfail(strict=True, reason="issue 10: the shipped lower-neck end stop (1500 N m/rad) is softer "
-                   "than the joint inside its range (1743 N m/rad)")
 def test_shipped_end_stops_stiffer_than_joints(shipped):
     bad = [s["joint"] for s in shipped["stiffness"] if not s["end_stop_stiffer_than_joint"]]
     assert bad == []

@@ -127,9 +127,11 @@ def test_round_trip_50m_05f_50m(tmp_path):
     assert set(ref) == set(new)
     for path, p in ref.items():
         a, b = np.atleast_1d(np.asarray(p.value, float)), np.atleast_1d(np.asarray(new[path].value, float))
-        np.testing.assert_allclose(b, a, rtol=2e-5, atol=1e-3 if p.unit == "mm" else 0, err_msg=path)
+        # 5e-5: the way back re-derives its ratios from the scaled file, whose values are
+        # written to 6 significant digits (two roundings, each amplified by a cubed ratio)
+        np.testing.assert_allclose(b, a, rtol=5e-5, atol=1e-3 if p.unit == "mm" else 0, err_msg=path)
         if p.bounds is not None:
-            np.testing.assert_allclose(new[path].bounds, p.bounds, rtol=2e-5, err_msg=path)
+            np.testing.assert_allclose(new[path].bounds, p.bounds, rtol=5e-5, err_msg=path)
 
 
 # ----------------------------------------------------------------------------- runs

@@ -84,7 +84,7 @@ _SEAT = "shipped model: the pelvis leaves the seat pan for 56 / 68 ms during the
     pytest.param(24.0, "t1_accel_ratio", marks=pytest.mark.xfail(strict=True, reason=_T1)),
     pytest.param(35.0, "t1_accel_ratio", marks=pytest.mark.xfail(strict=True, reason=_T1)),
     (16.0, "seat_contact"),
-    pytest.param(24.0, "seat_contact", marks=pytest.mark.xfail(strict=True, reason=_SEAT)),
+    (24.0, "seat_contact"),
     pytest.param(35.0, "seat_contact", marks=pytest.mark.xfail(strict=True, reason=_SEAT)),
     (16.0, "end_stops"), (24.0, "end_stops"), (35.0, "end_stops"),
 ])

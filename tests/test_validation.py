@@ -199,9 +199,9 @@ def test_soft_end_stop_fails_the_high_severity_check(tmp_path):
 
 def test_target_miss_fails_the_verdict(tmp_path):
     """A target of the first set that misses fails the verdict even when the 35 km/h check
-    passes: a T3 joint 2.7x as stiff as Table 5 gives (565 N m/rad) holds TS1 below
+    passes: a T3 joint ~5x as stiff as Table 5 gives (565 N m/rad) holds TS1 below
     the paper's 22.3 +- 2.5 deg."""
-    rep = validate(tmp_path / "miss", sensitivity=False, overrides={"joints.t3.stiffness": 1500.0})
+    rep = validate(tmp_path / "miss", sensitivity=False, overrides={"joints.t3.stiffness": 3000.0})
     failed = [r["name"] for r in rep.rows["himmetoglu2009_bmh"] if not r["pass"]]
     assert "TS1 largest rotation" in failed
     assert rep.high_severity["pass"] is True

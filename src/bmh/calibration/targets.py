@@ -23,6 +23,7 @@ from typing import Any
 
 from bmh import summary_schema
 from bmh.errors import InputError
+from bmh.study.paths import lookup  # one summary-path lookup for targets and studies
 from bmh.units import UNITS, dimensions_of
 
 #: where a target number may come from (the source classes of model files, without the
@@ -208,20 +209,6 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
             raise _err(f"calibration.{k}", "unknown key, expected seed, max_evaluations, popsize, sigma0, refine, parameters")
     return TargetSet(meta["name"], meta.get("description", ""), meta.get("model", "bmh50m"),
                      meta.get("environment", "jari"), tuple(targets), tuple(params), settings, src, scenarios)
-
-
-def lookup(summary: Mapping[str, Any], quantity: str) -> float | None:
-    """The value at a dotted path of a summary (None if absent or null)."""
-    node: Any = summary
-    for k in quantity.split("."):
-        if not isinstance(node, Mapping) or k not in node:
-            return None
-        node = node[k]
-    if isinstance(node, Mapping) and "value" in node:  # criteria entries
-        node = node["value"]
-    if node is None or isinstance(node, bool) or not isinstance(node, (int, float)):
-        return None
-    return float(node)
 
 
 MISSING_PENALTY = 100.0

@@ -27,18 +27,18 @@ def _register() -> None:
 
     commands_run.register(cli)
     # -- other command modules register below this line --
-    from bmh.cli import commands_analysis
-    commands_analysis.register(cli)
-    from bmh.cli import commands_calibrate
+    from bmh.cli import (
+        commands_analysis,
+        commands_calibrate,
+        commands_protocol,
+        commands_scale,
+        commands_study,
+        commands_validate,
+    )
 
-    commands_calibrate.register(cli)
-    from bmh.cli import commands_validate
-    commands_validate.register(cli)
-    from bmh.cli import commands_protocol
-    commands_protocol.register(cli)
-    from bmh.cli import commands_scale
-    commands_scale.register(cli)
-    from bmh.cli import commands_study; commands_study.register(cli)  # noqa: E702
+    for mod in (commands_analysis, commands_calibrate, commands_validate, commands_protocol, commands_scale,
+                commands_study):
+        mod.register(cli)
 
 
 def _numba_cache_hint(exc: BaseException) -> str | None:

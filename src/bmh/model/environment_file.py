@@ -10,14 +10,12 @@ from typing import Any
 
 from bmh.env import pulse as pulse_mod
 from bmh.laws import (
-    CONTACT_LAWS,
-    DEFAULT_CONTACT_LAW,
     HINGE_LAWS,
 )
 from bmh.model.quantities import (
     _check_keys,
+    _contact_law,
     _err,
-    _law_name,
     _quantity,
     _role,
     _str,
@@ -26,7 +24,6 @@ from bmh.model.quantities import (
 )
 from bmh.model.spec import (
     PART_ROLES,
-    ContactLawSpec,
     EnvBodySpec,
     EnvironmentSpec,
     HeadRestraintSpec,
@@ -61,14 +58,7 @@ def parse_environment(
     # foam laws of the seat (same law registry as the occupant's contact laws)
     foams = []
     for fname, fl in seat.get("foams", {}).items():
-        p = f"seat.foams.{fname}"
-        if not isinstance(fl, Mapping):
-            raise _err(p, f"{fl!r}, expected a table")
-        kind = _law_name(fl, p, CONTACT_LAWS, DEFAULT_CONTACT_LAW)
-        schema = CONTACT_LAWS[kind].schema
-        _check_keys(fl, p, set(schema) | {"law"}, set(schema))
-        vals = {k: _quantity(fl, k, p, sc, params) for k, sc in schema.items()}
-        foams.append(ContactLawSpec(fname, **vals, law=kind))
+        foams.append(_contact_law(fname, fl, f"seat.foams.{fname}", params))
     foam_names = {f.name for f in foams}
 
     # environment bodies on hinges fixed to the sled
@@ -156,7 +146,7 @@ def parse_environment(
             raise _err(f"contacts.pairs[{i}]", f"{pair!r}: the head restraint's pairs are set by head_restraint.surfaces")
         pairs.append((pair[0], pair[1]))
     posture = []
-    for jname, q in raw.get("posture", {}).items():
+    for jname in raw.get("posture", {}):
         posture.append((jname, _quantity(raw["posture"], jname, "posture", ("angle", "scalar", "any"), params)))
     frames = []
     for fname in raw.get("frames", {}):

@@ -8,8 +8,6 @@ from collections.abc import Mapping
 from typing import Any
 
 from bmh.laws import (
-    CONTACT_LAWS,
-    DEFAULT_CONTACT_LAW,
     DEFAULT_JOINT_LAW,
     JOINT_LAWS,
 )
@@ -17,6 +15,7 @@ from bmh.model.quantities import (
     BODY_SCHEMA,
     JOINT_LAW_SCHEMA,
     _check_keys,
+    _contact_law,
     _err,
     _law_name,
     _quantity,
@@ -29,7 +28,6 @@ from bmh.model.spec import (
     LANDMARK_ROLES,
     REQUIRED_LANDMARK_ROLES,
     BodySpec,
-    ContactLawSpec,
     ContourSpec,
     JointSpec,
     ModelSpec,
@@ -191,14 +189,7 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
     # contact laws and surfaces
     laws = []
     for lname, law in raw["contact_laws"].items():
-        p = f"contact_laws.{lname}"
-        if not isinstance(law, Mapping):
-            raise _err(p, f"{law!r}, expected a table")
-        kind = _law_name(law, p, CONTACT_LAWS, DEFAULT_CONTACT_LAW)
-        schema = CONTACT_LAWS[kind].schema
-        _check_keys(law, p, set(schema) | {"law"}, set(schema))
-        vals = {k: _quantity(law, k, p, s, params) for k, s in schema.items()}
-        laws.append(ContactLawSpec(lname, **vals, law=kind))
+        laws.append(_contact_law(lname, law, f"contact_laws.{lname}", params))
     law_names = {law.name for law in laws}
     surfaces = []
     for sname, s in raw["contact_surfaces"].items():

@@ -15,6 +15,7 @@ from bmh.laws import (
     JOINT_LAWS,
 )
 from bmh.model.spec import (
+    ContactLawSpec,
     Parameter,
 )
 from bmh.units import SI_UNIT, UNITS
@@ -160,6 +161,19 @@ def _law_name(d: Mapping[str, Any], path: str, registry: Mapping[str, Any], defa
     if not isinstance(name, str) or name not in registry:
         raise _err(f"{path}.law", f"{name!r}, expected one of the laws {sorted(registry)}")
     return name
+
+
+def _contact_law(name: str, d: Any, path: str, params: list[Parameter]) -> ContactLawSpec:
+    """One contact (pressure) law table -- an occupant's ``[contact_laws.NAME]`` or a seat's
+    ``[seat.foams.NAME]``: its ``law`` from the registry of bmh.laws and the parameters of
+    that law's schema."""
+    if not isinstance(d, Mapping):
+        raise _err(path, f"{d!r}, expected a table")
+    kind = _law_name(d, path, CONTACT_LAWS, DEFAULT_CONTACT_LAW)
+    schema = CONTACT_LAWS[kind].schema
+    _check_keys(d, path, set(schema) | {"law"}, set(schema))
+    vals = {k: _quantity(d, k, path, sc, params) for k, sc in schema.items()}
+    return ContactLawSpec(name, **vals, law=kind)
 
 
 def _xz_to_xh(v: tuple[float, float]) -> tuple[float, float]:

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from bmh.errors import SimulationError
+from bmh.model.quantities import SOURCE_CLASSES
 
 __all__ = ["DEFAULT_END_STOP_MARGIN_DEG", "SOURCE_CLASSES", "end_stop_excursions", "high_severity",
            "parameter_listing"]
@@ -27,7 +28,6 @@ of T3 or T5 (4.3 deg, 4 deg; SEED Table 3), 40 % of a neck joint's extension ran
 held by its stop, it has bottomed out.
 """
 
-SOURCE_CLASSES = ("seed", "src", "derived", "estimate", "calibrated", "user")
 """Source classes of the model files (``docs/model.md``), in report order."""
 
 
