@@ -41,8 +41,12 @@ installed=$(date +%s)
 
 # a few fast tests against the installed package (not the source tree): loading and
 # validation, the core's physics invariants, criteria, signals, targets, the public API
-# (run_case writes responses.nc: h5netcdf/h5py), the shipped model against its targets
-python -m pytest -q -p no:cacheprovider tests/test_loader.py tests/test_physics.py tests/test_criteria.py \
+# (run_case writes responses.nc: h5netcdf/h5py), the shipped model against its targets.
+# Not yet: tests/test_study.py -- at these floors its Morris/Saltelli report fails on a NumPy 2
+# `copy=False` in one of the floor packages (not yet identified)
+# -W: a DeprecationWarning that a newer indirect dependency raises inside an old floor (e.g.
+# pyparsing's parseString inside matplotlib 3.8.4) is not a failure of the floor
+python -m pytest -q -p no:cacheprovider -W ignore::DeprecationWarning tests/test_loader.py tests/test_physics.py tests/test_criteria.py \
     tests/test_signal.py tests/test_targets.py tests/test_api.py tests/test_tomledit.py tests/test_calibration_full.py
 done=$(date +%s)
 echo "check_min_versions: install $((installed - start)) s, tests $((done - installed)) s, total $((done - start)) s"
