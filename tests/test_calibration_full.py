@@ -43,7 +43,7 @@ def test_shipped_model_passes_its_own_validation_as_documented():
     docs/validation.md states."""
     ts = load_targets("himmetoglu2009_bmh")
     base = simulate("bmh50m", "jari", criteria=False).summary
-    scen = {n: simulate("bmh50m", "jari", pulse_scale=ts.scenarios[n], criteria=False).summary
+    scen = {n: simulate("bmh50m", "jari", pulse_scale=ts.scenarios[n].pulse_scale, criteria=False).summary
             for n in ts.scenario_names()}
     _, rows = score(base, ts, scen)
     assert len(rows) == len(ts.targets) and ts.scenario_names() == ["high_severity"]
@@ -101,7 +101,7 @@ def test_shipped_calibrated_values_are_the_recorded_calibration():
             assert p.value == pytest.approx(entry["value"], rel=1e-5), path
             assert list(p.bounds) == entry["bounds"] and p.unit == entry["unit"], path
     _, rows = score(simulate("bmh50m", "jari", criteria=False).summary, ts,
-                    {n: simulate("bmh50m", "jari", pulse_scale=ts.scenarios[n], criteria=False).summary
+                    {n: simulate("bmh50m", "jari", pulse_scale=ts.scenarios[n].pulse_scale, criteria=False).summary
                      for n in ts.scenario_names()})
     assert [r["name"] for r in rows] == [r["name"] for r in rec["rows"]]
     for now, then in zip(rows, rec["rows"]):

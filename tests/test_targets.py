@@ -154,10 +154,31 @@ def test_docs_summary_schema_is_in_step_with_the_code():
 
 def test_optional_paths_appear_when_the_pulse_record_is_longer_than_the_run():
     s = simulate("bmh50m", "jari", duration_s=0.05, criteria=False, force=True).summary  # pulse cut by the run
-    optional = [p for p in summary_schema.summary_paths() if p.optional]
+    optional = [p for p in summary_schema.summary_paths() if p.optional and p.path.startswith("pulse.record.")]
     assert optional
     for p in optional:
         node = s
         for k in p.path.split("."):
             node = node[k]
         assert isinstance(node, float), p.path
+
+
+def test_stemper_paths_appear_in_the_head_neck_scenario():
+    """The other optional family: the Stemper ratings, in the summary of the head-neck case
+    as a targets scenario (``neck_of_case``) gives it."""
+    from bmh.calibration.calibrate import scenario_summary
+    from bmh.calibration.targets import Scenario, Target, TargetSet
+
+    paths = [p for p in summary_schema.summary_paths() if p.path.startswith("stemper.")]
+    assert len(paths) == 4 * 7
+    t = Target("x", paths[0].path, "value", 0.5, 1.0, None, None, "1", "estimate: x", scenario="hn")
+    ts = TargetSet("x", "", "bmh50m", "jari", (t,),
+                   scenarios={"hn": Scenario("hn", "head-neck", model="head_neck", environment="head_neck",
+                                             neck_of_case=True)})
+    s = scenario_summary(ts, "hn", "bmh50m", "jari", {})
+    for p in paths:
+        node = s
+        for k in p.path.split("."):
+            node = node[k]
+        assert isinstance(node, float) and np.isfinite(node), p.path
+    assert 0.0 <= s["stemper"]["head_t1_angle"]["iso18571"] <= 1.0

@@ -88,7 +88,7 @@ def test_validation_json_rows_agree_with_score(report):
     for name in TARGET_SETS:
         ts = load_targets(name)
         # targets of a scenario (the 35 km/h run) are scored on that run's summary
-        scen = {n: simulate("bmh50m", "jari", pulse_scale=ts.scenarios[n], criteria=False).summary
+        scen = {n: simulate("bmh50m", "jari", pulse_scale=ts.scenarios[n].pulse_scale, criteria=False).summary
                 for n in ts.scenario_names()}
         f_json, rows_json = score(doc["summary"], ts, scen)
         f_run, rows_run = score(fresh, ts, scen)

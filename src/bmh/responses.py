@@ -161,6 +161,20 @@ def _lower_neck_joint(model) -> str:
     raise KeyError("lower neck joint")
 
 
+def neck_levels(model) -> tuple[list[str], list[str]]:
+    """(upper, lower) cervical joints: upper = the joint carrying the head (OC-C1) and the one
+    below it (C1-C2), found along the chain from the head landmark's body; lower = every
+    other neck joint (C2-C3 ... C7-T1)."""
+    neck = [j for j in model.joints if j.neck]
+    by_child = {j.child: j for j in neck}
+    upper: list[str] = []
+    body = model.landmark("head_cg").body
+    while body in by_child and len(upper) < 2:
+        upper.append(by_child[body].name)
+        body = by_child[body].parent
+    return upper, [j.name for j in neck if j.name not in upper]
+
+
 def compute_responses(raw: RawResult) -> xr.Dataset:
     """Channels of docs/conventions.md from the recorded samples.
 
@@ -292,6 +306,13 @@ def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
                     "min": float(y[i_min]), "t_min_s": float(t[i_min]), "unit": ds[k].attrs["units"]}
     oc = ds["oc_rel_t1_x_m"].values
     retraction = max_head_retraction(t, oc, ds["head_rel_t1_rot_deg"].values)
+    # the S-shape at the retraction: lower cervical levels extended, upper levels flexed
+    upper, lower = neck_levels(cm.model)
+    k_ret = int(np.searchsorted(t, retraction["time_s"]))
+    defl = ds["joint_deflection_deg"].values[k_ret]
+    jnames = [str(j) for j in ds["joint"].values]
+    retraction["upper_neck_rot_deg"] = float(sum(defl[jnames.index(j)] for j in upper)) if upper else None
+    retraction["lower_neck_rot_deg"] = float(sum(defl[jnames.index(j)] for j in lower)) if lower else None
     events = {"max_head_retraction_s": retraction["time_s"],
               "pelvis_seatback_separation_s": pelvis_separation_time(t, ds["pelvis_seatback_force_n"].values)}
     hr_start, hr_end = contact_interval(t, ds["head_restraint_force_n"].values)
@@ -337,6 +358,7 @@ def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
         "ramping": ramping,
         "torso_max_rotation_deg": torso,
         "end_stops": end_stops,
+        "seat_contact": seat_contact_summary(raw, float(pm["duration"])),
     }
 
 
@@ -358,6 +380,75 @@ def seat_summary(cm, ds: xr.Dataset) -> dict:
     out["seatback_rot_max_deg"] = float(rot.max())
     out["seatback_rot_final_deg"] = float(rot[-1])
     out["head_restraint"] = cm.env.head_restraint is not None
+    return out
+
+
+#: seat contact groups (summary ``seat_contact``): predicate on (occupant surface, seat
+#: plane, body name, root body name) of a contact pair
+CONTACT_GROUPS = {
+    "seat_back": lambda surface, plane, body, root: plane == "seat_back",
+    "pelvis_on_back": lambda surface, plane, body, root: plane == "seat_back" and body == root,
+    "pelvis_on_pan": lambda surface, plane, body, root: plane == "seat_pan" and body == root,
+    "thighs_on_pan": lambda surface, plane, body, root: plane == "seat_pan" and body != root,
+}
+
+
+def longest_gap_s(t: np.ndarray, f: np.ndarray, t_end: float, threshold: float = CONTACT_THRESHOLD_N) -> tuple[float, float | None]:
+    """Longest interval within [0, t_end] during which ``f < threshold`` (contact lost);
+    returns (duration [s], start [s] or None). Sampled: a run of k samples below the
+    threshold lasts from its first sample to the first sample back in contact (or t_end)."""
+    t = np.asarray(t, dtype=float)
+    off = np.asarray(f, dtype=float) < threshold
+    best, start_best = 0.0, None
+    i, n = 0, t.size
+    while i < n and t[i] <= t_end:
+        if off[i]:
+            j = i
+            while j < n and off[j] and t[j] <= t_end:
+                j += 1
+            stop = t[j] if j < n and t[j] <= t_end else min(t_end, t[-1])
+            if stop - t[i] > best:
+                best, start_best = float(stop - t[i]), float(t[i])
+            i = j
+        else:
+            i += 1
+    return best, start_best
+
+
+def contact_groups(raw: RawResult) -> dict[str, np.ndarray]:
+    """Normal force [N] per contact group (:data:`CONTACT_GROUPS`) over time."""
+    cm = raw.cm
+    root = cm.body_names[0]
+    out = {}
+    for name, pred in CONTACT_GROUPS.items():
+        cols = [k for k, ((s, p), b) in enumerate(zip(cm.pair_names, cm.pr_body))
+                if pred(s, p, cm.body_names[b], root)]
+        out[name] = raw.cn[:, cols].sum(axis=1) if cols else np.zeros(raw.t.size)
+    return out
+
+
+def seat_contact_summary(raw: RawResult, t_load: float) -> dict:
+    """summary.json ``seat_contact``: per contact group (:data:`CONTACT_GROUPS`) the normal
+    force at t = 0 and the longest loss of contact (force < CONTACT_THRESHOLD_N) while the
+    sled accelerates (``t <= t_load``, the pulse duration) and over the whole run; and the
+    worst loss during the pulse among the groups in contact at t = 0 (a group that does not
+    touch the seat at the start cannot lose it)."""
+    t = np.asarray(raw.t, dtype=float)
+    out: dict = {}
+    worst, worst_group = 0.0, None
+    for name, f in contact_groups(raw).items():
+        gap, start = longest_gap_s(t, f, t_load)
+        gap_all, start_all = longest_gap_s(t, f, float(t[-1]))
+        initially = bool(f[0] >= CONTACT_THRESHOLD_N)
+        out[name] = {"initial_force_n": float(f[0]), "in_contact_at_start": initially,
+                     "longest_loss_during_pulse_s": gap, "loss_start_s": start,
+                     "longest_loss_whole_run_s": gap_all, "loss_start_whole_run_s": start_all}
+        if initially and (worst_group is None or gap > worst):
+            worst, worst_group = gap, name
+    out["worst_loss_during_pulse_s"] = worst
+    out["worst_group"] = worst_group
+    out["definition"] = ("contact lost = total normal force of the group < 1 N; during the pulse = from 0 to "
+                         "pulse.duration_s; worst = over the groups in contact at t = 0")
     return out
 
 

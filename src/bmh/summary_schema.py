@@ -73,6 +73,10 @@ def summary_paths() -> tuple[SummaryPath, ...]:
         SummaryPath("head_retraction.window_end_s", "s",
                     "end of the S-shape window: first time the head is extended relative to T1 beyond the threshold"),
         SummaryPath("head_retraction.threshold_deg", "deg", "head-T1 extension that ends the S-shape window"),
+        SummaryPath("head_retraction.upper_neck_rot_deg", "deg",
+                    "sum of the OC-C1 and C1-C2 rotations at the retraction (+ extension, - flexion)"),
+        SummaryPath("head_retraction.lower_neck_rot_deg", "deg",
+                    "sum of the C2-C3 ... C7-T1 rotations at the retraction (+ extension, - flexion)"),
         SummaryPath("events.pelvis_seatback_separation_s", "s",
                     "time the pelvis loses seat-back contact (absent: null, never)"),
         SummaryPath("events.head_restraint_contact_start_s", "s",
@@ -96,6 +100,32 @@ def summary_paths() -> tuple[SummaryPath, ...]:
         SummaryPath("end_stops.max_excursion_deg", "deg", "largest rotation of any joint beyond its ROM limit"),
         SummaryPath(f"end_stops.excursion_deg.{JOINT}", "deg", "rotation of that joint beyond its ROM limit"),
     ]
+    rows += [SummaryPath("seat_contact.worst_loss_during_pulse_s", "s",
+                         "longest loss of seat contact during the pulse of any contact group in contact at t = 0")]
+    for g, what in (("seat_back", "the seat back"), ("pelvis_on_back", "the pelvis on the seat back"),
+                    ("pelvis_on_pan", "the pelvis on the seat pan"),
+                    ("thighs_on_pan", "the thighs on the seat pan")):
+        rows += [
+            SummaryPath(f"seat_contact.{g}.initial_force_n", "N", f"normal force of {what} at t = 0"),
+            SummaryPath(f"seat_contact.{g}.longest_loss_during_pulse_s", "s",
+                        f"longest loss of contact of {what} during the pulse"),
+            SummaryPath(f"seat_contact.{g}.longest_loss_whole_run_s", "s",
+                        f"longest loss of contact of {what} over the whole run"),
+            SummaryPath(f"seat_contact.{g}.loss_start_s", "s", "start of that loss during the pulse (null: none)"),
+            SummaryPath(f"seat_contact.{g}.loss_start_whole_run_s", "s", "start of that loss over the run (null: none)"),
+        ]
+    from bmh.validation.components import STEMPER_QUANTITIES, stemper_key
+
+    for q in STEMPER_QUANTITIES:
+        k, unit = stemper_key(q), ("mm" if q.endswith("retraction") else "deg")
+        rows += [
+            SummaryPath(f"stemper.{k}.iso18571", "1", f"ISO/TS 18571 rating of {q} vs the Stemper 2004 corridor mean "
+                        "(head-neck component case only)", optional=True),
+            SummaryPath(f"stemper.{k}.inside_fraction", "1", f"fraction of the {q} corridor samples with the model "
+                        "inside (head-neck component case only)", optional=True),
+            SummaryPath(f"stemper.{k}.model_peak", unit, f"model peak of {q} over the corridor span", optional=True),
+            SummaryPath(f"stemper.{k}.corridor_mean_peak", unit, f"peak of the {q} corridor mean", optional=True),
+        ]
     rows += [
         SummaryPath("criteria.NIC", "m^2/s^2", "Neck Injury Criterion (value of the criteria entry)"),
         SummaryPath("criteria.Nkm", "1", "Nkm neck criterion"),

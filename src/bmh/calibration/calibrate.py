@@ -21,6 +21,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -81,6 +82,27 @@ def overrides_for(defs: list[ParamDef], u: np.ndarray) -> dict[str, float]:
     return out
 
 
+def scenario_case(targets: TargetSet, name: str, model: str, environment: str) -> tuple[str, str, float]:
+    """(model, environment, pulse scale) of scenario ``name`` ("" = the case itself)."""
+    if name == "":
+        return str(model), str(environment), 1.0
+    sc = targets.scenarios[name]
+    return (str(sc.model or model), str(sc.environment or environment), float(sc.pulse_scale))
+
+
+def scenario_overrides(targets: TargetSet, name: str, model: str, overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """The overrides a scenario's run gets: the case's own (the case or a scaled pulse), the
+    case's neck mapped onto the head-neck model (``neck_of_case``) or none (another case)."""
+    sc = targets.scenarios.get(name) if name else None
+    if sc is None or sc.model is None:
+        return dict(overrides)
+    if sc.neck_of_case:
+        from bmh.validation.components import head_neck_overrides
+
+        return head_neck_overrides(model, overrides=overrides)
+    return {}
+
+
 def _case_specs(model: str, environment: str, targets: TargetSet) -> dict[str, Any]:
     """One fast-path case per scenario ("" = the case itself), keeping the target quantities.
 
@@ -90,8 +112,8 @@ def _case_specs(model: str, environment: str, targets: TargetSet) -> dict[str, A
     specs = {}
     for name in ["", *targets.scenario_names()]:
         qs = tuple(sorted({t.quantity for t in targets.targets if t.scenario == name}))
-        scale = 1.0 if name == "" else float(targets.scenarios[name])
-        specs[name] = CaseSpec(str(model), str(environment), pulse_scale=scale, responses=qs, warm_start=False)
+        m, e, scale = scenario_case(targets, name, model, environment)
+        specs[name] = CaseSpec(m, e, pulse_scale=scale, responses=qs, warm_start=False)
     return specs
 
 
@@ -110,8 +132,10 @@ def _nest(values: Mapping[str, Any]) -> dict[str, Any]:
 def _score_one(cases: Mapping[str, Any], overrides: Mapping[str, float], targets: TargetSet) -> dict[str, Any]:
     from bmh.study.fastcase import get_case
 
+    model = cases[""].model
     try:
-        summaries = {name: _nest(get_case(spec).simulate(overrides)["responses"]) for name, spec in cases.items()}
+        summaries = {name: _nest(get_case(spec).simulate(scenario_overrides(targets, name, model, overrides))["responses"])
+                     for name, spec in cases.items()}
     except BmhError as exc:
         return {"objective": FAILED_OBJECTIVE, "values": {}, "rows": [], "error": " ".join(str(exc).split())}
     base = summaries.pop("")
@@ -131,16 +155,30 @@ def evaluate_point(model: str, environment: str, overrides: Mapping[str, float],
     return _score_one(_case_specs(model, environment, targets), overrides, targets)
 
 
+def scenario_summary(targets: TargetSet, name: str, model: str, environment: str,
+                     overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """The summary of scenario ``name`` ("" = the case) by :func:`bmh.run.simulate`, with
+    what its targets name (criteria, the Stemper ratings of the head-neck case)."""
+    from bmh.run import simulate
+
+    m, e, scale = scenario_case(targets, name, model, environment)
+    qs = [t.quantity for t in targets.targets if t.scenario == name]
+    res = simulate(m, e, overrides=scenario_overrides(targets, name, model, overrides) or None,
+                   criteria=any(q.startswith("criteria.") for q in qs), pulse_scale=scale)
+    summary = dict(res.summary)
+    if any(q.startswith("stemper.") for q in qs):
+        from bmh.validation.components import stemper_summary
+
+        summary["stemper"] = stemper_summary(res.responses)
+    return summary
+
+
 def run_and_score(model: str, environment: str, overrides: Mapping[str, float],
                   targets: TargetSet) -> tuple[float, list[dict[str, Any]], dict[str, Any]]:
     """Run the case and every scenario its targets need with :func:`bmh.run.simulate` and
     score them (raises BmhError): the reference the fast path is tested against."""
-    from bmh.run import simulate
-
-    base = simulate(model, environment, overrides=overrides, criteria=False).summary
-    scen = {name: simulate(model, environment, overrides=overrides, criteria=False,
-                           pulse_scale=targets.scenarios[name]).summary
-            for name in targets.scenario_names()}
+    base = scenario_summary(targets, "", model, environment, overrides)
+    scen = {name: scenario_summary(targets, name, model, environment, overrides) for name in targets.scenario_names()}
     f, rows = score(base, targets, scen)
     return f, rows, base
 
@@ -165,7 +203,7 @@ def _journal_header(targets: TargetSet, defs: list[ParamDef], seed: int, popsize
                     refine: float, max_ev: int, model: str, environment: str) -> dict[str, Any]:
     return {"targets": targets.name, "model": str(model), "environment": str(environment),
             "seed": seed, "popsize": popsize, "sigma0": sigma0, "refine": refine, "max_evaluations": max_ev,
-            "scenarios": dict(targets.scenarios),
+            "scenarios": {k: dataclasses.asdict(v) for k, v in targets.scenarios.items()},
             "parameters": [[list(d.paths), d.lower, d.upper, d.log, d.initial] for d in defs]}
 
 

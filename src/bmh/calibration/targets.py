@@ -33,6 +33,7 @@ TARGET_SOURCE_CLASSES = ("seed", "src", "derived", "estimate")
 BUILTIN_TARGETS = {
     "himmetoglu2009_bmh": "targets/himmetoglu2009_bmh.toml",
     "representative_volunteer": "targets/representative_volunteer.toml",
+    "himmetoglu2009_physio": "targets/himmetoglu2009_physio.toml",
 }
 
 
@@ -56,6 +57,25 @@ class Target:
 
 
 @dataclass(frozen=True)
+class Scenario:
+    """A run besides the case itself that targets refer to (``[scenarios.<name>]``).
+
+    ``pulse_scale``: the sled pulse amplitude factor (e.g. 35 / 9.3 for the 35 km/h check).
+    ``model`` / ``environment``: another case (e.g. the Stemper 2004 head-neck component
+    case); ``neck_of_case``: that case's model gets the neck of the case's model (its
+    stiffness, ROM, end stops and the passive damping level, with the candidate's overrides
+    -- :func:`bmh.validation.components.head_neck_overrides`), so that a calibration of the
+    whole occupant is scored on its isolated neck too."""
+
+    name: str
+    description: str
+    pulse_scale: float = 1.0
+    model: str | None = None
+    environment: str | None = None
+    neck_of_case: bool = False
+
+
+@dataclass(frozen=True)
 class TargetSet:
     name: str
     description: str
@@ -65,7 +85,7 @@ class TargetSet:
     parameters: tuple[tuple[str, ...], ...] = ()
     settings: Mapping[str, Any] = field(default_factory=dict)
     source_path: str = ""
-    scenarios: Mapping[str, float] = field(default_factory=dict)  # name -> pulse scale
+    scenarios: Mapping[str, Scenario] = field(default_factory=dict)
 
     def scenario_names(self) -> list[str]:
         return sorted({t.scenario for t in self.targets if t.scenario})
@@ -124,14 +144,24 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
     for k in raw:
         if k not in ("meta", "targets", "calibration", "scenarios"):
             raise _err(k, "unknown table, expected meta, targets, calibration, scenarios")
-    scenarios: dict[str, float] = {}
+    scenarios: dict[str, Scenario] = {}
     for name, sc in raw.get("scenarios", {}).items():
-        if not isinstance(sc, Mapping) or set(sc) != {"pulse_scale", "description"}:
-            raise _err(f"scenarios.{name}", "expected a table with pulse_scale and description")
-        ps = sc["pulse_scale"]
+        keys = {"description", "pulse_scale", "model", "environment", "neck_of_case"}
+        if not isinstance(sc, Mapping) or "description" not in sc or not set(sc) <= keys:
+            raise _err(f"scenarios.{name}", f"expected a table with description and some of {sorted(keys - {'description'})}"
+                                            + (f"; unknown key(s) {sorted(set(sc) - keys)}" if isinstance(sc, Mapping) else ""))
+        ps = sc.get("pulse_scale", 1.0)
         if isinstance(ps, bool) or not isinstance(ps, (int, float)) or not ps > 0:
             raise _err(f"scenarios.{name}.pulse_scale", f"{ps!r}, expected a positive number")
-        scenarios[name] = float(ps)
+        if ("model" in sc) != ("environment" in sc):
+            raise _err(f"scenarios.{name}", "expected both model and environment (another case) or neither (the case itself)")
+        for k in ("model", "environment"):
+            if k in sc and (not isinstance(sc[k], str) or not sc[k].strip()):
+                raise _err(f"scenarios.{name}.{k}", f"{sc[k]!r}, expected a built-in name or a file path")
+        nk = sc.get("neck_of_case", False)
+        if not isinstance(nk, bool) or (nk and "model" not in sc):
+            raise _err(f"scenarios.{name}.neck_of_case", f"{nk!r}, expected true or false (true only with a model)")
+        scenarios[name] = Scenario(name, str(sc["description"]), float(ps), sc.get("model"), sc.get("environment"), nk)
     meta = raw.get("meta")
     if not isinstance(meta, Mapping) or not isinstance(meta.get("name"), str):
         raise _err("meta.name", "missing")

@@ -307,6 +307,10 @@ class FastCase:
             from bmh.criteria import criteria_summary
 
             summary["criteria"] = criteria_summary(ds, strict=False, only=None if full else self.criteria)
+        if any(r.startswith("stemper.") for r in self.spec.responses):  # the head-neck component case
+            from bmh.validation.components import stemper_summary
+
+            summary["stemper"] = stemper_summary(ds)
         t4 = [c() for c in clock]
 
         def phases(k: int) -> dict[str, float]:

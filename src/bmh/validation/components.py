@@ -477,6 +477,19 @@ def stemper_scores(ds: Any, corridors: Mapping[str, Mapping[str, np.ndarray]] | 
     return out
 
 
+def stemper_key(quantity: str) -> str:
+    """The summary key of a Stemper corridor quantity: ``"head-T1_angle"`` -> ``"head_t1_angle"``."""
+    return quantity.lower().replace("-", "_")
+
+
+def stemper_summary(ds: Any) -> dict[str, dict[str, float]]:
+    """summary ``stemper``: per corridor quantity (:func:`stemper_key`) the ISO/TS 18571
+    rating against the corridor mean, the fraction inside the corridor and the peaks (what
+    a targets file may name: ``stemper.head_t1_angle.iso18571``, ...)."""
+    keep = ("iso18571", "inside_fraction", "model_peak", "corridor_mean_peak")
+    return {stemper_key(q): {k: v[k] for k in keep} for q, v in stemper_scores(ds).items()}
+
+
 def stemper_case(model: str | Path = "head_neck", environment: str | Path = "head_neck", *,
                  overrides: Mapping[str, Any] | None = None, pulse: Any = None) -> dict[str, Any]:
     """Run the head-neck case (fixed T1, the 2.6 m/s pulse) and rate it against the

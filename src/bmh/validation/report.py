@@ -24,6 +24,7 @@ Definitions and the reasoning behind the end-stop margin: ``docs/validation.md``
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import json
 import math
@@ -219,19 +220,25 @@ def validate(
     res = simulate(model, environment, overrides=overrides)
     rows: dict[str, list[dict[str, Any]]] = {}
     objectives: dict[str, float] = {}
-    scen_cache: dict[float, Any] = {}
+    from bmh.calibration.calibrate import scenario_summary
+    from bmh.validation.components import stemper_summary
+
+    scen_cache: dict[Any, Any] = {}
     for ts in sets:
         scen = {}
         for name in ts.scenario_names():  # e.g. the 35 km/h run a target refers to
-            scale = ts.scenarios[name]
-            if scale not in scen_cache:
+            key = (dataclasses.astuple(ts.scenarios[name])[2:],
+                   tuple(sorted(t.quantity for t in ts.targets if t.scenario == name)))
+            if key not in scen_cache:
                 try:
-                    scen_cache[scale] = simulate(model, environment, overrides=overrides, pulse_scale=scale,
-                                                 criteria=False).summary
+                    scen_cache[key] = scenario_summary(ts, name, model, environment, overrides or {})
                 except SimulationError:
-                    scen_cache[scale] = {}
-            scen[name] = scen_cache[scale]
-        objectives[ts.name], rows[ts.name] = score(res.summary, ts, scen)
+                    scen_cache[key] = {}
+            scen[name] = scen_cache[key]
+        base = res.summary
+        if any(t.quantity.startswith("stemper.") for t in ts.targets if not t.scenario):
+            base = {**base, "stemper": stemper_summary(res.responses)}
+        objectives[ts.name], rows[ts.name] = score(base, ts, scen)
 
     # 2. the high-severity run
     dv = float(res.summary["pulse"]["delta_v_kmh"])

@@ -44,7 +44,9 @@ from typing import Any
 
 import numpy as np
 
+from bmh import responses as resp
 from bmh.errors import BmhError, InputError
+from bmh.responses import CONTACT_GROUPS, longest_gap_s  # noqa: F401  (re-exported: longest_gap_s)
 from bmh.units import G0
 
 DEFAULT_DELTA_V_KMH = (9.3, 16.0, 24.0, 35.0)
@@ -62,55 +64,10 @@ LIMITS: dict[str, dict[str, Any]] = {
 }
 #: the neck-tolerance limits apply up to this delta-V (the non-injurious volunteer range)
 VOLUNTEER_MAX_KMH = 10.0
-CONTACT_THRESHOLD_N = 1.0
-
-CONTACT_GROUPS = {
-    "seat_back": lambda surface, plane, body, root: plane == "seat_back",
-    "pelvis_on_pan": lambda surface, plane, body, root: plane == "seat_pan" and body == root,
-    "thighs_on_pan": lambda surface, plane, body, root: plane == "seat_pan" and body != root,
-}
-
-
-def longest_gap_s(t: np.ndarray, f: np.ndarray, t_end: float, threshold: float = CONTACT_THRESHOLD_N) -> tuple[float, float | None]:
-    """Longest interval within [0, t_end] during which ``f < threshold`` (contact lost);
-    returns (duration [s], start [s] or None). Sampled: a run of k samples below the
-    threshold lasts from its first sample to the first sample back in contact (or t_end)."""
-    t = np.asarray(t, dtype=float)
-    off = np.asarray(f, dtype=float) < threshold
-    best, start_best = 0.0, None
-    i, n = 0, t.size
-    while i < n and t[i] <= t_end:
-        if off[i]:
-            j = i
-            while j < n and off[j] and t[j] <= t_end:
-                j += 1
-            stop = t[j] if j < n and t[j] <= t_end else min(t_end, t[-1])
-            if stop - t[i] > best:
-                best, start_best = float(stop - t[i]), float(t[i])
-            i = j
-        else:
-            i += 1
-    return best, start_best
-
-
-def contact_groups(result: Any) -> dict[str, np.ndarray]:
-    """Normal force [N] per contact group (:data:`CONTACT_GROUPS`) over time."""
-    raw = result.raw
-    cm = raw.cm
-    root = cm.body_names[0]
-    out = {}
-    for name, pred in CONTACT_GROUPS.items():
-        cols = [k for k, ((s, p), b) in enumerate(zip(cm.pair_names, cm.pr_body))
-                if pred(s, p, cm.body_names[b], root)]
-        out[name] = raw.cn[:, cols].sum(axis=1) if cols else np.zeros(raw.t.size)
-    return out
-
-
 def run_metrics(result: Any) -> dict[str, Any]:
     """Peaks, contact losses and criteria of one run (a :class:`bmh.run.Result` with criteria)."""
     s = result.summary
     ds = result.responses
-    t = ds["time_s"].values
     crit = s.get("criteria", {})
 
     def cval(key, field="value"):
@@ -120,16 +77,9 @@ def run_metrics(result: Any) -> dict[str, Any]:
     sled_peak_g = s["pulse"]["peak_accel_g"]
     t1 = crit.get("t1_accel_x", {})
     t1_peak = max(abs(t1.get("max") or 0.0), abs(t1.get("min") or 0.0)) / G0 if t1 else float("nan")
-    groups = contact_groups(result)
+    sc = s.get("seat_contact") or resp.seat_contact_summary(result.raw, float(s["pulse"]["duration_s"]))
     t_load = float(s["pulse"]["duration_s"])
-    contact = {}
-    for name, f in groups.items():
-        initially = bool(f[0] >= CONTACT_THRESHOLD_N)
-        gap, start = longest_gap_s(t, f, t_load)
-        gap_all, start_all = longest_gap_s(t, f, float(t[-1]))
-        contact[name] = {"initial_force_n": float(f[0]), "in_contact_at_start": initially,
-                         "longest_loss_during_pulse_s": gap, "loss_start_s": start,
-                         "longest_loss_whole_run_s": gap_all, "loss_start_whole_run_s": start_all}
+    contact = {k: v for k, v in sc.items() if k in CONTACT_GROUPS}
     my = {}
     for where in ("upper", "lower"):
         y = ds[f"{where}_neck_my_nm"].values
