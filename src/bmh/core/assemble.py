@@ -32,6 +32,8 @@ EQUILIBRIUM_STARTS = ((0.0, 0.0, 0.0), (0.0, -0.01, 0.0), (0.0, -0.02, 0.0), (-0
 #: reference posture, so a real equilibrium is a few cm and degrees away. A root solution
 #: beyond this (e.g. the occupant lying on the seat back) is rejected, not simulated.
 EQUILIBRIUM_MAX_SETTLE = (0.08, 0.08, 0.20)
+#: largest turn of a relaxed joint from its posture angle in the initial balance [rad]
+RELAXED_MAX_TURN = 0.35
 
 
 @dataclass
@@ -57,6 +59,8 @@ class CoreModel:
     g: float = G0
     q0: np.ndarray = field(default_factory=lambda: np.zeros(0))
     mem0: dyn.Memory | None = None
+    #: the initial balance's unknowns (root x, h, theta and the relaxed joints' angles)
+    x_eq: np.ndarray = field(default_factory=lambda: np.zeros(0))
     nocc: int = 0
     plane_names: list[str] = field(default_factory=list)
     plane_roles: list[str] = field(default_factory=list)
@@ -290,49 +294,76 @@ def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:
     if cm.tree.root_fixed:
         return _equilibrate_fixed_root(cm, q, v)
     generalized_forces(cm, q, v, mem_u=anchors, commit=True)
+    # relaxed joints (environment meta.relaxed_joints): no tone; their angle is an unknown
+    # of the balance (zero joint moment at zero spring deflection: the joint's reference
+    # angle follows the trial angle), so the limbs they carry rest on the seat under gravity
+    relaxed = [k + 1 for k, j in enumerate(cm.model.joints) if j.name in cm.env.relaxed_joints]
+    dofs = np.array([0, 1, 2, *[i + 2 for i in relaxed]], dtype=int)
+    scale = np.concatenate([scale, np.full(len(relaxed), mass * cm.g * 0.3)])
+    q_posture = q[dofs[3:]].copy()
 
     def residual(x):
         qq = q.copy()
-        qq[:3] = x
-        return generalized_forces(cm, qq, v, mem_u=anchors.copy())["Q"][:3] / scale
+        qq[dofs] = x
+        for m, i in enumerate(relaxed):
+            cm.jl[i, dyn.JL_QREF] = x[3 + m]
+        return generalized_forces(cm, qq, v, mem_u=anchors.copy())["Q"][dofs] / scale
 
     # Powell's hybrid method from a few placements (the contact set changes with the pose,
     # so one start can stall at a kink); a least-squares solve as the last resort
     settle = np.array(EQUILIBRIUM_MAX_SETTLE)
+    lo = np.concatenate([-settle, q_posture - RELAXED_MAX_TURN])
+    hi = np.concatenate([settle, q_posture + RELAXED_MAX_TURN])
 
     def solved(x, res):  # judged by the residual (hybr may say "not converged" at 1e-15)
         return np.max(np.abs(res)) <= 1e-9
 
-    x = np.zeros(3)
+    def near(x):  # a seated balance: root near the placement, relaxed joints near the posture
+        return bool(np.all(x >= lo) and np.all(x <= hi))
+
+    x = np.concatenate([np.zeros(3), q_posture])
     res = residual(x)
     why, far = "", None
-    starts = EQUILIBRIUM_STARTS if x0 is None else (tuple(np.asarray(x0, dtype=float)), *EQUILIBRIUM_STARTS)
+    starts = [np.concatenate([np.asarray(st, dtype=float), q_posture]) for st in EQUILIBRIUM_STARTS]
+    if x0 is not None:  # a root pose (3) or a full solution of a nearby case
+        x0 = np.asarray(x0, dtype=float)
+        starts.insert(0, x0 if x0.size == dofs.size else np.concatenate([x0[:3], q_posture]))
     for start in starts:
-        sol = optimize.root(residual, np.array(start), method="hybr", options={"xtol": 1e-13})
+        sol = optimize.root(residual, start, method="hybr", options={"xtol": 1e-13})
         x, res = sol.x, residual(sol.x)
         why = " ".join(str(sol.message).split())
         if solved(x, res):
-            if np.all(np.abs(x) <= settle):
+            if near(x):
                 break
             far = x.copy()
     else:
-        sol = optimize.least_squares(residual, np.zeros(3), bounds=(-settle, settle),
+        sol = optimize.least_squares(residual, np.concatenate([np.zeros(3), q_posture]), bounds=(lo, hi),
                                      xtol=1e-15, ftol=1e-15, gtol=1e-15)
         x, res = sol.x, residual(sol.x)
         why = " ".join(str(sol.message).split())
     if not solved(x, res):
+        for m, i in enumerate(relaxed):
+            cm.jl[i, dyn.JL_QREF] = q_posture[m]
         extra = ""
         if far is not None:
             extra = (f"; the only balance found is {far[0] * 1e3:.0f} mm / {far[1] * 1e3:.0f} mm / "
                      f"{np.degrees(far[2]):.0f} deg (x / up / rotation) away from the reference "
-                     f"placement, beyond the {settle[0] * 1e3:.0f} mm / {np.degrees(settle[2]):.0f} deg "
-                     "a seated occupant settles")
+                     f"placement" + "".join(f", {cm.body_names[i]} joint {np.degrees(far[3 + m] - q_posture[m]):.0f} deg"
+                                             for m, i in enumerate(relaxed))
+                     + f" from the posture, beyond the {settle[0] * 1e3:.0f} mm / {np.degrees(settle[2]):.0f} deg "
+                     f"a seated occupant settles (relaxed joints: {np.degrees(RELAXED_MAX_TURN):.0f} deg)")
         raise SimulationError(
             "initial equilibrium on the seat not found "
             f"(residual {np.max(np.abs(res)):.3g} of body weight: {why}{extra}); "
             "check the seat planes and contact surfaces of the environment"
         )
-    q[:3] = x
+    # the relaxed joints keep their posture as the reference of their law: the tone computed
+    # below then cancels the law's moment at the solved angle, so the joint still carries no
+    # net moment at rest (relaxed) and the ROM stays measured from the posture
+    for m, i in enumerate(relaxed):
+        cm.jl[i, dyn.JL_QREF] = q_posture[m]
+    q[dofs] = x
+    cm.x_eq = x.copy()
     f = fresh_memory(cm)
     mem = f._replace(u=anchors.copy())
     w = generalized_forces(cm, q, v, mem=mem, commit=True)

@@ -45,11 +45,18 @@ def parse_environment(
     for k in ("meta", "seat", "contacts", "pulse", "simulation"):
         _table(raw, k, "")
     meta = raw["meta"]
-    _check_keys(meta, "meta", {"name", "description", "root_fixed", "model"}, {"name"})
+    _check_keys(meta, "meta", {"name", "description", "root_fixed", "model", "relaxed_joints"}, {"name"})
     name = _str(meta, "name", "meta")
     root_fixed = meta.get("root_fixed", False)
     if not isinstance(root_fixed, bool):
         raise _err("meta.root_fixed", f"{root_fixed!r}, expected true or false")
+    relaxed = meta.get("relaxed_joints", [])
+    if (not isinstance(relaxed, list) or not all(isinstance(j, str) and j.strip() for j in relaxed)
+            or len(set(relaxed)) != len(relaxed)):
+        raise _err("meta.relaxed_joints", f"{relaxed!r}, expected a list of distinct joint names")
+    if relaxed and root_fixed:
+        raise _err("meta.relaxed_joints", f"{relaxed!r} with root_fixed = true; expected relaxed joints only "
+                   "with a seat equilibrium (a fixed root solves none)")
     seat = raw["seat"]
     _check_keys(seat, "seat", {"planes", "surfaces", "bodies", "foams"}, set())
     if not root_fixed and not seat.get("planes") and not seat.get("surfaces"):
@@ -165,7 +172,7 @@ def parse_environment(
     return EnvironmentSpec(
         name, tuple(planes), tuple(pairs), tuple(posture), pulse_spec, tuple(frames),
         duration, dt, out_dt, integrator, tuple(params), src, tuple(bodies), tuple(foams), hr,
-        root_fixed,
+        root_fixed, tuple(relaxed),
     )
 
 

@@ -174,3 +174,6 @@ def check_case(model: ModelSpec, env: EnvironmentSpec) -> None:
     for j, _ in env.posture:
         if j not in jnames:
             raise _err(f"posture.{j}", f"unknown joint, expected one of {sorted(jnames)}")
+    for j in env.relaxed_joints:
+        if j not in jnames:
+            raise _err("meta.relaxed_joints", f"{j!r}, unknown joint, expected one of {sorted(jnames)}")

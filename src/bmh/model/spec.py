@@ -257,6 +257,10 @@ class EnvironmentSpec:
     #: the occupant's root body is welded to the sled (fixed-root case, e.g. a head-neck on
     #: a prescribed T1); no seat equilibrium is solved
     root_fixed: bool = False
+    #: occupant joints left free in the initial equilibrium (no posture-holding tone): their
+    #: angle is solved with the root pose, so the limbs they carry rest on the seat under
+    #: gravity (e.g. ``hip``: the thighs lie on the seat pan)
+    relaxed_joints: tuple[str, ...] = ()
 
     def frame_angle(self, name: str) -> float:
         return dict(self.frames).get(name, 0.0)

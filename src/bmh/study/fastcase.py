@@ -118,7 +118,7 @@ class FastCase:
         self._pulse_sections: dict[float, dict[str, Any]] = {}
         self.base = assemble.build(self.mspec, self.espec, pulse_scale=spec.pulse_scale)
         assemble.equilibrate(self.base)
-        self.x_eq = self.base.q0[:3].copy()
+        self.x_eq = self.base.x_eq.copy()  # root pose and relaxed joint angles
         self._plans: dict[str, Any] = {}
         #: criteria the kept responses name ("criteria.NIC" -> "NIC"); computed only those
         self.criteria = sorted({r.split(".")[1] for r in spec.responses if r.startswith("criteria.")})
