@@ -30,6 +30,7 @@ def _register() -> None:
     from bmh.cli import (
         commands_analysis,
         commands_calibrate,
+        commands_ensemble,
         commands_protocol,
         commands_scale,
         commands_study,
@@ -37,7 +38,7 @@ def _register() -> None:
     )
 
     for mod in (commands_analysis, commands_calibrate, commands_validate, commands_protocol, commands_scale,
-                commands_study):
+                commands_study, commands_ensemble):
         mod.register(cli)
 
 
