@@ -348,3 +348,17 @@ def test_cli_ensemble(tmp_path, case, capsys):
     (foreign / "x.txt").write_text("x")
     assert main(["ensemble", str(a), "--out", str(foreign), "--no-propagation"]) == 1
     assert "--overwrite" in capsys.readouterr().err
+
+
+def test_no_member_meets_the_targets(tmp_path, case):
+    ts, defs = case
+    j = _write_journal(tmp_path / "c", ts, defs, 8, [(_u0(defs), _rows(fail=("TS1",))),
+                                                     (np.full(len(defs), 0.3), _rows(fail=("TS1", "head extension")))])
+    res = build_ensemble([j])  # nothing to propagate: no runs
+    assert res.members == [] and res.best is None and res.propagation is None
+    assert res.miss_counts == {"TS1": 2, "head extension": 1}
+    files = write_ensemble(res, tmp_path / "out")
+    assert "members.json" in files
+    assert "No evaluated point meets the targets" in (tmp_path / "out" / "ensemble.md").read_text()
+    with pytest.raises(InputError, match="no members"):
+        propagate_members(tmp_path / "out" / "members.json")
