@@ -226,3 +226,40 @@ def test_halving_dt_changes_peaks_less_than_1_percent(jari_core):
 def test_blow_up_is_an_error_not_nans(jari_core):
     with pytest.raises(SimulationError, match="numerical failure"):
         assemble.run(jari_core, dt=2e-3, output_interval=2e-3, integrator="rk4")
+
+
+def test_relaxed_hip_carries_no_moment_at_rest(jari_specs):
+    """The JARI environment relaxes the hips (meta.relaxed_joints): at rest the hip law and
+    the tone cancel (no net joint moment -- the legs lie on the pan and the floor), and the
+    balance is still a rest state (zero pulse: no drift). A held joint instead sits at its
+    posture with the tone carrying the load."""
+    model, env = jari_specs
+    assert env.relaxed_joints == ("hip",)
+    cm = assemble.equilibrate(assemble.build(model, env, pulse_scale=0.0))
+    names = [j.name for j in model.joints]
+    i = names.index("hip") + 1
+    e = cm.q0[i + 2] - cm.jl[i, dyn.JL_QREF]
+    law = dyn.joint_torque(cm.joints.code[i], e, cm.jl, i, cm.mem0.jm[i])
+    assert abs(-law + cm.jl[i, dyn.JL_TONE]) < 1e-6
+    assert abs(e) > 1e-6  # the legs settled: the hip turned from its posture angle
+    k = names.index("knee") + 1  # held: at its posture, the tone holds the lower leg
+    assert cm.q0[k + 2] == cm.jl[k, dyn.JL_QREF] and abs(cm.jl[k, dyn.JL_TONE]) > 0.1
+    raw = assemble.run(cm, duration=0.1)
+    assert np.abs(raw.q - cm.q0).max() < 1e-9
+
+
+def test_relaxed_joints_are_checked_on_loading(tmp_path):
+    import re
+
+    from bmh.errors import BmhError
+    from bmh.model import load_case
+    from importlib import resources
+
+    text = resources.files("bmh.data").joinpath("environments/jari_rigid_seat_first_estimate.toml").read_text()
+    for bad, msg in (('["hpi"]', r"meta\.relaxed_joints: 'hpi', unknown joint, expected one of"),
+                     ('"hip"', r"meta\.relaxed_joints: 'hip', expected a list of distinct joint names"),
+                     ('["hip", "hip"]', r"expected a list of distinct joint names")):
+        p = tmp_path / "env.toml"
+        p.write_text(re.sub(r"relaxed_joints = .*", f"relaxed_joints = {bad}", text))
+        with pytest.raises(BmhError, match=msg):
+            load_case("bmh50m_first_estimate", p)

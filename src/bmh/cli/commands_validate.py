@@ -35,7 +35,8 @@ def register(cli: click.Group) -> None:
     @click.option("--suite", type=click.Choice(list(SUITES)), default="all", show_default=True,
                   help="paper: targets, paper plots, 35 km/h end stops, sources, Morris (OUT/report.md); "
                        "components: segment moment-angle and Stemper 2004 head-neck (OUT/components/); "
-                       "severity: 9.3/16/24/35 km/h sweep with plausibility limits (OUT/severity/); all: every suite.")
+                       "severity: 9.3/16/24/35 km/h sweep with plausibility limits (OUT/severity/); "
+                       "ensemble: JARI criteria over the shipped calibration's ensemble (OUT/ensemble/); all: every suite.")
     def validate_cmd(out, overwrite, model, env, targets, sets, high_severity_kmh, margin, no_sensitivity, trajectories, seed,
                      kind, workers, address, suite):
         """Validate a model: targets, paper plots, the 35 km/h end-stop check, parameter
@@ -122,18 +123,20 @@ def register(cli: click.Group) -> None:
             raise click.ClickException(f"validation failed: {'; '.join(parts)} (see {out}/report.md)")
 
 
-SUITES = ("all", "paper", "components", "severity")
+SUITES = ("all", "paper", "components", "severity", "ensemble")
 
 
 def run_suites(suite: str, *, model: str, environment: str, overrides) -> dict:
-    """The component and severity suites in memory (one public call each)."""
-    from bmh.validation import components, severity
+    """The component, severity and ensemble suites in memory (one public call each)."""
+    from bmh.validation import components, ensemble_ranges, severity
 
     out: dict = {}
     if suite in ("all", "components"):
         out["components"] = components.component_suite(model, environment, overrides=overrides)
     if suite in ("all", "severity"):
         out["severity"] = severity.severity_sweep(model, environment, overrides=overrides)
+    if suite in ("all", "ensemble"):
+        out["ensemble"] = ensemble_ranges.shipped_ensemble_ranges(model, environment, overrides=overrides)
     return out
 
 
@@ -147,6 +150,10 @@ def write_suites(extra: dict, root) -> None:
         components.write_component_suite(extra["components"], Path(root) / "components")
     if "severity" in extra:
         severity.write_severity(extra["severity"], Path(root) / "severity")
+    if "ensemble" in extra:
+        from bmh.validation import ensemble_ranges
+
+        ensemble_ranges.write_ranges(extra["ensemble"], Path(root) / "ensemble")
 
 
 def echo_suites(extra: dict, out) -> list[str]:
@@ -173,6 +180,15 @@ def echo_suites(extra: dict, out) -> list[str]:
             click.echo(f"  severity {r['delta_v_kmh_requested']:g} km/h: {'PASS' if not bad else 'FAIL ' + ', '.join(bad)}")
         if not sw["all_pass"]:
             failed.append("severity limits fail")
+    if "ensemble" in extra:
+        e = extra["ensemble"]
+        if e.get("skipped"):
+            click.echo(f"  ensemble: not run ({e['skipped']})")
+        else:
+            nic = e["cases"][0]["ranges"]["NIC"]
+            click.echo(f"  ensemble: {e['n_members']} calibrated parameter sets, NIC at "
+                       f"{e['cases'][0]['delta_v_kmh']:.1f} km/h {nic['min']:.1f}-{nic['max']:.1f} m^2/s^2 "
+                       f"({out}/ensemble/ensemble_ranges.md)")
     return failed
 
 
@@ -196,4 +212,8 @@ def suites_md(extra: dict) -> str:
             out += [components.stemper_md(c["stemper"]).replace("](stemper2004.png)", "](components/stemper2004.png)"), ""]
     if "severity" in extra:
         out += ["## Severity sweep (`severity/`)", "", severity.severity_table_md(extra["severity"]), ""]
+    if "ensemble" in extra:
+        from bmh.validation import ensemble_ranges
+
+        out += ["## Calibration ensemble: criteria ranges (`ensemble/`)", "", ensemble_ranges.ranges_md(extra["ensemble"]), ""]
     return "\n".join(out)
