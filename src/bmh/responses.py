@@ -383,8 +383,8 @@ def seat_summary(cm, ds: xr.Dataset) -> dict:
     return out
 
 
-#: seat contact groups (summary ``seat_contact``): predicate on (occupant surface, seat
-#: plane, body name, root body name) of a contact pair
+#: seat contact groups (summary ``seat_contact``): predicate on (occupant surface, role of
+#: the seat plane -- its name when it has no role --, body name, root body name) of a pair
 CONTACT_GROUPS = {
     "seat_back": lambda surface, plane, body, root: plane == "seat_back",
     "pelvis_on_back": lambda surface, plane, body, root: plane == "seat_back" and body == root,
@@ -419,10 +419,11 @@ def contact_groups(raw: RawResult) -> dict[str, np.ndarray]:
     """Normal force [N] per contact group (:data:`CONTACT_GROUPS`) over time."""
     cm = raw.cm
     root = cm.body_names[0]
+    role = {p.name: (p.role or p.name) for p in cm.env.planes}  # seat parts by role, not by name
     out = {}
     for name, pred in CONTACT_GROUPS.items():
         cols = [k for k, ((s, p), b) in enumerate(zip(cm.pair_names, cm.pr_body))
-                if pred(s, p, cm.body_names[b], root)]
+                if pred(s, role.get(p, p), cm.body_names[b], root)]
         out[name] = raw.cn[:, cols].sum(axis=1) if cols else np.zeros(raw.t.size)
     return out
 
