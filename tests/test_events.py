@@ -62,13 +62,14 @@ def test_shipped_model_retraction_in_the_s_shape():
 
 
 def test_events_robust_to_2_percent_on_every_calibrated_parameter():
-    """+-2 % on each of the 34 calibrated parameters (68 runs) moves no event by more than
-    10 ms. With the old definition (global minimum of oc_rel_t1_x_m) 9 of the 68 runs moved
-    the retraction from 89 to ~216 ms."""
+    """+-2 % on each of the 35 calibrated parameters of the shipped calibration (70 runs)
+    moves no event by more than 10 ms. With the old definition (global minimum of
+    oc_rel_t1_x_m) 9 of 68 such runs moved the retraction from 89 to ~216 ms."""
+    from bmh.calibration import load_targets
     from bmh.validation.robustness import event_robustness
 
-    res = event_robustness("bmh50m", "jari", "himmetoglu2009_bmh")
-    assert len(res["rows"]) == 2 * 34
+    res = event_robustness("bmh50m", "jari", "himmetoglu2009_physio")
+    assert len(res["rows"]) == 2 * len(load_targets("himmetoglu2009_physio").parameters) == 2 * 35
     assert all("error" not in r for r in res["rows"])
     assert res["failing"] == [], res["failing"]
     assert res["max_shift_s"]["max_head_retraction_s"] <= 0.010

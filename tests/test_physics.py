@@ -250,10 +250,10 @@ def test_relaxed_hip_carries_no_moment_at_rest(jari_specs):
 
 def test_relaxed_joints_are_checked_on_loading(tmp_path):
     import re
+    from importlib import resources
 
     from bmh.errors import BmhError
     from bmh.model import load_case
-    from importlib import resources
 
     text = resources.files("bmh.data").joinpath("environments/jari_rigid_seat_first_estimate.toml").read_text()
     for bad, msg in (('["hpi"]', r"meta\.relaxed_joints: 'hpi', unknown joint, expected one of"),

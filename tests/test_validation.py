@@ -27,7 +27,10 @@ from bmh.study import make_executor
 from bmh.study.sensitivity import morris_screening, param_label
 from bmh.validation import ValidationReport, end_stop_excursions, validate
 
-TARGET_SETS = ("himmetoglu2009_bmh", "representative_volunteer")
+TARGET_SETS = ("himmetoglu2009_physio", "himmetoglu2009_bmh", "representative_volunteer")
+#: the shipped model's documented misses of its own targets (tests/test_calibration_full.py)
+from test_calibration_full import DOCUMENTED_MISSES  # noqa: E402
+
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
@@ -74,9 +77,10 @@ def test_report_md_tables_and_images(report):
     for section in ("## 3. High-severity check", "## 4. Parameters and their sources", "### Parameters with bounds",
                     "## 5. Sensitivity (Morris screening)"):
         assert section in md
-    # the shipped model passes its own validation (docs/validation.md, "The verdict")
-    assert report.all_pass is True
-    assert "**Overall: PASS**" in md and "**Overall: FAIL**" not in md
+    # the shipped model passes its own validation but for the documented misses
+    # (docs/validation.md, "The verdict")
+    assert report.all_pass is (not DOCUMENTED_MISSES)
+    assert ("**Overall: PASS**" in md) is (not DOCUMENTED_MISSES)
 
 
 def test_validation_json_rows_agree_with_score(report):
@@ -84,12 +88,13 @@ def test_validation_json_rows_agree_with_score(report):
     assert doc["report"] == "bmh-validation" and doc["all_pass"] == report.all_pass
     assert doc["bmh_version"] == bmh.__version__ != "unknown"
     # the same summary scored again, and an independent rerun of the deterministic model
+    from bmh.calibration.calibrate import scenario_summary
+
     fresh = simulate("bmh50m", "jari").summary
     for name in TARGET_SETS:
         ts = load_targets(name)
         # targets of a scenario (the 35 km/h run) are scored on that run's summary
-        scen = {n: simulate("bmh50m", "jari", pulse_scale=ts.scenarios[n].pulse_scale, criteria=False).summary
-                for n in ts.scenario_names()}
+        scen = {n: scenario_summary(ts, n, "bmh50m", "jari", {}) for n in ts.scenario_names()}
         f_json, rows_json = score(doc["summary"], ts, scen)
         f_run, rows_run = score(fresh, ts, scen)
         stored = doc["targets"][name]["rows"]
@@ -107,7 +112,7 @@ def test_validation_json_rows_agree_with_score(report):
     # the verdict of the shipped model: every target of the first set and the high-severity
     # check pass (a failing target or check is test_target_miss_fails_the_verdict and
     # test_soft_end_stop_fails_the_high_severity_check)
-    assert [r["name"] for r in doc["targets"][TARGET_SETS[0]]["rows"] if not r["pass"]] == []
+    assert {r["name"] for r in doc["targets"][TARGET_SETS[0]]["rows"] if not r["pass"]} == DOCUMENTED_MISSES
     assert doc["high_severity"]["pass"] is True and doc["all_pass"] is True
 
 
@@ -202,7 +207,7 @@ def test_target_miss_fails_the_verdict(tmp_path):
     passes: a T3 joint ~5x as stiff as Table 5 gives (565 N m/rad) holds TS1 below
     the paper's 22.3 +- 2.5 deg."""
     rep = validate(tmp_path / "miss", sensitivity=False, overrides={"joints.t3.stiffness": 3000.0})
-    failed = [r["name"] for r in rep.rows["himmetoglu2009_bmh"] if not r["pass"]]
+    failed = [r["name"] for r in rep.rows["himmetoglu2009_physio"] if not r["pass"]]
     assert "TS1 largest rotation" in failed
     assert rep.high_severity["pass"] is True
     assert rep.all_pass is False
@@ -233,7 +238,7 @@ def test_bad_input_leaves_the_folder_alone(tmp_path):
 
 def test_sensitivity_section(report):
     sens = report.sensitivity
-    ts = load_targets("himmetoglu2009_bmh")
+    ts = load_targets(TARGET_SETS[0])
     assert len(sens["parameters"]) == len(ts.parameters)
     assert sens["runs"] == 2 * (len(ts.parameters) + 1)
     assert sens["outputs"] == [t.quantity for t in ts.targets if not t.quantity.startswith("pulse.") and not t.scenario]

@@ -13,16 +13,16 @@ neck load is pinned by the targets, not only the single shipped number.
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 #: the members file of the shipped calibration (package data)
 MEMBERS_RESOURCE = "models/bmh50m_ensemble.json"
-#: delta-V of the propagated runs [km/h]: the JARI pulse itself, and scaled to 16 km/h
-DELTA_V_KMH = (9.3, 16.0)
+#: delta-V of the JARI pulse [km/h] and of the second propagated run (the pulse scaled)
 JARI_DELTA_V_KMH = 9.3
+HIGHER_DELTA_V_KMH = 16.0
 
 
 def shipped_members() -> dict[str, Any]:
@@ -36,8 +36,9 @@ def shipped_members() -> dict[str, Any]:
 
 def shipped_ensemble_ranges(model: str | Path = "bmh50m", environment: str | Path = "jari", *,
                             overrides: Mapping[str, Any] | None = None,
-                            delta_v_kmh: Sequence[float] = DELTA_V_KMH, executor: Any = None) -> dict[str, Any]:
-    """Criteria ranges over the ensemble at each delta-V, with the shipped model's value.
+                            delta_v_kmh: float = HIGHER_DELTA_V_KMH, executor: Any = None) -> dict[str, Any]:
+    """Criteria ranges over the ensemble at the JARI severity and at ``delta_v_kmh`` (the
+    JARI pulse scaled), with the shipped model's value.
 
     The ensemble belongs to the shipped ``bmh50m`` in ``jari``: for another model, another
     environment or overrides the result is ``{"skipped": reason}``."""
@@ -49,19 +50,15 @@ def shipped_ensemble_ranges(model: str | Path = "bmh50m", environment: str | Pat
         return {"skipped": "the ensemble belongs to the shipped bmh50m in jari without overrides"}
     doc = shipped_members()
     members = [m["overrides"] for m in doc["members"]]
-    cases = []
-    for dv in delta_v_kmh:
-        scale = float(dv) / JARI_DELTA_V_KMH
-        prop = propagate(members, doc["model"], doc["environment"], executor=executor,
-                         pulse_scale=None if abs(scale - 1.0) < 1e-12 else scale)
-        case = prop["cases"][-1]
-        shipped = simulate("bmh50m", "jari", pulse_scale=scale).summary
-        case["delta_v_kmh"] = float(dv)
+    prop = propagate(members, doc["model"], doc["environment"], executor=executor,
+                     pulse_scale=float(delta_v_kmh) / JARI_DELTA_V_KMH)
+    for case in prop["cases"]:
+        shipped = simulate("bmh50m", "jari", pulse_scale=case["pulse_scale"]).summary
+        case["delta_v_kmh"] = JARI_DELTA_V_KMH * case["pulse_scale"]
         case["shipped"] = {k: lookup(shipped, p) for k, p in CRITERIA}
-        cases.append(case)
     return {"n_members": len(members), "model": doc["model"], "environment": doc["environment"],
             "targets": doc.get("targets"), "seeds": sorted({m.get("seed") for m in doc["members"]}),
-            "criteria": prop["criteria"], "cases": cases}
+            "criteria": prop["criteria"], "cases": prop["cases"]}
 
 
 def _fmt(v: Any) -> str:
@@ -78,7 +75,7 @@ def ranges_md(res: Mapping[str, Any]) -> str:
              f"(seeds {', '.join(str(s) for s in res['seeds'])}; `bmh ensemble`, docs/calibration.md), "
              "each run again; the shipped model is the best of them.", ""]
     for case in res["cases"]:
-        lines += [f"**{case['delta_v_kmh']:g} km/h** (JARI pulse x {case['pulse_scale'] or 1.0:.3f})"
+        lines += [f"**{case['delta_v_kmh']:.1f} km/h** (JARI pulse x {case['pulse_scale']:.3f})"
                   + (f"; {len(case['errors'])} runs failed" if case["errors"] else ""), "",
                   "| criterion | unit | shipped | min | median | max |", "|---|---|---|---|---|---|"]
         for k, r in case["ranges"].items():

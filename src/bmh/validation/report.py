@@ -51,7 +51,7 @@ from bmh.validation.render import SENSITIVITY_FAILED_WARN, report_md, version, w
 __all__ = ["DEFAULT_END_STOP_MARGIN_DEG", "SENSITIVITY_FAILED_WARN", "SOURCE_CLASSES", "ValidationReport",
            "end_stop_excursions", "validate"]
 
-DEFAULT_TARGETS = ("himmetoglu2009_bmh", "representative_volunteer")
+DEFAULT_TARGETS = ("himmetoglu2009_physio", "himmetoglu2009_bmh", "representative_volunteer")
 
 
 @dataclass

@@ -1,0 +1,59 @@
+"""Install a finished `bmh calibrate` folder as the shipped bmh50m / jari files.
+
+    python tools/install_calibration.py CAL_DIR [--dry-run]
+
+Copies ``CAL_DIR/<model>_calibrated.toml`` to ``src/bmh/data/models/bmh50m.toml`` and
+``CAL_DIR/<environment>_calibrated.toml`` to ``src/bmh/data/environments/jari_rigid_seat.toml``
+with the shipped ``[meta] name`` (bmh50m, jari_rigid_seat) and a description naming the
+targets, the starting files and the objective, and ``CAL_DIR/calibration.json`` to
+``src/bmh/data/models/bmh50m_calibration.json``. Then rerun ``python tools/derive_models.py
+--write`` and ``bmh scale bmh50m --to {05f,50f,95m} ...`` (docs/calibration.md): the tests
+``test_derived_models`` and ``test_builtin_files_are_what_the_command_writes`` fail until
+the derived files match.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "src"))
+
+from bmh.calibration.calibrate import set_meta  # noqa: E402  (the same meta rewrite bmh calibrate uses)
+
+DATA = ROOT / "src" / "bmh" / "data"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("cal_dir", type=Path)
+    ap.add_argument("--dry-run", action="store_true")
+    a = ap.parse_args(argv)
+    rec = json.loads((a.cal_dir / "calibration.json").read_text())
+    mfile = next(f for f in rec["files"] if f.endswith(".toml") and "calibrated" in f and "bmh" in f)
+    efile = next(f for f in rec["files"] if f.endswith(".toml") and f != mfile)
+    how = (f"calibrated by `bmh calibrate {rec['targets']}` from {rec['model']} / {rec['environment']} "
+           f"(objective {rec['initial_objective']:.4g} -> {rec['objective']:.4g} after {rec['evaluations']} evaluations)")
+    jobs = [
+        (a.cal_dir / mfile, DATA / "models" / "bmh50m.toml", "bmh50m",
+         f"BMH model, 50th-percentile male, sagittal plane -- {how}"),
+        (a.cal_dir / efile, DATA / "environments" / "jari_rigid_seat.toml", "jari_rigid_seat",
+         f"JARI rigid-seat sled test, no head restraint, no belt -- seat and pulse parameters {how}"),
+    ]
+    for src, dst, name, desc in jobs:
+        text = set_meta(src.read_text(), name, desc)
+        print(f"{src} -> {dst} ({name})")
+        if not a.dry_run:
+            dst.write_text(text)
+    print(f"{a.cal_dir / 'calibration.json'} -> {DATA / 'models' / 'bmh50m_calibration.json'}")
+    if not a.dry_run:
+        shutil.copyfile(a.cal_dir / "calibration.json", DATA / "models" / "bmh50m_calibration.json")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
