@@ -80,7 +80,7 @@ def test_range_fit_subrange_costs_short_of_the_aim_but_passes(tmp_path):
 
 
 def test_bounds_are_enforced_by_the_loader():
-    with pytest.raises(ModelDefinitionError, match=r"joints\.t3\.damping_a\.value: 100\.0 N\*m\*s/rad, outside its bounds \[0\.5, 60\.0\]"):
+    with pytest.raises(ModelDefinitionError, match=r"joints\.t3\.damping_a\.value: 100\.0 N\*m\*s/rad, outside its bounds \[0\.5, 5\.0\]"):
         load_case(overrides={"joints.t3.damping_a": 100.0})
 
 

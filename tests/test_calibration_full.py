@@ -30,7 +30,12 @@ SHIPPED_TARGETS = "himmetoglu2009_physio"
 
 #: targets of himmetoglu2009_physio the shipped model misses, exactly as docs/calibration.md
 #: ("The shipped calibration") states them
-DOCUMENTED_MISSES: frozenset[str] = frozenset()
+DOCUMENTED_MISSES: frozenset[str] = frozenset({
+    "TS1 largest rotation", "TS2 largest rotation", "TS4 largest rotation", "TS5 largest rotation",
+    "time of maximum head retraction (most prominent S-shape)",
+    "seated start: pelvis on the seat back (reported, not fitted)",
+    "35 km/h: no seat contact lost for > 50 ms during the pulse",
+})
 #: targets of himmetoglu2009_bmh only (not in himmetoglu2009_physio) the shipped model misses
 PAPER_ONLY_EXTRA_MISSES: frozenset[str] = frozenset()
 
@@ -118,7 +123,10 @@ def test_shipped_default_survives_35_kmh():
     assert m["t1_accel_ratio"] == pytest.approx(m["t1_accel_x_cfc60_peak_g"] / m["sled_peak_g"])
     lim = sev.check_limits(m)
     assert {k for k, v in lim.items() if v["pass"] is None} == {k for k, v in sev.LIMITS.items() if v.get("volunteer_only")}
-    assert all(v["pass"] is not False for v in lim.values()), {k: v["value"] for k, v in lim.items() if v["pass"] is False}
+    failing = {k for k, v in lim.items() if v["pass"] is False}
+    # exactly the documented miss: the thighs lose the pan for ~52 ms (limit 50 ms)
+    assert failing == {"seat_contact"}, {k: lim[k]["value"] for k in failing}
+    assert lim["seat_contact"]["group"] == "thighs_on_pan" and lim["seat_contact"]["value"] < 0.060
     assert m["t1_accel_x_cfc60_peak_g"] > m["sled_peak_g"]  # not vacuous: T1 is loaded through the seat back
 
 

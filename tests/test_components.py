@@ -86,11 +86,13 @@ def test_shipped_comparison_rows_and_plot(shipped, tmp_path):
     assert p.stat().st_size > 10_000
 
 
-@pytest.mark.xfail(strict=True, reason="issue 10: the shipped calibration made C2-C3..C7-T1 1743 N m/rad "
-                   "(30 N m/deg), 6-17x the physiological upper bounds (101-287 N m/rad); needs recalibration")
 def test_shipped_neck_within_physiological_bounds(shipped):
+    """No cervical level of the shipped model is stiffer (or softer) than its in-vivo bounds
+    from the segment data -- the bounds of the calibration's starting file guarantee it
+    for the calibrated values; checked here against the bounds recomputed from the data."""
     bad = [s["joint"] for s in shipped["stiffness"] if not s["within"]]
     assert bad == []
+    assert len(shipped["stiffness"]) == 8  # OC-C1 ... C7-T1
 
 
 def test_shipped_end_stops_stiffer_than_joints(shipped):

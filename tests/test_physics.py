@@ -48,8 +48,9 @@ def test_energy_conserved_rk4(jari_specs, gravity):
     raw = assemble.run(cm, duration=0.3, dt=5e-6, output_interval=1e-3, integrator="rk4",
                        q0=q0, v0=v0, with_contact=False)
     e, ke = _energy(cm, raw), _kinetic(cm, raw)
-    # the energy really moves between kinetic and potential forms (else the test is void)
-    assert np.ptp(ke) > 0.1 * ke.max()
+    # the energy really moves between kinetic and potential forms (else the test is void;
+    # without gravity only the joint springs store it: ~10 % of the kinetic energy swings)
+    assert np.ptp(ke) > 0.05 * ke.max()
     rel = np.abs(e - e[0]).max() / ke.max()
     assert rel <= 1e-6, rel
 

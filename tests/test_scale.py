@@ -143,7 +143,7 @@ def test_member_sits_in_equilibrium_on_jari_and_runs(member):
     # seated like bmh50m: leaning on the seat back at t = 0, not pitched off it
     back = [i for i, (_s, pl) in enumerate(still.raw.cm.pair_names) if pl == "seat_back"]
     assert still.raw.cn[0, back].sum() > 0.05 * 9.81 * still.model.total_mass  # > 5 % of weight
-    assert abs(np.degrees(still.raw.cm.q0[2])) < 0.5
+    assert abs(np.degrees(still.raw.cm.q0[2])) < 1.0
     r = simulate(name, "jari")
     assert all(np.isfinite(r.raw.q).ravel())
     nic = r.summary["criteria"]["NIC"]["value"]

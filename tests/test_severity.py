@@ -75,14 +75,12 @@ def test_volunteer_severity_limits(sweep, key):
     assert lim["pass"] is True, lim
 
 
-_T1 = "shipped model: T1 x-acc 43 / 82 / 135 g (CFC 60) at 16 / 24 / 35 km/h, 6.6-9.4 x the sled peak"
-_SEAT = "shipped model: the pelvis leaves the seat pan for 56 / 68 ms during the 24 / 35 km/h pulse"
+_SEAT = ("shipped model (issue 10 calibration): the thighs leave the seat pan for 52 ms from 94 ms during the "
+         "35 km/h pulse (limit 50 ms) -- a documented miss of himmetoglu2009_physio (docs/calibration.md)")
 
 
 @pytest.mark.parametrize("dv, key", [
-    pytest.param(16.0, "t1_accel_ratio", marks=pytest.mark.xfail(strict=True, reason=_T1)),
-    pytest.param(24.0, "t1_accel_ratio", marks=pytest.mark.xfail(strict=True, reason=_T1)),
-    pytest.param(35.0, "t1_accel_ratio", marks=pytest.mark.xfail(strict=True, reason=_T1)),
+    (16.0, "t1_accel_ratio"), (24.0, "t1_accel_ratio"), (35.0, "t1_accel_ratio"),
     (16.0, "seat_contact"),
     (24.0, "seat_contact"),
     pytest.param(35.0, "seat_contact", marks=pytest.mark.xfail(strict=True, reason=_SEAT)),
@@ -105,10 +103,17 @@ def test_cli_validate_suites(tmp_path, capsys):
     assert rc == 1 and len(err) == 1 and "severity limits fail" in err[0]
     assert (out / "severity" / "severity.md").is_file() and not (out / "report.md").exists()
     rc = main(["validate", "--out", str(out), "--no-sensitivity", "--executor", "serial"])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 1 and "cervical stiffness beyond its bounds" in err[0] and "severity limits fail" in err[0]
+    cap = capsys.readouterr()
+    err = cap.err.strip().splitlines()
+    # exit 1: the documented misses of the shipped model (paper targets, 35 km/h seat contact);
+    # every cervical level is inside its bounds now
+    assert rc == 1 and "targets of himmetoglu2009_physio fail" in err[0] and "severity limits fail" in err[0]
+    assert "cervical stiffness" not in err[0]
+    assert "components: 0 of 8 cervical levels beyond their stiffness bounds" in cap.out
+    assert "ensemble: 20 calibrated parameter sets" in cap.out
     report = (out / "report.md").read_text()
     assert "## Severity sweep" in report and "components/stemper2004.png" in report
+    assert "## Calibration ensemble: criteria ranges" in report and "| NIC | m^2/s^2 |" in report
     for f in ("components/components.md", "components/segments.png", "components/stemper2004.png",
-              "severity/severity.csv", "validation.json"):
+              "severity/severity.csv", "validation.json", "ensemble/ensemble_ranges.md", "ensemble/ensemble_ranges.json"):
         assert (out / f).is_file(), f

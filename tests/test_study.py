@@ -28,7 +28,7 @@ def study_dict(**design) -> dict:
         "study": {"name": "t", "seed": 5},
         "base": {"model": "bmh50m", "environment": "jari"},
         "factors": [
-            {"path": "joints.t3.damping_a", "range": [1.0, 10.0], "unit": "N*m*s/rad"},
+            {"path": "joints.t3.damping_a", "range": [1.0, 4.0], "unit": "N*m*s/rad"},
             {"path": "contact_laws.torso.friction", "range": [0.3, 0.6], "unit": "1"},
             {"path": "posture.l3_l4", "levels": [0.0, 2.0, 4.0], "unit": "deg"},
         ],
@@ -42,9 +42,9 @@ def study_dict(**design) -> dict:
 VARIANTS = [
     {},
     {"joints.t3.stiffness": 400.0, "contact_laws.torso.friction": 0.5, "posture.l3_l4": -2.0,
-     "seat.planes.seat_back.normal_angle": 22.0, "joints.l3_l4.damping_t1": 60.0},
+     "seat.planes.seat_back.normal_angle": 22.0, "joints.l3_l4.damping_t1": 90.0},
     {"bodies.head.mass": 4.8, "joints.t3.stiffness": 400.0},  # a body mass: re-parsed
-    {"neck_defaults.stiffness": 900.0, "neck_defaults.damping_t1": 40.0},  # every neck joint using it
+    {"neck_defaults.stiffness": 60.0, "neck_defaults.damping_t1": 70.0},  # every neck joint using it
     {"pulse.peak_time_fraction": 0.35, "contact_laws.torso.friction": 0.5},  # the pulse table only
     {"pulse.delta_v": 12.0, "seat.planes.seat_back.point": [-265.0, -206.3]},  # pulse + geometry: re-built
 ]
@@ -132,7 +132,7 @@ def test_fast_path_refuses_what_the_loader_refuses():
     (lambda d: d["factors"][0].update(path="joints.t3.stiffnes"),
      r"factors\[0\] \(joints\.t3\.stiffnes\): no such parameter in the model 'bmh50m'"),
     (lambda d: d["factors"][0].update(range=[0.1, 10.0]),
-     r"factors\[0\] \(joints\.t3\.damping_a\): range \[0\.1, 10\.0\] N\*m\*s/rad is outside the parameter's bounds \[0\.5, 60\.0\]"),
+     r"factors\[0\] \(joints\.t3\.damping_a\): range \[0\.1, 10\.0\] N\*m\*s/rad is outside the parameter's bounds \[0\.5, 5\.0\]"),
     (lambda d: d["factors"][2].update(unit="mm"),
      r"factors\[2\] \(posture\.l3_l4\)\.unit: 'mm', expected a unit of the parameter's dimension: \['deg', 'rad'\]"),
     (lambda d: d["responses"].update(keep=["peaks.head_rel_t1_rot_deg.maxx"]),
@@ -193,7 +193,7 @@ def test_table_independent_of_executor_and_outputs(tmp_path):
     assert (serial["status"] == "ok").all() and len(serial) == 6
     # levels factor takes only its levels; range factors stay in range
     assert set(serial["posture.l3_l4"]) <= {0.0, 2.0, 4.0}
-    assert serial["joints.t3.damping_a"].between(1.0, 10.0).all()
+    assert serial["joints.t3.damping_a"].between(1.0, 4.0).all()
     # each row is the run simulate() gives for its factor values (fast path with warm start)
     row = serial.iloc[2]
     ref = simulate("bmh50m", "jari", criteria=False, overrides={

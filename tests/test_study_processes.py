@@ -27,11 +27,11 @@ model = "bmh50m"
 environment = "jari"
 [[factors]]
 path = "joints.t3.damping_a"
-range = [1.0, 10.0]
+range = [1.0, 4.0]
 unit = "N*m*s/rad"
 [[factors]]
 path = "joints.l3_l4.damping_a"
-range = [1.0, 10.0]
+range = [1.0, 4.0]
 unit = "N*m*s/rad"
 scale = "log"
 [design]

@@ -50,10 +50,10 @@ def test_shipped_model_is_the_first_estimate_with_the_recorded_values():
     data = resources.files("bmh.data")
     rec = json.loads(data.joinpath("models/bmh50m_calibration.json").read_text())
     values = {p: e["value"] for e in rec["parameters"] for p in e["paths"]}
-    for first, shipped in (("models/bmh50m_first_estimate.toml", "models/bmh50m.toml"),
+    for first, shipped in (("models/bmh50m_physio_first_estimate.toml", "models/bmh50m.toml"),
                            ("environments/jari_rigid_seat_first_estimate.toml", "environments/jari_rigid_seat.toml")):
         out, missing = set_values_in_toml(data.joinpath(first).read_text(), values,
-                                          "himmetoglu2009_bmh by bmh calibrate")
+                                          "himmetoglu2009_physio by bmh calibrate")
         values = {k: values[k] for k in missing}
         a, b = tomllib.loads(out), tomllib.loads(data.joinpath(shipped).read_text())
         a.pop("meta"), b.pop("meta")

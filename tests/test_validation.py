@@ -62,8 +62,9 @@ def test_report_md_tables_and_images(report):
     md = (report.out_dir / "report.md").read_text()
     for name in TARGET_SETS:
         assert f"### Target set `{name}`" in md
+        section = md.split(f"### Target set `{name}`")[1].split("\n### ")[0].split("\n## ")[0]
         for t in load_targets(name).targets:
-            lines = [ln for ln in md.splitlines() if ln.startswith(f"| {t.name} | `{t.quantity}` |")]
+            lines = [ln for ln in section.splitlines() if ln.startswith(f"| {t.name} | `{t.quantity}` |")]
             assert len(lines) == 1, t.name
             row = next(r for r in report.rows[name] if r["name"] == t.name)
             assert ("PASS" in lines[0]) == row["pass"] and ("FAIL" in lines[0]) == (not row["pass"])
@@ -113,7 +114,7 @@ def test_validation_json_rows_agree_with_score(report):
     # check pass (a failing target or check is test_target_miss_fails_the_verdict and
     # test_soft_end_stop_fails_the_high_severity_check)
     assert {r["name"] for r in doc["targets"][TARGET_SETS[0]]["rows"] if not r["pass"]} == DOCUMENTED_MISSES
-    assert doc["high_severity"]["pass"] is True and doc["all_pass"] is True
+    assert doc["high_severity"]["pass"] is True and doc["all_pass"] is (not DOCUMENTED_MISSES)
 
 
 def test_parameter_listing_and_counts(report):
@@ -126,7 +127,7 @@ def test_parameter_listing_and_counts(report):
     expected = {p.path for p in params if p.bounds is not None or p.source.lower().startswith("calibrated")}
     assert {p["path"] for p in report.parameters} == expected
     some = next(p for p in report.parameters if p["path"] == "joints.l3_l4.damping_a")
-    assert some["bounds"] == [0.5, 60.0] and some["source"] and some["bounds_source"]
+    assert some["bounds"] == [0.5, 5.0] and some["source"] and some["bounds_source"]
     md = (report.out_dir / "report.md").read_text()
     assert "| `joints.l3_l4.damping_a` |" in md
 
@@ -298,17 +299,17 @@ def test_morris_screening_hand_checkable():
 
 
 def test_morris_counts_failed_runs():
-    """Sampled damping times out of order (t1 > t2) are rejected by the loader: counted as
+    """Sampled damping onsets outside the bounds (the EMG-onset window) are rejected by the loader: counted as
     'invalid' and replaced by the mean, never raised."""
     fixed = {"joints.l3_l4.damping_t2": 130.0, "joints.l3_l4.damping_t3": 180.0, "joints.l3_l4.damping_t4": 220.0}
-    defs = [ParamDef(("joints.l3_l4.damping_t1",), 50.0, 150.0, False, 100.0, "ms", "test"),
-            ParamDef(("joints.l3_l4.damping_a",), 0.5, 60.0, True, 4.0, "N*m*s/rad", "test")]
+    defs = [ParamDef(("joints.l3_l4.damping_t1",), 80.0, 120.0, False, 100.0, "ms", "test"),
+            ParamDef(("joints.l3_l4.damping_a",), 0.5, 5.0, True, 4.0, "N*m*s/rad", "test")]
     with make_executor("serial") as ex:
         res = morris_screening(defs, ["torso_max_rotation_deg.TS5"], trajectories=4, seed=5, executor=ex,
                                overrides=fixed)
     u = np.array(res["samples_u"])
-    t1 = 50.0 + 100.0 * u[:, 0]
-    bad = t1 > 110.0  # above the file's bounds [50, 110] ms (and above t2 = 130 ms beyond that)
+    t1 = 80.0 + 40.0 * u[:, 0]
+    bad = (t1 < 84.0) | (t1 > 110.0)  # outside the file's bounds [84, 110] ms (EMG onsets)
     assert bad.any() and not bad.all()  # the design (seed 5) has both
     assert res["failed"]["invalid"] == int(bad.sum()) and res["failed"]["numerical"] == 0
     assert res["failures"] == ["invalid" if b else None for b in bad]

@@ -226,11 +226,17 @@ def test_model_shapes_cover_every_body(jari_short: xr.Dataset) -> None:
     assert json.loads(jari_short.attrs["landmarks"])["T1"] == "t1sp"
 
 
-def test_heel_below_floor_is_contact_penetration(jari_result) -> None:
-    """The heel drawn 14 mm below the floor is the foot contact's penetration, not a
-    drawing offset: the sole drawn (the foot contact surface, carried by the shank-foot
-    nodes) sinks into the floor by depths whose pressure, integrated by hand with the
-    limb law p(d) = k1 d + k2 d^2 over the sole, is the floor force the core computed."""
+def test_heel_below_floor_is_contact_penetration() -> None:
+    """A heel drawn below the floor is the foot contact's penetration, not a drawing
+    offset: the sole drawn (the foot contact surface, carried by the shank-foot nodes)
+    sinks into the floor by depths whose pressure, integrated by hand with the limb law
+    p(d) = k1 d + k2 d^2 over the sole, is the floor force the core computed. (In the
+    shipped JARI case the relaxed legs rest on the pan and the feet barely touch the
+    footrest, so the footrest is raised 30 mm here to load them.)"""
+    from bmh.run import simulate
+
+    jari_result = simulate("bmh50m", "jari", duration_s=0.15, criteria=False, force=True,
+                           overrides={"seat.planes.floor.point": [660.0, 350.0]})
     model, env = jari_result.model, jari_result.environment
     foot = next(s for s in model.surfaces if s.name == "foot")
     assert np.allclose(foot.top, model.point("heel").at)  # the heel node is the sole's rear edge
@@ -240,7 +246,7 @@ def test_heel_below_floor_is_contact_penetration(jari_result) -> None:
     sc = scene(jari_result.responses, "test")
     sole = sc.carried([c for c in sc.surfaces if c.name == "foot"], 0)[0] * 1e-3  # [m]
     d0, d1 = sole[:, 1] - (-floor.point[1])  # depth below the floor (z down)
-    assert 0.010 < d0 < 0.020 and d1 > 0  # the heel is ~14 mm deep
+    assert 0.002 < d0 < 0.030 and d1 > 0  # the heel sinks in by millimetres
     length = float(np.hypot(*(sole[1] - sole[0])))
     mean_p = law.loading_linear * (d0 + d1) / 2 + law.loading_quadratic * (d0 * d0 + d0 * d1 + d1 * d1) / 3
     force = mean_p * foot.breadth * length

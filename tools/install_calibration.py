@@ -44,8 +44,17 @@ def main(argv: list[str] | None = None) -> int:
         (a.cal_dir / efile, DATA / "environments" / "jari_rigid_seat.toml", "jari_rigid_seat",
          f"JARI rigid-seat sled test, no head restraint, no belt -- seat and pulse parameters {how}"),
     ]
+    header = (f"# The shipped model: {how}\n"
+              f"# (written by tools/install_calibration.py from the calibration folder; the calibrated values are\n"
+              f"# marked 'calibrated: {rec['targets']}', every other value is the starting file's)\n\n")
     for src, dst, name, desc in jobs:
         text = set_meta(src.read_text(), name, desc)
+        # the starting file's own preamble (e.g. "Physiological first estimate ... not calibrated")
+        # describes the start, not the result: replaced by the header above
+        first, sep, rest = text.partition("\n\n")
+        if first.startswith("#") and "first estimate" in first.lower() and not dst.name.startswith("jari"):
+            text = rest
+        text = header + text
         print(f"{src} -> {dst} ({name})")
         if not a.dry_run:
             dst.write_text(text)
