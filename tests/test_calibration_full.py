@@ -172,3 +172,27 @@ def test_full_calibration_reproduces_the_shipped_model(tmp_path):
             node = node[k]
         assert node["value"] == pytest.approx(value, rel=1e-5), path
         assert node["source"].startswith(f"calibrated: {SHIPPED_TARGETS}")
+
+
+def test_shipped_ensemble_members_reproduce_their_objective():
+    """The shipped ensemble (bmh50m_ensemble.json): its best member is the shipped model's
+    calibrated values, and two members rerun from the calibration's starting files give the
+    objective the calibration journal recorded for them (so the ensemble is what `bmh
+    ensemble` selected from these journals, not a stale file)."""
+    from bmh.calibration.calibrate import evaluate_point
+    from bmh.validation.ensemble_ranges import shipped_members
+
+    doc = shipped_members()
+    ts = load_targets(doc["targets"])
+    assert doc["targets"] == SHIPPED_TARGETS and (doc["model"], doc["environment"]) == (ts.model, ts.environment)
+    members = doc["members"]
+    assert len(members) >= 5 and set(doc["allowed_misses"]) == DOCUMENTED_MISSES - {
+        n for n in DOCUMENTED_MISSES if next(t for t in ts.targets if t.name == n).weight == 0}
+    best = min(members, key=lambda m: m["objective"])
+    m, e = load_case("bmh50m", "jari")
+    by_path = {p.path: p for p in m.parameters + e.parameters}
+    for path, v in best["overrides"].items():
+        assert by_path[path].value == pytest.approx(v, rel=1e-5), path
+    for mem in (best, max(members, key=lambda m: m["objective"])):
+        got = evaluate_point(ts.model, ts.environment, mem["overrides"], ts)
+        assert got["objective"] == pytest.approx(mem["objective"], rel=1e-9)

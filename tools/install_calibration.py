@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
         text = set_meta(src.read_text(), name, desc)
         # the starting file's own preamble (e.g. "Physiological first estimate ... not calibrated")
         # describes the start, not the result: replaced by the header above
-        first, sep, rest = text.partition("\n\n")
+        first, _sep, rest = text.partition("\n\n")
         if first.startswith("#") and "first estimate" in first.lower() and not dst.name.startswith("jari"):
             text = rest
         text = header + text
