@@ -371,8 +371,8 @@ def test_cli_validate_bad_input_one_line(tmp_path, capsys, args, message):
 def test_morris_process_pool_gives_the_serial_result():
     """The runs go through the executor: a process pool (spawned workers) computes the
     same design and the same indices as this process."""
-    defs = [ParamDef(("joints.l3_l4.damping_a",), 0.5, 60.0, True, 4.0, "N*m*s/rad", "test"),
-            ParamDef(("joints.t11_t12.damping_a",), 0.5, 60.0, True, 3.0, "N*m*s/rad", "test")]
+    defs = [ParamDef(("joints.l3_l4.damping_a",), 0.5, 5.0, True, 4.0, "N*m*s/rad", "test"),
+            ParamDef(("joints.t11_t12.damping_a",), 0.5, 5.0, True, 3.0, "N*m*s/rad", "test")]
     outputs = ["torso_max_rotation_deg.TS4", "peaks.t1_x_m.min"]
     with make_executor("serial") as ex:
         serial = morris_screening(defs, outputs, trajectories=3, executor=ex)
@@ -381,5 +381,6 @@ def test_morris_process_pool_gives_the_serial_result():
     assert pooled["samples_u"] == serial["samples_u"]
     np.testing.assert_allclose(np.array(pooled["values"], dtype=float), np.array(serial["values"], dtype=float),
                                rtol=1e-12)
+    assert serial["failed"]["count"] == 0  # every sample inside the bounds: a real comparison
     for q in outputs:
         assert pooled["results"][q]["ranking"] == serial["results"][q]["ranking"]
