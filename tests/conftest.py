@@ -1,4 +1,5 @@
-"""Shared fixtures: the built-in JARI case, loaded once per test session."""
+"""Shared fixtures: the built-in JARI case, loaded once per test session; the dt-halving
+check of the physics tests."""
 
 from __future__ import annotations
 
@@ -17,3 +18,24 @@ def jari_specs():
 def jari_core(jari_specs):
     model, env = jari_specs
     return assemble.equilibrate(assemble.build(model, env))
+
+
+def _peaks_converge_in_dt(core, channels, rel=0.01):
+    """Halving dt (1e-4 -> 5e-5 s) moves no max/min of ``channels`` by more than ``rel`` of
+    the channel's largest magnitude."""
+    import numpy as np
+
+    from bmh import responses as resp
+
+    ref = resp.compute_responses(assemble.run(core, dt=5e-5, output_interval=1e-4))
+    run = resp.compute_responses(assemble.run(core, dt=1e-4, output_interval=1e-4))
+    for k in channels:
+        for f in (np.max, np.min):
+            a, b = f(run[k].values), f(ref[k].values)
+            scale = np.abs(ref[k].values).max()
+            assert abs(a - b) <= rel * scale, (k, f.__name__, a, b)
+
+
+@pytest.fixture(scope="session")
+def peaks_converge_in_dt():
+    return _peaks_converge_in_dt

@@ -212,16 +212,8 @@ KEY_PEAKS = ["t1_x_m", "t1_z_m", "t1_rot_deg", "head_rot_deg", "head_rel_t1_rot_
              "upper_neck_fx_n", "upper_neck_my_nm", "seatback_force_n"]
 
 
-def test_halving_dt_changes_peaks_less_than_1_percent(jari_core):
-    from bmh import responses as resp
-
-    ref = resp.compute_responses(assemble.run(jari_core, dt=5e-5, output_interval=1e-4))
-    run = resp.compute_responses(assemble.run(jari_core, dt=1e-4, output_interval=1e-4))
-    for k in KEY_PEAKS:
-        for f in (np.max, np.min):
-            a, b = f(run[k].values), f(ref[k].values)
-            scale = np.abs(ref[k].values).max()
-            assert abs(a - b) <= 0.01 * scale, (k, f.__name__, a, b)
+def test_halving_dt_changes_peaks_less_than_1_percent(jari_core, peaks_converge_in_dt):
+    peaks_converge_in_dt(jari_core, KEY_PEAKS)
 
 
 def test_blow_up_is_an_error_not_nans(jari_core):

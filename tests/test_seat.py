@@ -128,14 +128,8 @@ PEAKS = ["t1_x_m", "t1_rot_deg", "head_rot_deg", "head_rel_t1_rot_deg", "oc_rel_
          "head_restraint_force_n", "head_accel_x_m_s2"]
 
 
-def test_halving_dt_changes_peaks_less_than_1_percent(seat_core):
-    ref = resp.compute_responses(assemble.run(seat_core, dt=5e-5, output_interval=1e-4))
-    run = resp.compute_responses(assemble.run(seat_core, dt=1e-4, output_interval=1e-4))
-    for k in PEAKS:
-        for f in (np.max, np.min):
-            a, b = f(run[k].values), f(ref[k].values)
-            scale = np.abs(ref[k].values).max()
-            assert abs(a - b) <= 0.01 * scale, (k, f.__name__, a, b)
+def test_halving_dt_changes_peaks_less_than_1_percent(seat_core, peaks_converge_in_dt):
+    peaks_converge_in_dt(seat_core, PEAKS)
 
 
 def test_very_stiff_recliner_is_the_rigid_seat():

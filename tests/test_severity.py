@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from bmh.responses import longest_gap_s
 from bmh.validation import severity as sev
 
 
@@ -18,10 +19,10 @@ def test_longest_gap_by_hand():
     f = np.full(t.size, 100.0)
     f[(t >= 0.030) & (t < 0.050)] = 0.0  # 20 ms
     f[(t >= 0.100) & (t < 0.170)] = 0.5  # 70 ms, below the 1 N threshold
-    assert sev.longest_gap_s(t, f, 0.2) == (pytest.approx(0.070), pytest.approx(0.100))
+    assert longest_gap_s(t, f, 0.2) == (pytest.approx(0.070), pytest.approx(0.100))
     # only the part inside the window counts
-    assert sev.longest_gap_s(t, f, 0.120) == (pytest.approx(0.020), pytest.approx(0.030))
-    assert sev.longest_gap_s(t, np.full(t.size, 5.0), 0.2) == (0.0, None)
+    assert longest_gap_s(t, f, 0.120) == (pytest.approx(0.020), pytest.approx(0.030))
+    assert longest_gap_s(t, np.full(t.size, 5.0), 0.2) == (0.0, None)
 
 
 def _metrics(dv, t1_ratio=2.0, gap=0.0, ext=20.0, nkm=0.3, nic=5.0):

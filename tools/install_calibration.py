@@ -33,7 +33,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("cal_dir", type=Path)
     ap.add_argument("--dry-run", action="store_true")
     a = ap.parse_args(argv)
-    rec = json.loads((a.cal_dir / "calibration.json").read_text())
+    rec_path = a.cal_dir / "calibration.json"
+    if not rec_path.is_file():
+        sys.exit(f"install_calibration: {rec_path}: not found; expected the folder of a finished `bmh calibrate`")
+    rec = json.loads(rec_path.read_text())
     mfile = next(f for f in rec["files"] if f.endswith(".toml") and "calibrated" in f and "bmh" in f)
     efile = next(f for f in rec["files"] if f.endswith(".toml") and f != mfile)
     how = (f"calibrated by `bmh calibrate {rec['targets']}` from {rec['model']} / {rec['environment']} "

@@ -24,7 +24,6 @@ Definitions and the reasoning behind the end-stop margin: ``docs/validation.md``
 
 from __future__ import annotations
 
-import dataclasses
 import datetime
 import json
 import math
@@ -227,8 +226,10 @@ def validate(
     for ts in sets:
         scen = {}
         for name in ts.scenario_names():  # e.g. the 35 km/h run a target refers to
-            key = (dataclasses.astuple(ts.scenarios[name])[2:],
-                   tuple(sorted(t.quantity for t in ts.targets if t.scenario == name)))
+            sc = ts.scenarios[name]  # one run per distinct scenario (and what its summary must hold)
+            qs = [t.quantity for t in ts.targets if t.scenario == name]
+            key = (sc.pulse_scale, sc.model, sc.environment, sc.neck_of_case,
+                   any(q.startswith("criteria.") for q in qs), any(q.startswith("stemper.") for q in qs))
             if key not in scen_cache:
                 try:
                     scen_cache[key] = scenario_summary(ts, name, model, environment, overrides or {})

@@ -44,9 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from bmh import responses as resp
 from bmh.errors import BmhError, InputError
-from bmh.responses import CONTACT_GROUPS, longest_gap_s  # noqa: F401  (re-exported: longest_gap_s)
+from bmh.responses import CONTACT_GROUPS
 from bmh.units import G0
 
 DEFAULT_DELTA_V_KMH = (9.3, 16.0, 24.0, 35.0)
@@ -77,7 +76,7 @@ def run_metrics(result: Any) -> dict[str, Any]:
     sled_peak_g = s["pulse"]["peak_accel_g"]
     t1 = crit.get("t1_accel_x", {})
     t1_peak = max(abs(t1.get("max") or 0.0), abs(t1.get("min") or 0.0)) / G0 if t1 else float("nan")
-    sc = s.get("seat_contact") or resp.seat_contact_summary(result.raw, float(s["pulse"]["duration_s"]))
+    sc = s["seat_contact"]  # bmh.responses.seat_contact_summary
     t_load = float(s["pulse"]["duration_s"])
     contact = {k: v for k, v in sc.items() if k in CONTACT_GROUPS}
     my = {}
