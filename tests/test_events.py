@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bmh.responses import RETRACTION_EXTENSION_THRESHOLD_DEG, max_head_retraction
+from bmh.responses import RETRACTION_EXTENSION_THRESHOLD_DEG, end_stop_first_reached_s, max_head_retraction
 
 
 def _curves():
@@ -74,3 +74,12 @@ def test_events_robust_to_2_percent_on_every_calibrated_parameter():
     assert res["failing"] == [], res["failing"]
     assert res["max_shift_s"]["max_head_retraction_s"] <= 0.010
     assert res["max_shift_s"]["pelvis_seatback_separation_s"] <= 0.010
+
+
+def test_end_stop_first_reached_is_the_first_sample_strictly_beyond_the_rom():
+    t = np.array([0.0, 0.1, 0.2, 0.3, 0.4])
+    # joint 0 passes its upper limit (10) at t = 0.2, joint 1 sits exactly on its lower
+    # limit (-5: not beyond) and then passes it at 0.4, joint 2 stays inside
+    d = np.array([[0.0, 0.0, 1.0], [9.0, -5.0, 2.0], [10.5, -5.0, 3.0], [9.0, -4.0, 2.0], [11.0, -5.1, 1.0]])
+    got = end_stop_first_reached_s(t, d, np.array([-3.0, -5.0, -20.0]), np.array([10.0, 8.0, 20.0]))
+    assert got == [pytest.approx(0.2), pytest.approx(0.4), None]

@@ -81,6 +81,29 @@ def test_no_head_restraint_runs_and_says_so(euroncap_run):
     assert "No head-restraint contact" in html
 
 
+def test_end_stops_reached_are_named_from_the_run_itself(euroncap_run):
+    """score.json lists, per pulse, each joint that passes its range of motion and when it
+    first does; recomputed here from the run's own joint deflections and ROM limits (the
+    JARI arms swing rearward to the shoulder's end stop at 16 and 24 km/h)."""
+    s = json.loads((euroncap_run / "score.json").read_text())
+    html = (euroncap_run / "report.html").read_text()
+    for key in ("mid", "high"):
+        listed = s["pulses"][key]["end_stops_reached"]
+        ds = xr.open_dataset(euroncap_run / key / "responses.nc", engine="h5netcdf")
+        t, d = ds["time_s"].values, ds["joint_deflection_deg"].values
+        lo, hi = ds["joint_rom_lower_deg"].values, ds["joint_rom_upper_deg"].values
+        want = []
+        for k, joint in enumerate(ds["joint"].values):
+            out = [i for i in range(t.size) if d[i, k] > hi[k] or d[i, k] < lo[k]]
+            if out:
+                want.append((float(t[out[0]]), str(joint)))
+        ds.close()
+        assert [(e["t_s"], e["joint"]) for e in listed] == sorted(want)
+        assert "shoulder" in [e["joint"] for e in listed]
+        first = listed[0]
+        assert f'{first["joint"]} {first["t_s"] * 1e3:.1f} ms' in html
+
+
 def test_scores_follow_from_the_values_in_score_json(euroncap_run):
     """Rescore the reported SI values with score_pulse and recompute one criterion from the
     run's own responses: score.json is consistent with both."""

@@ -49,9 +49,9 @@ def variants(tmp_path_factory):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "issue 10's physiological recalibration (soft neck, issue 9 open): at Rear-High the 20 mm seat's back "
-    "springs forward at ~210 ms and strikes the head again (2.8 kN, head-T1 108 deg); the contact window "
-    "ends at the last contact, so NIC (129 vs 63 at 100 mm) and the neck loads take in the rebound strike"))
+    "issue 9 open: at Rear-High the 20 mm seat's head is struck again at ~210 ms (2.8 kN, head-T1 108 deg) and the "
+    "contact window ends at the last contact, so NIC is 129 vs 63 at 100 mm; NIC, T1 and lower-neck Fx peak 2-3 ms "
+    "after the arm reaches the shoulder's stiff end stop (docs/protocols.md, 'What drives these numbers')"))
 def test_backset_20_scores_at_least_as_well_as_100_on_both_pulses(variants):
     near, far = variants["backset_20"], variants["backset_100"]
     assert near["geometry"]["backset_mm"] == pytest.approx(20.0, abs=0.5)

@@ -341,9 +341,12 @@ def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
     hi = ds["joint_rom_upper_deg"].values
     exc = np.maximum(np.maximum(d - hi, lo - d), 0.0).max(axis=0)
     jmax = int(np.argmax(exc))
+    first = end_stop_first_reached_s(t, d, lo, hi)
     end_stops = {"max_excursion_deg": float(exc[jmax]), "joint": str(ds["joint"].values[jmax]),
                  "excursion_deg": {str(j): float(x) for j, x in zip(ds["joint"].values, exc)},
-                 "definition": "largest rotation beyond the ROM limit (end stop) of each joint"}
+                 "first_reached_s": {str(j): f for j, f in zip(ds["joint"].values, first)},
+                 "definition": "largest rotation beyond the ROM limit (end stop) of each joint; "
+                               "first_reached_s: first sample beyond it (null: never)"}
     pm = pulse_metrics(np.asarray(cm.env.pulse.time_s), np.interp(np.asarray(cm.env.pulse.time_s), np.arange(cm.tab_a.size) * cm.tab_dt, cm.tab_a))
     return {
         "model": {"name": cm.model.name, "total_mass_kg": round(float(cm.mass[:cm.nocc or cm.mass.size].sum()), 6)},
@@ -369,6 +372,20 @@ def contact_interval(t: np.ndarray, f: np.ndarray) -> tuple[float | None, float 
     if idx.size == 0:
         return None, None
     return float(t[idx[0]]), float(t[idx[-1]])
+
+
+def end_stop_first_reached_s(t: np.ndarray, deflection: np.ndarray, lower: np.ndarray,
+                             upper: np.ndarray) -> list[float | None]:
+    """Per joint (columns of ``deflection`` [deg], samples at ``t`` [s]) the time of the first
+    sample strictly beyond its ROM (``< lower`` or ``> upper`` [deg]); None if it never gets
+    there. An end-stop impact drives sharp peaks of the criteria (e.g. the arm reaching the
+    shoulder's end stop jerks T1), so reports name it next to the peaks."""
+    beyond = (deflection > upper) | (deflection < lower)
+    out: list[float | None] = []
+    for k in range(beyond.shape[1]):
+        idx = np.flatnonzero(beyond[:, k])
+        out.append(float(t[idx[0]]) if idx.size else None)
+    return out
 
 
 def seat_summary(cm, ds: xr.Dataset) -> dict:

@@ -99,6 +99,8 @@ def summary_paths() -> tuple[SummaryPath, ...]:
     rows += [
         SummaryPath("end_stops.max_excursion_deg", "deg", "largest rotation of any joint beyond its ROM limit"),
         SummaryPath(f"end_stops.excursion_deg.{JOINT}", "deg", "rotation of that joint beyond its ROM limit"),
+        SummaryPath(f"end_stops.first_reached_s.{JOINT}", "s",
+                    "first time that joint is beyond its ROM limit (null: never)"),
     ]
     rows += [SummaryPath("seat_contact.worst_loss_during_pulse_s", "s",
                          "longest loss of seat contact during the pulse of any contact group in contact at t = 0")]

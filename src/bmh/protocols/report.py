@@ -317,6 +317,11 @@ def write_report(path: Path, score: Mapping[str, Any], responses: Mapping[str, A
                     + (f' Points <b>{p["points"]:.4f}</b> of {p["max_points"]:g}' +
                        (" (capped)" if p["capped"] else "") + "." if p.get("points") is not None else "")
                     + "</p>")
+        stops = p.get("end_stops_reached") or []
+        body.append("<p>" + ("End stops reached (first time beyond the joint's range of motion): " + ", ".join(
+            f'{_esc(e["joint"])} {e["t_s"] * 1e3:.1f} ms' for e in stops) + "; an end-stop impact shows as a "
+            "sharp peak in T1 acceleration, NIC and neck shear." if stops else
+            "No joint reaches its end stop.") + "</p>")
         ds = responses[key]
         win = windows[key]
         if proto == "euroncap-whiplash":

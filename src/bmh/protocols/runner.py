@@ -299,6 +299,11 @@ def run_protocol(
                 "message": ("no head-restraint contact" if win["start_s"] is None else
                             f"head-restraint contact {win['start_s'] * 1e3:.1f}-"
                             f"{win['end_s'] * 1e3:.1f} ms")}
+            # an end-stop impact (e.g. the arm reaching the shoulder's end stop) drives sharp
+            # peaks of T1 acceleration, NIC and neck shear: the report names them
+            sc["end_stops_reached"] = sorted(
+                ({"joint": j, "t_s": v} for j, v in summ["end_stops"]["first_reached_s"].items() if v is not None),
+                key=lambda e: (e["t_s"], e["joint"]))
             per_pulse[key] = sc
         first = summaries[proto.pulses[0]]
         score: dict[str, Any] = {
