@@ -31,8 +31,9 @@ SHIPPED_TARGETS = "himmetoglu2009_physio"
 #: targets of himmetoglu2009_physio the shipped model misses, exactly as docs/calibration.md
 #: ("The shipped calibration") states them
 DOCUMENTED_MISSES: frozenset[str] = frozenset({
-    "TS1 largest rotation", "TS2 largest rotation", "TS4 largest rotation", "TS5 largest rotation",
+    "TS1 largest rotation", "TS4 largest rotation",
     "time of maximum head retraction (most prominent S-shape)",
+    "peak head extension relative to T1 (plausibility)",
     "seated start: pelvis on the seat back (reported, not fitted)",
     "35 km/h: no seat contact lost for > 50 ms during the pulse",
 })

@@ -1,11 +1,10 @@
 """The Euro NCAP protocol ranks seats as an engineer expects (generic_seat environment).
 
-With the shipped estimates the BMH human model in the generic seat reaches Euro NCAP capping
-limits on both pulses in every variant below (NIC above 27 m^2/s^2 at 16 km/h), so the
-pulse points are 0 for all of them; "scores at least as well" is then checked on the points
-*and* on what the points are made of before capping: the band score of NIC/Fx/Fz
-(``neck_score_pct``), NIC itself and the head-restraint contact time -- each of which can
-fail.
+With the shipped estimates the 20 mm seat scores points at Rear-Mid (NIC below its capping
+limit); the other variants and every Rear-High run reach capping limits, so their pulse
+points are 0. "Scores at least as well" is therefore checked on the points *and* on what the
+points are made of before capping: the band score of NIC/Fx/Fz (``neck_score_pct``), NIC
+itself and the head-restraint contact time -- each of which can fail.
 """
 
 from __future__ import annotations
@@ -49,9 +48,9 @@ def variants(tmp_path_factory):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "issue 9 open: at Rear-High the 20 mm seat's head is struck again at ~210 ms (2.8 kN, head-T1 108 deg) and the "
-    "contact window ends at the last contact, so NIC is 129 vs 63 at 100 mm; NIC, T1 and lower-neck Fx peak 2-3 ms "
-    "after the arm reaches the shoulder's stiff end stop (docs/protocols.md, 'What drives these numbers')"))
+    "issue 9 open: at Rear-High the 20 mm seat's head turns ~67 deg rearward over the head restraint and from "
+    "~190 ms the pad's lower rounded-edge face takes 5-7 kN on two chords of the head contour within ~1.5 ms "
+    "(NIC 227 vs 37 at 100 mm; docs/protocols.md, 'What drove these numbers')"))
 def test_backset_20_scores_at_least_as_well_as_100_on_both_pulses(variants):
     near, far = variants["backset_20"], variants["backset_100"]
     assert near["geometry"]["backset_mm"] == pytest.approx(20.0, abs=0.5)
@@ -94,3 +93,16 @@ def test_the_generic_seat_has_a_contact_window_and_a_seat_back_rotation(variants
     assert "up to T-HRC(end)" in p["criteria"]["NIC"]["definition"]
     sb = p["criteria"]["seatback_rotation"]
     assert sb["value"] is not None and sb["value"] > 0 and sb["unit"] == "deg"
+
+
+def test_rear_mid_nic_of_a_close_head_restraint_is_not_an_arm_end_stop_impact(variants):
+    """Until 2026-12-15 the arms reached a stiff shoulder end stop at ~140 ms and NIC, T1
+    and the lower-neck shear peaked 2-3 ms later (NIC 27.2 at a 20 mm backset, capped).
+    With the soft-tissue shoulder stop the 20 mm seat's Rear-Mid NIC stays below the
+    capping limit, and no arm joint reaches its end stop before the NIC peak."""
+    p = variants["backset_20"]["pulses"]["mid"]
+    nic = p["criteria"]["NIC"]
+    assert nic["value"] < p["criteria"]["NIC"]["capping_limit"]
+    assert "NIC" not in p["capped_by"]
+    arm_stops = [e for e in p["end_stops_reached"] if e["joint"] in ("shoulder", "elbow")]
+    assert all(e["t_s"] > nic["t_s"] for e in arm_stops), (arm_stops, nic["t_s"])

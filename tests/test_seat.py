@@ -204,7 +204,9 @@ def test_larger_backset_later_contact_more_extension_and_nic(backset_sweep):
     assert all(x is not None for x in thrc)
     assert thrc[0] < thrc[1] < thrc[2], thrc
     assert nic[0] < nic[1] < nic[2], nic
-    assert ext[0] < ext[1] < ext[2], ext
+    # a close head restraint may hold the head from extending at all relative to T1 (0 deg:
+    # the start value); the far one lets it extend
+    assert ext[0] <= ext[1] <= ext[2] and ext[2] > ext[0] + 1.0, ext
     # the events and the criterion agree
     for b in (20, 60, 100):
         s = backset_sweep[b].summary
