@@ -47,10 +47,6 @@ def variants(tmp_path_factory):
             for name, (env, ov) in cases.items()}
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 9 open: at Rear-High the 20 mm seat's head turns ~67 deg rearward over the head restraint and from "
-    "~190 ms the pad's lower rounded-edge face takes 5-7 kN on two chords of the head contour within ~1.5 ms "
-    "(NIC 227 vs 37 at 100 mm; docs/protocols.md, 'What drove these numbers')"))
 def test_backset_20_scores_at_least_as_well_as_100_on_both_pulses(variants):
     near, far = variants["backset_20"], variants["backset_100"]
     assert near["geometry"]["backset_mm"] == pytest.approx(20.0, abs=0.5)

@@ -356,3 +356,44 @@ def test_nested_seat_bodies_match_mujoco():
     out = np.array(out)
     assert np.ptp(raw.q[:, -1]) > 0.002 and np.ptp(raw.q[:, -2]) > 0.005, (np.ptp(raw.q[:, -1]), np.ptp(raw.q[:, -2]))
     assert np.abs(out - raw.q).max() <= 1e-6, np.abs(out - raw.q).max()
+
+
+def test_head_restraint_faces_push_only_what_lies_within_the_pad():
+    """Each face of the head restraint (front, rounded upper and lower edges) is a half-space
+    clipped to its extent along the face; a point far behind it lies beyond the pad, not in
+    it. At Euro NCAP Rear-High with a 20 mm backset the head turns ~67 deg rearward over
+    the pad and, before the depth limit, the lower edge's band swept through the head 0.26 m
+    behind that face (5-7 kN, NIC 227). Recomputed here from the run's own poses: every head
+    chord carrying force from a face lies at most the pad thickness behind it."""
+    pulse = resources.files("bmh.data").joinpath("pulses/euroncap_high.csv")
+    r = simulate("bmh50m", "generic_seat", overrides={"head_restraint.backset": 20.0}, pulse=str(pulse))
+    raw, cm = r.raw, r.raw.cm
+    c = cm.contacts
+    hr_pairs = [k for k, (s, p) in enumerate(cm.pair_names) if cm.plane_roles[c.plane[k]] == "head_restraint"]
+    thick = cm.env.head_restraint.thickness
+    ws = cm.workspace()
+    deepest, loaded = 0.0, 0
+    for i in range(0, raw.t.size, 5):
+        q = raw.q[i]
+        dyn.kinematics(q, np.zeros_like(q), q, cm.tree, ws, False)
+        for k in hr_pairs:
+            if raw.cn[i, k] <= 0.0:
+                continue
+            pl, b = c.plane[k], c.body[k]
+            pb = c.pl_body[pl]
+            cq, sq = np.cos(ws.th[pb]), np.sin(ws.th[pb])
+            n = np.array([cq * c.pl_n[pl, 0] - sq * c.pl_n[pl, 1], sq * c.pl_n[pl, 0] + cq * c.pl_n[pl, 1]])
+            P = ws.o[pb] + np.array([cq * c.pl_pt[pl, 0] - sq * c.pl_pt[pl, 1], sq * c.pl_pt[pl, 0] + cq * c.pl_pt[pl, 1]])
+            tv = np.array([-n[1], n[0]])
+            cb, sb = np.cos(ws.th[b]), np.sin(ws.th[b])
+            A, B = (ws.o[b] + np.array([cb * e[0] - sb * e[1], sb * e[0] + cb * e[1]]) for e in (c.a[k], c.b[k]))
+            # the part of the chord inside the face's extent along the face (what it pushes)
+            sA, sB = (A - P) @ tv, (B - P) @ tv
+            lo, hi = c.pl_ext[pl]
+            fs = sorted(np.clip([(lo - sA) / (sB - sA), (hi - sA) / (sB - sA)], 0.0, 1.0)) if sB != sA else [0.0, 1.0]
+            for f in fs:
+                x = A + f * (B - A)
+                deepest = max(deepest, float((P - x) @ n))
+            loaded += 1
+    assert loaded > 100  # the head does load the pad
+    assert 0.0 < deepest <= thick + 1e-9, deepest

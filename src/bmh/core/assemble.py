@@ -206,6 +206,7 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
     pl_ext = [list(p.extent) if p.bounded else [-1e300, 1e300] for p in planes]
     pl_bounded = [p.bounded for p in planes]
     pl_foam = [foam_row[p.foam] if p.foam else -1 for p in planes]
+    pl_depth = [np.inf for p in planes]  # seat faces and planes: no depth limit
     pr = list(env.pairs)
     pr_plane = [plane_names.index(p) for _, p in pr]
     hr = env.head_restraint
@@ -220,6 +221,7 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
             pl_ext.append([0.0, 0.0])
             pl_bounded.append(True)
             pl_foam.append(foam_row[hr.foam] if hr.foam else -1)
+            pl_depth.append(hr.thickness)  # the pad: nothing deeper behind a face is in it
         for sname in _expand_surfaces(model, hr.surfaces):
             for fi, _face in enumerate(HR_FACES):
                 pr.append((sname, hr.name))
@@ -239,7 +241,7 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
         pr_body, pr_a, pr_b, pr_w, pr_law, np.array(pr_plane, dtype=np.int64),
         np.array(pl_pt, dtype=float).reshape(-1, 2), np.array(pl_n, dtype=float).reshape(-1, 2), law,
         np.array(pl_body, dtype=np.int64), np.array(pl_ext, dtype=float).reshape(-1, 2),
-        np.array(pl_bounded, dtype=np.bool_), np.array(pl_foam, dtype=np.int64))
+        np.array(pl_bounded, dtype=np.bool_), np.array(pl_foam, dtype=np.int64), np.array(pl_depth, dtype=float))
     return CoreModel(model, env, names, tree, joints, contacts, origin, pr, PULSE_TABLE_DT, tab_a,
                      nocc=nocc, plane_names=plane_names, plane_roles=plane_roles)
 
