@@ -397,3 +397,35 @@ def test_head_restraint_faces_push_only_what_lies_within_the_pad():
             loaded += 1
     assert loaded > 100  # the head does load the pad
     assert 0.0 < deepest <= thick + 1e-9, deepest
+
+
+def _one_pair_contact(depth_behind: float, bounded: bool, loaded: bool) -> float:
+    """Normal force of one 20 mm segment ``depth_behind`` [m] behind a rigid face (linear
+    law 1e5 Pa/m, breadth 0.1 m) whose depth limit is 20 mm; ``loaded``: the pair carried
+    pressure in the last accepted step."""
+    from bmh.laws import N_CL
+
+    claw = np.zeros((1, N_CL))
+    claw[0, :] = [1e5, 0.0, 0.5, 0.0, 1e6, 0.0, 0.0, 0.05, 0.005]
+    contacts = dyn.Contacts(
+        np.array([0]), np.array([[0.0, -0.01]]), np.array([[0.0, 0.01]]), np.array([0.1]), np.array([0]),
+        np.array([0]), np.array([[depth_behind, 0.0]]), np.array([[1.0, 0.0]]), claw, np.array([-1]),
+        np.array([[-1.0, 1.0]]), np.array([bounded]), np.array([-1]), np.array([0.02]))
+    p0 = 1e5 * depth_behind if loaded else 0.0
+    mem = dyn.Memory(np.full((1, 2), p0), np.full((1, 2), depth_behind if loaded else -1.0), np.full(1, np.nan),
+                     np.zeros((1, 2)), np.zeros((1, 2)), np.zeros(1))
+    ws = dyn.make_workspace(1, 1)
+    ws.cth[0] = 1.0
+    dyn.contact_forces(contacts, mem, False, ws)
+    return float(ws.cn[0])
+
+
+def test_a_bounded_face_takes_no_new_contact_beyond_its_depth_but_keeps_a_loaded_one():
+    # 10 mm behind, inside the 20 mm limit: 1e5 Pa/m x 0.01 m = 1 kPa over 20 mm x 0.1 m = 2 N
+    assert _one_pair_contact(0.010, bounded=True, loaded=False) == pytest.approx(2.0, rel=1e-6)
+    # first seen 50 mm behind a bounded face: beyond the part, no contact
+    assert _one_pair_contact(0.050, bounded=True, loaded=False) == 0.0
+    # a contact that already carried pressure keeps it when pushed deeper (the pad bottoms out)
+    assert _one_pair_contact(0.050, bounded=True, loaded=True) == pytest.approx(10.0, rel=1e-6)
+    # an unbounded plane has no depth limit
+    assert _one_pair_contact(0.050, bounded=False, loaded=False) == pytest.approx(10.0, rel=1e-6)

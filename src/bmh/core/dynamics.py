@@ -129,11 +129,12 @@ class Contacts(NamedTuple):
     on pl_body (-1 = the sled) with point pl_pt [m] and unit normal pl_n in that body's
     frame; pl_ext = tangential extent [lo, hi] [m] from the point along t = n rotated
     +90 deg, where pl_bounded (else the plane is unbounded); pl_foam = row of ``claw`` of
-    the plane's foam law, -1 for a rigid plane; pl_depth = the deepest penetration [m] a
-    bounded face takes (inf: no limit): a face of a solid part (the head restraint's front
-    and rounded edges) bounds that part only, so a point deeper behind it than the part is
-    thick lies beyond the part -- e.g. a head above the pad, inside the band of a rounded
-    edge's extent but 0.25 m behind it -- and is not in contact with that face.
+    the plane's foam law, -1 for a rigid plane; pl_depth = the deepest penetration [m] at
+    which a bounded face takes up a new contact (inf: no limit): a face of a solid part (the
+    head restraint's front and rounded edges) bounds that part only, so a point first seen
+    deeper behind it than the part is thick lies beyond the part -- e.g. a head above the
+    pad, inside the band of a rounded edge's extent but 0.25 m behind it -- and is not in
+    contact with that face; a contact already carrying pressure keeps it however deep.
     """
 
     body: np.ndarray
@@ -488,8 +489,12 @@ def contact_forces(contacts, mem, commit, ws):
             vBh -= vo[pb, 1] + om[pb] * (Bx - o[pb, 0])
         dA = (Px - Ax) * nx + (Ph - Ah) * nh
         dB = (Px - Bx) * nx + (Ph - Bh) * nh
-        if contacts.pl_bounded[pl] and (dA > contacts.pl_depth[pl] or dB > contacts.pl_depth[pl]):
-            outside = True  # beyond the solid part this face bounds (came around an edge)
+        if (contacts.pl_bounded[pl] and (dA > contacts.pl_depth[pl] or dB > contacts.pl_depth[pl])
+                and mem_p[k, 0] <= 0.0 and mem_p[k, 1] <= 0.0):
+            # first seen beyond the solid part this face bounds: it came around an edge, it
+            # is not in the part. (A contact already loaded that is pushed deeper keeps its
+            # force: the pad bottoms out, it does not let the head through.)
+            outside = True
         if outside:
             dA = -1.0
             dB = -1.0
