@@ -31,11 +31,10 @@ SHIPPED_TARGETS = "himmetoglu2009_physio"
 #: targets of himmetoglu2009_physio the shipped model misses, exactly as docs/calibration.md
 #: ("The shipped calibration") states them
 DOCUMENTED_MISSES: frozenset[str] = frozenset({
-    "TS1 largest rotation", "TS4 largest rotation",
+    "TS1 largest rotation", "TS3 largest rotation",
     "time of maximum head retraction (most prominent S-shape)",
+    "pelvis loses seat-back contact",
     "peak head extension relative to T1 (plausibility)",
-    "seated start: pelvis on the seat back (reported, not fitted)",
-    "35 km/h: no seat contact lost for > 50 ms during the pulse",
 })
 #: targets of himmetoglu2009_bmh only (not in himmetoglu2009_physio) the shipped model misses
 PAPER_ONLY_EXTRA_MISSES: frozenset[str] = frozenset()
@@ -125,9 +124,9 @@ def test_shipped_default_survives_35_kmh():
     lim = sev.check_limits(m)
     assert {k for k, v in lim.items() if v["pass"] is None} == {k for k, v in sev.LIMITS.items() if v.get("volunteer_only")}
     failing = {k for k, v in lim.items() if v["pass"] is False}
-    # exactly the documented miss: the thighs lose the pan for ~52 ms (limit 50 ms)
-    assert failing == {"seat_contact"}, {k: lim[k]["value"] for k in failing}
-    assert lim["seat_contact"]["group"] == "thighs_on_pan" and lim["seat_contact"]["value"] < 0.060
+    assert failing == set(), {k: lim[k]["value"] for k in failing}
+    # not vacuous: a body does leave the seat for a while (the limit is 50 ms)
+    assert lim["seat_contact"]["value"] > 0.020, lim["seat_contact"]
     assert m["t1_accel_x_cfc60_peak_g"] > m["sled_peak_g"]  # not vacuous: T1 is loaded through the seat back
 
 

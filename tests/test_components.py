@@ -92,8 +92,9 @@ def test_shipped_lower_neck_unloaded_position_near_the_posture(shipped):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "issue 10 open: the 2026-12-15 recalibration puts OC-C1 / C1-C2 at 5.0 N m/rad (in-vivo bounds 4.6-84.8), "
-    "so the tone that holds the head in the posture (0.5-0.7 N m) preloads them 6-8 deg (docs/calibration.md)"))
+    "issue 10 open: the 2026-12-19 recalibration puts OC-C1 / C1-C2 at 18.9 N m/rad (in-vivo bounds 4.6-84.8; "
+    "5.0 before), so the tone that holds the head in the posture (0.5-0.7 N m) preloads them 1.6 / 2.1 deg "
+    "(6-8 deg before) -- C1-C2 still just beyond 2 deg (docs/calibration.md)"))
 def test_shipped_upper_neck_unloaded_position_near_the_posture(shipped):
     upper = [s for s in shipped["stiffness"] if s["joint"] in ("oc_c1", "c1_c2")]
     assert len(upper) == 2 and all(abs(s["e0_deg"]) < 2.0 for s in upper), [(s["joint"], s["e0_deg"]) for s in upper]

@@ -62,18 +62,32 @@ def test_shipped_model_retraction_in_the_s_shape():
 
 
 def test_events_robust_to_2_percent_on_every_calibrated_parameter():
-    """+-2 % on each of the 35 calibrated parameters of the shipped calibration (70 runs)
-    moves no event by more than 10 ms. With the old definition (global minimum of
-    oc_rel_t1_x_m) 9 of 68 such runs moved the retraction from 89 to ~216 ms."""
+    """+-2 % on each of the 38 calibrated parameters of the shipped calibration (76 runs;
+    a plane angle by 2 % of its tilt: test below) moves no event by more than 10 ms. With
+    the old definition (global minimum of oc_rel_t1_x_m) 9 of 68 such runs moved the
+    retraction from 89 to ~216 ms."""
     from bmh.calibration import load_targets
     from bmh.validation.robustness import event_robustness
 
     res = event_robustness("bmh50m", "jari", "himmetoglu2009_physio")
-    assert len(res["rows"]) == 2 * len(load_targets("himmetoglu2009_physio").parameters) == 2 * 35
+    assert len(res["rows"]) == 2 * len(load_targets("himmetoglu2009_physio").parameters) == 2 * 38
     assert all("error" not in r for r in res["rows"])
     assert res["failing"] == [], res["failing"]
     assert res["max_shift_s"]["max_head_retraction_s"] <= 0.010
     assert res["max_shift_s"]["pelvis_seatback_separation_s"] <= 0.010
+
+
+def test_plane_angles_are_perturbed_relative_to_their_tilt():
+    from bmh.validation.robustness import perturbed_value
+
+    # a pan whose normal is 101.5 deg from +x is tilted 11.5 deg from horizontal: +2 % of
+    # the tilt is 0.23 deg (not 2.03 deg); a back at 20 deg from vertical moves 0.4 deg
+    assert perturbed_value(["seat.planes.seat_pan.normal_angle"], 101.5, 0.02) == pytest.approx(101.73)
+    assert perturbed_value(["seat.planes.seat_pan.normal_angle"], 101.5, -0.02) == pytest.approx(101.27)
+    assert perturbed_value(["seat.planes.seat_back.normal_angle"], 20.0, 0.02) == pytest.approx(20.4)
+    assert perturbed_value(["seat.planes.floor.normal_angle"], 88.0, 0.02) == pytest.approx(87.96)
+    # any other parameter: 2 % of its value
+    assert perturbed_value(["joints.t3.stiffness"], 600.0, -0.02) == pytest.approx(588.0)
 
 
 def test_end_stop_first_reached_is_the_first_sample_strictly_beyond_the_rom():

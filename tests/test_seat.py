@@ -314,9 +314,13 @@ def test_head_restraint_on_its_own_hinge():
     assert cm.parent[-1] == cm.env_body("seat_back") and cm.ndof == cm.parent.size + 2
     assert cm.seat["backset_mm"] == pytest.approx(50.0, abs=1e-6)
     assert np.abs(np.degrees(assemble.run(cm).q[:, -1] - cm.q0[-1])).max() < 0.05
-    for k in ("head_restraint_force_n", "head_rot_deg", "seatback_rot_deg", "upper_neck_my_nm"):
+    # peaks within 3 % -- the head-restraint force within 5 %: its peak is an impact spike
+    # and the hinged frame adds its 0.2 kg above the seat back (3.9 % with the shipped
+    # occupant, 3.9 % also at dt / 2: not a step-size effect)
+    for k, tol in (("head_restraint_force_n", 0.05), ("head_rot_deg", 0.03), ("seatback_rot_deg", 0.03),
+                   ("upper_neck_my_nm", 0.03)):
         a, b = stiff[k].values, rigid[k].values
-        assert abs(a.max() - b.max()) <= 0.03 * np.abs(b).max(), k
+        assert abs(a.max() - b.max()) <= tol * np.abs(b).max(), k
     cm_soft, soft = _hr_on_its_own_hinge(5.0)
     raw_soft = assemble.run(cm_soft)
     assert np.degrees(raw_soft.q[:, -1] - raw_soft.q[0, -1]).max() > 2.0  # pushed rearward
@@ -429,3 +433,24 @@ def test_a_bounded_face_takes_no_new_contact_beyond_its_depth_but_keeps_a_loaded
     assert _one_pair_contact(0.050, bounded=True, loaded=True) == pytest.approx(10.0, rel=1e-6)
     # an unbounded plane has no depth limit
     assert _one_pair_contact(0.050, bounded=False, loaded=False) == pytest.approx(10.0, rel=1e-6)
+
+
+def test_pelvis_rests_on_the_jari_seat_back_through_the_buttock_surface():
+    """S6 is the buttocks' free surface 40 mm behind the sacral line that continues S5
+    (its source line), with its own law; on the shipped JARI start it carries the pelvis's
+    seat-back load (the lumbar region above it, S5, clears the flat back) -- with S6 on the
+    sacral line the pelvis stood 27-39 mm in front of the back (issue 10)."""
+    raw = tomllib.loads(resources.files("bmh.data").joinpath("models/bmh50m_first_estimate.toml").read_text())
+    s6 = raw["contact_surfaces"]["s6"]
+    line = np.array([[-150.0, -20.0], [-120.0, 60.0]])  # the sacral line (SAE x, z; mm)
+    d = line[1] - line[0]
+    n = np.array([-d[1], d[0]]) / np.hypot(*d)  # perpendicular, rearward (-x)
+    assert n[0] < 0
+    for edge, p in (("top", line[0]), ("bottom", line[1])):
+        assert np.allclose(s6[edge]["value"], p + 40.0 * n, atol=0.1), edge
+    assert s6["law"] == "buttock" and "buttock" in raw["contact_laws"]
+    still = simulate("bmh50m", "jari", pulse_scale=0.0, duration_s=0.01, criteria=False)
+    cn0 = dict(zip(still.raw.cm.pair_names, still.raw.cn[0]))
+    assert cn0[("s6", "seat_back")] > 1.0
+    assert cn0[("s5", "seat_back")] == 0.0
+    assert still.summary["seat_contact"]["pelvis_on_back"]["initial_force_n"] == pytest.approx(cn0[("s6", "seat_back")])

@@ -1,8 +1,7 @@
 """Severity sweep (9.3 / 16 / 24 / 35 km/h) and its plausibility limits.
 
-The limits are asserted on the shipped model. Those it misses today are marked
-xfail(strict=True): they turn into failures ("XPASS") as soon as a recalibration fixes
-them, so the markers must then be removed.
+The limits are asserted on the shipped model, which meets all of them (the 35 km/h seat
+contact, a strict xfail until the buttock surface of issue 10, included).
 """
 
 from __future__ import annotations
@@ -76,15 +75,12 @@ def test_volunteer_severity_limits(sweep, key):
     assert lim["pass"] is True, lim
 
 
-_SEAT = ("shipped model (issue 10 calibration): the thighs leave the seat pan for 52 ms from 94 ms during the "
-         "35 km/h pulse (limit 50 ms) -- a documented miss of himmetoglu2009_physio (docs/calibration.md)")
-
 
 @pytest.mark.parametrize("dv, key", [
     (16.0, "t1_accel_ratio"), (24.0, "t1_accel_ratio"), (35.0, "t1_accel_ratio"),
     (16.0, "seat_contact"),
     (24.0, "seat_contact"),
-    pytest.param(35.0, "seat_contact", marks=pytest.mark.xfail(strict=True, reason=_SEAT)),
+    (35.0, "seat_contact"),
     (16.0, "end_stops"), (24.0, "end_stops"), (35.0, "end_stops"),
 ])
 def test_higher_severity_limits(sweep, dv, key):
@@ -93,7 +89,7 @@ def test_higher_severity_limits(sweep, dv, key):
 
 
 def test_cli_validate_suites(tmp_path, capsys):
-    """--suite severity writes only OUT/severity (exit 1: the shipped model misses limits);
+    """--suite severity writes only OUT/severity (exit 0: the shipped model meets every limit);
     the default (all) adds the paper report and components/ in the same folder, whose
     report.md carries the severity table; a rerun into the same folder is allowed."""
     from bmh.cli.main import main
@@ -101,14 +97,14 @@ def test_cli_validate_suites(tmp_path, capsys):
     out = tmp_path / "v"
     rc = main(["validate", "--out", str(out), "--suite", "severity"])
     err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 1 and len(err) == 1 and "severity limits fail" in err[0]
+    assert rc == 0 and err == []
     assert (out / "severity" / "severity.md").is_file() and not (out / "report.md").exists()
     rc = main(["validate", "--out", str(out), "--no-sensitivity", "--executor", "serial"])
     cap = capsys.readouterr()
     err = cap.err.strip().splitlines()
-    # exit 1: the documented misses of the shipped model (paper targets, 35 km/h seat contact);
-    # every cervical level is inside its bounds now
-    assert rc == 1 and "targets of himmetoglu2009_physio fail" in err[0] and "severity limits fail" in err[0]
+    # exit 1: the documented misses of the shipped model (paper targets); the severity limits
+    # hold and every cervical level is inside its bounds
+    assert rc == 1 and "targets of himmetoglu2009_physio fail" in err[0] and "severity limits fail" not in err[0]
     assert "cervical stiffness" not in err[0]
     assert "components: 0 of 8 cervical levels beyond their stiffness bounds" in cap.out
     assert "ensemble: 20 calibrated parameter sets" in cap.out

@@ -212,11 +212,11 @@ def test_table_independent_of_executor_and_outputs(tmp_path):
 
 def test_failing_variant_is_recorded_and_the_study_goes_on(tmp_path):
     d = study_dict()
-    # each level is valid on its own with the shipped T3 times (t1 80.5, t2 146.8, t3 180,
-    # t4 220 ms); the 3 combinations with t2 > t3 (160/150, 175/150, 175/165) are refused by
+    # each level is valid on its own with the shipped T3 times (t1 95.2, t2 161.2, t3 180,
+    # t4 220 ms); the 3 combinations with t2 > t3 (168/165, 175/165, 175/170) are refused by
     # the loader's rule t1 <= t2 <= t3 <= t4
-    d["factors"][:2] = [{"path": "joints.t3.damping_t2", "levels": [110.0, 160.0, 175.0], "unit": "ms"},
-                        {"path": "joints.t3.damping_t3", "levels": [150.0, 165.0, 200.0], "unit": "ms"}]
+    d["factors"][:2] = [{"path": "joints.t3.damping_t2", "levels": [110.0, 168.0, 175.0], "unit": "ms"},
+                        {"path": "joints.t3.damping_t3", "levels": [165.0, 170.0, 200.0], "unit": "ms"}]
     d["design"] = {"method": "full_factorial"}
     df = run_study(d, tmp_path / "o", report=False)
     assert len(df) == 3 * 3 * 3

@@ -21,6 +21,19 @@ EVENTS = ("max_head_retraction_s", "pelvis_seatback_separation_s")
 MAX_EVENT_SHIFT_S = 0.010
 
 
+def perturbed_value(paths: Sequence[str], value: float, rel: float) -> float:
+    """``value`` changed by the fraction ``rel`` of itself -- except a plane's
+    ``normal_angle`` [deg], changed by ``rel`` of its tilt from the nearest axis-aligned
+    orientation (a multiple of 90 deg: vertical seat back, horizontal pan). The angle is
+    measured from the sled's +x axis, so "2 % of 101.5 deg" would tilt an 11.5-deg pan by
+    2 deg (18 % of its tilt) while the seat back at 20 deg moves 0.4 deg: the angle's zero
+    is a convention, the tilt is the physical quantity."""
+    if all(p.endswith(".normal_angle") for p in paths):
+        ref = 90.0 * round(value / 90.0)
+        return ref + (value - ref) * (1.0 + rel)
+    return value * (1.0 + rel)
+
+
 def event_robustness(
     model: str | Path = "bmh50m",
     environment: str | Path = "jari",
@@ -32,8 +45,9 @@ def event_robustness(
     overrides: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
     """Perturb every ``[calibration]`` parameter of ``targets`` by ``-rel`` and ``+rel``
-    (relative to its value in the model / environment files, clamped to its bounds; a
-    group of paths moves together) and rerun the case.
+    (relative to its value in the model / environment files -- a plane angle relative to
+    its tilt, :func:`perturbed_value` --, clamped to its bounds; a group of paths moves
+    together) and rerun the case.
 
     Returns ``{"base": {event: t}, "rows": [...], "max_shift_s": {event: s},
     "failing": [...], "rel": rel}``; each row: ``parameter`` (label), ``sign``, ``value``,
@@ -57,7 +71,7 @@ def event_robustness(
     for d in defs:
         label = param_label(d.paths)
         for sign in (-1, 1):
-            target = d.initial * (1.0 + sign * rel)
+            target = perturbed_value(d.paths, d.initial, sign * rel)
             value = min(max(target, d.lower), d.upper)
             ov = dict(base_ov)
             ov.update({p: value for p in d.paths})
