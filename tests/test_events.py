@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from bmh.errors import InputError
 from bmh.responses import RETRACTION_EXTENSION_THRESHOLD_DEG, end_stop_first_reached_s, max_head_retraction
 
 
@@ -86,6 +87,11 @@ def test_plane_angles_are_perturbed_relative_to_their_tilt():
     assert perturbed_value(["seat.planes.seat_pan.normal_angle"], 101.5, -0.02) == pytest.approx(101.27)
     assert perturbed_value(["seat.planes.seat_back.normal_angle"], 20.0, 0.02) == pytest.approx(20.4)
     assert perturbed_value(["seat.planes.floor.normal_angle"], 88.0, 0.02) == pytest.approx(87.96)
+    # the same tilt rule for an angle written in rad; a non-angle unit is refused
+    assert perturbed_value(["seat.planes.seat_pan.normal_angle"], np.radians(101.5), 0.02, "rad") == pytest.approx(
+        np.radians(101.73))
+    with pytest.raises(InputError, match=r"seat_pan\.normal_angle: unit 'mm', expected an angle unit"):
+        perturbed_value(["seat.planes.seat_pan.normal_angle"], 101.5, 0.02, "mm")
     # any other parameter: 2 % of its value
     assert perturbed_value(["joints.t3.stiffness"], 600.0, -0.02) == pytest.approx(588.0)
 

@@ -14,10 +14,9 @@ import numpy as np
 
 from bmh.env.pulse import power_triangle
 from bmh.run import simulate
-from bmh.units import KMH
+from bmh.units import G0, KMH
 
 MEMBERS = ("bmh50m", "bmh50f", "bmh05f", "bmh95m")
-G = 9.80665
 DASH = "\u2013"  # the en dash of the doc's tables ("none" cells, "head\u2013T1")
 
 
@@ -48,7 +47,7 @@ def _travel_times(ds, mm=(30, 50, 70)):
 def _row(r, *, travel=True):
     s, ds = r.summary, r.responses
     c = s["criteria"]
-    ax, tax = _peak(ds, "head_accel_x_m_s2", 1 / G)
+    ax, tax = _peak(ds, "head_accel_x_m_s2", 1 / G0)
     ext = s["peaks"]["head_rel_t1_rot_deg"]
     ret = s["head_retraction"]
     cells = [f"{abs(ax):.2f} g @ {tax * 1e3:.1f} ms",
@@ -78,7 +77,7 @@ def main() -> None:
           "| NIC | Nkm | head ax peak |")
     print("|---|---|---|---|---|---|---|---|")
     for label, kw in (("8 km/h", {"pulse_scale": 0.5}), ("Rear-Mid", {"pulse": mid})):
-        ref = None
+        ref = None  # bmh50m's T-HRC: the "vs bmh50m" column
         for m in MEMBERS:
             r = simulate(m, "generic_seat", **kw)
             s, ds = r.summary, r.responses
@@ -89,10 +88,12 @@ def main() -> None:
             else:
                 i = int(np.searchsorted(t, thrc))
                 x = ds["node_x_m"].sel(node="head_cg").values
-                ref = thrc if ref is None else ref
-                cells = [f"{thrc * 1e3:.1f} ms", DASH if m == MEMBERS[0] else f"{(thrc - ref) * 1e3:+.1f} ms",
+                if m == MEMBERS[0]:
+                    ref = thrc
+                vs = DASH if m == MEMBERS[0] or ref is None else f"{(thrc - ref) * 1e3:+.1f} ms"
+                cells = [f"{thrc * 1e3:.1f} ms", vs,
                          f"{ds['seatback_rot_deg'].values[i]:.2f} deg", f"{(x[0] - x[i]) * 1e3:.0f} mm"]
-            ax, tax = _peak(ds, "head_accel_x_m_s2", 1 / G)
+            ax, tax = _peak(ds, "head_accel_x_m_s2", 1 / G0)
             cells += [f"{s['criteria']['NIC']['value']:.1f}", f"{s['criteria']['Nkm']['value']:.3f}",
                       f"{abs(ax):.1f} g @ {tax * 1e3:.0f} ms"]
             print(f"| {m}, {label} | " + " | ".join(cells) + " |")

@@ -9,11 +9,13 @@ moves.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from bmh.errors import BmhError
+from bmh.errors import BmhError, InputError
+from bmh.units import UNITS
 
 #: the events of ``summary.json`` whose times are targets
 EVENTS = ("max_head_retraction_s", "pelvis_seatback_separation_s")
@@ -21,15 +23,18 @@ EVENTS = ("max_head_retraction_s", "pelvis_seatback_separation_s")
 MAX_EVENT_SHIFT_S = 0.010
 
 
-def perturbed_value(paths: Sequence[str], value: float, rel: float) -> float:
-    """``value`` changed by the fraction ``rel`` of itself -- except a plane's
-    ``normal_angle`` [deg], changed by ``rel`` of its tilt from the nearest axis-aligned
-    orientation (a multiple of 90 deg: vertical seat back, horizontal pan). The angle is
-    measured from the sled's +x axis, so "2 % of 101.5 deg" would tilt an 11.5-deg pan by
-    2 deg (18 % of its tilt) while the seat back at 20 deg moves 0.4 deg: the angle's zero
-    is a convention, the tilt is the physical quantity."""
+def perturbed_value(paths: Sequence[str], value: float, rel: float, unit: str = "deg") -> float:
+    """``value`` (in ``unit``, its file's unit) changed by the fraction ``rel`` of itself --
+    except a plane's ``normal_angle``, changed by ``rel`` of its tilt from the nearest
+    axis-aligned orientation (a multiple of a quarter turn: vertical seat back, horizontal
+    pan). The angle is measured from the sled's +x axis, so "2 % of 101.5 deg" would tilt an
+    11.5-deg pan by 2 deg (18 % of its tilt) while the seat back at 20 deg moves 0.4 deg: the
+    angle's zero is a convention, the tilt is the physical quantity."""
     if all(p.endswith(".normal_angle") for p in paths):
-        ref = 90.0 * round(value / 90.0)
+        if unit not in UNITS["angle"]:
+            raise InputError(f"{paths[0]}: unit {unit!r}, expected an angle unit {sorted(UNITS['angle'])}")
+        quarter = (math.pi / 2) / UNITS["angle"][unit]
+        ref = quarter * round(value / quarter)
         return ref + (value - ref) * (1.0 + rel)
     return value * (1.0 + rel)
 
@@ -71,7 +76,7 @@ def event_robustness(
     for d in defs:
         label = param_label(d.paths)
         for sign in (-1, 1):
-            target = perturbed_value(d.paths, d.initial, sign * rel)
+            target = perturbed_value(d.paths, d.initial, sign * rel, d.unit)
             value = min(max(target, d.lower), d.upper)
             ov = dict(base_ov)
             ov.update({p: value for p in d.paths})
