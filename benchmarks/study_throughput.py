@@ -8,7 +8,7 @@ Prints (one ``key=value`` per line, times in ms per run):
   ``bmh.run.simulate(..., criteria=False)`` per run (read + validate the TOML files, build,
   equilibrium from the fixed starts, integrate, every response), serially and through a
   2-process pool with one task per run (pool already started);
-- ``after_*``: the fast path (:mod:`bmh.study.fastcase`) per run, and ``bmh.study.run_study``
+- ``after_*``: the fast path (:mod:`bmh.case`) per run, and ``bmh.study.run_study``
   end to end on ~1000 JARI variants (5 factors, Latin hypercube, 5 kept responses):
   ``runs_per_s_serial=``, ``runs_per_s_2workers=`` (pool start excluded and included);
 - with ``--dask``: the same study on a ``distributed.LocalCluster`` (``runs_per_s_dask_2workers=``);
@@ -49,7 +49,7 @@ def study(runs: int) -> dict:
 def old_point(overrides: dict) -> dict:
     """One run the way many-run work did it before bmh.study (top level: picklable)."""
     from bmh.run import simulate
-    from bmh.study.paths import lookup
+    from bmh.summary_paths import lookup
 
     res = simulate("bmh50m", "jari", overrides=overrides, criteria=False)
     return {"values": [lookup(res.summary, q) for q in KEEP], "timings_s": res.timings_s}
@@ -93,8 +93,8 @@ def main() -> None:
     args = ap.parse_args()
 
     from bmh.calibration.calibrate import calibrate
+    from bmh.case import Case, CaseSpec
     from bmh.study import make_executor
-    from bmh.study.fastcase import CaseSpec, FastCase
     from bmh.study.study import run_study
 
     print(f"load_average_start={os.getloadavg()[0]:.2f} cpus={os.cpu_count()}")
@@ -123,7 +123,7 @@ def main() -> None:
     print(f"before_runs_per_s_{args.workers}workers={n / dt:.1f}  (one task per run, pool started)")
 
     # ---------------------------------------------------------------- after: per run
-    fc = FastCase(CaseSpec("bmh50m", "jari", responses=tuple(KEEP)))
+    fc = Case(CaseSpec("bmh50m", "jari", responses=tuple(KEEP)))
     fc.simulate(var[0])
     res = [fc.simulate(v) for v in var[:50]]
     for key in ("timing_ms", "cpu_ms"):

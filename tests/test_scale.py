@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import tomllib
 from importlib import resources
@@ -195,10 +196,10 @@ def _similar_runs(mraw, eraw, lam, lam_t, *, contact=True, duration=0.3, dt=1e-4
         m = parse_model(sc.similarity_scale_document(mraw, s, s**3, st))
         e = parse_environment(_scale_env(eraw, s))
         cm = assemble.build(m, e)
-        cm.tab_dt *= st  # the same pulse table on the scaled time base
-        cm.tab_a = cm.tab_a * sa
+        # the same pulse table on the scaled time base
+        cm = dataclasses.replace(cm, tab_dt=cm.tab_dt * st, tab_a=cm.tab_a * sa)
         if contact:
-            assemble.equilibrate(cm)
+            cm = assemble.equilibrate(cm)
             q0 = None
         else:
             q0 = np.zeros(cm.ndof)

@@ -11,13 +11,13 @@ import sys
 import pandas as pd
 import pytest
 
+from bmh.case import Case, CaseSpec
 from bmh.errors import InputError, ModelDefinitionError
 from bmh.run import simulate
 from bmh.study import make_executor
-from bmh.study.fastcase import CaseSpec, FastCase
 from bmh.study.journal import LOCK_NAME, Journal
-from bmh.study.paths import lookup
 from bmh.study.study import load_study, run_study
+from bmh.summary_paths import lookup
 
 KEEP = ["torso_max_rotation_deg.TS1", "peaks.head_rel_t1_rot_deg.max", "events.max_head_retraction_s",
         "peaks.t1_x_m.min", "ramping.t1_rise_m"]
@@ -54,8 +54,8 @@ VARIANTS = [
 def test_fast_path_equals_simulate(overrides):
     """Cold start: bit-identical to bmh.run.simulate; warm start: within 1e-12 (relative)."""
     ref = simulate("bmh50m", "jari", overrides=overrides, criteria=False).summary
-    cold = FastCase(CaseSpec("bmh50m", "jari", responses=tuple(KEEP), warm_start=False)).simulate(overrides, full=True)
-    warm = FastCase(CaseSpec("bmh50m", "jari", responses=tuple(KEEP), warm_start=True)).simulate(overrides)
+    cold = Case(CaseSpec("bmh50m", "jari", responses=tuple(KEEP), warm_start=False)).simulate(overrides, full=True)
+    warm = Case(CaseSpec("bmh50m", "jari", responses=tuple(KEEP), warm_start=True)).simulate(overrides)
     for q in KEEP:
         assert cold["responses"][q] == lookup(ref, q), q
         assert warm["responses"][q] == pytest.approx(lookup(ref, q), rel=1e-12, abs=1e-12), q
@@ -74,18 +74,18 @@ def test_fast_path_equals_simulate_on_the_generic_seat_at_rear_mid():
     keep = ("criteria.NIC", "criteria.T_HRC", "peaks.head_rel_t1_rot_deg.max", "seat.back_angle_deg")
     over = {"head_restraint.backset": 35.0, "seat.bodies.seat_back.stiffness": 80.0, "joints.t3.damping_a": 3.0}
     ref = simulate("bmh50m", "generic_seat", pulse=pulse, overrides=over, criteria=True).summary
-    fc = FastCase(CaseSpec("bmh50m", "generic_seat", pulse=pulse, responses=keep))
+    fc = Case(CaseSpec("bmh50m", "generic_seat", pulse=pulse, responses=keep))
     got = fc.simulate(over)["responses"]
     for q in keep:
         assert got[q] == pytest.approx(lookup(ref, q), rel=1e-9, abs=1e-9), q
-    cold = FastCase(CaseSpec("bmh50m", "generic_seat", pulse=pulse, responses=keep, warm_start=False))
+    cold = Case(CaseSpec("bmh50m", "generic_seat", pulse=pulse, responses=keep, warm_start=False))
     assert cold.simulate(over)["responses"] == {q: lookup(ref, q) for q in keep}  # bit-identical
 
 
 def test_fast_path_pulse_scale_and_fixed_overrides():
     spec = CaseSpec("bmh50m", "jari", pulse_scale=1.3, overrides=(("joints.t5.damping_a", 5.0),),
                     responses=tuple(KEEP), warm_start=False)
-    got = FastCase(spec).simulate({"pulse_scale": 1.1, "joints.t3.damping_a": 2.0})["responses"]
+    got = Case(spec).simulate({"pulse_scale": 1.1, "joints.t3.damping_a": 2.0})["responses"]
     ref = simulate("bmh50m", "jari", pulse_scale=1.1, criteria=False,
                    overrides={"joints.t5.damping_a": 5.0, "joints.t3.damping_a": 2.0}).summary
     assert got == {q: lookup(ref, q) for q in KEEP}
@@ -95,7 +95,7 @@ def test_fast_path_computes_only_the_kept_criteria_and_equals_simulate():
     keep = ("criteria.NIC", "criteria.Nkm", "criteria.upper_neck_fx.value", "torso_max_rotation_deg.TS1")
     over = {"joints.t3.damping_a": 2.0}
     ref = simulate("bmh50m", "jari", overrides=over, criteria=True).summary
-    fc = FastCase(CaseSpec("bmh50m", "jari", responses=keep, warm_start=False))
+    fc = Case(CaseSpec("bmh50m", "jari", responses=keep, warm_start=False))
     assert fc.criteria == ["NIC", "Nkm", "upper_neck_fx"]
     got = fc.simulate(over)["responses"]
     assert got == {q: lookup(ref, q) for q in keep}
@@ -110,7 +110,7 @@ def test_fast_path_computes_only_the_kept_criteria_and_equals_simulate():
 
 
 def test_fast_path_refuses_what_the_loader_refuses():
-    fc = FastCase(CaseSpec("bmh50m", "jari", responses=tuple(KEEP)))
+    fc = Case(CaseSpec("bmh50m", "jari", responses=tuple(KEEP)))
     with pytest.raises(ModelDefinitionError, match="outside its bounds") as e1:
         fc.core_model({"joints.t3.damping_a": 100.0})
     # the same message as the loader's

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -175,11 +176,13 @@ def neck_levels(model) -> tuple[list[str], list[str]]:
     return upper, [j.name for j in neck if j.name not in upper]
 
 
-def compute_responses(raw: RawResult) -> xr.Dataset:
+def compute_responses(raw: RawResult, *, drawing: bool = True) -> xr.Dataset:
     """Channels of docs/conventions.md from the recorded samples.
 
     Landmarks are found by role (model points' ``role``; bmh.model.spec.LANDMARK_ROLES),
     seat parts by the ``role`` of the environment's planes, surfaces and bodies.
+    ``drawing``: with the attributes the drawings read (outlines, seat parts; the
+    viewer, the animation and the figures need them, a study's summary does not).
     """
     cm = raw.cm
     names, bodies, local, edges = geometry.stick_nodes(raw)
@@ -267,24 +270,30 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
     data_vars["joint_rom_upper_deg"] = xr.Variable(("joint",), np.degrees(cm.jl[1:no, dyn.JL_HI]), {"units": "deg", "long_name": "upper ROM limit (extension side)"})
     data_vars["node_x_m"] = xr.Variable(("time_s", "node"), pos[:, :, 0], {"units": "m", "long_name": "node x, sled frame"})
     data_vars["node_z_m"] = xr.Variable(("time_s", "node"), -pos[:, :, 1], {"units": "m", "long_name": "node z (down), sled frame"})
-    ds = xr.Dataset(
-        data_vars,
-        coords={"time_s": xr.Variable(("time_s",), raw.t, {"units": "s", "long_name": "time"}),
-                "node": xr.Variable(("node",), np.array(names, dtype=object)),
-                "joint": xr.Variable(("joint",), np.array(jn, dtype=object))},
-        attrs={
-            "model_name": cm.model.name,
-            "environment_name": env.name,
-            "dt_s": float(raw.t[1] - raw.t[0]) if ns > 1 else 0.0,
+    attrs: dict[str, object] = {
+        "model_name": cm.model.name,
+        "environment_name": env.name,
+        "dt_s": float(raw.t[1] - raw.t[0]) if ns > 1 else 0.0,
+    }
+    if drawing:
+        attrs.update({
             "stick_edges": json.dumps(edges),
             "seat_lines": json.dumps(geometry.seat_lines(env)),
             **geometry.shape_attrs(cm.model),
             "seat_parts": json.dumps(seat_parts(raw)),
             "seat_back_pivot_m": json.dumps(_seat_back_pivot(raw)),
-            "has_head_restraint": int(cm.env.head_restraint is not None),
-            "landmark_roles": json.dumps(lm),
-            "conventions": "SAE J211: x forward, z down, + rotation about y = rearward/extension; docs/conventions.md",
-        },
+        })
+    attrs.update({
+        "has_head_restraint": int(cm.env.head_restraint is not None),
+        "landmark_roles": json.dumps(lm),
+        "conventions": "SAE J211: x forward, z down, + rotation about y = rearward/extension; docs/conventions.md",
+    })
+    ds = xr.Dataset(
+        data_vars,
+        coords={"time_s": xr.Variable(("time_s",), raw.t, {"units": "s", "long_name": "time"}),
+                "node": xr.Variable(("node",), np.array(names, dtype=object)),
+                "joint": xr.Variable(("joint",), np.array(jn, dtype=object))},
+        attrs=attrs,
     )
     for k, v in ch.items():
         if not np.all(np.isfinite(v)):
@@ -294,8 +303,9 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
     return ds
 
 
-def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
-    """The summary object of summary.json (peaks, events, Table 4 rotations, pulse)."""
+def summarize(ds: xr.Dataset | Any, raw: RawResult) -> dict:
+    """The summary object of summary.json (peaks, events, Table 4 rotations, pulse); ``ds``:
+    the responses dataset, or any mapping of its variables (``ds[name].values``, ``.attrs``)."""
     cm = raw.cm
     t = ds["time_s"].values
     peaks = {}
@@ -413,23 +423,23 @@ CONTACT_GROUPS = {
 def longest_gap_s(t: np.ndarray, f: np.ndarray, t_end: float, threshold: float = CONTACT_THRESHOLD_N) -> tuple[float, float | None]:
     """Longest interval within [0, t_end] during which ``f < threshold`` (contact lost);
     returns (duration [s], start [s] or None). Sampled: a run of k samples below the
-    threshold lasts from its first sample to the first sample back in contact (or t_end)."""
+    threshold lasts from its first sample to the first sample back in contact (or t_end);
+    of runs of equal length the first counts. ``t`` ascending."""
     t = np.asarray(t, dtype=float)
-    off = np.asarray(f, dtype=float) < threshold
-    best, start_best = 0.0, None
-    i, n = 0, t.size
-    while i < n and t[i] <= t_end:
-        if off[i]:
-            j = i
-            while j < n and off[j] and t[j] <= t_end:
-                j += 1
-            stop = t[j] if j < n and t[j] <= t_end else min(t_end, t[-1])
-            if stop - t[i] > best:
-                best, start_best = float(stop - t[i]), float(t[i])
-            i = j
-        else:
-            i += 1
-    return best, start_best
+    n = t.size
+    m = int(np.searchsorted(t, t_end, side="right"))  # the samples with t <= t_end
+    off = np.asarray(f, dtype=float)[:m] < threshold
+    if m == 0 or not off.any():
+        return 0.0, None
+    edges = np.diff(np.concatenate(([0], off.astype(np.int8), [0])))
+    starts = np.flatnonzero(edges == 1)
+    ends = np.flatnonzero(edges == -1)  # first sample back in contact (m: none within t_end)
+    stops = np.where(ends < m, t[np.minimum(ends, n - 1)], min(t_end, t[-1]))
+    dur = stops - t[starts]
+    k = int(np.argmax(dur))
+    if not dur[k] > 0.0:
+        return 0.0, None
+    return float(dur[k]), float(t[starts[k]])
 
 
 def contact_groups(raw: RawResult) -> dict[str, np.ndarray]:

@@ -15,37 +15,25 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import xarray as xr
 
 from bmh import responses as resp
-from bmh.core import assemble
+from bmh.case import Case, CaseSpec, Result
 from bmh.env import pulse as pulse_mod
-from bmh.errors import BmhError, InputError, SimulationError
+from bmh.errors import BmhError, InputError
 from bmh.fsutil import output_directory, round_floats
-from bmh.model import load_case
 from bmh.model.spec import EnvironmentSpec, ModelSpec
 
+if TYPE_CHECKING:
+    import xarray as xr
 
-@dataclass
-class Result:
-    """One simulated case."""
-
-    model: ModelSpec
-    environment: EnvironmentSpec
-    responses: xr.Dataset
-    summary: dict[str, Any]
-    raw: assemble.RawResult = field(repr=False)
-    timings_s: dict[str, float] = field(default_factory=dict)
-    #: lines the user should know about the output folder (files kept, stale folders removed)
-    output_notes: list[str] = field(default_factory=list)
+__all__ = ["MAX_DURATION_S", "RK4_MAX_DT_S", "Result", "check_case_plausible", "check_duration", "run_case",
+           "simulate", "write_parameters_csv", "write_responses_csv", "write_summary_json"]
 
 
 #: longest simulated time [s]. estimate: a rear-impact sled test is over in < 0.5 s; each
@@ -59,11 +47,6 @@ RK4_MAX_DT_S = 2e-5
 #: sample for the JARI run) and for plots/animation
 BYTES_PER_SAMPLE = 1200
 BYTES_FIXED = 8_000_000
-
-# the equilibrium error of bmh.core quotes the solver's own words ("`ftol` termination
-# condition is satisfied."), which say nothing to a user: they are dropped here
-_SCIPY_WORDS = re.compile(r"(?<=of body weight): [^;)]*")
-
 
 def expected_output_bytes(duration_s: float, output_interval_s: float) -> int:
     """Rough size of a run folder [bytes] (for the disk-space check before a run)."""
@@ -109,76 +92,15 @@ def simulate(
         raise InputError(f"pulse_scale: {pulse_scale}, expected a number >= 0")
     if pulse_sign not in (1, -1):
         raise InputError(f"pulse sign: {pulse_sign}, expected 1 or -1")
-    mspec, espec = load_case(model, environment, overrides=overrides, pulse=pulse)
-    if dt_s is not None and output_interval_s is None:
-        # the environment's output interval stays (a finer step does not mean finer output);
-        # a step that does not divide it samples every whole number of steps above it
-        out_dt = espec.output_interval
-        k = out_dt / dt_s
-        output_interval_s = out_dt if abs(k - round(k)) <= 1e-6 and round(k) >= 1 else dt_s * max(1, math.ceil(k - 1e-9))
-    warnings = check_case_plausible(
-        mspec, espec, pulse=pulse, pulse_scale=pulse_scale * pulse_sign, duration_s=duration_s,
-        dt_s=dt_s, integrator=integrator, force=force)
-    duration = duration_s or espec.duration
-    try:
-        cm = assemble.build(mspec, espec, pulse_scale=pulse_scale * pulse_sign)
-        assemble.equilibrate(cm)
-        t1 = time.perf_counter()
-        raw = assemble.run(cm, duration=duration_s, dt=dt_s, output_interval=output_interval_s,
-                           integrator=integrator)
-    except SimulationError as exc:
-        msg = _SCIPY_WORDS.sub("", str(exc))
-        used = integrator or espec.integrator
-        if used == "rk4" and "numerical failure" in msg:
-            msg += f"; rk4 needs dt <= {RK4_MAX_DT_S * 1e3:g} ms for this model (--dt {RK4_MAX_DT_S * 1e3:g}ms)"
-        if msg != str(exc):
-            raise SimulationError(msg) from None
-        raise
-    t2 = time.perf_counter()
-    ds = resp.compute_responses(raw)
-    summary = resp.summarize(ds, raw)
-    a_used = np.asarray(espec.pulse.accel_m_s2) * pulse_scale * pulse_sign
-    prep, _ = pulse_mod.pulse_problems(np.asarray(espec.pulse.time_s), a_used, run_duration_s=duration)
-    summary["pulse"] = _pulse_summary(prep, summary.get("pulse", {}))
-    summary["run"] = {
-        "integrator": integrator or espec.integrator,
-        "dt_s": dt_s or espec.dt,
-        "duration_s": duration,
-        "output_interval_s": output_interval_s or espec.output_interval,
-        "pulse_scale": pulse_scale,
-        "pulse_sign": pulse_sign,
-        "force": bool(force),
-        "overrides": {k: v for k, v in (overrides or {}).items()},
-        "model_source": mspec.source_path,
-        "environment_source": espec.source_path,
-    }
-    summary["warnings"] = warnings
-    if criteria:
-        try:
-            from bmh.criteria import criteria_summary
-        except ImportError:  # pragma: no cover - criteria module is part of the package
-            criteria_summary = None
-        if criteria_summary is not None:
-            summary["criteria"] = criteria_summary(ds, strict=False)
-    t3 = time.perf_counter()
-    return Result(mspec, espec, ds, summary, raw,
-                  {"setup": t1 - t0, "integrate": t2 - t1, "responses": t3 - t2})
-
-
-def _pulse_summary(prep: dict[str, Any], old: Mapping[str, Any]) -> dict[str, Any]:
-    from bmh.units import G0
-
-    w, r = prep["window"], prep["record"]
-    out = {"delta_v_kmh": w["delta_v"] * 3.6, "peak_accel_g": w["peak"] / G0,
-           "mean_accel_g": w["mean"] / G0, "duration_s": w["duration"],
-           "window_end_s": prep["window_end_s"]}
-    if prep["record_end_s"] > (prep["window_end_s"] or 0.0):
-        out["record"] = {"delta_v_kmh": r["delta_v"] * 3.6, "peak_accel_g": r["peak"] / G0,
-                         "mean_accel_g": r["mean"] / G0, "duration_s": r["duration"],
-                         "end_s": prep["record_end_s"]}
-    if "definition" in old:
-        out["definition"] = old["definition"] + " (over the simulated window)"
-    return out
+    spec = CaseSpec(str(model), str(environment), pulse=pulse, pulse_scale=pulse_scale,
+                    overrides=tuple((overrides or {}).items()), warm_start=False, duration_s=duration_s,
+                    dt_s=dt_s, output_interval_s=output_interval_s, integrator=integrator,
+                    pulse_sign=pulse_sign, force=force)
+    case = Case(spec)
+    t_case = time.perf_counter() - t0
+    result = case.result(criteria=criteria)
+    result.timings_s["setup"] += t_case
+    return result
 
 
 def check_duration(duration_s: float) -> None:

@@ -10,7 +10,7 @@
   JSON lines, flushed and fsynced, one writer per folder). A rerun
   with the same journal replays the CMA-ES generations from it and evaluates only what is
   missing, so an interrupted calibration resumes, and a fixed seed gives the same result.
-- The runs use the fast path of :mod:`bmh.study.fastcase` (one parsed case, no warm start:
+- The runs use the fast path of :mod:`bmh.case` (one parsed case, no warm start:
   bit-identical to :func:`bmh.run.simulate`), several evaluations per task.
 - The output folder holds the journal while the calibration runs and, at the end, the
   calibrated model and environment files (``<model>_calibrated.toml``,
@@ -107,7 +107,7 @@ def _case_specs(model: str, environment: str, targets: TargetSet) -> dict[str, A
     """One fast-path case per scenario ("" = the case itself), keeping the target quantities.
 
     No warm start: a calibration is bit-identical to one built on :func:`bmh.run.simulate`."""
-    from bmh.study.fastcase import CaseSpec
+    from bmh.case import CaseSpec
 
     specs = {}
     for name in ["", *targets.scenario_names()]:
@@ -130,7 +130,7 @@ def _nest(values: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _score_one(cases: Mapping[str, Any], overrides: Mapping[str, float], targets: TargetSet) -> dict[str, Any]:
-    from bmh.study.fastcase import get_case
+    from bmh.case import get_case
 
     model = cases[""].model
     try:

@@ -19,7 +19,7 @@ journals of one or more ``bmh calibrate`` runs of the same targets (different se
   sit within 1 % of a bound (:func:`parameter_spread`);
 - runs every member on the case of the journals (the model and environment in the header),
   and optionally on a scaled pulse, through the one executor interface
-  (:func:`bmh.study.make_executor`; fast path :mod:`bmh.study.fastcase`, no warm start:
+  (:func:`bmh.study.make_executor`; fast path :mod:`bmh.case`, no warm start:
   each run is bit-identical to :func:`bmh.run.simulate`) and reports the range over the
   members of the JARI criteria (:func:`propagate`);
 - writes ``ensemble.json``, ``ensemble.md``, ``pareto.png`` and ``members.json``
@@ -494,7 +494,7 @@ def propagate(
     sled pulse scaled by it) and report the criteria of each run and their range.
 
     The runs go through ``executor`` (default: this process; :func:`bmh.study.make_executor`
-    for local processes or Dask) on the fast path (:mod:`bmh.study.fastcase`, no warm
+    for local processes or Dask) on the fast path (:mod:`bmh.case`, no warm
     start: each run equals :func:`bmh.run.simulate` with the same overrides). A run that
     fails is reported (``errors``) and left out of the ranges.
 
@@ -502,9 +502,9 @@ def propagate(
     "cases": [{"pulse_scale", "values": [{key: value}, ...], "errors": [...],
     "ranges": {key: {"min", "median", "max", "n"}}}, ...]}``.
     """
+    from bmh.case import CaseSpec, run_chunk
     from bmh.study.engine import chunk_size_for, run_chunks
     from bmh.study.executor import SerialExecutor, worker_count
-    from bmh.study.fastcase import CaseSpec, run_chunk
 
     if not overrides:
         raise InputError("ensemble propagation: no members to run")

@@ -23,7 +23,7 @@ from typing import Any
 
 from bmh import summary_schema
 from bmh.errors import InputError
-from bmh.study.paths import lookup  # one summary-path lookup for targets and studies
+from bmh.summary_paths import lookup  # one summary-path lookup for targets and studies
 from bmh.units import UNITS, dimensions_of
 
 #: where a target number may come from (the source classes of model files, without the

@@ -12,7 +12,8 @@ measured from the initial posture (ROM and stiffness apply from there).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from scipy import optimize
@@ -268,8 +269,20 @@ def generalized_forces(cm: CoreModel, q: np.ndarray, v: np.ndarray, t: float = 0
     return ws._asdict()
 
 
+def copy_model(cm: CoreModel) -> CoreModel:
+    """A copy of a compiled case whose arrays may be written (every array of the tree,
+    joint and contact tables and the reference origins), without its equilibrium (q0,
+    memory, seat placement); the large pulse table is shared (read only)."""
+    def cp(nt: Any) -> Any:
+        return nt._replace(**{k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in nt._asdict().items()})
+
+    return replace(cm, tree=cp(cm.tree), joints=cp(cm.joints), contacts=cp(cm.contacts),
+                   origin_ref=cm.origin_ref.copy(), q0=np.zeros(0), mem0=None, seat={})
+
+
 def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:
-    """Solve the initial static equilibrium and the joint tone; sets q0 and the memory.
+    """Solve the initial static equilibrium and the joint tone: a new case with q0, the
+    memory, the tone and the placed head restraint (``cm`` itself is not changed).
 
     ``x0``: a root pose (x, h, theta) to try first (e.g. the solution of a nearby case).
 
@@ -279,6 +292,7 @@ def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:
     back's weight). The head restraint is placed afterwards, from the occupant's head at
     equilibrium (:func:`place_head_restraint`).
     """
+    cm = copy_model(cm)
     n = cm.ndof
     nocc = cm.nocc
     q = np.zeros(n)
@@ -414,7 +428,7 @@ def _world(cm: CoreModel, q: np.ndarray, body: int, local: np.ndarray) -> np.nda
 
 
 def place_head_restraint(cm: CoreModel) -> None:
-    """Put the head-restraint faces where the environment's backset and height say, for the
+    """(Part of :func:`equilibrate`, on the case it is building.) Put the head-restraint faces where the environment's backset and height say, for the
     occupant's head at equilibrium (cm.q0); checks the placement.
 
     Backset: horizontal distance from the rearmost point of the head contour to the front
@@ -580,5 +594,5 @@ def run(cm: CoreModel, *, duration: float | None = None, dt: float | None = None
             f"numerical failure: {what} at t = {step * dt * 1e3:.4g} ms (dt = {dt * 1e3:.4g} ms, "
             f"integrator {integrator}); try a smaller --dt or check the parameters"
         )
-    a_sled = np.array([dyn.pulse_accel(t, cm.tab_dt, cm.tab_a) for t in out.t])
+    a_sled = dyn.pulse_accel_many(out.t, cm.tab_dt, cm.tab_a)
     return RawResult(cm, out.t, out.q, out.v, out.a, out.F, out.T, out.cn, out.cf, out.cx, a_sled, out.cv)

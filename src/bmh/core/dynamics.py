@@ -83,7 +83,7 @@ __all__ = [
     "JL_T1", "JL_T2", "JL_T3", "JL_T4", "JL_TONE", "N_CL", "N_JL",
     "Contacts", "Joints", "Memory", "Output", "Tree", "Workspace",
     "assemble", "damping_coefficient", "joint_static_torque", "kinematics",
-    "mechanical_energy", "postprocess", "pulse_accel", "simulate",
+    "mechanical_energy", "postprocess", "pulse_accel", "pulse_accel_many", "simulate",
 ]
 
 ERR_OK = 0
@@ -254,6 +254,15 @@ def pulse_accel(t, tab_dt, tab_a):
         return 0.0
     f = x - i
     return tab_a[i] * (1.0 - f) + tab_a[i + 1] * f
+
+
+@njit(cache=True)
+def pulse_accel_many(ts, tab_dt, tab_a):
+    """:func:`pulse_accel` at every time of ``ts`` (the recorded sled acceleration)."""
+    out = np.empty(ts.size)
+    for i in range(ts.size):
+        out[i] = pulse_accel(ts[i], tab_dt, tab_a)
+    return out
 
 
 @njit(cache=True, inline="always")

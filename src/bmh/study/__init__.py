@@ -4,7 +4,8 @@ journal, one fast path.
 - :func:`make_executor` -- local processes, this process, or a Dask cluster;
 - :func:`run_study` -- a design study (``bmh study``) returning a pandas DataFrame;
 - :class:`bmh.study.journal.Journal` -- the JSONL journal with its folder lock;
-- :class:`bmh.study.fastcase.FastCase` -- one parsed base case, variants on its arrays.
+- the runs go through the one case pipeline, :class:`bmh.case.Case` (one parsed base case,
+  variants on its arrays).
 """
 
 from bmh.study.executor import make_executor

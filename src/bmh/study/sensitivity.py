@@ -168,9 +168,9 @@ def morris_screening(
     from SALib.analyze import morris as morris_analyze
     from SALib.sample import morris as morris_sample
 
+    from bmh.case import CaseSpec, get_case, run_chunk
     from bmh.study.engine import chunk_size_for, run_chunks
     from bmh.study.executor import SerialExecutor, worker_count
-    from bmh.study.fastcase import CaseSpec, get_case, run_chunk
 
     parameters = list(parameters)
     outputs = list(outputs)

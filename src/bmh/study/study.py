@@ -56,11 +56,11 @@ from typing import Any
 
 import numpy as np
 
+from bmh.case import PULSE_SCALE, Case, CaseSpec, remember, run_chunk
 from bmh.errors import BmhError, InputError
-from bmh.study import designs, fastcase
+from bmh.study import designs
 from bmh.study.engine import chunk_size_for, run_chunks
-from bmh.study.fastcase import PULSE_SCALE, CaseSpec, FastCase, run_chunk
-from bmh.study.paths import path_exists, unit_of
+from bmh.summary_paths import path_exists, unit_of
 from bmh.units import UNITS
 
 __all__ = ["Factor", "StudySpec", "load_study", "run_study", "validate_study"]
@@ -308,17 +308,17 @@ def _convert(unit: str, file_unit: str, w: str) -> float:
     raise _err(f"{w}.unit: {unit!r}, expected a unit of the parameter's dimension: {same} (its file says {file_unit!r})")
 
 
-def validate_study(spec: StudySpec) -> tuple[StudySpec, FastCase, dict[str, Any]]:
+def validate_study(spec: StudySpec) -> tuple[StudySpec, Case, dict[str, Any]]:
     """Check the study against the model: build the base case (once) and run it in full.
 
     Returns the spec with each factor's file unit and conversion filled in, the base
-    :class:`FastCase` and the base run's full summary. Raises InputError (one line) for an
+    :class:`Case` and the base run's full summary. Raises InputError (one line) for an
     unknown factor path, a unit of another dimension, a range or level outside the
     parameter's bounds (or rejected by the loader), a response the summary does not have,
     or a design without runs.
     """
     try:
-        case = FastCase(spec.case)
+        case = Case(spec.case)
     except BmhError as exc:
         raise InputError(f"study base case: {exc}") from None
     factors = []
@@ -361,7 +361,7 @@ def validate_study(spec: StudySpec) -> tuple[StudySpec, FastCase, dict[str, Any]
                     raise _err(f"{w}: value {v!r} {f.unit} is rejected by the model: {exc}") from None
         factors.append(f)
     spec = replace(spec, factors=tuple(factors))
-    fastcase._CACHE[spec.case] = case  # a serial executor reuses it
+    remember(case)  # a serial executor reuses it
     try:
         base = case.simulate({}, full=True)
     except BmhError as exc:

@@ -44,7 +44,7 @@ def shipped_ensemble_ranges(model: str | Path = "bmh50m", environment: str | Pat
     environment or overrides the result is ``{"skipped": reason}``."""
     from bmh.calibration.ensemble import CRITERIA, propagate
     from bmh.run import simulate
-    from bmh.study.paths import lookup
+    from bmh.summary_paths import lookup
 
     if (str(model), str(environment)) != ("bmh50m", "jari") or overrides:
         return {"skipped": "the ensemble belongs to the shipped bmh50m in jari without overrides"}

@@ -373,9 +373,27 @@ def landmarks(model: ModelSpec) -> dict[str, str]:
     return out
 
 
+#: shape_attrs of the models seen in this process, by identity (a ModelSpec is frozen; the
+#: model is kept with its entry so that its id cannot be reused): the outlines take ~20 ms
+#: to compute (convex hulls), as much as a whole simulation, and do not change between runs
+_SHAPE_CACHE: dict[int, tuple[ModelSpec, dict[str, str]]] = {}
+_SHAPE_CACHE_MAX = 16
+
+
 def shape_attrs(model: ModelSpec) -> dict[str, str]:
     """JSON attributes ``body_shapes``, ``contact_surfaces`` and ``landmarks`` of the
-    responses dataset (module docstring)."""
+    responses dataset (module docstring); computed once per model object."""
+    hit = _SHAPE_CACHE.get(id(model))
+    if hit is not None and hit[0] is model:
+        return dict(hit[1])
+    attrs = _shape_attrs(model)
+    if len(_SHAPE_CACHE) >= _SHAPE_CACHE_MAX:
+        _SHAPE_CACHE.pop(next(iter(_SHAPE_CACHE)))
+    _SHAPE_CACHE[id(model)] = (model, attrs)
+    return dict(attrs)
+
+
+def _shape_attrs(model: ModelSpec) -> dict[str, str]:
     import json
 
     return {

@@ -1,4 +1,5 @@
-"""Dotted paths into a run summary (``summary.json``): lookup and units."""
+"""Dotted paths into a run summary (``summary.json``): lookup and units (one lookup for the
+case pipeline, targets, studies and ensembles)."""
 
 from __future__ import annotations
 
