@@ -15,6 +15,8 @@ import xarray as xr
 from bmh.core import dynamics as dyn
 from bmh.core.assemble import RawResult
 from bmh.env.pulse import pulse_metrics
+from bmh.errors import InputError
+from bmh.model.spec import BODY_ROLES
 from bmh.units import G0
 from bmh.viz import geometry
 
@@ -210,14 +212,21 @@ def compute_responses(raw: RawResult, *, drawing: bool = True) -> xr.Dataset:
         return x - x[0], -(h - h[0])
 
     def rot(b):
-        if b not in bi and cm.tree.root_fixed:  # fixed-root case: an absent body is part of the base
-            return np.zeros(ns)
         return ang[:, bi[b]] - ang[0, bi[b]]
+
+    def rot_role(role):  # a torso segment, found by its body role (bmh.model.spec.BODY_ROLES)
+        try:
+            return rot(cm.model.body_with_role(role))
+        except KeyError:
+            if cm.tree.root_fixed:  # fixed-root case: an absent segment is part of the base
+                return np.zeros(ns)
+            raise InputError(f"model {cm.model.name!r}: no body with the role {role!r} (the responses need the "
+                             f"torso segments {list(BODY_ROLES)}: set `role = ...` on the bodies)") from None
 
     t1, oc, hcg, ic = lm["t1"], lm["oc"], lm["head_cg"], lm["ic"]
     ch: dict[str, np.ndarray] = {"sled_accel_x_m_s2": a_sled}
     ch["t1_x_m"], ch["t1_z_m"] = disp(t1)
-    r_ts1 = rot("ts1")
+    r_ts1 = rot_role("ts1")
     ch["t1_rot_deg"] = np.degrees(r_ts1)
     phi_acc = r_ts1 + env.frame_angle("t1_accelerometer")
     ch["t1_accel_x_m_s2"], ch["t1_accel_z_m_s2"] = _rotate_into(
@@ -230,8 +239,8 @@ def compute_responses(raw: RawResult, *, drawing: bool = True) -> xr.Dataset:
     rh = pos[:, idx[oc], 1] - pos[:, idx[lower_neck], 1]
     ox, oz = _rotate_into(rx, rh, phi_anat)
     ch["oc_rel_t1_x_m"], ch["oc_rel_t1_z_m"] = ox - ox[0], oz - oz[0]
-    hx, _ = _rotate_into(pos[:, idx["head_cg"], 0] - pos[:, idx["c7_t1"], 0],
-                         pos[:, idx["head_cg"], 1] - pos[:, idx["c7_t1"], 1], phi_anat)
+    hx, _ = _rotate_into(pos[:, idx[hcg], 0] - pos[:, idx[lower_neck], 0],
+                         pos[:, idx[hcg], 1] - pos[:, idx[lower_neck], 1], phi_anat)
     ch["head_cg_rel_t1_x_m"] = hx - hx[0]
     phi_head = r_head + env.frame_angle("head")
     ch["head_accel_x_m_s2"], ch["head_accel_z_m_s2"] = _rotate_into(
@@ -240,7 +249,7 @@ def compute_responses(raw: RawResult, *, drawing: bool = True) -> xr.Dataset:
     dist = np.hypot(pos[:, idx[ic], 0] - pos[:, idx[t1], 0], pos[:, idx[ic], 1] - pos[:, idx[t1], 1])
     ch["spine_elongation_m"] = dist - dist[0]
     for i in range(1, 6):
-        ch[f"ts{i}_rot_deg"] = np.degrees(rot(f"ts{i}"))
+        ch[f"ts{i}_rot_deg"] = np.degrees(rot_role(f"ts{i}"))
     fx, fz = _rotate_into(react[:, 0, 0], react[:, 0, 1], phi_head)
     ch["upper_neck_fx_n"], ch["upper_neck_fz_n"], ch["upper_neck_my_nm"] = fx, fz, react[:, 0, 2]
     fx, fz = _rotate_into(react[:, 1, 0], react[:, 1, 1], phi_anat)

@@ -24,6 +24,8 @@ from bmh.model.quantities import (
     _xz_to_xh,
 )
 from bmh.model.spec import (
+    BODY_ROLES,
+    DEFAULT_BODY_ROLE,
     DEFAULT_LANDMARK_ROLE,
     LANDMARK_ROLES,
     REQUIRED_LANDMARK_ROLES,
@@ -60,6 +62,13 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
         sides = b.get("sides", 1)
         if sides not in (1, 2) or isinstance(sides, bool):
             raise _err(f"{p}.sides", f"{sides!r}, expected 1 or 2")
+        role = b.get("role", DEFAULT_BODY_ROLE.get(bname, ""))
+        if not isinstance(role, str) or role not in ("", *BODY_ROLES):
+            raise _err(f"{p}.role", f"{role!r}, expected one of {list(BODY_ROLES)}")
+        if role and any(o.role == role for o in bodies.values()):
+            other = next(o.name for o in bodies.values() if o.role == role)
+            raise _err(f"{p}.role", f"{role!r}, already the role of body {other!r} (one body per role)")
+        b = {k: v for k, v in b.items() if k != "role"}
         if "parts" in b:
             _check_keys(b, p, {"sides", "parts"}, {"parts"})
             parts = b["parts"]
@@ -84,7 +93,7 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
         cgx, cgh = mx / m_tot, mh / m_tot
         for m, cg, inertia in pieces:  # parallel-axis combination of fixed parts
             i_tot += inertia + m * ((cg[0] - cgx) ** 2 + (cg[1] - cgh) ** 2)
-        bodies[bname] = BodySpec(bname, sides * m_tot, (cgx, cgh), sides * i_tot, sides)
+        bodies[bname] = BodySpec(bname, sides * m_tot, (cgx, cgh), sides * i_tot, sides, role)
     if root not in bodies:
         raise _err("meta.root", f"{root!r}, expected one of the bodies {sorted(bodies)}")
 

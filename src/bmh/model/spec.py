@@ -35,6 +35,7 @@ class BodySpec:
     cg: Vec2  # [m] reference posture
     inertia: float  # [kg m^2] about the CG, about y (both sides)
     sides: int
+    role: str = ""  # one of BODY_ROLES, or "" (the responses find the torso segments by role)
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,6 +64,11 @@ DEFAULT_LANDMARK_ROLE = {"t1sp": "t1", "ic": "ic", "oc": "oc", "head_cg": "head_
                          "sacrum": "sacrum"}
 #: landmark roles the responses need
 REQUIRED_LANDMARK_ROLES = ("t1", "ic", "oc", "head_cg")
+#: roles of occupant bodies: the paper's five torso segments TS1 (upper thoracic) .. TS5
+#: (pelvis), whose rotations are its Table 4 and the responses' ``ts1_rot_deg`` ..
+BODY_ROLES = ("ts1", "ts2", "ts3", "ts4", "ts5")
+#: roles a body gets when its table has no ``role`` key (the shipped body names)
+DEFAULT_BODY_ROLE = {r: r for r in BODY_ROLES}
 #: roles of environment parts (planes, surfaces, bodies)
 PART_ROLES = ("seat_back", "seat_pan", "head_restraint", "floor")
 
@@ -151,6 +157,13 @@ class ModelSpec:
             if p.name == name:
                 return p
         raise KeyError(name)
+
+    def body_with_role(self, role: str) -> str:
+        """The name of the body with the role ``role`` (``ts1`` .. ``ts5``; KeyError if none)."""
+        for b in self.bodies:
+            if b.role == role:
+                return b.name
+        raise KeyError(role)
 
     def landmark(self, role: str) -> PointSpec:
         """The point with the landmark role ``role`` (t1, oc, head_cg, ic, ...)."""
