@@ -139,7 +139,9 @@ def test_fine_step_keeps_the_output_interval(tmp_path, short_pulse):
 def test_rk4_at_the_default_step_says_which_step(tmp_path, capsys):
     assert main(["run", "jari", "--integrator", "rk4", "--out", str(tmp_path / "r")]) == 1
     err = capsys.readouterr().err
-    assert "rk4 needs dt <= 0.02 ms for this model (at 0.1 ms" in err
+    assert "rk4 needs dt <= 0.0025 ms for the shipped models (at 0.1 ms" in err
+    # the step it names is one it accepts (the message of issue 22 item 9 named the step it had just failed at)
+    assert "pass --dt 0.0025ms" in err
 
 
 def test_summary_numbers_are_rounded(tmp_path, short_pulse):

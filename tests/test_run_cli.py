@@ -150,14 +150,15 @@ def test_blow_up_run_writes_nothing(tmp_path, capsys):
     out = tmp_path / "r"
     rc = main(["run", "jari", "--out", str(out), "--dt", "2ms", "--integrator", "rk4", "--no-plots", "--no-animation"])
     assert rc == 1
-    assert "rk4 needs dt <= 0.02 ms for this model (at 2 ms" in capsys.readouterr().err
+    assert "rk4 needs dt <= 0.0025 ms for the shipped models (at 2 ms" in capsys.readouterr().err
     assert not out.exists()
     # forced: it blows up, says so with the step it needs, and writes nothing
     rc = main(["run", "jari", "--out", str(out), "--dt", "2ms", "--integrator", "rk4", "--no-plots", "--no-animation",
                "--force"])
     assert rc == 1
     err = capsys.readouterr().err
-    assert "numerical failure" in err and "rk4 needs dt <= 0.02 ms" in err
+    # the case's own limit from its joint damping (bmh50m: 2.785 / 6.61e5 1/s = 0.00421 ms)
+    assert "numerical failure" in err and "rk4 is stable for this case only at dt < 0.00421 ms" in err
     assert not out.exists()
 
 

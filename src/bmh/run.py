@@ -51,10 +51,17 @@ class Result:
 #: longest simulated time [s]. estimate: a rear-impact sled test is over in < 0.5 s; each
 #: simulated second at the default 0.1 ms output is ~25 MB of files and ~35 s of integration
 MAX_DURATION_S = 5.0
-#: largest step of the rk4 integrator [s] for the shipped model. measured (this file's
-#: history): rk4 runs away at 0.1 ms (62.4 ms into the JARI run) and at 0.05 ms runs to a
-#: wrong answer (TS1 -54 deg instead of +21.8 deg); 0.02 ms matches 0.01 ms to 1e-6 deg
-RK4_MAX_DT_S = 2e-5
+#: largest step of the rk4 integrator [s] for the shipped models. Explicit RK4 is stable
+#: only while dt * lambda <= 2.785, lambda the fastest decay rate of the joint damping
+#: (D x = lambda M x; bmh.core.stability). computed: the neck's damping schedule raises
+#: lambda to 6.6e5 1/s (bmh50m, from 250 ms; limit 0.0042 ms), 7.5e5 (bmh05f, 0.0037 ms),
+#: 7.8e5 (bmh50f, 0.0036 ms), 6.0e5 (bmh95m, 0.0047 ms). 0.0025 ms: below the smallest
+#: with a 30 % margin for the posture's change of M (~1 %) and for the contacts, and a
+#: divisor of the 0.1 ms output interval. (The earlier 0.02 ms was the limit of the first
+#: estimate's neck damping, 0.0199 ms; after the calibration rk4 ran away at 0.02 ms at
+#: 135 ms into the JARI run, at 0.01 ms at 220 ms.) tests/test_convergence.py checks it
+#: against every shipped model and that rk4 converges to the euler answer.
+RK4_MAX_DT_S = 2.5e-6
 #: bytes written per output sample (responses.csv + responses.nc; measured: 1.15 kB per
 #: sample for the JARI run) and for plots/animation
 BYTES_PER_SAMPLE = 1200
@@ -120,6 +127,7 @@ def simulate(
         mspec, espec, pulse=pulse, pulse_scale=pulse_scale * pulse_sign, duration_s=duration_s,
         dt_s=dt_s, integrator=integrator, force=force)
     duration = duration_s or espec.duration
+    cm: assemble.CoreModel | None = None
     try:
         cm = assemble.build(mspec, espec, pulse_scale=pulse_scale * pulse_sign)
         assemble.equilibrate(cm)
@@ -129,8 +137,8 @@ def simulate(
     except SimulationError as exc:
         msg = _SCIPY_WORDS.sub("", str(exc))
         used = integrator or espec.integrator
-        if used == "rk4" and "numerical failure" in msg:
-            msg += f"; rk4 needs dt <= {RK4_MAX_DT_S * 1e3:g} ms for this model (--dt {RK4_MAX_DT_S * 1e3:g}ms)"
+        if used == "rk4" and "numerical failure" in msg and cm is not None:
+            msg += _rk4_failure_hint(cm, dt_s or espec.dt, duration)
         if msg != str(exc):
             raise SimulationError(msg) from None
         raise
@@ -163,6 +171,22 @@ def simulate(
     t3 = time.perf_counter()
     return Result(mspec, espec, ds, summary, raw,
                   {"setup": t1 - t0, "integrate": t2 - t1, "responses": t3 - t2})
+
+
+def _rk4_failure_hint(cm: assemble.CoreModel, dt: float, duration: float) -> str:
+    """What to say after an rk4 run ran away at the step dt [s]: this case's stability
+    limit of the joint damping (bmh.core.stability), and a step below it -- never the step
+    that just failed."""
+    from bmh.core.stability import rk4_step_limit
+
+    lim = rk4_step_limit(cm, duration)
+    where = f"{lim.joint}'s damping, lambda = {lim.rate_1_s:.3g} 1/s at t = {lim.t_s * 1e3:.4g} ms"
+    if dt > lim.dt_s:
+        return (f"; rk4 is stable for this case only at dt < {lim.dt_s * 1e3:.3g} ms ({where}): pass a smaller "
+                f"--dt, or use euler (damping implicit)")
+    return (f"; dt = {dt * 1e3:.4g} ms is within this case's joint-damping limit of rk4 ({lim.dt_s * 1e3:.3g} ms, "
+            f"{where}), so another law is too stiff for it (contacts, end stops): try --dt "
+            f"{dt * 1e3 / 4:.3g}ms, or use euler")
 
 
 def _pulse_summary(prep: dict[str, Any], old: Mapping[str, Any]) -> dict[str, Any]:
@@ -203,9 +227,10 @@ def check_case_plausible(
     check_duration(duration_s or espec.duration)
     step = dt_s or espec.dt
     if (integrator or espec.integrator) == "rk4" and step > RK4_MAX_DT_S * (1 + 1e-9):
-        msg = (f"rk4 needs dt <= {RK4_MAX_DT_S * 1e3:g} ms for this model (at {step * 1e3:.4g} ms it runs away "
-               f"or drifts: measured with bmh50m in jari, rk4 runs away at 0.1 ms and is wrong at 0.05 ms); "
-               f"pass --dt {RK4_MAX_DT_S * 1e3:g}ms, or use euler at {espec.dt * 1e3:.4g} ms")
+        msg = (f"rk4 needs dt <= {RK4_MAX_DT_S * 1e3:g} ms for the shipped models (at {step * 1e3:.4g} ms it "
+               f"runs away: explicit RK4 is stable only for dt < 2.785/lambda, and the neck's joint damping "
+               f"on vertebrae of ~1.5e-4 kg m^2 decays at lambda up to 7.8e5 1/s); pass --dt "
+               f"{RK4_MAX_DT_S * 1e3:g}ms, or use euler (damping implicit) at {espec.dt * 1e3:.4g} ms")
         if not force:
             raise InputError(msg + "; pass --force to run anyway")
         warnings.append(msg)
