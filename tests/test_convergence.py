@@ -54,7 +54,7 @@ def test_damping_limit_predicts_the_rk4_runaway(jari_core):
     dt = 1.2 * lim.dt_s
     ts = np.arange(0.0, 0.3, 1e-3)
     crossed = ts[np.array([_damping_rate(cm, t)[0] * dt > RK4_REAL_AXIS_LIMIT for t in ts])]
-    with pytest.raises(SimulationError, match="runaway|non-finite") as exc:
+    with pytest.raises(SimulationError, match=r"runaway|non-finite") as exc:
         assemble.run(cm, dt=dt, output_interval=dt * 100, integrator="rk4")
     t_fail = float(re.search(r"at t = ([0-9.]+) ms", str(exc.value)).group(1)) * 1e-3
     assert crossed.size and crossed[0] <= t_fail, (crossed[:1], t_fail)

@@ -384,3 +384,23 @@ def test_morris_process_pool_gives_the_serial_result():
     assert serial["failed"]["count"] == 0  # every sample inside the bounds: a real comparison
     for q in outputs:
         assert pooled["results"][q]["ranking"] == serial["results"][q]["ranking"]
+
+
+def test_morris_follows_a_missed_seated_balance_from_the_shipped_case():
+    """The seat back at 25 deg (within its file bounds 15-30 deg): the equilibrium solver's
+    fixed starts miss the seated balance there (issue 22 item 11: 74 of the 390 runs of the
+    default screen failed so), the screen follows it from the shipped 20.25 deg instead. The
+    runs at 15, 20 and 30 deg solve directly and are not retried."""
+    d = ParamDef(("seat.planes.seat_back.normal_angle",), 15.0, 30.0, False, 20.2533, "deg", "test")
+    outputs = ["seat_contact.seat_back.initial_force_n", "torso_max_rotation_deg.TS1"]
+    with make_executor("serial") as ex:
+        res = morris_screening([d], outputs, trajectories=3, levels=4, seed=1, executor=ex)
+    angles = 15.0 + 15.0 * np.array(res["samples_u"])[:, 0]
+    assert sorted(set(np.round(angles, 6))) == [15.0, 20.0, 25.0, 30.0]  # the design has all four
+    assert res["failed"]["count"] == 0
+    assert res["continued"] == [i for i, a in enumerate(angles) if abs(a - 25.0) < 1e-9]
+    assert res["failed"]["continued"] == len(res["continued"]) == 1
+    # the followed balance is a seated one: the back carries the occupant at rest, and its
+    # load lies between the neighbouring angles' (a more reclined back carries more)
+    f = {round(a): row[0] for a, row in zip(angles, res["values"])}
+    assert f[20] < f[25] < f[30], f

@@ -280,15 +280,18 @@ class FastCase:
                                   f"{[round(float(t) * 1e3, 6) for t in times]} ms, expected t1 <= t2 <= t3 <= t4")
         return cm
 
-    def simulate(self, overrides: Mapping[str, Any], *, full: bool = False) -> dict[str, Any]:
+    def simulate(self, overrides: Mapping[str, Any], *, full: bool = False,
+                 x0: np.ndarray | None = None) -> dict[str, Any]:
         """Run one variant; returns ``{"responses": {path: value}, "timing_ms": {...}, "cpu_ms": {...}}``
-        (``"summary"`` too with ``full``). Raises BmhError for an invalid or failed variant."""
+        (``"summary"`` too with ``full``). Raises BmhError for an invalid or failed variant.
+        ``x0``: the equilibrium solve's first start (instead of the warm start's base
+        solution), e.g. the end of a continuation from the base case."""
         clock = (time.perf_counter, time.process_time)
         t0 = [c() for c in clock]
         cm = self.core_model(overrides)
         t1 = [c() for c in clock]
         try:
-            assemble.equilibrate(cm, self.x_eq if self.spec.warm_start else None)
+            assemble.equilibrate(cm, x0 if x0 is not None else (self.x_eq if self.spec.warm_start else None))
             t2 = [c() for c in clock]
             raw = assemble.run(cm, duration=self.spec.duration_s)
         except SimulationError as exc:  # the same wording as bmh.run.simulate's

@@ -14,6 +14,19 @@ output's unit per *full bounds range* of the parameter (per full log range for a
 parameter): ``mu_star = 3 deg`` means that moving the parameter across its bounds changes
 the output by about 3 deg on average.
 
+Equilibrium by continuation: a run whose initial equilibrium on the seat is not found from
+the solver's fixed starts (:func:`bmh.core.assemble.equilibrate`) is run again with the
+balance followed from the shipped case: the parameters move from their shipped values to
+the design point in :data:`CONTINUATION_STEPS` steps, each solve starting from the last
+balance. Why: the seated balance is a root of a non-smooth residual (contacts that touch
+or lift off, saturated friction), and from the fixed starts the solver stalls at a kink or
+lands on a nonsense root (e.g. the thighs turned 98 deg) although a seated balance exists
+-- measured on the default screen of bmh50m in JARI (10 trajectories, seed 1): 74 of 390
+runs failed so, e.g. the seat back at 25 deg alone (balance by continuation: 13 mm forward,
+9 mm down, 1.9 deg), while 15, 20 and 30 deg solve directly. The other runs are untouched
+(each equals ``simulate(model, environment, overrides=...)``); the retried ones are
+counted (``failed.continued``) and listed (``continued``).
+
 Failed runs: a run that fails numerically (:class:`bmh.errors.SimulationError`) or whose
 parameter combination the loader rejects (another :class:`bmh.errors.BmhError`, e.g.
 sampled damping times out of order ``t1 <= t2 <= t3 <= t4``), and a run that does not
@@ -39,6 +52,9 @@ from bmh.study.params import ParamDef
 __all__ = ["morris_screening", "param_label", "write_morris_chart"]
 
 _MAX_MESSAGES = 3  # distinct failure messages kept per kind
+#: steps of the equilibrium continuation from the shipped case (module docstring)
+CONTINUATION_STEPS = 10
+_EQUILIBRIUM_FAILED = "initial equilibrium on the seat not found"
 
 
 def param_label(paths: Sequence[str]) -> str:
@@ -147,7 +163,8 @@ def morris_screening(
         ``parameters`` (labels), ``paths``, ``bounds``, ``log_scale``, ``units``,
         ``outputs``, ``trajectories``, ``levels``, ``seed``, ``runs``, ``failed``
         (``count``, ``numerical``, ``invalid``, ``messages``: the first distinct messages
-        of each kind), ``missing`` (per output:
+        of each kind; ``continued``: runs whose balance was found by continuation),
+        ``continued`` (their run indices), ``missing`` (per output:
         runs without a value, failures included), ``replacement`` (how missing values were
         filled), ``results`` (per output: ``mu_star``, ``mu``, ``sigma``, ``mu_star_conf``
         -- each ``{label: value}`` --, ``valid_effects`` (per parameter, the number of its
@@ -211,6 +228,15 @@ def morris_screening(
     workers = worker_count(ex)
     run_chunks(ex, run_chunk, case, items, chunk_size=chunk_size_for(len(items), workers), workers=workers,
                on_done=on_done, what="sensitivity screening", journaled=False)
+    # runs whose seated balance the solver's fixed starts missed: follow it from the shipped case
+    u_base = np.array([p.u(p.initial) for p in parameters])
+    continued = []
+    for i, x in enumerate(X):
+        if got[i]["failure"] == "numerical" and got[i]["error"].startswith(_EQUILIBRIUM_FAILED):
+            r = _continued_run(case, u_base, x, point_overrides, sampled, outputs)
+            if r is not None:
+                got[i] = r
+                continued.append(i)
     recs = [got[i] for i in range(len(X))]
 
     Y = np.array([[np.nan if v is None else float(v) for v in r["values"]] for r in recs], dtype=float).reshape(len(X), len(outputs))
@@ -273,7 +299,9 @@ def morris_screening(
         "failed": {"count": len(failures),
                    "numerical": sum(r["failure"] == "numerical" for r in failures),
                    "invalid": sum(r["failure"] == "invalid" for r in failures),
-                   "messages": messages},
+                   "messages": messages,
+                   "continued": len(continued)},
+        "continued": continued,
         "missing": missing,
         "replacement": "a missing value (failed run, or the run does not produce the output) is replaced by "
                        "the mean of that output over the runs that produced it",
@@ -285,6 +313,28 @@ def morris_screening(
         "values": [[None if not math.isfinite(v) else float(v) for v in row] for row in Y],
         "failures": [r["failure"] for r in recs],
     }
+
+
+def _continued_run(case: Any, u_base: np.ndarray, u: np.ndarray, point_overrides: Any, sampled: set[str],
+                   outputs: list[str]) -> dict[str, Any] | None:
+    """The run at the design point ``u`` with its initial balance followed from the shipped
+    parameters ``u_base`` (module docstring); None when the continuation loses the balance
+    too (the run stays failed with its first message)."""
+    from bmh.core import assemble
+    from bmh.study.fastcase import get_case
+
+    fc = get_case(case)
+    x_eq = fc.x_eq.copy()
+    try:
+        for lam in np.linspace(0.0, 1.0, CONTINUATION_STEPS + 1)[1:-1]:
+            ov = {k: v for k, v in point_overrides(u_base + lam * (u - u_base)).items() if k in sampled}
+            cm = fc.core_model(ov)
+            assemble.equilibrate(cm, x_eq)
+            x_eq = cm.x_eq.copy()
+        r = fc.simulate({k: v for k, v in point_overrides(u).items() if k in sampled}, x0=x_eq)
+    except BmhError:
+        return None
+    return {"values": [r["responses"].get(q) for q in outputs], "failure": None, "error": None}
 
 
 def write_morris_chart(result: Mapping[str, Any], path: str | Path, *, top: int = 8) -> Path:
