@@ -111,7 +111,8 @@ def register(cli: click.Group) -> None:
         click.echo(f"  high-severity {hs['delta_v_kmh_requested']:g} km/h: {hs_text}")
         if rep.sensitivity is not None:
             f = rep.sensitivity["failed"]
-            click.echo(f"  sensitivity: {rep.sensitivity['runs']} runs, {f['count']} failed")
+            cont = f" ({f['continued']} with the balance followed from the shipped case)" if f.get("continued") else ""
+            click.echo(f"  sensitivity: {rep.sensitivity['runs']} runs, {f['count']} failed{cont}")
         parts = echo_suites(extra, out)
         if not rep.all_pass or parts:
             failed = [r["name"] for r in rows if not r["pass"]]

@@ -25,7 +25,15 @@ lands on a nonsense root (e.g. the thighs turned 98 deg) although a seated balan
 runs failed so, e.g. the seat back at 25 deg alone (balance by continuation: 13 mm forward,
 9 mm down, 1.9 deg), while 15, 20 and 30 deg solve directly. The other runs are untouched
 (each equals ``simulate(model, environment, overrides=...)``); the retried ones are
-counted (``failed.continued``) and listed (``continued``).
+counted (``failed.continued``) and listed (``continued``). The default screen then has 5
+failed runs (measured), all at one design point where six contact and seat parameters sit
+at or near their bounds together (torso loading_linear 2e6 Pa/m, its upper bound, with
+loading_quadratic 1e6 Pa/m^2; buttock loading_quadratic 2e8 Pa/m^2, its upper bound; the
+seat pan at 95 deg, its lower bound; the back at 25 deg; torso friction 0.43): along the
+continuation the thighs lift off the pan (thigh-on-pan force 6 N at 70 % of the way, 0 from
+77 %) and beyond 82.5 % no balance is left within the seated limits (the only root turns
+the thigh by -257 deg); with any one of the six back at its shipped value the balance is
+found. A corner of the joint range, not of any one parameter's range: no bound is narrowed.
 
 Failed runs: a run that fails numerically (:class:`bmh.errors.SimulationError`) or whose
 parameter combination the loader rejects (another :class:`bmh.errors.BmhError`, e.g.

@@ -146,8 +146,11 @@ def _sensitivity_md(sens: Mapping[str, Any] | None, top: int) -> list[str]:
     out += [f"{len(sens['parameters'])} parameters (their bounds mapped to the unit cube, log scale where the bounds "
             f"span a factor of 10 or more), {sens['trajectories']} trajectories, {sens['levels']} levels, seed "
             f"{sens['seed']}: {sens['runs']} runs, {f['count']} failed ({f['numerical']} numerical failures, "
-            f"{f['invalid']} parameter combinations rejected by the model loader). Missing values (failed runs, or a "
-            f"run that does not produce the output) are replaced by the output's mean over the successful runs, "
+            f"{f['invalid']} parameter combinations rejected by the model loader"
+            + (f"; {f['continued']} more ran with their initial balance followed from the shipped case, which the "
+               "solver's fixed starts had missed" if f.get("continued") else "")
+            + "). Missing values (failed runs, or a "
+            "run that does not produce the output) are replaced by the output's mean over the successful runs, "
             "which pulls the affected elementary effects towards zero.", "",
             "mu* (mean absolute elementary effect) and sigma are in the output's unit per full bounds range of the "
             "parameter; ± is the bootstrap 95 % half-width of mu*; 'valid' counts the parameter's elementary "
