@@ -133,14 +133,16 @@ def _check_scale(value: Any) -> float:
     return float(value)
 
 
-def explain_failure(exc: SimulationError, integrator: str) -> SimulationError:
+def explain_failure(exc: SimulationError, integrator: str, cm: assemble.CoreModel | None = None,
+                    dt: float = 0.0, duration: float = 0.0) -> SimulationError:
     """The error of a failed run in the user's words: the equilibrium solver's own words
-    dropped, the rk4 step limit named for a numerical failure of rk4."""
-    from bmh.run import RK4_MAX_DT_S
-
+    dropped; for a numerical failure of rk4, this case's stability limit and a step that
+    works (``cm``: the case that ran, at step ``dt`` for ``duration`` [s])."""
     msg = _SCIPY_WORDS.sub("", str(exc))
-    if integrator == "rk4" and "numerical failure" in msg:
-        msg += f"; rk4 needs dt <= {RK4_MAX_DT_S * 1e3:g} ms for this model (--dt {RK4_MAX_DT_S * 1e3:g}ms)"
+    if integrator == "rk4" and "numerical failure" in msg and cm is not None:
+        from bmh.run import _rk4_failure_hint
+
+        msg += _rk4_failure_hint(cm, dt, duration)
     return exc if msg == str(exc) else SimulationError(msg)
 
 
@@ -355,17 +357,21 @@ class Case:
                                   f"{[round(float(t) * 1e3, 6) for t in times]} ms, expected t1 <= t2 <= t3 <= t4")
         return cm, scale, warnings
 
-    def _integrate(self, overrides: Mapping[str, Any]) -> tuple[assemble.RawResult, float, list[str], list[float]]:
+    def _integrate(self, overrides: Mapping[str, Any],
+                   x0: np.ndarray | None = None) -> tuple[assemble.RawResult, float, list[str], list[float]]:
         """Equilibrate and integrate one variant (the base case itself without overrides);
         returns the raw result, its pulse scale, warnings and the clock marks
-        (perf_counter, process_time) after setup, equilibrium and integration."""
+        (perf_counter, process_time) after setup, equilibrium and integration. ``x0``: the
+        equilibrium solve's first start (default: the base solution with ``warm_start``)."""
         clock = (time.perf_counter, time.process_time)
         marks = [c() for c in clock]
+        cm: assemble.CoreModel | None = None
         try:
-            if overrides:
+            if overrides or x0 is not None:
                 cm, scale, warnings = self.core_model(overrides)
                 marks += [c() for c in clock]
-                cm = assemble.equilibrate(cm, self.x_eq if self.spec.warm_start else None)
+                start = x0 if x0 is not None else (self.x_eq if self.spec.warm_start else None)
+                cm = assemble.equilibrate(cm, start)
             else:  # the base case, equilibrated when the case was made
                 cm, scale, warnings = self.base, self.scale, self.warnings
                 marks += [c() for c in clock]
@@ -373,7 +379,7 @@ class Case:
             raw = assemble.run(cm, duration=self.spec.duration_s, dt=self.spec.dt_s,
                                output_interval=self.output_interval, integrator=self.spec.integrator)
         except SimulationError as exc:
-            raise explain_failure(exc, self.integrator) from None
+            raise explain_failure(exc, self.integrator, cm, self.dt, self.duration) from None
         marks += [c() for c in clock]
         return raw, scale, warnings, marks
 
@@ -417,11 +423,14 @@ class Case:
                       {"setup": m[4] - m[0], "equilibrium": m[4] - m[2], "integrate": m[6] - m[4],
                        "responses": t_end - m[6]})
 
-    def simulate(self, overrides: Mapping[str, Any], *, full: bool = False) -> dict[str, Any]:
+    def simulate(self, overrides: Mapping[str, Any], *, full: bool = False,
+                 x0: np.ndarray | None = None) -> dict[str, Any]:
         """Run one variant for the kept responses: ``{"responses": {path: value},
         "timing_ms": {...}, "cpu_ms": {...}}`` (``"summary"`` too with ``full``). Raises
-        BmhError for an invalid or failed variant."""
-        raw, scale, warnings, m = self._integrate(overrides)
+        BmhError for an invalid or failed variant. ``x0``: the equilibrium solve's first
+        start (instead of the warm start's base solution), e.g. the end of a continuation
+        from the base case."""
+        raw, scale, warnings, m = self._integrate(overrides, x0)
         ds = resp.compute_responses(raw, drawing=False)
         summary = self._summary(ds, raw, scale, warnings, overrides, None if full else self.criteria)
         end = (time.perf_counter(), time.process_time())
