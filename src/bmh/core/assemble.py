@@ -584,9 +584,10 @@ def run(cm: CoreModel, *, duration: float | None = None, dt: float | None = None
     out = dyn.make_output(nout, n, nb, npr)
     mem = _copy_mem(cm.mem0) if cm.mem0 is not None else fresh_memory(cm)
     code, step = dyn.simulate(
-        np.asarray(q0, dtype=float), np.asarray(v0, dtype=float), 0.0, dt, nsteps, out_every,
-        INTEGRATOR_CODES[integrator], cm.tab_dt, cm.tab_a, cm.g, cm.tree, cm.joints, cm.contacts,
-        mem, cm.workspace(), with_contact, out,
+        np.asarray(q0, dtype=float), np.asarray(v0, dtype=float),
+        dyn.Steps(0.0, float(dt), nsteps, out_every, INTEGRATOR_CODES[integrator], bool(with_contact)),
+        dyn.Base(float(cm.tab_dt), cm.tab_a, float(cm.g)), dyn.System(cm.tree, cm.joints, cm.contacts),
+        mem, cm.workspace(), out,
     )
     if code != dyn.ERR_OK:
         what = "a non-finite state" if code == dyn.ERR_NONFINITE else "a runaway state"

@@ -81,7 +81,7 @@ __all__ = [
     "CL_C", "CL_DS", "CL_KH", "CL_KL", "CL_KQ", "CL_MU", "CL_UO", "CL_UR", "CL_V0",
     "JL_CA", "JL_CB", "JL_CC", "JL_HI", "JL_K", "JL_KEND", "JL_KHARD", "JL_LO", "JL_QREF",
     "JL_T1", "JL_T2", "JL_T3", "JL_T4", "JL_TONE", "N_CL", "N_JL",
-    "Contacts", "Joints", "Memory", "Output", "Tree", "Workspace",
+    "Base", "Contacts", "Joints", "Memory", "Output", "Steps", "System", "Tree", "Workspace",
     "assemble", "damping_coefficient", "joint_static_torque", "kinematics",
     "mechanical_energy", "postprocess", "pulse_accel", "pulse_accel_many", "simulate",
 ]
@@ -220,6 +220,35 @@ class Output(NamedTuple):
     cx: np.ndarray
     cv: np.ndarray
     t: np.ndarray
+
+
+class Base(NamedTuple):
+    """The moving base: the sled acceleration as a uniform table (``tab_a`` [m/s^2] every
+    ``tab_dt`` [s] from t = 0, :func:`pulse_accel`) and gravity ``g`` [m/s^2]."""
+
+    tab_dt: float
+    tab_a: np.ndarray
+    g: float
+
+
+class System(NamedTuple):
+    """The compiled case: tree, joint laws, contact pairs and laws."""
+
+    tree: Tree
+    joints: Joints
+    contacts: Contacts
+
+
+class Steps(NamedTuple):
+    """What to integrate: from t0 [s], nsteps steps of dt [s], a sample every out_every
+    steps; integrator 0 = semi-implicit Euler, 1 = RK4; contacts on or off."""
+
+    t0: float
+    dt: float
+    nsteps: int
+    out_every: int
+    integrator: int
+    with_contact: bool
 
 
 def make_workspace(nb: int, npairs: int) -> Workspace:
@@ -787,10 +816,11 @@ def euler_step(q, v, a, dt):
 
 
 @njit(cache=True)
-def rk4_step(t, dt, q, v, tab_dt, tab_a, g, tree, joints, contacts, mem, ws, with_contact):
+def rk4_step(t, dt, q, v, base, system, mem, ws, with_contact):
     """Classical RK4 from (q, v) whose stage-1 acceleration is in ws.acc (joint damping
     explicit). The contact memory is not committed in the stages (it was at the step
     start). Returns False when a stage's mass matrix is not positive definite."""
+    tree, joints, contacts = system.tree, system.joints, system.contacts
     n = q.size
     kq = ws.kq
     kv = ws.kv
@@ -805,7 +835,7 @@ def rk4_step(t, dt, q, v, tab_dt, tab_a, g, tree, joints, contacts, mem, ws, wit
         for i in range(n):
             qs[i] = q[i] + h * kq[s - 1, i]
             vs[i] = v[i] + h * kv[s - 1, i]
-        if not accelerations(ts, qs, vs, pulse_accel(ts, tab_dt, tab_a), g, tree, joints, contacts,
+        if not accelerations(ts, qs, vs, pulse_accel(ts, base.tab_dt, base.tab_a), base.g, tree, joints, contacts,
                              mem, False, ws, with_contact, 0.0):
             return False
         for i in range(n):
@@ -818,17 +848,21 @@ def rk4_step(t, dt, q, v, tab_dt, tab_a, g, tree, joints, contacts, mem, ws, wit
 
 
 @njit(cache=True)
-def simulate(q0, v0, t0, dt, nsteps, out_every, integrator, tab_dt, tab_a, g,
-             tree, joints, contacts, mem, ws, with_contact, out):
-    """Integrate from (q0, v0) for nsteps steps of dt; record every out_every steps.
+def simulate(q0, v0, steps, base, system, mem, ws, out):
+    """Integrate from (q0, v0) as :class:`Steps` says, on the moving :class:`Base`, the
+    :class:`System` with the law memory ``mem`` (committed once per accepted step, at its
+    start), into the samples ``out``.
 
-    integrator 0: :func:`euler_step` (one force evaluation per step, joint damping
-    implicit); integrator 1: :func:`rk4_step`. The contact memory is committed once per
-    accepted step, at its start.
+    Integrator 0: :func:`euler_step` (one force evaluation per step, joint damping
+    implicit); integrator 1: :func:`rk4_step`.
 
     Returns (error code, step of the error). The recorded acceleration of a sample is the
     one the integrator used for the step starting there.
     """
+    tree, joints, contacts = system.tree, system.joints, system.contacts
+    t0, dt, nsteps, out_every = steps.t0, steps.dt, steps.nsteps, steps.out_every
+    integrator, with_contact = steps.integrator, steps.with_contact
+    tab_dt, tab_a, g = base.tab_dt, base.tab_a, base.g
     nb = tree.parent.size
     n = nb + 2
     npairs = contacts.body.size
@@ -869,7 +903,7 @@ def simulate(q0, v0, t0, dt, nsteps, out_every, integrator, tab_dt, tab_a, g,
             break
         if integrator == 0:
             euler_step(q, v, a, dt)
-        elif not rk4_step(t, dt, q, v, tab_dt, tab_a, g, tree, joints, contacts, mem, ws, with_contact):
+        elif not rk4_step(t, dt, q, v, base, system, mem, ws, with_contact):
             return ERR_NONFINITE, step
     return ERR_OK, nsteps
 
