@@ -45,6 +45,16 @@ def test_version_is_the_project_version():
     assert bmh.__version__ == project["version"]
 
 
+def test_cli_version_is_the_installed_metadata(capsys):
+    # `bmh --version` reads the installed distribution (importlib.metadata), which the
+    # editable install of the tests built from pyproject.toml's version
+    from bmh.cli.main import main
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out == f"bmh {project['version']}\n"
+
+
 def test_import_bmh_is_light():
     # the API names are imported on first use: `import bmh` compiles nothing, plots nothing
     code = "import sys, bmh; print(sorted(m for m in ('numba', 'matplotlib', 'xarray', 'scipy') if m in sys.modules))"

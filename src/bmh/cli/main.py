@@ -15,8 +15,24 @@ import click
 from bmh.errors import BmhError
 
 
+def _print_version(ctx: click.Context, _param: click.Parameter, value: bool) -> None:
+    """``bmh --version``: the installed distribution's version (importlib.metadata, the number
+    pyproject.toml declares); nothing heavier is imported."""
+    if not value or ctx.resilient_parsing:
+        return
+    from importlib import metadata
+
+    try:
+        version = metadata.version("bmh")
+    except metadata.PackageNotFoundError:  # a source tree on sys.path, never installed
+        version = "0+unknown (not installed; pip install -e . gives the version)"
+    click.echo(f"bmh {version}")
+    ctx.exit(0)
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(package_name="bmh")
+@click.option("--version", is_flag=True, expose_value=False, is_eager=True, callback=_print_version,
+              help="Show the version (from the installed package's metadata) and exit.")
 def cli() -> None:
     """bmh -- biofidelic multi-body human model for rear-impact simulation."""
 
