@@ -1,12 +1,20 @@
 """Shared fixtures: the built-in JARI case, loaded once per test session; the dt-halving
-check of the physics tests."""
+check of the physics tests. The skip rule: a skip is a failure unless it waits for an
+optional dependency that is really missing."""
 
 from __future__ import annotations
+
+import importlib.util
+import os
+import re
+import shutil
 
 import pytest
 
 from bmh.core import assemble
 from bmh.model import load_case
+
+pytest_plugins = ["pytester"]  # tests/test_skip_rule.py runs pytest on small test files
 
 
 @pytest.fixture(scope="session")
@@ -39,3 +47,67 @@ def _peaks_converge_in_dt(core, channels, rel=0.01):
 @pytest.fixture(scope="session")
 def peaks_converge_in_dt():
     return _peaks_converge_in_dt
+
+
+# -- the skip rule ---------------------------------------------------------------------------
+# A skip hides a test, so only one kind is allowed: one whose reason starts "needs NAME" (or
+# "needs NAME and NAME", "needs NAME, NAME") where at least one NAME is really missing -- a
+# Python module no import can find, a program not on PATH, or an absolute path that is not an
+# executable file. Any other skip (a missing shipped file, a guard for code that has landed,
+# a dependency that is installed after all) turns into a failure naming the test and the
+# reason, so CI cannot go green past it. xfail is not a skip and is not touched. The closing
+# line of pytest is unchanged: a broken skip is counted among the failed (or errors, when it
+# happens in a fixture) there.
+
+_NEEDS = re.compile(r"needs (?P<names>[\w./-]+(?:(?:,| and) [\w./-]+)*)")
+
+
+def _is_missing(name: str) -> bool:
+    if name.startswith("/"):
+        return not (os.path.isfile(name) and os.access(name, os.X_OK))
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):  # a parent package is missing, or a name that is no module
+        spec = None
+    return spec is None and shutil.which(name) is None
+
+
+def skip_problem(reason: str) -> str | None:
+    """Why a skip with ``reason`` breaks the rule above, or None when it is allowed."""
+    text = reason.removeprefix("Skipped: ").strip()
+    m = _NEEDS.match(text)
+    if m is None:
+        return f"a skip must say 'needs <optional dependency>' (reason: {text!r})"
+    names = re.split(r",\s*|\s+and\s+", m.group("names"))
+    if not any(_is_missing(n) for n in names):
+        return f"the skip waits for {', '.join(names)}, which is installed (reason: {text!r})"
+    return None
+
+
+def _skip_reason(longrepr: object) -> str:
+    if isinstance(longrepr, tuple) and len(longrepr) == 3:  # (path, line, "Skipped: ...")
+        return str(longrepr[2])
+    return str(longrepr)
+
+
+def _police(rep: pytest.CollectReport | pytest.TestReport) -> None:
+    if not rep.skipped or hasattr(rep, "wasxfail"):
+        return
+    problem = skip_problem(_skip_reason(rep.longrepr))
+    if problem is not None:
+        rep.outcome = "failed"
+        rep.longrepr = f"unexpected skip of {rep.nodeid}: {problem}"
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(item, call):
+    rep = yield
+    _police(rep)
+    return rep
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_make_collect_report(collector):
+    rep = yield  # a module-level skip (pytest.skip(allow_module_level=True), importorskip)
+    _police(rep)
+    return rep

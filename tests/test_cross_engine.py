@@ -17,7 +17,7 @@ from bmh.io.mjcf import to_mjcf
 from bmh.laws import RL_MY
 from bmh.model import load_case
 
-mujoco = pytest.importorskip("mujoco")
+mujoco = pytest.importorskip("mujoco", reason="needs mujoco (test extra)")
 
 
 def _free_case(specs, damping):

@@ -406,8 +406,8 @@ def test_motion_strip_time_outside_run(ds: xr.Dataset, tmp_path: pathlib.Path) -
 
 
 def test_netcdf_roundtrip_plots(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
-    """The dataset as read back from responses.nc (h5netcdf) is accepted too."""
-    pytest.importorskip("h5py")
+    """The dataset as read back from responses.nc (h5netcdf) is accepted too (h5py is a
+    dependency of bmh through h5netcdf[h5py]: no skip)."""
     path = tmp_path / "responses.nc"
     ds.to_netcdf(path, engine="h5netcdf")
     with xr.open_dataset(path, engine="h5netcdf") as back:

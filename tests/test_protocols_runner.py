@@ -17,7 +17,7 @@ import pytest
 import xarray as xr
 
 from bmh.cli.main import main
-from bmh.errors import BmhError, InputError
+from bmh.errors import InputError
 from bmh.protocols import euroncap_whiplash as ew
 from bmh.protocols import list_protocols, run_protocol
 from bmh.protocols.pulses import load_pulse
@@ -245,7 +245,7 @@ class _Table(HTMLParser):
 def test_report_renders_in_headless_chromium(euroncap_run):
     exe = _chromium()
     if exe is None:
-        pytest.skip("chromium not installed (.ci/run installs it)")
+        pytest.skip("needs chromium (.ci/run installs it)")
     report = (euroncap_run / "report.html").resolve()
     with tempfile.TemporaryDirectory(prefix="bmh-chromium-") as profile:
         proc = subprocess.run([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--dump-dom",
@@ -269,27 +269,33 @@ def test_report_renders_in_headless_chromium(euroncap_run):
     assert Path(report).read_text().count("<img") == 4
 
 
-def test_generic_seat_on_the_command_line_renders_with_geometry(tmp_path):
-    """`bmh protocol euroncap-whiplash --env generic_seat --out DIR` (the seat issue's
-    environment): both pulses with head-restraint contact, geometry assessed, and the
-    report's score table in Chromium equals score.json."""
-    try:
-        from bmh.model import load_environment
-
-        load_environment("generic_seat")
-    except BmhError:
-        pytest.skip("the generic_seat environment (seat issue) is not available")
-    exe = _chromium()
-    if exe is None:
-        pytest.skip("chromium not installed (.ci/run installs it)")
-    out = tmp_path / "gs"
+@pytest.fixture(scope="module")
+def generic_seat_run(tmp_path_factory):
+    """`bmh protocol euroncap-whiplash --env generic_seat --out DIR` (the shipped seat with a
+    head restraint)."""
+    out = tmp_path_factory.mktemp("proto_gs") / "gs"
     assert main(["protocol", "euroncap-whiplash", "--env", "generic_seat", "--out", str(out)]) == 0
-    s = json.loads((out / "score.json").read_text())
+    return out
+
+
+def test_generic_seat_on_the_command_line_scores_with_geometry(generic_seat_run):
+    """Both pulses with head-restraint contact, the static geometry assessed for both seats."""
+    s = json.loads((generic_seat_run / "score.json").read_text())
     for key in ("mid", "high"):
         assert s["pulses"][key]["head_restraint_contact"]["start_s"] is not None
     geo = s["geometry"]
     assert geo["assessed"] and set(geo["seats"]) == {"driver", "front_passenger"}
     assert 700 < geo["effective_height_mm"] < 900
+
+
+def test_generic_seat_report_renders_with_geometry(generic_seat_run):
+    """The report's score table in Chromium equals score.json, geometry rows included."""
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("needs chromium (.ci/run installs it)")
+    out = generic_seat_run
+    s = json.loads((out / "score.json").read_text())
+    geo = s["geometry"]
     with tempfile.TemporaryDirectory(prefix="bmh-chromium-") as profile:
         proc = subprocess.run([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--dump-dom",
                                (out / "report.html").resolve().as_uri()],

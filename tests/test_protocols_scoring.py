@@ -127,15 +127,17 @@ TO_SI = {"m^2/s^2": 1.0, "1": 1.0, "m/s": 1.0, "N": 1.0, "N*m": 1.0, "g": G0, "m
 
 @pytest.fixture(scope="module")
 def official():
-    pd = pytest.importorskip("pandas")
-    pytest.importorskip("euroncap_rating_2026")
+    import pandas as pd  # a dependency of bmh
+
+    pytest.importorskip("euroncap_rating_2026", reason="needs euroncap_rating_2026 (test extra)")
     from importlib.resources import files
 
     from euroncap_rating_2026.crash_protection import data_loader
 
     path = files("data").joinpath("cp_template.xlsx")
-    if not path.is_file():
-        pytest.skip("euroncap_rating_2026 template data/cp_template.xlsx not installed")
+    # the calculator's own template ships in its wheel (top-level package `data`): an installed
+    # calculator without it is a broken install, not a reason to skip the cross-check
+    assert path.is_file(), "euroncap_rating_2026 is installed without its data/cp_template.xlsx"
     dfs = pd.read_excel(str(path), sheet_name=SHEETS)
     brs = dfs["CP - Body region scores"]
     brs["Inspection [%]"] = brs["Inspection [%]"].astype(float)

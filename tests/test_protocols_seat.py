@@ -13,21 +13,7 @@ from importlib import resources
 
 import pytest
 
-from bmh.errors import BmhError
-from bmh.model import load_environment
 from bmh.protocols import run_protocol
-
-
-def _generic_seat_available() -> bool:
-    try:
-        load_environment("generic_seat")
-    except (BmhError, FileNotFoundError, KeyError):
-        return False
-    return True
-
-
-pytestmark = pytest.mark.skipif(not _generic_seat_available(),
-                                reason="the generic_seat environment (seat issue) is not available")
 
 
 @pytest.fixture(scope="module")

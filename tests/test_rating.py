@@ -125,7 +125,7 @@ def test_bad_inputs():
 # agreement with the reference implementation
 # ---------------------------------------------------------------------------------------
 def oracle_scores(t, ref, cmp_):
-    rating = pytest.importorskip("objective_rating_metrics.rating")
+    rating = pytest.importorskip("objective_rating_metrics.rating", reason="needs objective_rating_metrics (test extra)")
     o = rating.ISO18571(np.column_stack([t, ref]), np.column_stack([t, cmp_]))
     return {"overall": o.overall_rating(-1), "corridor": o.corridor_rating(-1),
             "phase": o.phase_rating(-1), "magnitude": o.magnitude_rating(-1),

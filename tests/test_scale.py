@@ -15,7 +15,7 @@ from bmh.cli.main import main
 from bmh.core import assemble
 from bmh.env.pulse import power_triangle
 from bmh.errors import InputError
-from bmh.model import BUILTIN_ENVIRONMENTS, load_model
+from bmh.model import load_model
 from bmh.model import scale as sc
 from bmh.model.load import parse_environment, parse_model
 from bmh.run import simulate
@@ -169,8 +169,6 @@ def test_member_runs_16kmh_pulse(member):
 
 
 def test_generic_seat():
-    if "generic_seat" not in BUILTIN_ENVIRONMENTS:
-        pytest.skip("environment 'generic_seat' is not built in yet (seat branch has not landed)")
     for m in MEMBERS:
         still = simulate(f"bmh{m}", "generic_seat", pulse_scale=0.0, duration_s=0.05, criteria=False)
         assert np.max(np.abs(still.raw.q - still.raw.q[0])) < 1e-6

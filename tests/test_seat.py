@@ -330,7 +330,7 @@ def test_head_restraint_on_its_own_hinge():
 def test_nested_seat_bodies_match_mujoco():
     """Seat back on its recliner with the head restraint on its own hinge on the seat back
     (a chain of two seat bodies) against MuJoCo: gravity and the springs' linear parts."""
-    mujoco = pytest.importorskip("mujoco")
+    mujoco = pytest.importorskip("mujoco", reason="needs mujoco (test extra)")
     from bmh.io.mjcf import to_mjcf
 
     cm, _ = _hr_on_its_own_hinge(2.0)

@@ -168,7 +168,7 @@ def test_killed_worker_message_says_rerun_resumes(tmp_path):
 
 
 def test_dask_local_cluster_gives_the_process_pool_table(tmp_path):
-    distributed = pytest.importorskip("distributed")
+    distributed = pytest.importorskip("distributed", reason="needs distributed (dask[distributed], test extra)")
     f = tmp_path / "s.toml"
     f.write_text(STUDY.format(runs=8))
     with make_executor("process", 2) as ex:
@@ -190,7 +190,7 @@ def test_dask_worker_killed_mid_study_loses_and_duplicates_nothing(tmp_path):
     worker (or the runs are recorded failed); every run is in the table exactly once."""
     import threading
 
-    distributed = pytest.importorskip("distributed")
+    distributed = pytest.importorskip("distributed", reason="needs distributed (dask[distributed], test extra)")
     f = tmp_path / "s.toml"
     f.write_text(STUDY.format(runs=80))
     out = tmp_path / "out"

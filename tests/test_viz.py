@@ -299,7 +299,7 @@ def _chromium_driver(tmp: pathlib.Path):
 
 
 @pytest.mark.skipif(not (os.access(CHROMIUM, os.X_OK) and shutil.which(CHROMEDRIVER)),
-                    reason="Chromium is absent: needs /usr/bin/chromium and /usr/bin/chromedriver "
+                    reason="needs /usr/bin/chromium and /usr/bin/chromedriver "
                            "(Debian: apt-get install -y chromium chromium-driver)")
 def test_viewer_slider_moves_figure_and_cursors(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
     from selenium.webdriver.common.by import By
@@ -377,7 +377,7 @@ def test_pulse_figure_adds_the_head_restraint_force(ds: xr.Dataset, tmp_path: pa
 
 
 @pytest.mark.skipif(not (os.access(CHROMIUM, os.X_OK) and shutil.which(CHROMEDRIVER)),
-                    reason="Chromium is absent: needs /usr/bin/chromium and /usr/bin/chromedriver "
+                    reason="needs /usr/bin/chromium and /usr/bin/chromedriver "
                            "(Debian: apt-get install -y chromium chromium-driver)")
 def test_viewer_of_a_real_run_moves_the_outlines(jari_result, tmp_path: pathlib.Path) -> None:
     """The outline path of the page (body shapes, contact surfaces, landmarks) runs without
