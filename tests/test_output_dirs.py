@@ -93,10 +93,11 @@ def test_failure_while_writing_leaves_the_folder_as_it_was(tmp_path):
 
 def test_current_directory_by_dot_and_by_path(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
+    beside = sorted(os.listdir(tmp_path.parent))
     write(output_directory("."), {"a.txt": "1"})
     write(output_directory(os.getcwd()), {"b.txt": "2"})
     assert listing(tmp_path) == [MANIFEST, "b.txt"]
-    assert sorted(os.listdir(tmp_path.parent)) == sorted(os.listdir(tmp_path.parent))  # nothing beside it
+    assert sorted(os.listdir(tmp_path.parent)) == beside  # nothing left beside it
     assert not [p for p in tmp_path.parent.iterdir() if p.name.startswith(f".{tmp_path.name}.")]
 
 

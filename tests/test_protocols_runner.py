@@ -194,7 +194,26 @@ def test_iiwpg_and_fmvss_report_values_and_mark_unverified(tmp_path):
     assert c["head_torso_rotation"]["limit"] == 12.0 and c["HIC15"]["limit"] == 500.0
     rot = c["head_torso_rotation"]["value"]
     assert c["head_torso_rotation"]["verdict"] == ("within the limit" if rot <= 12 else "exceeds the limit")
-    assert c["HIC15"]["value"] >= 0
+    # HIC15 recomputed from the run's own head accelerations (CFC 1000, resultant of x and z,
+    # in g) by the definition, over every pair of samples at most 15 ms apart, with SciPy's
+    # cumulative trapezoid instead of bmh's running sum
+    from scipy.integrate import cumulative_trapezoid
+
+    ds = r.responses["dynamic"]
+    t = ds["time_s"].values
+    fs = 1 / (t[1] - t[0])
+    a = np.hypot(cfc_filter(ds["head_accel_x_m_s2"].values, fs, 1000),
+                 cfc_filter(ds["head_accel_z_m_s2"].values, fs, 1000)) / 9.80665
+    cum = cumulative_trapezoid(a, t, initial=0.0)
+    best, start = 0.0, None
+    for k in range(1, int(round(0.015 * fs)) + 1):
+        d = t[k:] - t[:-k]
+        h = d * ((cum[k:] - cum[:-k]) / d) ** 2.5
+        if h.max() > best:
+            best, start = float(h.max()), float(t[int(np.argmax(h))])
+    assert best > 0 and c["HIC15"]["value"] == pytest.approx(best, rel=1e-6)
+    assert c["HIC15"]["t_s"] == pytest.approx(start, abs=1e-9)
+    assert c["HIC15"]["verdict"] == ("within the limit" if best <= 500 else "exceeds the limit")
 
 
 # ---------------------------------------------------------------------------------------

@@ -13,13 +13,11 @@ import pytest
 
 from bmh.cli.main import main
 from bmh.core import assemble
-from bmh.env.pulse import power_triangle
 from bmh.errors import InputError
 from bmh.model import load_model
 from bmh.model import scale as sc
 from bmh.model.load import parse_environment, parse_model
 from bmh.run import simulate
-from bmh.units import KMH
 
 MEMBERS = ("05f", "50f", "95m")
 TINY = Path(__file__).parent / "data" / "models" / "tiny.toml"
@@ -135,6 +133,31 @@ def test_round_trip_50m_05f_50m(tmp_path):
 
 
 # ----------------------------------------------------------------------------- runs
+# A run that blows up is an error of simulate itself (never a result of NaNs), so these tests
+# check what a scaled occupant must do, each for a stated reason.
+JARI_DV_KMH = 9.3  # the JARI sled test of the paper (Himmetoglu 2009, Ono/Davidsson 1999)
+MID = str(resources.files("bmh.data").joinpath("pulses/euroncap_mid.csv"))  # Euro NCAP Rear-Mid, 16 km/h
+_RUNS: dict = {}
+
+
+def _run(member: str, env: str, pulse: str | None = None):
+    key = (member, env, pulse)
+    if key not in _RUNS:
+        _RUNS[key] = simulate(f"bmh{member}", env, pulse=pulse) if pulse else simulate(f"bmh{member}", env)
+    return _RUNS[key]
+
+
+def _whiplash_motion(r, dv_kmh: float) -> None:
+    """The motion every rear-impact volunteer shows (the paper's Figs. 11-13): the pulse
+    delivers its delta-v, the upper neck retracts (OC behind T1) and the head extends
+    relative to T1 (positive: rearward, docs/conventions.md)."""
+    assert r.summary["pulse"]["delta_v_kmh"] == pytest.approx(dv_kmh, abs=0.05)
+    assert r.summary["peaks"]["oc_rel_t1_x_m"]["min"] < -0.01
+    assert r.summary["peaks"]["head_rel_t1_rot_deg"]["max"] > 10.0
+    nic = r.summary["criteria"]["NIC"]["value"]
+    assert nic is not None and nic > 0  # a rearward head-T1 velocity makes NIC positive
+
+
 @pytest.mark.parametrize("member", MEMBERS)
 def test_member_sits_in_equilibrium_on_jari_and_runs(member):
     name = f"bmh{member}"
@@ -144,35 +167,41 @@ def test_member_sits_in_equilibrium_on_jari_and_runs(member):
     back = [i for i, (_s, pl) in enumerate(still.raw.cm.pair_names) if pl == "seat_back"]
     assert still.raw.cn[0, back].sum() > 0.05 * 9.81 * still.model.total_mass  # > 5 % of weight
     assert abs(np.degrees(still.raw.cm.q0[2])) < 1.0
-    r = simulate(name, "jari")
-    assert all(np.isfinite(r.raw.q).ravel())
-    nic = r.summary["criteria"]["NIC"]["value"]
-    assert nic is not None and 0 < nic < 100
-
-
-def _rear_mid_pulse():
-    # 16 km/h triangle, 91 ms (protocols-seats-scaling §1.5 [UNVERIFIED] shape): power
-    # triangle with peak = 2 x mean (n = 1), peak at mid-pulse
-    dv = 16 * KMH
-    mean = dv / 0.091
-    return power_triangle(dv, 2 * mean, mean, 0.5)
+    _whiplash_motion(_run(member, "jari"), JARI_DV_KMH)
 
 
 @pytest.mark.parametrize("member", MEMBERS)
 def test_member_runs_16kmh_pulse(member):
-    # the Euro NCAP Rear-Mid pulse file (data/pulses/*mid*.csv) once it ships, else the triangle
-    pulses = resources.files("bmh.data").joinpath("pulses")
-    found = sorted(str(f) for f in pulses.iterdir() if "mid" in f.name.lower()
-                   and f.name.endswith(".csv")) if pulses.is_dir() else []
-    r = simulate(f"bmh{member}", "jari", pulse=found[0] if found else _rear_mid_pulse())
-    assert all(np.isfinite(r.raw.q).ravel())
+    _whiplash_motion(_run(member, "jari", MID), 16.0)
+
+
+@pytest.mark.parametrize("pulse", [None, MID], ids=["jari", "rear_mid"])
+def test_seat_back_force_scales_with_the_occupant_mass(pulse):
+    # Newton on the rigid JARI seat: the same pulse accelerates every member the same way, so
+    # the seat-back force per kg of occupant is nearly the same across the family (it differs
+    # only by posture and tissue laws): within 15 % of bmh50m's, and heavier pushes harder
+    runs = {m: _run(m, "jari", pulse) for m in (*MEMBERS, "50m")}
+    peak = {m: float(r.responses["seatback_force_n"].max()) for m, r in runs.items()}
+    per_kg = {m: peak[m] / runs[m].model.total_mass for m in runs}
+    for m in MEMBERS:
+        assert per_kg[m] == pytest.approx(per_kg["50m"], rel=0.15), (m, per_kg)
+    by_mass = sorted(runs, key=lambda m: runs[m].model.total_mass)
+    assert [peak[m] for m in by_mass] == sorted(peak.values()), peak
 
 
 def test_generic_seat():
+    hr_peak = {}
     for m in MEMBERS:
         still = simulate(f"bmh{m}", "generic_seat", pulse_scale=0.0, duration_s=0.05, criteria=False)
         assert np.max(np.abs(still.raw.q - still.raw.q[0])) < 1e-6
-        assert np.isfinite(simulate(f"bmh{m}", "generic_seat").raw.q).all()
+        r = _run(m, "generic_seat")
+        # every member's head reaches the head restraint during the run, and a heavier head
+        # (Hybrid III fractions: 05f < 50f < 95m) loads it harder under the same pulse
+        assert r.summary["events"]["head_restraint_contact_start_s"] is not None, m
+        hr_peak[m] = float(r.responses["head_restraint_force_n"].max())
+    head = {m: load_model(f"bmh{m}").bodies[load_model(f"bmh{m}").body_index("head")].mass for m in MEMBERS}
+    by_head = sorted(MEMBERS, key=head.__getitem__)
+    assert [hr_peak[m] for m in by_head] == sorted(hr_peak.values()) and min(hr_peak.values()) > 0, hr_peak
 
 
 # ----------------------------------------------------------------------------- similarity
