@@ -79,9 +79,17 @@ def shipped():
 
 def test_shipped_comparison_rows_and_plot(shipped, tmp_path):
     assert len(shipped["rows"]) >= 20
-    assert all(np.isfinite(r["rms_rotation_deg"]) for r in shipped["rows"])
+    for r in shipped["rows"]:
+        # an RMS over the curve's points is at least the one point at the largest moment
+        # divided by sqrt(points), and it is finite (NaN fails the comparison)
+        at_max = abs(r["model_rotation_at_max_deg"] - r["data_rotation_at_max_deg"])
+        assert r["rms_rotation_deg"] >= at_max / np.sqrt(r["points"]) - 1e-12, r["data"]
     p = comp.write_segment_plot(shipped, tmp_path / "segments.png")
-    assert p.stat().st_size > 10_000
+    from PIL import Image
+
+    with Image.open(p) as im:  # a readable PNG with drawn content (not a blank canvas)
+        grey = np.asarray(im.convert("L"), dtype=float)
+    assert grey.shape[0] > 300 and grey.shape[1] > 300 and np.mean(grey < 200) > 0.01
 
 
 def test_shipped_lower_neck_unloaded_position_near_the_posture(shipped):
