@@ -67,6 +67,8 @@ def parameter_defs(targets: TargetSet, model: str | Path, environment: str | Pat
         for p in ps[1:]:
             if p.bounds != first.bounds or p.unit != first.unit:
                 raise InputError(f"calibration parameter group {list(group)}: {p.path!r} has other bounds or unit than {first.path!r}")
+        if first.bounds is None or isinstance(first.value, bool) or not isinstance(first.value, (int, float)):
+            raise InputError(f"calibration parameter {first.path!r}: {first.value!r}, expected one number with bounds")
         lo, hi = first.bounds
         log = lo > 0 and hi / lo >= 10.0
         defs.append(ParamDef(tuple(group), lo, hi, log, float(first.value), first.unit, first.bounds_source))

@@ -128,11 +128,11 @@ def load_targets(name_or_path: str | Path) -> TargetSet:
             raw = tomllib.loads(resources.files("bmh.data").joinpath(BUILTIN_TARGETS[s]).read_text(encoding="utf-8"))
             src = f"bmh:{BUILTIN_TARGETS[s]}"
         else:
-            p = Path(s)
-            if not p.is_file():
+            file = Path(s)
+            if not file.is_file():
                 raise InputError(f"targets {s!r}: neither a built-in name ({sorted(BUILTIN_TARGETS)}) nor a file")
-            raw = tomllib.loads(p.read_text(encoding="utf-8-sig"))  # UTF-8 whatever the locale
-            src = str(p)
+            raw = tomllib.loads(file.read_text(encoding="utf-8-sig"))  # UTF-8 whatever the locale
+            src = str(file)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"targets {s!r}: not valid TOML ({exc})") from None
     except UnicodeDecodeError as exc:
@@ -266,7 +266,11 @@ def score(summary: Mapping[str, Any], targets: TargetSet,
         v = lookup(src, t.quantity)
         row: dict[str, Any] = {"name": t.name, "quantity": t.quantity, "kind": t.kind, "unit": t.unit,
                                "source": t.source, "model": v, "scenario": t.scenario}
+        if t.tolerance is None:  # load_targets gives every target one (a range 0.1 x its width)
+            raise InputError(f"target {t.name!r}: no tolerance (expected a number > 0)")
         if t.kind == "value":
+            if t.value is None:
+                raise InputError(f"target {t.name!r}: kind 'value' without a value")
             row.update(target=t.value, tolerance=t.tolerance)
             if v is None:
                 cost, ok, err = MISSING_PENALTY, False, None
@@ -275,6 +279,8 @@ def score(summary: Mapping[str, Any], targets: TargetSet,
                 cost, ok = (err / t.tolerance) ** 2, abs(err) <= t.tolerance
             row["error"] = err
         else:
+            if t.lower is None or t.upper is None:
+                raise InputError(f"target {t.name!r}: kind 'range' needs lower and upper, got {t.lower!r}, {t.upper!r}")
             row.update(lower=t.lower, upper=t.upper, tolerance=t.tolerance)
             if v is None:
                 cost, ok = MISSING_PENALTY, False

@@ -462,9 +462,9 @@ def read_isomme(folder: str | os.PathLike[str]) -> MmeTest:
     chn = None
     for sub in sorted(p for p in root.iterdir() if p.is_dir()
                       and p.name.lower().startswith("channel")):
-        for p in sub.iterdir():
-            if p.name.lower() == f"{tn}.chn".lower():
-                chn = p
+        for entry in sub.iterdir():
+            if entry.name.lower() == f"{tn}.chn".lower():
+                chn = entry
                 break
         if chn is not None:
             break

@@ -164,7 +164,7 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
         raise _err(f"joints.{joints_by_child[bad].name}", "forms a loop; the joints must form a tree")
 
     # points
-    points = []
+    points: list[PointSpec] = []
     for pname, pt in raw["points"].items():
         p = f"points.{pname}"
         if not isinstance(pt, Mapping):
@@ -181,10 +181,10 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
             raise _err(f"{p}.role", f"{role!r} is already the role of points.{other}; a landmark role names one point")
         points.append(PointSpec(pname, body, _xz_to_xh(_quantity(pt, "at", p, ("length", "vec2", "any"), params)), role))
     roles = {pt.role for pt in points}
-    for required in REQUIRED_LANDMARK_ROLES:
-        if required not in roles:
-            guess = {v: k for k, v in DEFAULT_LANDMARK_ROLE.items()}.get(required, required)
-            raise _err(f"points.{guess}", f"missing (a point with the landmark role {required!r} is needed for the responses)")
+    for needed in REQUIRED_LANDMARK_ROLES:
+        if needed not in roles:
+            guess = {v: k for k, v in DEFAULT_LANDMARK_ROLE.items()}.get(needed, needed)
+            raise _err(f"points.{guess}", f"missing (a point with the landmark role {needed!r} is needed for the responses)")
 
     # contact laws and surfaces
     laws = []

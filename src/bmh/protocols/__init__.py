@@ -6,12 +6,14 @@ pulses on a seat and writes the score and the report (docs/protocols.md).
 
 from __future__ import annotations
 
+from typing import Any
+
 from bmh.protocols.registry import PROTOCOLS, get_protocol, list_protocols
 
 __all__ = ["PROTOCOLS", "get_protocol", "list_protocols", "run_protocol"]
 
 
-def run_protocol(name: str, **kwargs: object) -> object:
+def run_protocol(name: str, **kwargs: Any) -> Any:
     """Run protocol ``name``; see :func:`bmh.protocols.runner.run_protocol`."""
     from bmh.protocols.runner import run_protocol as _run
 

@@ -350,7 +350,10 @@ def score_geometry(effective_height: float, backset: float, *,
         if v is None or not math.isfinite(float(v)):
             raise InputError(f"geometry {k!r}: {v!r}, expected a finite length in m")
     crit = {k: assess(lim, vals[k]) for k, lim in sf["criteria"].items()}
-    pct = min(c.score_pct for c in crit.values())  # type: ignore[type-var]
+    pcts = [c.score_pct for c in crit.values() if c.score_pct is not None]
+    if len(pcts) != len(crit):  # every geometry value was checked finite above: each is assessed
+        raise InputError(f"geometry: not every criterion could be assessed ({sorted(crit)})")
+    pct = min(pcts)
     max_points = float(sf["max_points_per_seat"]["value"])
     pts = round_half_up(Decimal(repr(pct)) * Decimal(repr(max_points)) / 100, 5)
     return GeometryScore(float(round_half_up(pts, 4)), max_points, float(pct), crit, assumptions)

@@ -97,7 +97,7 @@ def _fast_ticks(ax: Any, t_ms: np.ndarray) -> None:
     from matplotlib.ticker import FixedLocator, MaxNLocator
 
     step = 50.0 if t_ms[-1] > 150 else 25.0
-    ax.xaxis.set_major_locator(FixedLocator(np.arange(0.0, t_ms[-1] + 1e-9, step)))
+    ax.xaxis.set_major_locator(FixedLocator(np.arange(0.0, t_ms[-1] + 1e-9, step).tolist()))
     ax.yaxis.set_major_locator(MaxNLocator(4))
     ax.tick_params(labelsize=8)
 

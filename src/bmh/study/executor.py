@@ -22,10 +22,14 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from typing import ParamSpec, TypeVar
 
 from bmh.errors import InputError
+
+_P = ParamSpec("_P")
+_T = TypeVar("_T")
 
 KINDS = ("process", "serial", "dask")
 #: seconds between two checks of the parent pid in a worker
@@ -37,8 +41,8 @@ DASK_CONNECT_TIMEOUT_S = 10.0
 class SerialExecutor(Executor):
     """Runs each call at submit time in this process (debugging, tests, one core)."""
 
-    def submit(self, fn, /, *args, **kwargs):  # type: ignore[override]
-        fut: Future = Future()
+    def submit(self, fn: Callable[_P, _T], /, *args: _P.args, **kwargs: _P.kwargs) -> Future[_T]:
+        fut: Future[_T] = Future()
         try:
             fut.set_result(fn(*args, **kwargs))
         except BaseException as exc:

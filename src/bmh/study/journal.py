@@ -24,7 +24,7 @@ import sys
 import time
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 from bmh.errors import InputError
 from bmh.fsutil import json_safe
@@ -151,7 +151,7 @@ class Journal:
         self.lock = FolderLock(self.path.parent, what=what, notify=notify)
         self.records: list[dict[str, Any]] = []
         self.repaired = 0  # bytes of a cut last line removed
-        self._fh = None
+        self._fh: TextIO | None = None
 
     def open(self) -> Journal:
         self.lock.acquire()

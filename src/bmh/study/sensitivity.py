@@ -236,8 +236,8 @@ def morris_screening(
         y[~ok] = float(np.mean(y[ok]))
         si = morris_analyze.analyze(problem, X, y, num_resamples=num_resamples, conf_level=conf_level,
                                     print_to_console=False, num_levels=levels, seed=seed)
-        res_q = {key: {lab: float(v) for lab, v in zip(labels, np.asarray(si[key], dtype=float))}
-                 for key in ("mu_star", "mu", "sigma", "mu_star_conf")}
+        res_q: dict[str, Any] = {key: {lab: float(v) for lab, v in zip(labels, np.asarray(si[key], dtype=float))}
+                                 for key in ("mu_star", "mu", "sigma", "mu_star_conf")}
         res_q["valid_effects"] = valid
         res_q["ranking"] = sorted(labels, key=lambda lab: (-res_q["mu_star"][lab], lab))
         results[q] = res_q

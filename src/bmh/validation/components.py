@@ -49,6 +49,7 @@ varying damping (seed paper §3.3), not through the stiffness.
 from __future__ import annotations
 
 import csv
+import io
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -94,8 +95,8 @@ class SegmentCurve:
 
 def _rows(name: str) -> list[dict[str, str]]:
     path = resources.files("bmh") / EXPERIMENTS / name
-    with path.open("r", encoding="utf-8", newline="") as fh:
-        return list(csv.DictReader(fh))
+    # the csv module wants the text untranslated (newline=""), which Traversable.open does not take
+    return list(csv.DictReader(io.StringIO(path.read_bytes().decode("utf-8"), newline="")))
 
 
 def _curves(rows, source, key_level, key_curve=None, only_curve=None) -> list[SegmentCurve]:
@@ -130,7 +131,7 @@ def load_segment_data() -> list[SegmentCurve]:
                  and c.level in ("L1-L2", "L2-L3", "L3-L4", "L4-L5")]
         if len(parts) == 4:
             m = parts[0].moment_nm
-            rot = sum(p.rotation_deg for p in parts)
+            rot = np.sum([p.rotation_deg for p in parts], axis=0)  # ((a + b) + c) + d, as sum()
             curves.append(SegmentCurve("Yamamoto1989", "L1-L5 (series)", d, "mean", m, rot))
     return curves
 
@@ -175,7 +176,7 @@ def physiological_stiffness_bounds(curves: Sequence[SegmentCurve] | None = None,
 
 # ------------------------------------------------------------------ model side
 def joint_laws(model: str | Path = "bmh50m", environment: str | Path = "jari", *,
-               overrides: Mapping[str, Any] | None = None) -> dict[str, dict[str, float]]:
+               overrides: Mapping[str, Any] | None = None) -> dict[str, dict[str, Any]]:
     """Per joint: the static-law parameters (SI) and the posture tone of the initial
     equilibrium in ``environment`` [N m], with e0 (unloaded deflection) [rad]."""
     from bmh.core import assemble
@@ -184,7 +185,7 @@ def joint_laws(model: str | Path = "bmh50m", environment: str | Path = "jari", *
 
     mspec, espec = load_case(model, environment, overrides=overrides)
     cm = assemble.equilibrate(assemble.build(mspec, espec))
-    out = {}
+    out: dict[str, dict[str, Any]] = {}
     for i, j in enumerate(mspec.joints, start=1):
         tone = float(cm.jl[i, dyn.JL_TONE])
         law = {"k": j.stiffness, "lo": j.rom[0], "hi": j.rom[1], "kend": j.end_stiffness,
@@ -210,13 +211,13 @@ def _tau(law: Mapping[str, Any], e: np.ndarray) -> np.ndarray:
 _GRID = np.radians(np.linspace(-90.0, 90.0, 7201))
 
 
-def _invert(law: Mapping[str, float], torque: float, _e0: float) -> float:
+def _invert(law: Mapping[str, Any], torque: float, _e0: float) -> float:
     """Deflection e with joint_static_torque(e) = torque (the law is strictly increasing)."""
     tau = _tau(law, _GRID)
     return float(np.interp(torque, tau, _GRID))
 
 
-def model_rotation_deg(laws: Sequence[Mapping[str, float]], moment_nm: np.ndarray) -> np.ndarray:
+def model_rotation_deg(laws: Sequence[Mapping[str, Any]], moment_nm: np.ndarray) -> np.ndarray:
     """Rotation [deg, flexion +] of the joints in series under a pure applied moment
     [N m, flexion +], each from its unloaded position e0 (tone included)."""
     m = np.asarray(moment_nm, dtype=float)
@@ -230,7 +231,7 @@ def model_rotation_deg(laws: Sequence[Mapping[str, float]], moment_nm: np.ndarra
     return total
 
 
-def model_moment_nm(laws: Sequence[Mapping[str, float]], rotation_deg: np.ndarray) -> np.ndarray:
+def model_moment_nm(laws: Sequence[Mapping[str, Any]], rotation_deg: np.ndarray) -> np.ndarray:
     """Inverse of :func:`model_rotation_deg` (numerically, on a moment grid)."""
     mg = np.linspace(-400.0, 400.0, 16001)
     rg = model_rotation_deg(laws, mg)
@@ -239,7 +240,7 @@ def model_moment_nm(laws: Sequence[Mapping[str, float]], rotation_deg: np.ndarra
 
 # ------------------------------------------------------------------ comparison
 def _comparisons(curves: Sequence[SegmentCurve]) -> list[tuple[tuple[str, ...], SegmentCurve, str]]:
-    out = []
+    out: list[tuple[tuple[str, ...], SegmentCurve, str]] = []
     for joint, lvl in JOINT_LEVEL.items():
         for c in curves:
             if c.level == lvl:

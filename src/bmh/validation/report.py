@@ -232,7 +232,7 @@ def validate(
                    any(q.startswith("criteria.") for q in qs), any(q.startswith("stemper.") for q in qs))
             if key not in scen_cache:
                 try:
-                    scen_cache[key] = scenario_summary(ts, name, model, environment, overrides or {})
+                    scen_cache[key] = scenario_summary(ts, name, str(model), str(environment), overrides or {})
                 except SimulationError:
                     scen_cache[key] = {}
             scen[name] = scen_cache[key]
@@ -255,6 +255,8 @@ def validate(
     if sensitivity:
         from bmh.study.sensitivity import morris_screening
 
+        if sens_defs is None or sens_outputs is None:  # both set above whenever sensitivity is on
+            raise RuntimeError("validate: the sensitivity parameters or outputs were not prepared")
         sens = morris_screening(sens_defs, sens_outputs, model=model, environment=environment,
                                 trajectories=sensitivity_trajectories, levels=sensitivity_levels, seed=seed,
                                 executor=executor, overrides=overrides)

@@ -18,6 +18,7 @@ from bmh.errors import InputError
 
 if TYPE_CHECKING:  # pragma: no cover
     import xarray as xr
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
 SIGN_NOTE = "SAE J211: x forward, z down, + rotation = rearward/extension"
@@ -30,7 +31,7 @@ _ANIM_DPI = 80
 _PNG_COMPRESS = 1  # zlib level: much faster than the default 6, files ~20 % larger
 _NBINS = 5  # at most about 6 major ticks per axis
 _HEAD_RGB = (214, 39, 40)
-_HEAD_COLOR = tuple(c / 255 for c in _HEAD_RGB)
+_HEAD_COLOR = (_HEAD_RGB[0] / 255, _HEAD_RGB[1] / 255, _HEAD_RGB[2] / 255)
 _HEAD_CG_NAMES = frozenset({"headcg", "hcg", "cghead", "headcog", "headcm"})
 
 _MM = 1e3  # m -> mm
@@ -42,6 +43,16 @@ def _mpl() -> tuple[Any, Any]:
     from matplotlib.figure import Figure
 
     return Figure, FigureCanvasAgg
+
+
+def _agg_canvas(fig: Figure) -> FigureCanvasAgg:
+    """The Agg canvas :func:`_new_figure` attached (its pixel buffer and blitting)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = fig.canvas
+    if not isinstance(canvas, FigureCanvasAgg):
+        raise TypeError(f"figure drawn on a {type(canvas).__name__}, expected the Agg canvas of _new_figure")
+    return canvas
 
 
 def _new_figure(size_in: tuple[float, float], dpi: int) -> Figure:
@@ -60,7 +71,7 @@ def _save_png(fig: Figure, path: pathlib.Path) -> pathlib.Path:
     """
     from PIL import Image
 
-    canvas = fig.canvas
+    canvas = _agg_canvas(fig)
     canvas.draw()
     rgba = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
     rgba.convert("RGB").save(path, format="PNG", compress_level=_PNG_COMPRESS)

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from bmh.errors import InputError
-from bmh.viz._common import _ANIM_DPI, _HEAD_COLOR, SIGN_NOTE, _new_figure, _title
+from bmh.viz._common import _ANIM_DPI, _HEAD_COLOR, SIGN_NOTE, _agg_canvas, _new_figure, _title
 from bmh.viz.scene import _nearest_indices, _time_label, scene
 from bmh.viz.stick import CAPTION, SceneArtists, legend_handles, stick_axes
 
@@ -32,7 +32,7 @@ def _palette() -> Any:
 
     from bmh.viz import stick
 
-    base = [stick._BODY_FILL, stick._BODY_EDGE, stick._FAR_FILL, stick._FAR_EDGE, stick._NECK_FILL,
+    base: list[str | tuple[float, float, float]] = [stick._BODY_FILL, stick._BODY_EDGE, stick._FAR_FILL, stick._FAR_EDGE, stick._NECK_FILL,
             stick._SURF, stick._SEAT_DEFAULT, stick._SEAT_EDGE, *stick._SEAT_FILL.values(), "#5d6d7e",
             "#1b2631", _HEAD_COLOR]
     rgb = [np.array(to_rgb(c)) * 255.0 for c in dict.fromkeys(base)]
@@ -127,7 +127,7 @@ def write_animation(
     fig.text(0.01, 0.008, SIGN_NOTE, fontsize=6, color="0.3")
     art = SceneArtists(ax, sc, int(idx[0]), animated=True)
     label = ax.text(0.03, 0.97, "", transform=ax.transAxes, ha="left", va="top", fontsize=9, animated=True)
-    canvas = fig.canvas
+    canvas = _agg_canvas(fig)
     canvas.draw()  # static background: axes, ticks, legend, titles
     background = canvas.copy_from_bbox(fig.bbox)
 

@@ -292,7 +292,7 @@ def body_shapes(model: ModelSpec) -> list[dict]:
         cg = np.asarray(b.cg, float)
         if b.name == head_body and top is not None:
             up = pos[top.name] - cg
-            s = float(np.hypot(*up)) / _HEAD_VERTEX_MM * 1e3  # m per reference mm
+            scale = float(np.hypot(*up)) / _HEAD_VERTEX_MM * 1e3  # m per reference mm
             u = up / np.hypot(*up)
             f = np.array([u[1], -u[0]])  # forward = up turned -90 deg (x-h)
             if f[0] < 0:
@@ -300,7 +300,7 @@ def body_shapes(model: ModelSpec) -> list[dict]:
             ang = np.radians(np.linspace(10.0, 250.0, 40))
             cran = np.column_stack([100.0 * np.cos(ang), 30.0 + 87.0 * np.sin(ang)])
             prof = np.concatenate([cran, _HEAD_FACE_MM])  # (forward, up) mm
-            xh = cg + s * 1e-3 * (prof[:, :1] * f + prof[:, 1:] * u)
+            xh = cg + scale * 1e-3 * (prof[:, :1] * f + prof[:, 1:] * u)
             shapes.append(_entry(b.name, pair, pos, xh, kind="head", layer="near"))
             continue
         if b.name in torso:

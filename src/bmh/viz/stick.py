@@ -128,7 +128,7 @@ class SceneArtists:
 
         self.ax, self.sc = ax, sc
         tr = Affine2D().translate(*offset) + ax.transData
-        kw = {"animated": animated, "transform": tr}
+        kw: dict[str, Any] = {"animated": animated, "transform": tr}
         seat_pts = sc.seat_points(i)
         self._poly_idx = [k for k, p in enumerate(sc.seats) if p.kind == "polygon"]
         self._line_idx = [k for k, p in enumerate(sc.seats) if p.kind == "line"]
@@ -152,7 +152,7 @@ class SceneArtists:
         self.surf = LineCollection(sc.carried(sc.surfaces, i), colors=_SURF, linewidths=2.4,
                                    capstyle="butt", zorder=4, **kw)
         plain = not sc.shapes  # no outlines: the stick figure is the drawing
-        self.bones = LineCollection(sc.segments(i), colors="k" if plain else "#5d6d7e",
+        self.bones = LineCollection(list(sc.segments(i)), colors="k" if plain else "#5d6d7e",
                                     linewidths=1.6 if plain else 0.7, zorder=5, **kw)
         (self.dots,) = ax.plot([], [], "o", color="k", markersize=2.5,
                                linestyle="none", zorder=6, **kw)
@@ -199,13 +199,13 @@ class SceneArtists:
         self.far.set_verts(sc.carried(self._far, i))
         self.near.set_verts(sc.carried(self._near, i))
         self.surf.set_segments(sc.carried(sc.surfaces, i))
-        self.bones.set_segments(sc.segments(i))
+        self.bones.set_segments(list(sc.segments(i)))
         if sc.shapes:
             idx = [n for _, n in sc.landmarks if n != sc.head]
             self.dots.set_data(sc.x_mm[i, idx], sc.z_mm[i, idx])
         else:
             self.dots.set_data(sc.x_mm[i], sc.z_mm[i])
-        if self.head is not None:
+        if self.head is not None and sc.head is not None:
             h = sc.head
             self.head.set_data(sc.x_mm[i, h : h + 1], sc.z_mm[i, h : h + 1])
         if self.labels is not None:
