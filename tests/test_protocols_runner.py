@@ -17,7 +17,7 @@ import pytest
 import xarray as xr
 
 from bmh.cli.main import main
-from bmh.errors import BmhError, InputError
+from bmh.errors import InputError
 from bmh.protocols import euroncap_whiplash as ew
 from bmh.protocols import list_protocols, run_protocol
 from bmh.protocols.pulses import load_pulse
@@ -194,7 +194,26 @@ def test_iiwpg_and_fmvss_report_values_and_mark_unverified(tmp_path):
     assert c["head_torso_rotation"]["limit"] == 12.0 and c["HIC15"]["limit"] == 500.0
     rot = c["head_torso_rotation"]["value"]
     assert c["head_torso_rotation"]["verdict"] == ("within the limit" if rot <= 12 else "exceeds the limit")
-    assert c["HIC15"]["value"] >= 0
+    # HIC15 recomputed from the run's own head accelerations (CFC 1000, resultant of x and z,
+    # in g) by the definition, over every pair of samples at most 15 ms apart, with SciPy's
+    # cumulative trapezoid instead of bmh's running sum
+    from scipy.integrate import cumulative_trapezoid
+
+    ds = r.responses["dynamic"]
+    t = ds["time_s"].values
+    fs = 1 / (t[1] - t[0])
+    a = np.hypot(cfc_filter(ds["head_accel_x_m_s2"].values, fs, 1000),
+                 cfc_filter(ds["head_accel_z_m_s2"].values, fs, 1000)) / 9.80665
+    cum = cumulative_trapezoid(a, t, initial=0.0)
+    best, start = 0.0, None
+    for k in range(1, int(round(0.015 * fs)) + 1):
+        d = t[k:] - t[:-k]
+        h = d * ((cum[k:] - cum[:-k]) / d) ** 2.5
+        if h.max() > best:
+            best, start = float(h.max()), float(t[int(np.argmax(h))])
+    assert best > 0 and c["HIC15"]["value"] == pytest.approx(best, rel=1e-6)
+    assert c["HIC15"]["t_s"] == pytest.approx(start, abs=1e-9)
+    assert c["HIC15"]["verdict"] == ("within the limit" if best <= 500 else "exceeds the limit")
 
 
 # ---------------------------------------------------------------------------------------
@@ -245,7 +264,7 @@ class _Table(HTMLParser):
 def test_report_renders_in_headless_chromium(euroncap_run):
     exe = _chromium()
     if exe is None:
-        pytest.skip("chromium not installed (.ci/run installs it)")
+        pytest.skip("needs chromium (.ci/run installs it)")
     report = (euroncap_run / "report.html").resolve()
     with tempfile.TemporaryDirectory(prefix="bmh-chromium-") as profile:
         proc = subprocess.run([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--dump-dom",
@@ -269,27 +288,33 @@ def test_report_renders_in_headless_chromium(euroncap_run):
     assert Path(report).read_text().count("<img") == 4
 
 
-def test_generic_seat_on_the_command_line_renders_with_geometry(tmp_path):
-    """`bmh protocol euroncap-whiplash --env generic_seat --out DIR` (the seat issue's
-    environment): both pulses with head-restraint contact, geometry assessed, and the
-    report's score table in Chromium equals score.json."""
-    try:
-        from bmh.model import load_environment
-
-        load_environment("generic_seat")
-    except BmhError:
-        pytest.skip("the generic_seat environment (seat issue) is not available")
-    exe = _chromium()
-    if exe is None:
-        pytest.skip("chromium not installed (.ci/run installs it)")
-    out = tmp_path / "gs"
+@pytest.fixture(scope="module")
+def generic_seat_run(tmp_path_factory):
+    """`bmh protocol euroncap-whiplash --env generic_seat --out DIR` (the shipped seat with a
+    head restraint)."""
+    out = tmp_path_factory.mktemp("proto_gs") / "gs"
     assert main(["protocol", "euroncap-whiplash", "--env", "generic_seat", "--out", str(out)]) == 0
-    s = json.loads((out / "score.json").read_text())
+    return out
+
+
+def test_generic_seat_on_the_command_line_scores_with_geometry(generic_seat_run):
+    """Both pulses with head-restraint contact, the static geometry assessed for both seats."""
+    s = json.loads((generic_seat_run / "score.json").read_text())
     for key in ("mid", "high"):
         assert s["pulses"][key]["head_restraint_contact"]["start_s"] is not None
     geo = s["geometry"]
     assert geo["assessed"] and set(geo["seats"]) == {"driver", "front_passenger"}
     assert 700 < geo["effective_height_mm"] < 900
+
+
+def test_generic_seat_report_renders_with_geometry(generic_seat_run):
+    """The report's score table in Chromium equals score.json, geometry rows included."""
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("needs chromium (.ci/run installs it)")
+    out = generic_seat_run
+    s = json.loads((out / "score.json").read_text())
+    geo = s["geometry"]
     with tempfile.TemporaryDirectory(prefix="bmh-chromium-") as profile:
         proc = subprocess.run([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--dump-dom",
                                (out / "report.html").resolve().as_uri()],
