@@ -204,9 +204,10 @@ class Case:
         if isinstance(espec.pulse.time_s, tuple):
             # the pulse as arrays once: the summary converts the (~15 000-sample) tuple for
             # every run otherwise (same values, so the same results)
-            espec = dataclasses.replace(espec, pulse=dataclasses.replace(
-                espec.pulse, time_s=np.asarray(espec.pulse.time_s, dtype=float),
-                accel_m_s2=np.asarray(espec.pulse.accel_m_s2, dtype=float)))
+            t, a = np.array(espec.pulse.time_s, dtype=float), np.array(espec.pulse.accel_m_s2, dtype=float)
+            t.flags.writeable = False  # shared by every variant's spec: a value, not a buffer
+            a.flags.writeable = False
+            espec = dataclasses.replace(espec, pulse=dataclasses.replace(espec.pulse, time_s=t, accel_m_s2=a))
         return espec
 
     def _parse(self, mover: Mapping[str, Any], eover: Mapping[str, Any]) -> tuple[ModelSpec, EnvironmentSpec]:

@@ -342,14 +342,14 @@ def summarize(ds: xr.Dataset | Any, raw: RawResult) -> dict:
     # the rebound, after the occupant has come off the seat back, is not ramping
     t_end = events["pelvis_seatback_separation_s"]
     win = t <= (t[-1] if t_end is None else t_end)
-    ramping = {"window_end_s": float(t[win][-1]),
-               "definition": "largest upward displacement (-z) of T1sp / IC from the start until the pelvis "
-                             "leaves the seat back (events.pelvis_seatback_separation_s; whole run if never)"}
+    ramping: dict[str, Any] = {"window_end_s": float(t[win][-1]),
+                               "definition": "largest upward displacement (-z) of T1sp / IC from the start until "
+                                             "the pelvis leaves the seat back (events.pelvis_seatback_separation_s; whole run if never)"}
     for name, ch in (("t1", "t1_z_m"), ("ic", "ic_z_m")):
         z = ds[ch].values[win]
-        k = int(np.argmin(z))
-        ramping[f"{name}_rise_m"] = max(0.0, -float(z[k]))
-        ramping[f"{name}_rise_t_s"] = float(t[win][k])
+        i_top = int(np.argmin(z))
+        ramping[f"{name}_rise_m"] = max(0.0, -float(z[i_top]))
+        ramping[f"{name}_rise_t_s"] = float(t[win][i_top])
     torso = {}
     for i in range(1, 6):
         y = ds[f"ts{i}_rot_deg"].values
@@ -410,7 +410,7 @@ def end_stop_first_reached_s(t: np.ndarray, deflection: np.ndarray, lower: np.nd
 def seat_summary(cm, ds: xr.Dataset) -> dict:
     """summary.json ``seat``: realised placement (backset_mm, height_mm of the head
     restraint, back_angle_deg, H-point) and the peak seat-back rotation."""
-    out = {"backset_mm": None, "height_mm": None, "back_angle_deg": None}
+    out: dict[str, Any] = {"backset_mm": None, "height_mm": None, "back_angle_deg": None}
     out.update({k: v for k, v in cm.seat.items()})
     rot = ds["seatback_rot_deg"].values
     out["seatback_rot_max_deg"] = float(rot.max())

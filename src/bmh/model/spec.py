@@ -8,6 +8,11 @@ docs/conventions.md). The loader (:mod:`bmh.model.load`) is the only producer of
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import NDArray
 
 Vec2 = tuple[float, float]
 
@@ -245,8 +250,9 @@ class PulseSpec:
     """Sled acceleration, tabulated on a uniform grid (SI)."""
 
     name: str
-    time_s: tuple[float, ...]
-    accel_m_s2: tuple[float, ...]
+    #: as parsed, a tuple; the case pipeline keeps them as (read-only) arrays
+    time_s: tuple[float, ...] | NDArray[np.float64]
+    accel_m_s2: tuple[float, ...] | NDArray[np.float64]
     description: str
 
 
