@@ -40,6 +40,10 @@ from bmh.model.spec import (
 
 
 def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
+    """An occupant-model document (parsed TOML) -> a validated :class:`ModelSpec` (SI); the
+    first problem raises :class:`ModelDefinitionError` naming the key path. Steps: the
+    top-level tables and [meta], bodies, joints and their laws, the tree's order, landmark
+    points, contact laws and surfaces, contact contours (their chords become surfaces)."""
     params: list[Parameter] = []
     allowed_top = {"meta", "bodies", "neck_defaults", "joints", "points", "contact_surfaces", "contact_laws",
                    "contact_contours"}
@@ -52,8 +56,22 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
     _check_keys(meta, "meta", {"name", "description", "root"}, {"name", "root"})
     name = _str(meta, "name", "meta")
     root = _str(meta, "root", "meta")
+    bodies = _parse_bodies(raw, params)
+    if root not in bodies:
+        raise _err("meta.root", f"{root!r}, expected one of the bodies {sorted(bodies)}")
+    joints_by_child = _parse_joints(raw, bodies, root, params)
+    order = _tree_order(raw, bodies, joints_by_child, root)
+    points = _parse_points(raw, bodies, params)
+    laws, surfaces = _parse_surfaces(raw, bodies, params)
+    contours = _parse_contours(raw, bodies, {law.name for law in laws}, surfaces, params)
+    body_tuple = tuple(bodies[b] for b in order)
+    joint_tuple = tuple(joints_by_child[b] for b in order[1:])
+    return ModelSpec(name, root, body_tuple, joint_tuple, tuple(points), tuple(surfaces), tuple(laws), tuple(params), src,
+                     tuple(contours))
 
-    # bodies
+
+def _parse_bodies(raw: Mapping[str, Any], params: list[Parameter]) -> dict[str, BodySpec]:
+    """[bodies]: mass, CG and inertia (of one part, or fixed parts combined), sides, role."""
     bodies: dict[str, BodySpec] = {}
     for bname, b in raw["bodies"].items():
         p = f"bodies.{bname}"
@@ -94,10 +112,12 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
         for m, cg, inertia in pieces:  # parallel-axis combination of fixed parts
             i_tot += inertia + m * ((cg[0] - cgx) ** 2 + (cg[1] - cgh) ** 2)
         bodies[bname] = BodySpec(bname, sides * m_tot, (cgx, cgh), sides * i_tot, sides, role)
-    if root not in bodies:
-        raise _err("meta.root", f"{root!r}, expected one of the bodies {sorted(bodies)}")
+    return bodies
 
-    # joints
+
+def _parse_joints(raw: Mapping[str, Any], bodies: Mapping[str, BodySpec], root: str,
+                  params: list[Parameter]) -> dict[str, JointSpec]:
+    """[joints] (with [neck_defaults]): each body's parent joint and its law, by child."""
     neck_defaults = raw.get("neck_defaults", {})
     if not isinstance(neck_defaults, Mapping):
         raise _err("neck_defaults", "expected a table")
@@ -150,7 +170,13 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
             (law["damping_a"], law["damping_b"], law["damping_c"]), times, neck, lawname,
         )
 
-    # topology: every non-root body has exactly one parent joint, the tree is connected
+    return joints_by_child
+
+
+def _tree_order(raw: Mapping[str, Any], bodies: Mapping[str, BodySpec], joints_by_child: Mapping[str, JointSpec],
+                root: str) -> list[str]:
+    """Every non-root body has exactly one parent joint and the tree is connected; the
+    bodies in depth-first pre-order (children in file order)."""
     missing = sorted(set(bodies) - set(joints_by_child) - {root})
     if missing:
         raise _err(f"bodies.{missing[0]}", "has no parent joint (no joint names it as child)")
@@ -172,7 +198,11 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
         bad = sorted(set(bodies) - set(order))[0]
         raise _err(f"joints.{joints_by_child[bad].name}", "forms a loop; the joints must form a tree")
 
-    # points
+    return order
+
+
+def _parse_points(raw: Mapping[str, Any], bodies: Mapping[str, BodySpec], params: list[Parameter]) -> list[PointSpec]:
+    """[points]: landmarks with their roles (the responses' roles must all be there)."""
     points: list[PointSpec] = []
     for pname, pt in raw["points"].items():
         p = f"points.{pname}"
@@ -195,7 +225,12 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
             guess = {v: k for k, v in DEFAULT_LANDMARK_ROLE.items()}.get(needed, needed)
             raise _err(f"points.{guess}", f"missing (a point with the landmark role {needed!r} is needed for the responses)")
 
-    # contact laws and surfaces
+    return points
+
+
+def _parse_surfaces(raw: Mapping[str, Any], bodies: Mapping[str, BodySpec],
+                    params: list[Parameter]) -> tuple[list[Any], list[SurfaceSpec]]:
+    """[contact_laws] and [contact_surfaces]."""
     laws = []
     for lname, law in raw["contact_laws"].items():
         laws.append(_contact_law(lname, law, f"contact_laws.{lname}", params))
@@ -219,6 +254,12 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
         breadth = _quantity(s, "breadth", p, ("length", "scalar", ">0"), params)
         surfaces.append(SurfaceSpec(sname, body, top, bottom, breadth, lname))
 
+    return laws, surfaces
+
+
+def _parse_contours(raw: Mapping[str, Any], bodies: Mapping[str, BodySpec], law_names: set[str],
+                    surfaces: list[SurfaceSpec], params: list[Parameter]) -> list[ContourSpec]:
+    """[contact_contours]: arcs of chords; each chord is appended to ``surfaces``."""
     contours = []
     for cname, cdef in raw.get("contact_contours", {}).items():
         p = f"contact_contours.{cname}"
@@ -255,9 +296,6 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
             # edges ordered so that the outward normal of the chord is (B - A) rotated -90 deg
             surfaces.append(SurfaceSpec(sname, body, pts[i + 1], pts[i], breadth, lname))
 
-    body_tuple = tuple(bodies[b] for b in order)
-    joint_tuple = tuple(joints_by_child[b] for b in order[1:])
-    return ModelSpec(name, root, body_tuple, joint_tuple, tuple(points), tuple(surfaces), tuple(laws), tuple(params), src,
-                     tuple(contours))
+    return contours
 
 
