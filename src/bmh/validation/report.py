@@ -178,10 +178,8 @@ def validate(
         If the model cannot be loaded or the run in the environment itself fails
         (a failure of the high-severity run is reported, not raised).
     """
-    from bmh import plots as plotmod
-    from bmh.calibration.calibrate import parameter_defs
     from bmh.model import load_case
-    from bmh.run import json_default, simulate
+    from bmh.run import simulate
 
     t0 = time.perf_counter()
     sets = _resolve_targets(targets)
@@ -195,51 +193,13 @@ def validate(
         for j in end_stop_joints:
             if j not in joint_names:
                 raise InputError(f"end_stop_joints: {j!r} is not a joint of the model, expected one of {joint_names}")
-    sens_defs = sens_outputs = None
-    if sensitivity:
-        if sensitivity_parameters is not None:
-            sens_defs = list(sensitivity_parameters)
-        else:
-            if not sets[0].parameters:
-                raise InputError(f"sensitivity: the first target set {sets[0].name!r} has no [calibration] parameters; "
-                                 "put one that has first, or switch the sensitivity off (--no-sensitivity)")
-            sens_defs = parameter_defs(sets[0], model, environment)
-        if sensitivity_outputs is not None:
-            sens_outputs = [str(q) for q in sensitivity_outputs]
-            for q in sens_outputs:  # a typo would screen an output no run produces
-                if summary_schema.find(q) is None:
-                    raise InputError(f"sensitivity_outputs: {q!r} is not a number of summary.json; nearest valid "
-                                     f"path: {summary_schema.nearest(q)[0]!r} (docs/summary_schema.md)")
-        else:
-            sens_outputs = list(dict.fromkeys(t.quantity for t in sets[0].targets
-                                              if not t.quantity.startswith("pulse.") and not t.scenario))
+    sens_defs, sens_outputs = (_sensitivity_inputs(sets[0], model, environment, sensitivity_parameters,
+                                                   sensitivity_outputs) if sensitivity else (None, None))
 
     # 1. the run in the environment, scored against every target set
     od = output_directory(out_dir, overwrite=overwrite, kind="validate")  # checked before the runs
     res = simulate(model, environment, overrides=overrides)
-    rows: dict[str, list[dict[str, Any]]] = {}
-    objectives: dict[str, float] = {}
-    from bmh.calibration.calibrate import scenario_summary
-    from bmh.validation.components import stemper_summary
-
-    scen_cache: dict[Any, Any] = {}
-    for ts in sets:
-        scen = {}
-        for name in ts.scenario_names():  # e.g. the 35 km/h run a target refers to
-            sc = ts.scenarios[name]  # one run per distinct scenario (and what its summary must hold)
-            qs = [t.quantity for t in ts.targets if t.scenario == name]
-            key = (sc.pulse_scale, sc.model, sc.environment, sc.neck_of_case,
-                   any(q.startswith("criteria.") for q in qs), any(q.startswith("stemper.") for q in qs))
-            if key not in scen_cache:
-                try:
-                    scen_cache[key] = scenario_summary(ts, name, str(model), str(environment), overrides or {})
-                except SimulationError:
-                    scen_cache[key] = {}
-            scen[name] = scen_cache[key]
-        base = res.summary
-        if any(t.quantity.startswith("stemper.") for t in ts.targets if not t.scenario):
-            base = {**base, "stemper": stemper_summary(res.responses)}
-        objectives[ts.name], rows[ts.name] = score(base, ts, scen)
+    objectives, rows = _score_target_sets(sets, res, model, environment, overrides)
 
     # 2. the high-severity run
     dv = float(res.summary["pulse"]["delta_v_kmh"])
@@ -269,35 +229,102 @@ def validate(
                               res.summary, elapsed)
 
     with od as tmp:
-        figs = plotmod.write_plots(res.responses, tmp / "plots")
-        plotmod.write_motion_strip(res.responses, tmp / "motion.png")
-        if hs_ds is not None:
-            plotmod.write_motion_strip(hs_ds, tmp / "motion_high_severity.png")
-        if sens is not None:
-            from bmh.study.sensitivity import write_morris_chart
-
-            write_morris_chart(sens, tmp / "sensitivity.png")
-            write_design_csv(sens, tmp / "sensitivity_runs.csv")
-        md = report_md(report, sets, model, environment, overrides, [f.relative_to(tmp) for f in figs],
-                        hs_ds is not None, res.summary)
-        (tmp / "report.md").write_text(md, encoding="utf-8")
-        doc = {
-            "report": "bmh-validation",
-            "bmh_version": version(),
-            "generated_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-            "model": str(model), "environment": str(environment), "overrides": overrides,
-            "all_pass": all_pass,
-            "verdict": {"targets": sets[0].name, "targets_pass": first_pass, "high_severity_pass": bool(hs["pass"])},
-            "targets": {ts.name: {"description": ts.description, "source_path": ts.source_path,
-                                  "objective": objectives[ts.name], "all_pass": all(r["pass"] for r in rows[ts.name]),
-                                  "rows": rows[ts.name]} for ts in sets},
-            "high_severity": hs,
-            "parameters": {"source_class_counts": counts, "listed": listed},
-            "sensitivity": sens_public,
-            "summary": res.summary,
-            "elapsed_s": elapsed,
-        }
-        (tmp / "validation.json").write_text(json.dumps(json_safe(doc), indent=2, default=json_default) + "\n",
-                                             encoding="utf-8")
+        _write_report_folder(tmp, report, sets, res, hs_ds, sens, model, environment, overrides, first_pass)
     report.elapsed_s = time.perf_counter() - t0
     return report
+
+
+def _sensitivity_inputs(first: TargetSet, model: str | Path, environment: str | Path,
+                        sensitivity_parameters: list[Any] | None,
+                        sensitivity_outputs: Sequence[str] | None) -> tuple[list[Any], list[str]]:
+    """The parameters and summary outputs of the Morris screening (validate's defaults: the
+    first target set's calibration parameters and its quantities but the pulse's)."""
+    from bmh.calibration.calibrate import parameter_defs
+
+    if sensitivity_parameters is not None:
+        sens_defs = list(sensitivity_parameters)
+    else:
+        if not first.parameters:
+            raise InputError(f"sensitivity: the first target set {first.name!r} has no [calibration] parameters; "
+                             "put one that has first, or switch the sensitivity off (--no-sensitivity)")
+        sens_defs = parameter_defs(first, model, environment)
+    if sensitivity_outputs is not None:
+        sens_outputs = [str(q) for q in sensitivity_outputs]
+        for q in sens_outputs:  # a typo would screen an output no run produces
+            if summary_schema.find(q) is None:
+                raise InputError(f"sensitivity_outputs: {q!r} is not a number of summary.json; nearest valid "
+                                 f"path: {summary_schema.nearest(q)[0]!r} (docs/summary_schema.md)")
+    else:
+        sens_outputs = list(dict.fromkeys(t.quantity for t in first.targets
+                                          if not t.quantity.startswith("pulse.") and not t.scenario))
+    return sens_defs, sens_outputs
+
+
+def _score_target_sets(sets: Sequence[TargetSet], res: Any, model: str | Path, environment: str | Path,
+                       overrides: Mapping[str, Any]) -> tuple[dict[str, float], dict[str, list[dict[str, Any]]]]:
+    """The run ``res`` and each set's scenario runs scored against every target set: the
+    objectives and the rows by set name (one run per distinct scenario across the sets)."""
+    from bmh.calibration.calibrate import scenario_summary
+    from bmh.validation.components import stemper_summary
+
+    rows: dict[str, list[dict[str, Any]]] = {}
+    objectives: dict[str, float] = {}
+    scen_cache: dict[Any, Any] = {}
+    for ts in sets:
+        scen = {}
+        for name in ts.scenario_names():  # e.g. the 35 km/h run a target refers to
+            sc = ts.scenarios[name]  # one run per distinct scenario (and what its summary must hold)
+            qs = [t.quantity for t in ts.targets if t.scenario == name]
+            key = (sc.pulse_scale, sc.model, sc.environment, sc.neck_of_case,
+                   any(q.startswith("criteria.") for q in qs), any(q.startswith("stemper.") for q in qs))
+            if key not in scen_cache:
+                try:
+                    scen_cache[key] = scenario_summary(ts, name, str(model), str(environment), overrides or {})
+                except SimulationError:
+                    scen_cache[key] = {}
+            scen[name] = scen_cache[key]
+        base = res.summary
+        if any(t.quantity.startswith("stemper.") for t in ts.targets if not t.scenario):
+            base = {**base, "stemper": stemper_summary(res.responses)}
+        objectives[ts.name], rows[ts.name] = score(base, ts, scen)
+    return objectives, rows
+
+
+def _write_report_folder(tmp: Path, report: ValidationReport, sets: Sequence[TargetSet], res: Any, hs_ds: Any,
+                         sens: Mapping[str, Any] | None, model: str | Path, environment: str | Path,
+                         overrides: Mapping[str, Any], first_pass: bool) -> None:
+    """The report folder's files: plots, motion strips, the sensitivity chart and runs,
+    report.md and validation.json."""
+    from bmh import plots as plotmod
+    from bmh.run import json_default
+
+    figs = plotmod.write_plots(res.responses, tmp / "plots")
+    plotmod.write_motion_strip(res.responses, tmp / "motion.png")
+    if hs_ds is not None:
+        plotmod.write_motion_strip(hs_ds, tmp / "motion_high_severity.png")
+    if sens is not None:
+        from bmh.study.sensitivity import write_morris_chart
+
+        write_morris_chart(sens, tmp / "sensitivity.png")
+        write_design_csv(sens, tmp / "sensitivity_runs.csv")
+    md = report_md(report, list(sets), model, environment, overrides, [f.relative_to(tmp) for f in figs],
+                    hs_ds is not None, res.summary)
+    (tmp / "report.md").write_text(md, encoding="utf-8")
+    doc = {
+        "report": "bmh-validation",
+        "bmh_version": version(),
+        "generated_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "model": str(model), "environment": str(environment), "overrides": overrides,
+        "all_pass": report.all_pass,
+        "verdict": {"targets": sets[0].name, "targets_pass": first_pass, "high_severity_pass": bool(report.high_severity["pass"])},
+        "targets": {ts.name: {"description": ts.description, "source_path": ts.source_path,
+                              "objective": report.objectives[ts.name], "all_pass": all(r["pass"] for r in report.rows[ts.name]),
+                              "rows": report.rows[ts.name]} for ts in sets},
+        "high_severity": report.high_severity,
+        "parameters": {"source_class_counts": report.source_class_counts, "listed": report.parameters},
+        "sensitivity": report.sensitivity,
+        "summary": res.summary,
+        "elapsed_s": report.elapsed_s,
+    }
+    (tmp / "validation.json").write_text(json.dumps(json_safe(doc), indent=2, default=json_default) + "\n",
+                                         encoding="utf-8")
