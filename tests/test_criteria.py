@@ -342,3 +342,39 @@ def test_json_safe_copy_of_results():
                      "b": np.array([1.5, np.inf]), "p": Path("x/y")})
     assert got == {"1": None, "a": [3, True], "b": [1.5, None], "p": "x/y"}
     assert type(got["a"][0]) is int and type(got["a"][1]) is bool
+
+
+def test_a_registered_criterion_is_evaluated_and_reported(jari_result_for_registry):
+    """A criterion is one registered function: criteria_summary evaluates it in the
+    registry's order, `only` selects it, and a key registered twice is refused."""
+    from bmh.criteria import CRITERIA, criteria_summary, register_criterion
+
+    ds = jari_result_for_registry.responses
+    key = "test_head_extension_peak"
+
+    @register_criterion(key, "deg", "largest head rotation relative to T1", ("head_rel_t1_rot_deg",))
+    def _peak(ctx):
+        y = ctx.channel("head_rel_t1_rot_deg")
+        i = int(np.argmax(y))
+        return {"value": float(y[i]), "unit": "deg", "t_s": float(ctx.t[i]), "cfc": {}, "source": "test",
+                "status": "ok"}
+
+    try:
+        out = criteria_summary(ds)
+        assert list(out)[-1] == key  # registered last, reported last
+        y = ds["head_rel_t1_rot_deg"].values
+        assert out[key]["value"] == pytest.approx(float(y.max()))
+        assert out[key]["t_s"] == pytest.approx(float(ds["time_s"].values[int(np.argmax(y))]))
+        assert set(criteria_summary(ds, only=[key])) == {key, "T_HRC", "LNL"}
+        with pytest.raises(ValueError, match="registered already"):
+            register_criterion(key, "deg", "again")(_peak)
+    finally:
+        del CRITERIA[key]
+    assert key not in criteria_summary(ds)
+
+
+@pytest.fixture(scope="module")
+def jari_result_for_registry():
+    from bmh.run import simulate
+
+    return simulate("bmh50m", "jari", criteria=False)

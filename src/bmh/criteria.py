@@ -27,7 +27,7 @@ References
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -592,6 +592,124 @@ def _channel(ds: Any, name: str) -> NDArray[np.float64]:
     return as_signal(da.values, name)
 
 
+@dataclass(frozen=True)
+class CriterionDef:
+    """One criterion of the summary's ``criteria`` object, declared once: its key, unit,
+    what it is (the summary schema and docs read it), the channels it needs, and the
+    function that evaluates it on a :class:`CriteriaContext` (returns the entry's dict)."""
+
+    key: str
+    unit: str | None
+    description: str
+    channels: tuple[str, ...]
+    compute: Callable[[CriteriaContext], dict[str, Any]]
+    #: listed in the summary schema as a number (``criteria.<key>``)
+    in_schema: bool = True
+
+
+#: the criteria, in the order of the summary's ``criteria`` object (:func:`register_criterion`)
+CRITERIA: dict[str, CriterionDef] = {}
+
+
+def register_criterion(key: str, unit: str | None, description: str, channels: tuple[str, ...] = (),
+                       *, in_schema: bool = True) -> Callable[[Callable[[CriteriaContext], dict[str, Any]]],
+                                                              Callable[[CriteriaContext], dict[str, Any]]]:
+    """Decorator: add ``compute(ctx) -> dict`` to :data:`CRITERIA` under ``key`` (a key
+    registered twice is refused: one declaration per criterion)."""
+    def deco(compute: Callable[[CriteriaContext], dict[str, Any]]) -> Callable[[CriteriaContext], dict[str, Any]]:
+        if key in CRITERIA:
+            raise ValueError(f"criterion {key!r} is registered already")
+        CRITERIA[key] = CriterionDef(key, unit, description, tuple(channels), compute, in_schema)
+        return compute
+    return deco
+
+
+@dataclass
+class CriteriaContext:
+    """What a criterion's function reads: the responses ``ds``, their time ``t`` [s], the
+    filter classes ``cfc`` (:data:`CFC_CHOICE`), and the end of the NIC window
+    (``t_end_s``, None = end of record; ``t_end_basis`` says why)."""
+
+    ds: Any
+    t: np.ndarray
+    cfc: Mapping[str, Any]
+    t_end_s: float | None = None
+    t_end_basis: str = ""
+
+    def channel(self, name: str) -> np.ndarray:
+        return _channel(self.ds, name)
+
+
+@register_criterion("NIC", "m^2/s^2", "Neck Injury Criterion (value of the criteria entry)",
+                    ("head_accel_x_m_s2", "t1_accel_x_m_s2"))
+def _nic_entry(ctx: CriteriaContext) -> dict[str, Any]:
+    r = nic(ctx.t, ctx.channel("head_accel_x_m_s2"), ctx.channel("t1_accel_x_m_s2"),
+            t_end_s=ctx.t_end_s, cfc=ctx.cfc["t1_accel_x_m_s2"])
+    return {**r.to_dict(), "t_end_basis": ctx.t_end_basis}
+
+
+@register_criterion("Nkm", "1", "Nkm neck criterion", ("upper_neck_fx_n", "upper_neck_my_nm"))
+def _nkm_entry(ctx: CriteriaContext) -> dict[str, Any]:
+    # Nkm up to T-HRC(end) as NIC (consumer-test definition); the channels are cut
+    # there before filtering, so the filter sees only the evaluated window
+    t = ctx.t
+    n = t.size if ctx.t_end_s is None else int(np.searchsorted(t, ctx.t_end_s, side="right"))
+    n = max(n, min(t.size, MIN_SAMPLES))
+    r = nkm(t[:n], ctx.channel("upper_neck_fx_n")[:n], ctx.channel("upper_neck_my_nm")[:n],
+            cfc_force=ctx.cfc["upper_neck_fx_n"], cfc_moment=ctx.cfc["upper_neck_my_nm"])
+    return {**r.to_dict(), "t_end_s": float(t[n - 1]), "t_end_basis": ctx.t_end_basis}
+
+
+@register_criterion("NDC", None, "Neck Displacement Criterion", ("oc_rel_t1_x_m", "oc_rel_t1_z_m",
+                                                                 "head_rel_t1_rot_deg"), in_schema=False)
+def _ndc_entry(ctx: CriteriaContext) -> dict[str, Any]:
+    return ndc(ctx.t, ctx.channel("oc_rel_t1_x_m"), ctx.channel("oc_rel_t1_z_m"),
+               ctx.channel("head_rel_t1_rot_deg") * DEG, cfc=ctx.cfc["oc_rel_t1_x_m"]).to_dict()
+
+
+def _peak_entry(name: str, unit: str) -> Callable[[CriteriaContext], dict[str, Any]]:
+    def compute(ctx: CriteriaContext) -> dict[str, Any]:
+        return channel_peak(ctx.t, ctx.channel(name), name=name, unit=unit, cfc=ctx.cfc[name]).to_dict()
+    return compute
+
+
+for _key, (_name, _unit) in _PEAK_CHANNELS.items():
+    register_criterion(_key, _unit, f"peak of {_name} after its CFC filter", (_name,))(_peak_entry(_name, _unit))
+
+
+@register_criterion("head_rebound_velocity", "m/s", "head rebound velocity", ("node_x_m",))
+def _rebound_entry(ctx: CriteriaContext) -> dict[str, Any]:
+    ds = ctx.ds
+    if "node_x_m" not in ds.variables or "node" not in ds.dims:
+        raise InputError("responses dataset: 'node_x_m(time_s, node)' is missing; "
+                         "expected node positions with a node 'head_cg'")
+    nodes = [str(n) for n in ds["node"].values]
+    if "head_cg" not in nodes:
+        raise InputError(f"responses dataset: node 'head_cg' is missing (nodes: "
+                         f"{nodes}); expected a node named 'head_cg'")
+    x_head = ds["node_x_m"].sel(node="head_cg").transpose("time_s").values
+    return head_rebound_velocity(ctx.t, as_signal(x_head, "node_x_m[head_cg]"),
+                                 cfc=ctx.cfc["head_cg_vx_m_s"]).to_dict()
+
+
+@register_criterion("T_HRC", "s", "head-restraint contact time (null without a head restraint)",
+                    (HEAD_RESTRAINT_FORCE_CHANNEL,))
+def _thrc_entry(ctx: CriteriaContext) -> dict[str, Any]:
+    # bmh results always carry the channel (zeros without a head restraint); the
+    # dataset attribute has_head_restraint says whether there is one
+    ds = ctx.ds
+    has_hr = bool(getattr(ds, "attrs", {}).get("has_head_restraint", 1))
+    if HEAD_RESTRAINT_FORCE_CHANNEL in ds.variables and has_hr:
+        return t_hrc(ctx.t, _channel(ds, HEAD_RESTRAINT_FORCE_CHANNEL),
+                     threshold_n=HEAD_RESTRAINT_CONTACT_THRESHOLD_N).to_dict()
+    return t_hrc().to_dict()
+
+
+@register_criterion("LNL", None, "Lower Neck Load index (not available: its formula could not be sourced)", in_schema=False)
+def _lnl_entry(ctx: CriteriaContext) -> dict[str, Any]:
+    return lnl().to_dict()
+
+
 def criteria_summary(ds: Any, *, nic_t_end_s: float | None = None,
                      strict: bool = True, only: Any = None) -> dict[str, Any]:
     """Evaluate all criteria on a responses dataset; return the ``criteria`` object.
@@ -632,75 +750,28 @@ def criteria_summary(ds: Any, *, nic_t_end_s: float | None = None,
                          "uniform time coordinate 'time_s'")
     t = as_signal(ds["time_s"].values, "time_s", min_length=MIN_SAMPLES)
     sample_interval_s(t, min_length=MIN_SAMPLES)
-    c = CFC_CHOICE
+    ctx = CriteriaContext(ds, t, CFC_CHOICE)
     out: dict[str, Any] = {}
+    # T-HRC ends the NIC window (always evaluated); LNL is always present
+    wanted = None if only is None else {*only, "T_HRC", "LNL"}
 
-    wanted = None if only is None else {*only, "T_HRC"}  # T-HRC ends the NIC window
-
-    def evaluate(key: str, unit: str | None, compute: Any) -> None:
-        if wanted is not None and key not in wanted:
-            return
+    def evaluate(entry: CriterionDef) -> None:
         try:
-            out[key] = compute()
+            out[entry.key] = entry.compute(ctx)
         except InputError as exc:
             if strict:
                 raise
-            out[key] = {"value": None, "unit": unit, "t_s": None, "cfc": {}, "source": "",
-                        "status": "not evaluated", "reason": str(exc)}
+            out[entry.key] = {"value": None, "unit": entry.unit, "t_s": None, "cfc": {}, "source": "",
+                              "status": "not evaluated", "reason": str(exc)}
 
-    def thrc_result() -> CriterionResult:
-        # bmh results always carry the channel (zeros without a head restraint); the
-        # dataset attribute has_head_restraint says whether there is one
-        has_hr = bool(getattr(ds, "attrs", {}).get("has_head_restraint", 1))
-        if HEAD_RESTRAINT_FORCE_CHANNEL in ds.variables and has_hr:
-            return t_hrc(t, _channel(ds, HEAD_RESTRAINT_FORCE_CHANNEL),
-                         threshold_n=HEAD_RESTRAINT_CONTACT_THRESHOLD_N)
-        return t_hrc()
-
-    evaluate("T_HRC", "s", lambda: thrc_result().to_dict())
+    evaluate(CRITERIA["T_HRC"])
     if nic_t_end_s is not None:
-        t_end, basis = float(nic_t_end_s), "given by the caller"
+        ctx.t_end_s, ctx.t_end_basis = float(nic_t_end_s), "given by the caller"
     elif out["T_HRC"].get("t_end_s") is not None:
-        t_end, basis = float(out["T_HRC"]["t_end_s"]), "T-HRC(end)"
+        ctx.t_end_s, ctx.t_end_basis = float(out["T_HRC"]["t_end_s"]), "T-HRC(end)"
     else:
-        t_end, basis = None, "end of record (no head-restraint contact)"
-
-    def nic_result() -> dict[str, Any]:
-        r = nic(t, _channel(ds, "head_accel_x_m_s2"), _channel(ds, "t1_accel_x_m_s2"),
-                t_end_s=t_end, cfc=c["t1_accel_x_m_s2"])
-        return {**r.to_dict(), "t_end_basis": basis}
-
-    evaluate("NIC", "m^2/s^2", nic_result)
-    def nkm_result() -> dict[str, Any]:
-        # Nkm up to T-HRC(end) as NIC (consumer-test definition); the channels are cut
-        # there before filtering, so the filter sees only the evaluated window
-        n = t.size if t_end is None else int(np.searchsorted(t, t_end, side="right"))
-        n = max(n, min(t.size, MIN_SAMPLES))
-        r = nkm(t[:n], _channel(ds, "upper_neck_fx_n")[:n], _channel(ds, "upper_neck_my_nm")[:n],
-                cfc_force=c["upper_neck_fx_n"], cfc_moment=c["upper_neck_my_nm"])
-        return {**r.to_dict(), "t_end_s": float(t[n - 1]), "t_end_basis": basis}
-
-    evaluate("Nkm", "1", nkm_result)
-    evaluate("NDC", None, lambda: ndc(
-        t, _channel(ds, "oc_rel_t1_x_m"), _channel(ds, "oc_rel_t1_z_m"),
-        _channel(ds, "head_rel_t1_rot_deg") * DEG, cfc=c["oc_rel_t1_x_m"]).to_dict())
-    for key, (name, unit) in _PEAK_CHANNELS.items():
-        evaluate(key, unit, lambda name=name, unit=unit: channel_peak(
-            t, _channel(ds, name), name=name, unit=unit, cfc=c[name]).to_dict())
-
-    def rebound_result() -> dict[str, Any]:
-        if "node_x_m" not in ds.variables or "node" not in ds.dims:
-            raise InputError("responses dataset: 'node_x_m(time_s, node)' is missing; "
-                             "expected node positions with a node 'head_cg'")
-        nodes = [str(n) for n in ds["node"].values]
-        if "head_cg" not in nodes:
-            raise InputError(f"responses dataset: node 'head_cg' is missing (nodes: "
-                             f"{nodes}); expected a node named 'head_cg'")
-        x_head = ds["node_x_m"].sel(node="head_cg").transpose("time_s").values
-        return head_rebound_velocity(t, as_signal(x_head, "node_x_m[head_cg]"),
-                                     cfc=c["head_cg_vx_m_s"]).to_dict()
-
-    evaluate("head_rebound_velocity", "m/s", rebound_result)
-    out["LNL"] = lnl().to_dict()
-    order = ["NIC", "Nkm", "NDC", *_PEAK_CHANNELS, "head_rebound_velocity", "T_HRC", "LNL"]
-    return {k: out[k] for k in order if k in out}
+        ctx.t_end_s, ctx.t_end_basis = None, "end of record (no head-restraint contact)"
+    for key, entry in CRITERIA.items():
+        if key != "T_HRC" and (wanted is None or key in wanted):
+            evaluate(entry)
+    return {k: out[k] for k in CRITERIA if k in out}

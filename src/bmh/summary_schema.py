@@ -41,7 +41,7 @@ _IDENT = r"[A-Za-z0-9_]+"
 def summary_paths() -> tuple[SummaryPath, ...]:
     """Every numeric path of the summary (placeholders for families)."""
     # imported here: bmh.responses pulls in the dynamics core, not needed to read the list
-    from bmh.criteria import _PEAK_CHANNELS
+    from bmh.criteria import CRITERIA
     from bmh.responses import CHANNELS
 
     rows = [
@@ -128,16 +128,9 @@ def summary_paths() -> tuple[SummaryPath, ...]:
             SummaryPath(f"stemper.{k}.model_peak", unit, f"model peak of {q} over the corridor span", optional=True),
             SummaryPath(f"stemper.{k}.corridor_mean_peak", unit, f"peak of the {q} corridor mean", optional=True),
         ]
-    rows += [
-        SummaryPath("criteria.NIC", "m^2/s^2", "Neck Injury Criterion (value of the criteria entry)"),
-        SummaryPath("criteria.Nkm", "1", "Nkm neck criterion"),
-    ]
-    rows += [SummaryPath(f"criteria.{key}", unit, f"peak of {ch} after its CFC filter")
-             for key, (ch, unit) in _PEAK_CHANNELS.items()]
-    rows += [
-        SummaryPath("criteria.head_rebound_velocity", "m/s", "head rebound velocity"),
-        SummaryPath("criteria.T_HRC", "s", "head-restraint contact time (null without a head restraint)"),
-    ]
+    # the criteria as their registry declares them (bmh.criteria.CRITERIA)
+    rows += [SummaryPath(f"criteria.{c.key}", c.unit or "", c.description)
+             for c in CRITERIA.values() if c.in_schema]
     return tuple(rows)
 
 
