@@ -21,7 +21,7 @@ from bmh.errors import InputError
 from bmh.protocols import euroncap_whiplash as ew
 from bmh.protocols import list_protocols, run_protocol
 from bmh.protocols.pulses import load_pulse
-from bmh.protocols.runner import _geometry, effective_height_mm
+from bmh.protocols.scoring import _geometry, effective_height_mm
 from bmh.signal import cfc_filter
 
 
@@ -328,3 +328,43 @@ def test_generic_seat_report_renders_with_geometry(generic_seat_run):
         assert float(rows[f"geometry-{seat}"][1]) == pytest.approx(geo["seats"][seat]["points"], abs=5e-5)
     assert float(rows["total"][1]) == pytest.approx(s["total"]["points"], abs=5e-5)
     assert "Head-restraint contact" in proc.stdout
+
+
+def test_a_registered_protocol_runs_end_to_end(tmp_path, euroncap_run):
+    """A protocol is one registered declaration (pulses and hooks): run_protocol measures,
+    scores, finishes and reports it through the hooks, with no protocol named anywhere
+    else. Its NIC is the Euro NCAP Rear-Mid NIC of the same seat and pulse (the same run)."""
+    from bmh.protocols import measures as M
+    from bmh.protocols.registry import PROTOCOLS, Protocol, register_protocol
+
+    def measures(ds, summary):
+        ms, win = M.euroncap_measures(ds, summary)
+        return {"NIC": ms["NIC"]}, win
+
+    def score_pulse(key, ms, win, duration_s):
+        return {"criteria": {"NIC": {"value": ms["NIC"].value, "unit": ms["NIC"].unit}}, "points": None}
+
+    def finish(score, first):
+        score["total"] = {"worst_nic": max(p["criteria"]["NIC"]["value"] for p in score["pulses"].values())}
+
+    def report_pulse(key, p, ds, win):
+        return [f'<p id="test-nic-{key}">NIC {p["criteria"]["NIC"]["value"]:.3f}</p>']
+
+    proto = Protocol("test-nic-only", "NIC only (test)", ("mid",), ("euroncap-mid",), False, "test protocol",
+                     measures=measures, score_pulse=score_pulse, finish=finish, report_pulse=report_pulse,
+                     notes=("a test protocol",))
+    register_protocol(proto)
+    try:
+        with pytest.raises(ValueError, match="registered already"):
+            register_protocol(proto)
+        res = run_protocol("test-nic-only", environment="jari", out_dir=tmp_path / "p")
+        score = json.loads((tmp_path / "p" / "score.json").read_text())
+        enc = json.loads((euroncap_run / "score.json").read_text())
+        nic = score["pulses"]["mid"]["criteria"]["NIC"]["value"]
+        # the Euro NCAP entry is rounded to the calculator's 2 decimals
+        assert nic == pytest.approx(enc["pulses"]["mid"]["criteria"]["NIC"]["value"], abs=0.005)
+        assert score["total"] == {"worst_nic": nic} and "a test protocol" in score["estimates"]
+        html = (tmp_path / "p" / "report.html").read_text()
+        assert f'id="test-nic-mid">NIC {nic:.3f}<' in html and res.protocol == "test-nic-only"
+    finally:
+        del PROTOCOLS["test-nic-only"]

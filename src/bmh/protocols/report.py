@@ -18,6 +18,7 @@ import numpy as np
 
 from bmh.errors import BmhError
 from bmh.protocols import euroncap_whiplash as ew
+from bmh.protocols.registry import get_protocol, resolve
 from bmh.signal import cfc_filter, sample_interval_s
 from bmh.units import G0
 
@@ -157,10 +158,11 @@ def _figure_euroncap(ds: Any, key: str, win: Mapping[str, Any]) -> str:
 
 
 def _figure_values(ds: Any, proto: str, win: Mapping[str, Any]) -> str:
+    """The time histories of a values-only protocol (``proto``: ``iiwpg`` or ``fmvss``)."""
     from matplotlib.figure import Figure
 
     t_ms = ds["time_s"].values * 1e3
-    if proto == "iihs-iiwpg":
+    if proto == "iiwpg":
         panels = [("T1 x-acceleration [g]", _filtered(ds, "t1_accel_x_m_s2", 60) / G0, [9.5]),
                   ("upper neck Fx [N]", _filtered(ds, "upper_neck_fx_n", 1000), [340.0, 730.0]),
                   ("upper neck Fz [N] (+ tension)", _filtered(ds, "upper_neck_fz_n", 1000), [475.0, 1130.0])]
@@ -177,7 +179,7 @@ def _figure_values(ds: Any, proto: str, win: Mapping[str, Any]) -> str:
     for ax, (label, y, limits) in zip(np.atleast_1d(axes), panels, strict=True):
         ax.plot(t_ms, y, color="k", lw=1.2)
         for v in limits:
-            if proto == "iihs-iiwpg":
+            if proto == "iiwpg":
                 ax.axhline(v, color="0.5", ls=":", lw=1.4)
             else:
                 ax.axhline(v, color="#e6194b", ls="--", lw=1.2)
@@ -283,7 +285,7 @@ def write_report(path: Path, score: Mapping[str, Any], responses: Mapping[str, A
                  windows: Mapping[str, Any], run_root: Path) -> Path:
     """Write ``report.html`` for ``score`` (the score.json object); ``responses`` and
     ``windows`` per pulse key; the motion strips are written to ``run_root/<key>/motion.png``."""
-    proto = score["protocol"]
+    proto = get_protocol(score["protocol"])
     est = "".join(f"<li>{_esc(e)}</li>" for e in score["estimates"])
     body = [
         f'<p class="notice" id="occupant-note"><b>{_esc(score["occupant"]["note"])}</b></p>',
@@ -293,19 +295,8 @@ def write_report(path: Path, score: Mapping[str, Any], responses: Mapping[str, A
         f'<b>{_esc(score["environment"])}</b>'
         + (f', overrides {_esc(score["overrides"])}' if score["overrides"] else "") + ".</p>",
     ]
-    if proto == "euroncap-whiplash":
-        body += _score_table(score)
-        body.append(f'<p class="small">Limits: {_esc(score["limits_source"])}. Colour bands: '
-                    "thirds of LPL&minus;HPL, closed on the left, open on the right; green 100 %, "
-                    "yellow 80 %, orange 40 %, brown 20 %, red 0 %; a pulse scores the mean of the "
-                    "NIC, Fx(+) and Fz scores (the band score before capping) &times; 1.5 points, 0 if any criterion reaches its "
-                    "capping limit (T1 acceleration and T-HRC start only together). Sign "
-                    "conventions: docs/protocols.md.</p>")
-        geo = score["geometry"]
-        if geo["assessed"]:
-            body.append("<h3>Static front-seat geometry (per seat)</h3>")
-            body += _criteria_table("geometry", geo["seats"]["driver"])
-            body.append('<p class="small">' + _esc("; ".join(geo["assumptions"])) + "</p>")
+    if proto.report_head is not None:
+        body += resolve(proto.report_head)(score)
     for key, p in score["pulses"].items():
         sled = p["pulse"]["sled"]
         body.append(f'<h2 id="pulse-{_esc(key)}">Pulse {_esc(key)}: {_esc(p["pulse"]["name"])}</h2>')
@@ -324,12 +315,7 @@ def write_report(path: Path, score: Mapping[str, Any], responses: Mapping[str, A
             "No joint reaches its end stop.") + "</p>")
         ds = responses[key]
         win = windows[key]
-        if proto == "euroncap-whiplash":
-            body += _criteria_table(key, p)
-            body.append(_img(_figure_euroncap(ds, key, win), f"time histories {key}"))
-        else:
-            body += _values_table(key, p)
-            body.append(_img(_figure_values(ds, proto, win), f"time histories {key}"))
+        body += resolve(proto.report_pulse)(key, p, ds, win)
         strip = _strip(ds, run_root / key / "motion.png")
         if strip is not None and strip.startswith("stick figure not drawn"):
             body.append(f"<p>{_esc(strip)}</p>")
@@ -342,4 +328,36 @@ def write_report(path: Path, score: Mapping[str, Any], responses: Mapping[str, A
     return path
 
 
-__all__ = ["write_report"]
+def head_euroncap(score: Mapping[str, Any]) -> list[str]:
+    """Euro NCAP: the score table, how it is scored, and the static geometry."""
+    body = _score_table(score)
+    body.append(f'<p class="small">Limits: {_esc(score["limits_source"])}. Colour bands: '
+                "thirds of LPL&minus;HPL, closed on the left, open on the right; green 100 %, "
+                "yellow 80 %, orange 40 %, brown 20 %, red 0 %; a pulse scores the mean of the "
+                "NIC, Fx(+) and Fz scores (the band score before capping) &times; 1.5 points, 0 if any criterion reaches its "
+                "capping limit (T1 acceleration and T-HRC start only together). Sign "
+                "conventions: docs/protocols.md.</p>")
+    geo = score["geometry"]
+    if geo["assessed"]:
+        body.append("<h3>Static front-seat geometry (per seat)</h3>")
+        body += _criteria_table("geometry", geo["seats"]["driver"])
+        body.append('<p class="small">' + _esc("; ".join(geo["assumptions"])) + "</p>")
+    return body
+
+
+def pulse_euroncap(key: str, p: Mapping[str, Any], ds: Any, win: Mapping[str, Any]) -> list[str]:
+    """Euro NCAP, one pulse: its criteria against the colour bands and their time histories."""
+    return [*_criteria_table(key, p), _img(_figure_euroncap(ds, key, win), f"time histories {key}")]
+
+
+def pulse_iiwpg(key: str, p: Mapping[str, Any], ds: Any, win: Mapping[str, Any]) -> list[str]:
+    """IIHS/IIWPG, one pulse: the values (unverified thresholds) and their time histories."""
+    return [*_values_table(key, p), _img(_figure_values(ds, "iiwpg", win), f"time histories {key}")]
+
+
+def pulse_fmvss(key: str, p: Mapping[str, Any], ds: Any, win: Mapping[str, Any]) -> list[str]:
+    """FMVSS 202a, one pulse: the values against the limits and their time histories."""
+    return [*_values_table(key, p), _img(_figure_values(ds, "fmvss", win), f"time histories {key}")]
+
+
+__all__ = ["head_euroncap", "pulse_euroncap", "pulse_fmvss", "pulse_iiwpg", "write_report"]
