@@ -376,133 +376,6 @@ def kinematics(q, v, a, tree, ws, with_acc):
             ws.ac[b, 1] = ao[b, 1] + al[b] * sx - om[b] * om[b] * sh
 
 
-@njit(cache=True, inline="always")
-def _plane_world(contacts, pl, ws):
-    """World unit normal (nx, nh) and point (Px, Ph) of plane ``pl`` (on the sled or on an
-    environment body)."""
-    pb = contacts.pl_body[pl]
-    if pb >= 0:  # plane on an environment body: its world pose
-        cq = ws.cth[pb]
-        sq = ws.sth[pb]
-        nx = cq * contacts.pl_n[pl, 0] - sq * contacts.pl_n[pl, 1]
-        nh = sq * contacts.pl_n[pl, 0] + cq * contacts.pl_n[pl, 1]
-        Px = ws.o[pb, 0] + cq * contacts.pl_pt[pl, 0] - sq * contacts.pl_pt[pl, 1]
-        Ph = ws.o[pb, 1] + sq * contacts.pl_pt[pl, 0] + cq * contacts.pl_pt[pl, 1]
-        return nx, nh, Px, Ph
-    return contacts.pl_n[pl, 0], contacts.pl_n[pl, 1], contacts.pl_pt[pl, 0], contacts.pl_pt[pl, 1]
-
-
-@njit(cache=True, inline="always")
-def _no_force(ws, k, x, h):
-    """Pair ``k`` carries no force; its application point is reported at (x, h)."""
-    ws.cn[k] = 0.0
-    ws.cf[k] = 0.0
-    ws.cv[k, 0] = 0.0
-    ws.cv[k, 1] = 0.0
-    ws.cx[k, 0] = x
-    ws.cx[k, 1] = h
-
-
-@njit(cache=True, inline="always")
-def _forget_contact(mem, k, dA, dB, foam):
-    """Memory of pair ``k`` out of contact: no pressure, the edges' distances as deflection
-    (a later touch loads like a fresh contact); the foam side too where ``foam``."""
-    mem.p[k, 0] = 0.0
-    mem.p[k, 1] = 0.0
-    mem.d[k, 0] = dA
-    mem.d[k, 1] = dB
-    if foam:
-        mem.pf[k, 0] = 0.0
-        mem.pf[k, 1] = 0.0
-        mem.df[k, 0] = 0.0
-        mem.df[k, 1] = 0.0
-
-
-@njit(cache=True, inline="always")
-def _clip_to_extent(contacts, pl, ax, ah, bx, bh, ox, oh, nx, nh, Px, Ph):
-    """The occupant segment A-B (edge positions relative to the body origin (ox, oh), world
-    axes) clipped to the extent of bounded plane ``pl``: returns the clipped (ax, ah, bx,
-    bh) and whether the segment lies wholly outside the extent."""
-    lo = contacts.pl_ext[pl, 0]
-    hi = contacts.pl_ext[pl, 1]
-    sA = -(ox + ax - Px) * nh + (oh + ah - Ph) * nx
-    sB = -(ox + bx - Px) * nh + (oh + bh - Ph) * nx
-    if (sA < lo and sB < lo) or (sA > hi and sB > hi):
-        return ax, ah, bx, bh, True
-    a0x, a0h, b0x, b0h = ax, ah, bx, bh
-    if sA < lo:
-        f = (lo - sA) / (sB - sA)
-        ax = a0x + f * (b0x - a0x)
-        ah = a0h + f * (b0h - a0h)
-    elif sA > hi:
-        f = (hi - sA) / (sB - sA)
-        ax = a0x + f * (b0x - a0x)
-        ah = a0h + f * (b0h - a0h)
-    if sB < lo:
-        f = (lo - sB) / (sA - sB)
-        bx = b0x + f * (a0x - b0x)
-        bh = b0h + f * (a0h - b0h)
-    elif sB > hi:
-        f = (hi - sB) / (sA - sB)
-        bx = b0x + f * (a0x - b0x)
-        bh = b0h + f * (a0h - b0h)
-    return ax, ah, bx, bh, False
-
-
-@njit(cache=True, inline="always")
-def _edge_pressures(contacts, mem, commit, k, li, fi, dA, dB):
-    """Rate-independent pressures at the two edges of pair ``k`` (penetrations dA, dB [m]):
-    the occupant law ``li`` on a rigid plane, or occupant tissue and foam ``fi`` in series;
-    commits the hysteresis memory. Returns (pA, pB, pressure-rate damping, row of the law
-    whose friction applies)."""
-    law = contacts.claw
-    if fi < 0:
-        kl = law[li, CL_KL]
-        kq = law[li, CL_KQ]
-        ur = law[li, CL_UR]
-        uo = law[li, CL_UO]
-        kh = law[li, CL_KH]
-        pA = contact_pressure_static(dA, mem.p[k, 0], mem.d[k, 0], kl, kq, ur, uo, kh)
-        pB = contact_pressure_static(dB, mem.p[k, 1], mem.d[k, 1], kl, kq, ur, uo, kh)
-        if commit:
-            mem.p[k, 0] = pA
-            mem.p[k, 1] = pB
-            mem.d[k, 0] = dA
-            mem.d[k, 1] = dB
-        return pA, pB, law[li, CL_C], li
-    pA, xA = series_pressure(dA, mem.p[k, 0], mem.d[k, 0], mem.pf[k, 0], mem.df[k, 0], law, li, fi)
-    pB, xB = series_pressure(dB, mem.p[k, 1], mem.d[k, 1], mem.pf[k, 1], mem.df[k, 1], law, li, fi)
-    if commit:
-        mem.p[k, 0] = pA
-        mem.p[k, 1] = pB
-        mem.d[k, 0] = xA
-        mem.d[k, 1] = xB
-        mem.pf[k, 0] = pA
-        mem.pf[k, 1] = pB
-        mem.df[k, 0] = dA - xA
-        mem.df[k, 1] = dB - xB
-    # pressure-rate terms in series (dashpots in series): c = ct cf / (ct + cf)
-    ct = law[li, CL_C]
-    cf = law[fi, CL_C]
-    cd = 0.0
-    if ct > 0.0 and cf > 0.0:
-        cd = ct * cf / (ct + cf)
-    return pA, pB, cd, fi
-
-
-@njit(cache=True, inline="always")
-def _relative_velocity(ws, b, pb, rx, rh, x, h):
-    """Velocity of the occupant body ``b``'s material point at world (x, h) -- (rx, rh)
-    from the body's origin --, relative to the plane body ``pb``'s material point there
-    (-1: the sled)."""
-    vx = ws.vo[b, 0] - ws.om[b] * rh
-    vh = ws.vo[b, 1] + ws.om[b] * rx
-    if pb >= 0:
-        vx -= ws.vo[pb, 0] - ws.om[pb] * (h - ws.o[pb, 1])
-        vh -= ws.vo[pb, 1] + ws.om[pb] * (x - ws.o[pb, 0])
-    return vx, vh
-
-
 @njit(cache=True)
 def contact_forces(contacts, mem, commit, ws):
     """Add the contact forces of all (surface, plane) pairs to ws.F (force) and ws.T
@@ -521,18 +394,38 @@ def contact_forces(contacts, mem, commit, ws):
     parameters when it has a foam law, else the occupant law's. On commit the memory
     takes this state; the friction anchor follows the surface while out of contact."""
     o = ws.o
+    om = ws.om
+    vo = ws.vo
     c = ws.c
     F = ws.F
     T = ws.T
+    out_n = ws.cn
+    out_f = ws.cf
+    out_x = ws.cx
+    out_v = ws.cv
     law = contacts.claw
+    mem_p = mem.p
+    mem_d = mem.d
     mem_u = mem.u
-    for k in range(contacts.body.size):
+    npairs = contacts.body.size
+    for k in range(npairs):
         b = contacts.body[k]
         pl = contacts.plane[k]
         li = contacts.law[k]
         pb = contacts.pl_body[pl]
         fi = contacts.pl_foam[pl]
-        nx, nh, Px, Ph = _plane_world(contacts, pl, ws)
+        if pb >= 0:  # plane on an environment body: its world pose
+            cq = ws.cth[pb]
+            sq = ws.sth[pb]
+            nx = cq * contacts.pl_n[pl, 0] - sq * contacts.pl_n[pl, 1]
+            nh = sq * contacts.pl_n[pl, 0] + cq * contacts.pl_n[pl, 1]
+            Px = o[pb, 0] + cq * contacts.pl_pt[pl, 0] - sq * contacts.pl_pt[pl, 1]
+            Ph = o[pb, 1] + sq * contacts.pl_pt[pl, 0] + cq * contacts.pl_pt[pl, 1]
+        else:
+            nx = contacts.pl_n[pl, 0]
+            nh = contacts.pl_n[pl, 1]
+            Px = contacts.pl_pt[pl, 0]
+            Ph = contacts.pl_pt[pl, 1]
         cb = ws.cth[b]
         sb = ws.sth[b]
         # edge positions (relative to the body origin, world axes)
@@ -547,12 +440,26 @@ def contact_forces(contacts, mem, commit, ws):
             # bounded faces (head restraint, seat faces): the shortest path out. A memory
             # of "no contact" (p = 0, d < 0) loads like a fresh contact; the friction anchor
             # is taken at the first touch (NaN), i.e. no tangential preload
+            mem_p[k, 0] = 0.0 if commit else mem_p[k, 0]
+            mem_p[k, 1] = 0.0 if commit else mem_p[k, 1]
             if commit:
-                _forget_contact(mem, k, dA0, dB0, True)
+                mem_d[k, 0] = dA0
+                mem_d[k, 1] = dB0
+                mem.pf[k, 0] = 0.0
+                mem.pf[k, 1] = 0.0
+                mem.df[k, 0] = 0.0
+                mem.df[k, 1] = 0.0
                 mem_u[k] = np.nan
-            _no_force(ws, k, o[b, 0] + 0.5 * (ax + bx), o[b, 1] + 0.5 * (ah + bh))
+            out_n[k] = 0.0
+            out_f[k] = 0.0
+            out_v[k, 0] = 0.0
+            out_v[k, 1] = 0.0
+            out_x[k, 0] = o[b, 0] + 0.5 * (ax + bx)
+            out_x[k, 1] = o[b, 1] + 0.5 * (ah + bh)
             continue
-        if not (dA0 > 0.0 or dB0 > 0.0):
+        if dA0 > 0.0 or dB0 > 0.0:
+            pass
+        else:
             Ax = o[b, 0] + ax
             Ah = o[b, 1] + ah
             Bx = o[b, 0] + bx
@@ -561,24 +468,67 @@ def contact_forces(contacts, mem, commit, ws):
             dB = (Px - Bx) * nx + (Ph - Bh) * nh
             if dA <= 0.0 and dB <= 0.0:
                 if commit:
-                    _forget_contact(mem, k, dA, dB, fi >= 0)
-                _no_force(ws, k, 0.5 * (Ax + Bx), 0.5 * (Ah + Bh))
+                    mem_p[k, 0] = 0.0
+                    mem_p[k, 1] = 0.0
+                    mem_d[k, 0] = dA
+                    mem_d[k, 1] = dB
+                    if fi >= 0:
+                        mem.pf[k, 0] = 0.0
+                        mem.pf[k, 1] = 0.0
+                        mem.df[k, 0] = 0.0
+                        mem.df[k, 1] = 0.0
+                out_n[k] = 0.0
+                out_f[k] = 0.0
+                out_v[k, 0] = 0.0
+                out_v[k, 1] = 0.0
+                out_x[k, 0] = 0.5 * (Ax + Bx)
+                out_x[k, 1] = 0.5 * (Ah + Bh)
                 if commit:
-                    mem_u[k] = -(ws.cx[k, 0] - Px) * nh + (ws.cx[k, 1] - Ph) * nx
+                    mem_u[k] = -(out_x[k, 0] - Px) * nh + (out_x[k, 1] - Ph) * nx
                 continue
         outside = False
         if contacts.pl_bounded[pl]:
-            ax, ah, bx, bh, outside = _clip_to_extent(contacts, pl, ax, ah, bx, bh, o[b, 0], o[b, 1], nx, nh, Px, Ph)
+            lo = contacts.pl_ext[pl, 0]
+            hi = contacts.pl_ext[pl, 1]
+            sA = -(o[b, 0] + ax - Px) * nh + (o[b, 1] + ah - Ph) * nx
+            sB = -(o[b, 0] + bx - Px) * nh + (o[b, 1] + bh - Ph) * nx
+            if (sA < lo and sB < lo) or (sA > hi and sB > hi):
+                outside = True
+            else:
+                a0x, a0h, b0x, b0h = ax, ah, bx, bh
+                if sA < lo:
+                    f = (lo - sA) / (sB - sA)
+                    ax = a0x + f * (b0x - a0x)
+                    ah = a0h + f * (b0h - a0h)
+                elif sA > hi:
+                    f = (hi - sA) / (sB - sA)
+                    ax = a0x + f * (b0x - a0x)
+                    ah = a0h + f * (b0h - a0h)
+                if sB < lo:
+                    f = (lo - sB) / (sA - sB)
+                    bx = b0x + f * (a0x - b0x)
+                    bh = b0h + f * (a0h - b0h)
+                elif sB > hi:
+                    f = (hi - sB) / (sA - sB)
+                    bx = b0x + f * (a0x - b0x)
+                    bh = b0h + f * (a0h - b0h)
         Ax = o[b, 0] + ax
         Ah = o[b, 1] + ah
         Bx = o[b, 0] + bx
         Bh = o[b, 1] + bh
-        vAx, vAh = _relative_velocity(ws, b, pb, ax, ah, Ax, Ah)
-        vBx, vBh = _relative_velocity(ws, b, pb, bx, bh, Bx, Bh)
+        vAx = vo[b, 0] - om[b] * ah
+        vAh = vo[b, 1] + om[b] * ax
+        vBx = vo[b, 0] - om[b] * bh
+        vBh = vo[b, 1] + om[b] * bx
+        if pb >= 0:  # relative to the plane body's material velocity at the edges
+            vAx -= vo[pb, 0] - om[pb] * (Ah - o[pb, 1])
+            vAh -= vo[pb, 1] + om[pb] * (Ax - o[pb, 0])
+            vBx -= vo[pb, 0] - om[pb] * (Bh - o[pb, 1])
+            vBh -= vo[pb, 1] + om[pb] * (Bx - o[pb, 0])
         dA = (Px - Ax) * nx + (Ph - Ah) * nh
         dB = (Px - Bx) * nx + (Ph - Bh) * nh
         if (contacts.pl_bounded[pl] and (dA > contacts.pl_depth[pl] or dB > contacts.pl_depth[pl])
-                and mem.p[k, 0] <= 0.0 and mem.p[k, 1] <= 0.0):
+                and mem_p[k, 0] <= 0.0 and mem_p[k, 1] <= 0.0):
             # first seen beyond the solid part this face bounds: it came around an edge, it
             # is not in the part. (A contact already loaded that is pushed deeper keeps its
             # force: the pad bottoms out, it does not let the head through.)
@@ -588,11 +538,49 @@ def contact_forces(contacts, mem, commit, ws):
             dB = -1.0
         ddA = -(vAx * nx + vAh * nh)
         ddB = -(vBx * nx + vBh * nh)
-        pA, pB, cd, lfr = _edge_pressures(contacts, mem, commit, k, li, fi, dA, dB)
-        if dA <= 0.0 and dB <= 0.0:
-            _no_force(ws, k, 0.5 * (Ax + Bx), 0.5 * (Ah + Bh))
+        if fi < 0:
+            kl = law[li, CL_KL]
+            kq = law[li, CL_KQ]
+            ur = law[li, CL_UR]
+            uo = law[li, CL_UO]
+            kh = law[li, CL_KH]
+            cd = law[li, CL_C]
+            pA = contact_pressure_static(dA, mem_p[k, 0], mem_d[k, 0], kl, kq, ur, uo, kh)
+            pB = contact_pressure_static(dB, mem_p[k, 1], mem_d[k, 1], kl, kq, ur, uo, kh)
             if commit:
-                mem_u[k] = -(ws.cx[k, 0] - Px) * nh + (ws.cx[k, 1] - Ph) * nx
+                mem_p[k, 0] = pA
+                mem_p[k, 1] = pB
+                mem_d[k, 0] = dA
+                mem_d[k, 1] = dB
+            lfr = li
+        else:
+            pA, xA = series_pressure(dA, mem_p[k, 0], mem_d[k, 0], mem.pf[k, 0], mem.df[k, 0], law, li, fi)
+            pB, xB = series_pressure(dB, mem_p[k, 1], mem_d[k, 1], mem.pf[k, 1], mem.df[k, 1], law, li, fi)
+            if commit:
+                mem_p[k, 0] = pA
+                mem_p[k, 1] = pB
+                mem_d[k, 0] = xA
+                mem_d[k, 1] = xB
+                mem.pf[k, 0] = pA
+                mem.pf[k, 1] = pB
+                mem.df[k, 0] = dA - xA
+                mem.df[k, 1] = dB - xB
+            # pressure-rate terms in series (dashpots in series): c = ct cf / (ct + cf)
+            ct = law[li, CL_C]
+            cf = law[fi, CL_C]
+            cd = 0.0
+            if ct > 0.0 and cf > 0.0:
+                cd = ct * cf / (ct + cf)
+            lfr = fi
+        out_n[k] = 0.0
+        out_f[k] = 0.0
+        out_v[k, 0] = 0.0
+        out_v[k, 1] = 0.0
+        if dA <= 0.0 and dB <= 0.0:
+            out_x[k, 0] = 0.5 * (Ax + Bx)
+            out_x[k, 1] = 0.5 * (Ah + Bh)
+            if commit:
+                mem_u[k] = -(out_x[k, 0] - Px) * nh + (out_x[k, 1] - Ph) * nx
             continue
         if dA > 0.0:
             pA = contact_pressure_damped(pA, cd, ddA)
@@ -602,7 +590,8 @@ def contact_forces(contacts, mem, commit, ws):
         N, s = edge_pair_force(dA, dB, pA, pB, L, contacts.w[k])
         Xx = Ax + s * (Bx - Ax)
         Xh = Ah + s * (Bh - Ah)
-        _no_force(ws, k, Xx, Xh)
+        out_x[k, 0] = Xx
+        out_x[k, 1] = Xh
         if N <= 0.0:
             if commit:
                 mem_u[k] = -(0.5 * (Ax + Bx) - Px) * nh + (0.5 * (Ah + Bh) - Ph) * nx
@@ -611,7 +600,11 @@ def contact_forces(contacts, mem, commit, ws):
         mx = 0.5 * (Ax + Bx)
         mh = 0.5 * (Ah + Bh)
         u = -(mx - Px) * nh + (mh - Ph) * nx
-        vXx, vXh = _relative_velocity(ws, b, pb, Xx - o[b, 0], Xh - o[b, 1], Xx, Xh)
+        vXx = vo[b, 0] - om[b] * (Xh - o[b, 1])
+        vXh = vo[b, 1] + om[b] * (Xx - o[b, 0])
+        if pb >= 0:
+            vXx -= vo[pb, 0] - om[pb] * (Xh - o[pb, 1])
+            vXh -= vo[pb, 1] + om[pb] * (Xx - o[pb, 0])
         vt = -vXx * nh + vXh * nx
         ua = mem_u[k]
         if np.isnan(ua):
@@ -631,10 +624,10 @@ def contact_forces(contacts, mem, commit, ws):
             F[pb, 0] -= fx
             F[pb, 1] -= fh
             T[pb] -= (Xx - c[pb, 0]) * fh - (Xh - c[pb, 1]) * fx
-        ws.cn[k] = N
-        ws.cf[k] = Ff
-        ws.cv[k, 0] = fx
-        ws.cv[k, 1] = fh
+        out_n[k] = N
+        out_f[k] = Ff
+        out_v[k, 0] = fx
+        out_v[k, 1] = fh
 
 
 @njit(cache=True, inline="always")
