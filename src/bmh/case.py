@@ -40,6 +40,7 @@ from bmh import responses as resp
 from bmh.core import assemble
 from bmh.core import dynamics as dyn
 from bmh.errors import BmhError, InputError, SimulationError
+from bmh.laws import DEFAULT_JOINT_LAW
 from bmh.model import load as loader
 from bmh.model.spec import EnvironmentSpec, ModelSpec, Parameter
 from bmh.summary_paths import lookup
@@ -279,7 +280,8 @@ class Case:
             what, p = entry
             if what == "model" and len(parts) == 3 and parts[0] == "joints" and parts[2] in _JOINT_COLS:
                 j = next((jj for jj in self.mspec.joints if jj.name == parts[1]), None)
-                if j is not None:
+                # the columns of the built-in law (a registered law keeps only the damping ones)
+                if j is not None and (j.law == DEFAULT_JOINT_LAW or parts[2].startswith("damping_")):
                     dim, _, check = loader.JOINT_LAW_SCHEMA[parts[2]]
                     row = self.base.body_names.index(j.child)
                     plan = ("jl", (row,), _JOINT_COLS[parts[2]], UNITS[dim][p.unit], check, p.bounds, path)

@@ -21,18 +21,24 @@ Registry
     :data:`JOINT_LAWS` and :data:`CONTACT_LAWS` map the law name written in a TOML file
     (``law = "..."``; a default applies when it is absent) to a :class:`LawEntry`: its
     code in the compiled core, its function and the schema of its parameters (key ->
-    (dimension, shape, check), see :mod:`bmh.model.load`). To add a law: write its
-    function here, add one registry entry, and one ``elif code == ...`` branch in the
-    law's dispatcher (:func:`joint_torque` / the contact loop) -- nothing else changes.
+    (dimension, shape, check), see :mod:`bmh.model.load`). A joint law is added by
+    :func:`register_joint_law` -- one function (torque; memory and energy optional) and
+    its parameter schema, nothing else: the loader, the core assembly, the scaler and the
+    case pipeline read the registry, and the core calls the law through a function pointer
+    (:func:`plugin_call`) in a case that uses it. The built-in laws keep direct calls in
+    their dispatchers (:func:`joint_torque`), the fast path of every shipped model. Contact
+    laws have one built-in law; their plug-in form is not written yet.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core.errors import NumbaExperimentalFeatureWarning
 
 # --------------------------------------------------------------------------- joints
 
@@ -124,7 +130,11 @@ def damping_coefficient(t, ca, cb, cc, t1, t2, t3, t4):
 
 # column layout of a joint-law row (bmh.core.dynamics.Joints.p)
 JL_K, JL_LO, JL_HI, JL_KEND, JL_KHARD, JL_CA, JL_CB, JL_CC, JL_T1, JL_T2, JL_T3, JL_T4, JL_QREF, JL_TONE = range(14)
-N_JL = 14
+#: a registered (plug-in) joint law's own parameters: columns JL_X0 .. JL_X0 + N_JOINT_X - 1,
+#: in the order of its schema (:func:`register_joint_law`)
+JL_X0 = 14
+N_JOINT_X = 8
+N_JL = JL_X0 + N_JOINT_X
 
 JOINT_BMH = 0  # code of the BMH joint law in the compiled core
 JOINT_RECLINER = 1  # code of the recliner law
@@ -447,6 +457,59 @@ def friction_anchor(u, ua, ds):
 CONTACT_HYSTERESIS = 0  # code of the Fig. 7 pressure law in the compiled core
 
 
+# --------------------------------------------------------------------------- plug-in joint laws
+# A joint law registered at run time (register_joint_law) is called by the compiled core
+# through a function pointer: numba's first-class functions. That feature is marked
+# experimental by numba (it warns on every compile); bmh uses only its stable core -- a
+# tuple of functions of one explicit signature, indexed by the law's slot -- so the warning
+# is silenced for that one message.
+warnings.filterwarnings("ignore", message="First-class function type feature is experimental",
+                        category=NumbaExperimentalFeatureWarning)
+
+#: signature of a plug-in joint law's functions: (deflection e [rad], its parameter
+#: columns x (SI, schema order), memory m) -> torque [N m] / new memory / energy [J]
+JOINT_FN_SIG = types.float64(types.float64, types.float64[:], types.float64)
+#: plug-in slots (a fixed number, so that registering a law recompiles nothing but the law)
+N_JOINT_SLOTS = 8
+#: codes below this are the built-in laws, dispatched without a function pointer
+N_BUILTIN_JOINT = 2
+
+
+@njit(JOINT_FN_SIG, cache=True)
+def _no_torque(e, x, m):  # an empty slot (never called: no code maps to it)
+    return 0.0
+
+
+@njit(JOINT_FN_SIG, cache=True)
+def _same_memory(e, x, m):
+    return m
+
+
+class JointPlugins(NamedTuple):
+    """The plug-in joint laws' functions by slot (code - N_BUILTIN_JOINT)."""
+
+    torque: tuple[Any, ...]
+    memory: tuple[Any, ...]
+    energy: tuple[Any, ...]
+
+
+_PLUGIN_FNS: dict[str, list[Any]] = {"torque": [_no_torque] * N_JOINT_SLOTS,
+                                     "memory": [_same_memory] * N_JOINT_SLOTS,
+                                     "energy": [_no_torque] * N_JOINT_SLOTS}
+
+
+def joint_plugins() -> JointPlugins:
+    """The current plug-in slots (passed to the core with the joint table)."""
+    return JointPlugins(tuple(_PLUGIN_FNS["torque"]), tuple(_PLUGIN_FNS["memory"]), tuple(_PLUGIN_FNS["energy"]))
+
+
+@njit(cache=True)
+def plugin_call(fns, slot, e, x, m):
+    """``fns[slot](e, x, m)``: a plug-in joint law's function (not inlined, so that the
+    built-in laws' path never touches the function tuple)."""
+    return fns[slot](e, x, m)
+
+
 # --------------------------------------------------------------------------- registry
 @dataclass(frozen=True)
 class LawEntry:
@@ -481,6 +544,66 @@ JOINT_LAWS: dict[str, LawEntry] = {
     ),
 }
 DEFAULT_JOINT_LAW = "bmh_joint"
+#: the joint-damping keys every joint law has (the paper's time-varying damping, columns JL_CA..)
+JOINT_DAMPING_SCHEMA = {k: v for k, v in JOINT_LAWS[DEFAULT_JOINT_LAW].schema.items() if k.startswith("damping_")}
+
+
+def register_joint_law(name: str, schema: dict[str, tuple[str, str, str]], torque: Any, *,
+                       memory: Any = None, energy: Any = None, description: str = "") -> LawEntry:
+    """Add a joint law to :data:`JOINT_LAWS`: a model file then writes ``law = "name"`` on a
+    joint with the keys of ``schema`` (key -> (dimension, "scalar", check), as the built-in
+    laws' schemas; at most :data:`N_JOINT_X`) plus the damping keys every joint has
+    (:data:`JOINT_DAMPING_SCHEMA`).
+
+    ``torque(e, x, m)``: the static resisting torque [N m] at deflection e [rad] from the
+    initial posture, ``x`` the law's parameters (SI, in schema order), ``m`` its memory;
+    ``memory(e, x, m)``: the memory after an accepted step (default: unchanged);
+    ``energy(e, x, m)``: its potential [J] (default 0; the energy checks use it). Plain
+    Python functions of floats and a 1-D array; they are compiled with
+    :data:`JOINT_FN_SIG`. The law has no end stop of its own unless it declares a ``rom``
+    key ("angle", "vec2", "range"): the responses read the range of motion from there.
+    """
+    if name in JOINT_LAWS or name in HINGE_LAWS:
+        raise ValueError(f"joint law {name!r} is registered already")
+    own = {k: v for k, v in schema.items() if k != "rom"}
+    if set(own) & set(JOINT_DAMPING_SCHEMA):
+        raise ValueError(f"joint law {name!r}: the damping keys {sorted(JOINT_DAMPING_SCHEMA)} belong to every "
+                         "joint; leave them out of the law's schema")
+    if len(own) > N_JOINT_X or any(v[1] != "scalar" for v in own.values()):
+        raise ValueError(f"joint law {name!r}: at most {N_JOINT_X} scalar parameters (and an optional 'rom')")
+    used = {e.code for e in JOINT_LAWS.values()} | {e.code for e in HINGE_LAWS.values()}
+    slot = next((k for k in range(N_JOINT_SLOTS) if N_BUILTIN_JOINT + k not in used), None)
+    if slot is None:
+        raise ValueError(f"joint law {name!r}: all {N_JOINT_SLOTS} plug-in slots are taken")
+    fns = {"torque": njit(JOINT_FN_SIG)(torque),
+           "memory": njit(JOINT_FN_SIG)(memory) if memory is not None else _same_memory,
+           "energy": njit(JOINT_FN_SIG)(energy) if energy is not None else _no_torque}
+    for kind, fn in fns.items():
+        _PLUGIN_FNS[kind][slot] = fn
+    entry = LawEntry(name, N_BUILTIN_JOINT + slot, fns["torque"], fns["energy"],
+                     {**dict(schema), **JOINT_DAMPING_SCHEMA}, description)
+    JOINT_LAWS[name] = entry
+    return entry
+
+
+def unregister_joint_law(name: str) -> None:
+    """Remove a law :func:`register_joint_law` added (its slot becomes free)."""
+    entry = JOINT_LAWS.get(name)
+    if entry is None or entry.code < N_BUILTIN_JOINT:
+        raise ValueError(f"joint law {name!r}: not a registered plug-in law")
+    slot = entry.code - N_BUILTIN_JOINT
+    _PLUGIN_FNS["torque"][slot] = _PLUGIN_FNS["energy"][slot] = _no_torque
+    _PLUGIN_FNS["memory"][slot] = _same_memory
+    del JOINT_LAWS[name]
+
+
+def plugin_columns(law: str) -> tuple[str, ...]:
+    """A plug-in joint law's own parameter keys, in the order of its columns JL_X0.. (empty for
+    a built-in law)."""
+    entry = JOINT_LAWS[law]
+    if entry.code < N_BUILTIN_JOINT:
+        return ()
+    return tuple(k for k in entry.schema if k != "rom" and k not in JOINT_DAMPING_SCHEMA)
 
 #: laws of environment hinges (seat-back recliner, head-restraint hinge)
 HINGE_LAWS: dict[str, LawEntry] = {

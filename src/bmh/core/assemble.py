@@ -20,7 +20,17 @@ from scipy import optimize
 
 from bmh.core import dynamics as dyn
 from bmh.errors import SimulationError
-from bmh.laws import HINGE_LAWS, JOINT_LAWS, JOINT_RECLINER, RL_K, RL_K2, RL_MY
+from bmh.laws import (
+    HINGE_LAWS,
+    JL_X0,
+    JOINT_LAWS,
+    JOINT_RECLINER,
+    RL_K,
+    RL_K2,
+    RL_MY,
+    joint_plugins,
+    plugin_columns,
+)
 from bmh.model.spec import EnvironmentSpec, ModelSpec
 from bmh.units import G0
 
@@ -163,6 +173,9 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
         jl[i, dyn.JL_CA], jl[i, dyn.JL_CB], jl[i, dyn.JL_CC] = j.damping
         jl[i, dyn.JL_T1:dyn.JL_T4 + 1] = j.damping_times
         jl[i, dyn.JL_QREF] = posture.get(j.name, 0.0)
+        law_params = dict(j.params)
+        for k, key in enumerate(plugin_columns(j.law)):  # a registered law's own parameters
+            jl[i, JL_X0 + k] = law_params[key]
     jpos = np.zeros((nb, 2))
     for i in range(1, nocc):
         jpos[i] = origin[i] - origin[parent[i]]
@@ -237,7 +250,8 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
                      lw.friction_stick_length] for lw in (*model.laws, *env.foams)]).reshape(-1, dyn.N_CL)
     tab_a = pulse_table(env, pulse_scale)
     tree = dyn.Tree(parent, jpos, cgl, mass, inertia, root_of, int(env.root_fixed))
-    joints = dyn.Joints(jcode, jl)
+    uses_plugins = any(plugin_columns(j.law) for j in model.joints)
+    joints = dyn.JointsWithPlugins(jcode, jl, joint_plugins()) if uses_plugins else dyn.Joints(jcode, jl)
     contacts = dyn.Contacts(
         pr_body, pr_a, pr_b, pr_w, pr_law, np.array(pr_plane, dtype=np.int64),
         np.array(pl_pt, dtype=float).reshape(-1, 2), np.array(pl_n, dtype=float).reshape(-1, 2), law,

@@ -37,6 +37,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 from bmh.laws import (
     CL_C,
@@ -62,8 +63,12 @@ from bmh.laws import (
     JL_T3,
     JL_T4,
     JL_TONE,
+    JL_X0,
+    N_BUILTIN_JOINT,
     N_CL,
     N_JL,
+    N_JOINT_X,
+    JointPlugins,
     contact_pressure_damped,
     contact_pressure_static,
     damping_coefficient,
@@ -74,6 +79,7 @@ from bmh.laws import (
     joint_memory,
     joint_static_torque,
     joint_torque,
+    plugin_call,
     series_pressure,
 )
 
@@ -81,7 +87,7 @@ __all__ = [
     "CL_C", "CL_DS", "CL_KH", "CL_KL", "CL_KQ", "CL_MU", "CL_UO", "CL_UR", "CL_V0",
     "JL_CA", "JL_CB", "JL_CC", "JL_HI", "JL_K", "JL_KEND", "JL_KHARD", "JL_LO", "JL_QREF",
     "JL_T1", "JL_T2", "JL_T3", "JL_T4", "JL_TONE", "N_CL", "N_JL",
-    "Base", "Contacts", "Joints", "Memory", "Output", "Steps", "System", "Tree", "Workspace",
+    "Base", "Contacts", "Joints", "JointsWithPlugins", "Memory", "Output", "Steps", "System", "Tree", "Workspace",
     "assemble", "damping_coefficient", "joint_static_torque", "kinematics",
     "mechanical_energy", "postprocess", "pulse_accel", "pulse_accel_many", "simulate",
 ]
@@ -118,6 +124,15 @@ class Joints(NamedTuple):
 
     code: np.ndarray
     p: np.ndarray
+
+
+class JointsWithPlugins(NamedTuple):
+    """:class:`Joints` of a case that uses registered (plug-in) laws, with their functions
+    (``plug``: bmh.laws.joint_plugins)."""
+
+    code: np.ndarray
+    p: np.ndarray
+    plug: JointPlugins
 
 
 class Contacts(NamedTuple):
@@ -630,6 +645,50 @@ def contact_forces(contacts, mem, commit, ws):
         out_v[k, 1] = fh
 
 
+def _plugin_joint(joints, b, e, jm, commit):  # pragma: no cover - compiled by its overload
+    """Torque [N m] of the registered joint law of body ``b`` at deflection e; commits its
+    memory ``jm[b]`` (see :func:`_plugin_joint_impl`)."""
+    raise NotImplementedError
+
+
+@overload(_plugin_joint, jit_options={"cache": True})
+def _plugin_joint_impl(joints, b, e, jm, commit):
+    """Compiled per joint-table type: a case whose joints use registered laws carries their
+    functions (:class:`JointsWithPlugins`) and calls them out of line; a case with built-in
+    laws only (:class:`Joints`) compiles no call at all, so it does not pay for the function
+    tuple (it cost the JARI run ~18 % when carried, ~8 % when only passed along)."""
+    if "plug" not in getattr(joints, "fields", ()):
+        def none(joints, b, e, jm, commit):
+            return 0.0
+        return none
+
+    def call(joints, b, e, jm, commit):
+        slot = joints.code[b] - N_BUILTIN_JOINT
+        x = joints.p[b, JL_X0:JL_X0 + N_JOINT_X]
+        tau = plugin_call(joints.plug.torque, slot, e, x, jm[b])
+        if commit:
+            jm[b] = plugin_call(joints.plug.memory, slot, e, x, jm[b])
+        return tau
+    return call
+
+
+def _plugin_energy(joints, b, e, jm):  # pragma: no cover - compiled by its overload
+    raise NotImplementedError
+
+
+@overload(_plugin_energy, jit_options={"cache": True})
+def _plugin_energy_impl(joints, b, e, jm):
+    if "plug" not in getattr(joints, "fields", ()):
+        def none(joints, b, e, jm):
+            return 0.0
+        return none
+
+    def call(joints, b, e, jm):
+        return plugin_call(joints.plug.energy, joints.code[b] - N_BUILTIN_JOINT, e,
+                           joints.p[b, JL_X0:JL_X0 + N_JOINT_X], jm[b])
+    return call
+
+
 @njit(cache=True, inline="always")
 def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact):
     """Fill ws.M, ws.Q (without joint damping) and ws.D (diagonal joint damping) at
@@ -710,10 +769,13 @@ def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_c
         oh = ws_o[b, 1]
         e = q[i] - jl[b, JL_QREF]
         code = joints.code[b]
-        tau = -joint_torque(code, e, jl, b, mem.jm[b])
+        if code < N_BUILTIN_JOINT:
+            tau = -joint_torque(code, e, jl, b, mem.jm[b])
+            if commit:
+                mem.jm[b] = joint_memory(code, e, jl, b, mem.jm[b])
+        else:  # a registered law, through its function pointer (out of line: see _plugin_joint)
+            tau = -_plugin_joint(joints, b, e, mem.jm, commit)
         tau += jl[b, JL_TONE]
-        if commit:
-            mem.jm[b] = joint_memory(code, e, jl, b, mem.jm[b])
         Q[i] = ms[b] - (ox * fs[b, 1] - oh * fs[b, 0]) + tau
         D[i] = damping_coefficient(t, jl[b, JL_CA], jl[b, JL_CB], jl[b, JL_CC], jl[b, JL_T1], jl[b, JL_T2], jl[b, JL_T3], jl[b, JL_T4])
         Jb = ck[b] - 2.0 * (ox * cp[b, 0] + oh * cp[b, 1]) + cm[b] * (ox * ox + oh * oh)
@@ -978,6 +1040,10 @@ def mechanical_energy(q, v, g, tree, joints, ws, jm):
         e += mass[b] * g * c[b, 1]
         if b > 0:
             x = q[b + 2] - jl[b, JL_QREF]
-            e += joint_energy(joints.code[b], x, jl, b, jm[b])
+            code = joints.code[b]
+            if code < N_BUILTIN_JOINT:
+                e += joint_energy(code, x, jl, b, jm[b])
+            else:
+                e += _plugin_energy(joints, b, x, jm)
             e -= jl[b, JL_TONE] * x
     return e

@@ -10,6 +10,7 @@ from typing import Any
 from bmh.laws import (
     DEFAULT_JOINT_LAW,
     JOINT_LAWS,
+    plugin_columns,
 )
 from bmh.model.quantities import (
     BODY_SCHEMA,
@@ -164,10 +165,16 @@ def _parse_joints(raw: Mapping[str, Any], bodies: Mapping[str, BodySpec], root: 
                 f"{p}.damping_t1..t4",
                 f"{[round(t * 1e3, 6) for t in times]} ms, expected t1 <= t2 <= t3 <= t4",
             )
+        damping = (law["damping_a"], law["damping_b"], law["damping_c"])
+        own = plugin_columns(lawname)
+        if own:  # a registered law: its own parameters; no end stop unless it has a rom
+            rom = law.get("rom", (-math.inf, math.inf))
+            joints_by_child[child] = JointSpec(jname, parent, child, centre, 0.0, rom, 0.0, 0.0, damping, times,
+                                               neck, lawname, tuple((k, float(law[k])) for k in own))
+            continue
         joints_by_child[child] = JointSpec(
             jname, parent, child, centre, law["stiffness"], law["rom"],
-            law["end_stiffness"], law["end_hardening"],
-            (law["damping_a"], law["damping_b"], law["damping_c"]), times, neck, lawname,
+            law["end_stiffness"], law["end_hardening"], damping, times, neck, lawname,
         )
 
     return joints_by_child

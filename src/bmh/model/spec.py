@@ -57,6 +57,8 @@ class JointSpec:
     damping_times: tuple[float, float, float, float]  # t1..t4 [s]
     neck: bool
     law: str = "bmh_joint"  # name in bmh.laws.JOINT_LAWS
+    #: a registered law's own parameters (key, SI value) (bmh.laws.register_joint_law)
+    params: tuple[tuple[str, float], ...] = ()
 
 
 #: landmark roles of model points (responses and criteria find landmarks by role)
