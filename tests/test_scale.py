@@ -138,7 +138,7 @@ def test_round_trip_50m_05f_50m(tmp_path):
 @pytest.mark.parametrize("member", MEMBERS)
 def test_member_sits_in_equilibrium_on_jari_and_runs(member):
     name = f"bmh{member}"
-    still = simulate(name, "jari", pulse_scale=0.0, duration_s=0.05, criteria=False)
+    still = simulate(name, "jari", at_rest=True, duration_s=0.05, criteria=False)
     assert np.max(np.abs(still.raw.q - still.raw.q[0])) < 1e-6  # at rest: stays
     # seated like bmh50m: leaning on the seat back at t = 0, not pitched off it
     back = [i for i, (_s, pl) in enumerate(still.raw.cm.pair_names) if pl == "seat_back"]
@@ -172,7 +172,7 @@ def test_generic_seat():
     if "generic_seat" not in BUILTIN_ENVIRONMENTS:
         pytest.skip("environment 'generic_seat' is not built in yet (seat branch has not landed)")
     for m in MEMBERS:
-        still = simulate(f"bmh{m}", "generic_seat", pulse_scale=0.0, duration_s=0.05, criteria=False)
+        still = simulate(f"bmh{m}", "generic_seat", at_rest=True, duration_s=0.05, criteria=False)
         assert np.max(np.abs(still.raw.q - still.raw.q[0])) < 1e-6
         assert np.isfinite(simulate(f"bmh{m}", "generic_seat").raw.q).all()
 

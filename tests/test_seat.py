@@ -449,7 +449,7 @@ def test_pelvis_rests_on_the_jari_seat_back_through_the_buttock_surface():
     for edge, p in (("top", line[0]), ("bottom", line[1])):
         assert np.allclose(s6[edge]["value"], p + 40.0 * n, atol=0.1), edge
     assert s6["law"] == "buttock" and "buttock" in raw["contact_laws"]
-    still = simulate("bmh50m", "jari", pulse_scale=0.0, duration_s=0.01, criteria=False)
+    still = simulate("bmh50m", "jari", at_rest=True, duration_s=0.01, criteria=False)
     cn0 = dict(zip(still.raw.cm.pair_names, still.raw.cn[0]))
     assert cn0[("s6", "seat_back")] > 1.0
     assert cn0[("s5", "seat_back")] == 0.0

@@ -84,6 +84,7 @@ def simulate(
     criteria: bool = True,
     pulse_sign: float = 1.0,
     force: bool = False,
+    at_rest: bool = False,
 ) -> Result:
     """Simulate the occupant ``model`` in ``environment`` (built-in names or TOML paths).
 
@@ -103,12 +104,22 @@ def simulate(
     force : bool
         Run even when a plausibility check refuses (pulse, masses, duration, rk4 step); the
         refusals are listed in ``summary["warnings"]``.
+    at_rest : bool
+        A run without a pulse on purpose (the seated occupant must stay where it is): the
+        pulse is multiplied by 0 and not checked; ``pulse_scale`` must be left at 1 or be 0.
+        Without it a zero pulse (``pulse_scale=0``) is refused like any implausible pulse.
     """
     t0 = time.perf_counter()
-    if not (isinstance(pulse_scale, (int, float)) and math.isfinite(pulse_scale) and pulse_scale >= 0):
-        raise InputError(f"pulse_scale: {pulse_scale}, expected a number >= 0")
+    if isinstance(pulse_scale, bool) or not (isinstance(pulse_scale, (int, float)) and math.isfinite(pulse_scale)
+                                             and pulse_scale >= 0):
+        raise InputError(f"pulse_scale: {pulse_scale!r}, expected a number >= 0")
+    if at_rest:
+        if pulse_scale not in (0, 1):
+            raise InputError(f"pulse_scale: {pulse_scale!r} with at_rest, expected none (an at-rest run has no pulse)")
+        pulse_scale = 0.0
     if pulse_sign not in (1, -1):
         raise InputError(f"pulse sign: {pulse_sign}, expected 1 or -1")
+    check_time_options(dt_s, duration_s, output_interval_s)
     mspec, espec = load_case(model, environment, overrides=overrides, pulse=pulse)
     if dt_s is not None and output_interval_s is None:
         # the environment's output interval stays (a finer step does not mean finer output);
@@ -116,9 +127,14 @@ def simulate(
         out_dt = espec.output_interval
         k = out_dt / dt_s
         output_interval_s = out_dt if abs(k - round(k)) <= 1e-6 and round(k) >= 1 else dt_s * max(1, math.ceil(k - 1e-9))
+    if (dt_s, duration_s, output_interval_s, integrator) != (None, None, None, None):
+        from bmh.model.environment_file import CLI_SETTING_NAMES, check_sim_settings
+
+        check_sim_settings(duration_s or espec.duration, dt_s or espec.dt, output_interval_s or espec.output_interval,
+                           integrator or espec.integrator, names=CLI_SETTING_NAMES)
     warnings = check_case_plausible(
         mspec, espec, pulse=pulse, pulse_scale=pulse_scale * pulse_sign, duration_s=duration_s,
-        dt_s=dt_s, integrator=integrator, force=force)
+        dt_s=dt_s, integrator=integrator, force=force, at_rest=at_rest)
     duration = duration_s or espec.duration
     try:
         cm = assemble.build(mspec, espec, pulse_scale=pulse_scale * pulse_sign)
@@ -148,6 +164,7 @@ def simulate(
         "pulse_scale": pulse_scale,
         "pulse_sign": pulse_sign,
         "force": bool(force),
+        "at_rest": bool(at_rest),
         "overrides": {k: v for k, v in (overrides or {}).items()},
         "model_source": mspec.source_path,
         "environment_source": espec.source_path,
@@ -181,6 +198,17 @@ def _pulse_summary(prep: dict[str, Any], old: Mapping[str, Any]) -> dict[str, An
     return out
 
 
+def check_time_options(dt_s: Any = None, duration_s: Any = None, output_interval_s: Any = None) -> None:
+    """Refuse a time option (``--dt``, ``--duration``, ``--output-interval``; SI) that is
+    not a finite number > 0 -- before anything divides by it."""
+    for opt, v in (("--dt", dt_s), ("--duration", duration_s), ("--output-interval", output_interval_s)):
+        if v is None:
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+            raise InputError(f"{opt} {v!r} s: expected a finite time > 0, e.g. {opt} "
+                             + {"--dt": "0.1ms", "--duration": "300ms", "--output-interval": "0.1ms"}[opt])
+
+
 def check_duration(duration_s: float) -> None:
     """Refuse a simulated time above :data:`MAX_DURATION_S` (not overridable: the memory of
     the run grows with it)."""
@@ -193,10 +221,16 @@ def check_duration(duration_s: float) -> None:
 def check_case_plausible(
     mspec: ModelSpec, espec: EnvironmentSpec, *, pulse: Any = None, pulse_scale: float = 1.0,
     duration_s: float | None = None, dt_s: float | None = None, integrator: str | None = None,
-    force: bool = False,
+    force: bool = False, at_rest: bool = False,
 ) -> list[str]:
     """The checks before a run (see the module docstring): raise :class:`InputError` on the
-    first refusal unless ``force``; return the refusals that ``force`` overrode."""
+    first refusal unless ``force``; return the refusals that ``force`` overrode.
+
+    The pulse checked is the one the occupant feels: the environment's (or ``pulse``) times
+    ``pulse_scale`` (sign included), so a scaled or overridden pulse meets the same limits.
+    ``at_rest``: a run without a pulse on purpose (``pulse_scale`` 0, e.g. a settling
+    check): the pulse is not checked. A zero pulse without ``at_rest`` is refused."""
+    from bmh.model.environment_file import head_restraint_problems
     from bmh.model.plausibility import check_masses
 
     warnings: list[str] = []
@@ -215,13 +249,24 @@ def check_case_plausible(
         column = pulse_mod.pulse_unit_column(espec.pulse.name[4:])
     what = f"pulse {espec.pulse.name}" if pulse is None else (
         f"pulse file {str(pulse)!r}" if isinstance(pulse, (str, Path)) else "pulse")
-    if pulse_scale == 0:  # no pulse on purpose (e.g. a settling run): nothing to check
-        return warnings + check_masses(mspec, force=force, whole_occupant=not espec.root_fixed)
-    _, problems = pulse_mod.check_pulse_plausible(
-        np.asarray(espec.pulse.time_s), np.asarray(espec.pulse.accel_m_s2) * pulse_scale,
-        what=what, run_duration_s=duration, column=column, force=force)
-    warnings += problems
+    if pulse_scale != 1:
+        what += f" scaled by {pulse_scale:g}"
+    origin = ("csv" if isinstance(pulse, (str, Path)) or espec.pulse.name.startswith("csv:") else
+              "array" if pulse is not None else "parametric")
+    if at_rest:
+        if pulse_scale != 0:
+            raise InputError(f"pulse_scale: {pulse_scale:g} with at_rest, expected 0 (an at-rest run has no pulse)")
+    else:
+        _, problems = pulse_mod.check_pulse_plausible(
+            np.asarray(espec.pulse.time_s), np.asarray(espec.pulse.accel_m_s2) * pulse_scale,
+            what=what, run_duration_s=duration, column=column, origin=origin, force=force)
+        warnings += problems
     warnings += check_masses(mspec, force=force, whole_occupant=not espec.root_fixed)
+    hr_problems = head_restraint_problems(espec)
+    if hr_problems and not force:
+        more = f" ({len(hr_problems) - 1} more)" if len(hr_problems) > 1 else ""
+        raise InputError(f"{hr_problems[0]}{more}; pass --force to run anyway")
+    warnings += hr_problems
     return warnings
 
 
@@ -271,6 +316,7 @@ def run_case(
     from bmh.model.load import load_environment
 
     duration, out_dt = kwargs.get("duration_s"), kwargs.get("output_interval_s")
+    check_time_options(kwargs.get("dt_s"), duration, out_dt)
     if duration is None or out_dt is None:
         try:
             espec = load_environment(environment)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 import tomllib
 
@@ -21,6 +22,8 @@ def parse_duration(text: str, option: str) -> float:
         v = float(m.group(1))
     except ValueError:
         raise InputError(f"{option} {text!r}: expected a number with a unit, e.g. 0.1ms") from None
+    if not (math.isfinite(v) and v > 0):
+        raise InputError(f"{option} {text!r}: expected a finite time > 0 with a unit, e.g. 0.1ms or 0.3s")
     return v * (1e-3 if m.group(2) == "ms" else 1.0)
 
 

@@ -18,6 +18,7 @@ import numpy as np
 from scipy import optimize
 
 from bmh.core import dynamics as dyn
+from bmh.env.pulse import pulse_onset
 from bmh.errors import SimulationError
 from bmh.laws import HINGE_LAWS, JOINT_LAWS, JOINT_RECLINER, RL_K, RL_K2, RL_MY
 from bmh.model.spec import EnvironmentSpec, ModelSpec
@@ -66,6 +67,9 @@ class CoreModel:
     plane_roles: list[str] = field(default_factory=list)
     #: realised seat placement (summary.json ``seat``), set by :func:`equilibrate`
     seat: dict = field(default_factory=dict)
+    #: pulse onset [s] (:func:`bmh.env.pulse.pulse_onset`): the joints' damping times
+    #: t1..t4 in ``jl`` count from it (they are stored as onset + the model's values)
+    pulse_onset_s: float = 0.0
 
     @property
     def ndof(self) -> int:
@@ -150,6 +154,9 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
     jl = np.zeros((nb, dyn.N_JL))
     jcode = np.zeros(nb, dtype=np.int64)
     posture = dict(env.posture)
+    # the model's time-dependent parts (the damping schedule) count from the pulse onset,
+    # not from t = 0: the occupant is at rest until the pulse starts (docs/conventions.md)
+    onset = pulse_onset(np.asarray(env.pulse.time_s), np.asarray(env.pulse.accel_m_s2))
     for i, j in enumerate(model.joints, start=1):
         assert j.child == names[i]
         parent[i] = names.index(j.parent)
@@ -160,7 +167,7 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
         jl[i, dyn.JL_KEND] = j.end_stiffness
         jl[i, dyn.JL_KHARD] = j.end_hardening
         jl[i, dyn.JL_CA], jl[i, dyn.JL_CB], jl[i, dyn.JL_CC] = j.damping
-        jl[i, dyn.JL_T1:dyn.JL_T4 + 1] = j.damping_times
+        jl[i, dyn.JL_T1:dyn.JL_T4 + 1] = np.asarray(j.damping_times, dtype=float) + onset
         jl[i, dyn.JL_QREF] = posture.get(j.name, 0.0)
     jpos = np.zeros((nb, 2))
     for i in range(1, nocc):
@@ -243,7 +250,7 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
         np.array(pl_body, dtype=np.int64), np.array(pl_ext, dtype=float).reshape(-1, 2),
         np.array(pl_bounded, dtype=np.bool_), np.array(pl_foam, dtype=np.int64), np.array(pl_depth, dtype=float))
     return CoreModel(model, env, names, tree, joints, contacts, origin, pr, PULSE_TABLE_DT, tab_a,
-                     nocc=nocc, plane_names=plane_names, plane_roles=plane_roles)
+                     nocc=nocc, plane_names=plane_names, plane_roles=plane_roles, pulse_onset_s=onset)
 
 
 def fresh_memory(cm: CoreModel) -> dyn.Memory:

@@ -18,6 +18,17 @@ from bmh.units import G0
 
 #: relative threshold (of the peak) that delimits the pulse duration in :func:`pulse_metrics`
 DURATION_THRESHOLD = 1e-3
+#: latest end of a pulse record that bmh builds or reads [s]: twice the longest simulated
+#: time (bmh.run.MAX_DURATION_S = 5 s). Not overridable by --force: a rear-impact pulse
+#: lasts 20-500 ms (:data:`PLAUSIBLE`), so a record ending after 10 s is a unit mistake (ms
+#: or km/h read as s or m/s), and its uniform table alone would fill the memory (the core
+#: samples every pulse at 10 us: 1e6 samples per 10 s).
+MAX_PULSE_END_S = 10.0
+#: level (share of the largest |a|) at which the pulse counts as started, for
+#: :func:`pulse_onset`. Why 5 %: well above the pre-trigger noise of a filtered sled
+#: accelerometer (a few hundredths of a g against peaks of 4-10 g), well below the peak, so
+#: it finds the rising flank of the pulse and not a wobble before it.
+ONSET_LEVEL = 0.05
 
 
 def power_triangle(
@@ -55,10 +66,27 @@ def power_triangle(
         raise InputError(
             f"pulse.peak_time_fraction: {float(peak_time_fraction):.6g}, expected 0 < f < 1"
         )
+    if not (math.isfinite(start_s) and start_s >= 0):
+        raise InputError(f"pulse.start: {float(start_s):.6g} s, expected a time >= 0")
+    if not (math.isfinite(dt_s) and dt_s > 0):
+        raise InputError(f"pulse table step: {float(dt_s):.6g} s, expected > 0")
     duration = delta_v_m_s / mean_m_s2
     n = peak_m_s2 / mean_m_s2 - 1.0
     tp = peak_time_fraction * duration
     t_end = start_s + duration
+    # checked before anything is allocated: the table has t_end / dt_s samples
+    if not t_end <= MAX_PULSE_END_S:
+        lo_v, hi_v = PLAUSIBLE["delta_v"]
+        lo_t, hi_t = PLAUSIBLE["duration"]
+        # name the value that is most likely wrong
+        key = ("start" if start_s > MAX_PULSE_END_S else "delta_v" if delta_v_m_s > hi_v
+               else "mean" if mean_m_s2 < PLAUSIBLE["mean"][0] else "delta_v")
+        ends = f", starts at {start_s:.4g} s and would end at {t_end:.4g} s" if start_s > 0 else ""
+        raise InputError(
+            f"pulse.{key}: dV {delta_v_m_s * 3.6:.4g} km/h at a mean of {mean_m_s2 / G0:.4g} g lasts "
+            f"{duration:.4g} s{ends}; expected a rear-impact sled pulse "
+            f"(dV {lo_v * 3.6:.3g}-{hi_v * 3.6:.3g} km/h over {lo_t * 1e3:.3g}-{hi_t * 1e3:.3g} ms) ending "
+            f"by {MAX_PULSE_END_S:g} s -- is a unit wrong (delta_v in km/h, mean in g, start in ms)?")
     nsteps = int(math.ceil(t_end / dt_s)) + 1
     t = np.arange(nsteps + 1) * dt_s
     tau = t - start_s
@@ -121,7 +149,7 @@ def read_pulse_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
                 f"{col}={row.get(col)!r}, expected two numbers"
             ) from None
     t_arr, a_arr = np.asarray(t), np.asarray(a)
-    check_pulse(t_arr, a_arr, what=f"pulse file {str(path)!r}")
+    check_pulse(t_arr, a_arr, what=f"pulse file {str(path)!r}", csv=True)
     return t_arr, a_arr
 
 
@@ -144,8 +172,10 @@ def pulse_unit_column(path: str | Path) -> str | None:
     return None
 
 
-def check_pulse(time_s: np.ndarray, accel_m_s2: np.ndarray, *, what: str = "pulse") -> None:
-    """Raise :class:`InputError` unless the pulse is usable."""
+def check_pulse(time_s: np.ndarray, accel_m_s2: np.ndarray, *, what: str = "pulse", csv: bool = False) -> None:
+    """Raise :class:`InputError` unless the pulse is usable (``csv``: it came from a CSV file,
+    so a message may name its columns): at least 2 finite samples, time from >= 0, strictly
+    increasing, ending by :data:`MAX_PULSE_END_S`, |a| below 1000 g."""
     if time_s.size < 2:
         raise InputError(f"{what}: {time_s.size} samples, expected at least 2")
     if not (np.all(np.isfinite(time_s)) and np.all(np.isfinite(accel_m_s2))):
@@ -160,11 +190,44 @@ def check_pulse(time_s: np.ndarray, accel_m_s2: np.ndarray, *, what: str = "puls
             f"{what}: time does not increase at sample {k + 1} "
             f"({float(time_s[k]):.6g} -> {float(time_s[k + 1]):.6g} s), expected strictly increasing time_s"
         )
+    if time_s[-1] > MAX_PULSE_END_S:
+        where = ("the time_s column must be in seconds (is it in ms?)" if csv else
+                 "time must be in seconds (is it in ms?)")
+        raise InputError(
+            f"{what}: the record ends at {float(time_s[-1]):.6g} s, expected at most {MAX_PULSE_END_S:g} s "
+            f"(a rear-impact sled pulse lasts {PLAUSIBLE['duration'][0] * 1e3:.3g}-"
+            f"{PLAUSIBLE['duration'][1] * 1e3:.3g} ms); {where}, or cut the record")
     if np.max(np.abs(accel_m_s2)) > 1000 * G0:
         raise InputError(
             f"{what}: peak {float(np.max(np.abs(accel_m_s2))) / G0:.4g} g, expected < 1000 g "
-            "(is the unit right? use accel_x_g for g)"
+            + ("(is the unit right? use accel_x_g for g)" if csv else "(is the unit right? bmh takes m/s^2)")
         )
+
+
+def pulse_onset(time_s: np.ndarray, accel_m_s2: np.ndarray) -> float:
+    """The onset of a sled pulse [s]: the time from which every time-dependent part of the
+    model counts (the joints' damping schedule t1..t4).
+
+    Definition (docs/conventions.md, "Pulse onset"): take the first sample at which |a|
+    reaches :data:`ONSET_LEVEL` x the largest |a| of the record (the rising flank), then step
+    back, sample by sample, while |a| keeps decreasing; the onset is the time of the sample
+    where it stops -- the foot of the flank: the last sample at rest for a pulse that starts
+    from rest (0 for the built-in pulses, which rise from a = 0 at t = 0; ``s`` for the same
+    pulse shifted by ``s``), the last local minimum of the pre-trigger noise for a measured
+    one. A pulse that is zero everywhere has its onset at 0. Scaling the pulse does not
+    move its onset.
+    """
+    t = np.asarray(time_s, dtype=float)
+    a = np.abs(np.asarray(accel_m_s2, dtype=float))
+    if t.size == 0:
+        return 0.0
+    top = float(a.max())
+    if not top > 0:
+        return 0.0
+    i = int(np.flatnonzero(a >= ONSET_LEVEL * top)[0])
+    while i > 0 and a[i - 1] < a[i]:
+        i -= 1
+    return float(t[i])
 
 
 def resample_uniform(
@@ -257,15 +320,24 @@ def _limit_problems(m: dict[str, float]) -> list[str]:
 
 
 def pulse_problems(time_s: np.ndarray, accel_m_s2: np.ndarray, *, run_duration_s: float | None = None,
-                   column: str | None = None) -> tuple[dict[str, Any], list[str]]:
+                   column: str | None = None, origin: str | None = None) -> tuple[dict[str, Any], list[str]]:
     """Metrics of a pulse and what makes it implausible for a rear impact.
 
     Returns ``(report, problems)``: ``report`` holds the :func:`pulse_metrics` of the part
     inside the simulated window ``[0, run_duration_s]`` (``window``) and of the whole record
     (``record``); ``problems`` is one message per limit of :data:`PLAUSIBLE` that is not met,
     each with the numbers and the likely cause, plus one if the pulse goes on after the
-    window. ``column`` (the CSV column the values came from) sharpens the unit hints.
+    window. ``column`` (the CSV column the values came from) sharpens the unit hints;
+    ``origin`` is where the pulse came from -- ``"csv"`` (a file: hints name its columns),
+    ``"parametric"`` (built by bmh from dV, peak and mean: no unit hints on the time axis or
+    columns) or ``"array"``; None: ``"csv"`` when ``column`` is given, else ``"array"``.
+    ``report["onset_s"]`` is :func:`pulse_onset`. A pulse that is zero everywhere is one
+    problem (e.g. ``--pulse-scale 0``).
     """
+    if origin is None:
+        origin = "csv" if column is not None else "array"
+    if origin not in ("csv", "parametric", "array"):
+        raise ValueError(f"origin {origin!r}, expected 'csv', 'parametric' or 'array'")
     t = np.asarray(time_s, dtype=float)
     a = np.asarray(accel_m_s2, dtype=float)
     whole = pulse_metrics(t, a)
@@ -277,8 +349,13 @@ def pulse_problems(time_s: np.ndarray, accel_m_s2: np.ndarray, *, run_duration_s
     else:
         window = whole
     report: dict[str, Any] = {"window": window, "record": whole,
-                              "window_end_s": run_duration_s, "record_end_s": float(t[-1])}
+                              "window_end_s": run_duration_s, "record_end_s": float(t[-1]),
+                              "onset_s": pulse_onset(t, a)}
     problems: list[str] = []
+    if not np.any(a != 0.0):
+        problems.append(f"the pulse is zero at every sample ({_describe(whole)}): nothing moves the sled "
+                        "(--pulse-scale 0?); a rear-impact pulse accelerates the struck vehicle forward")
+        return report, problems
     neg = float(np.trapezoid(np.clip(a, None, 0.0), t))
     pos = float(np.trapezoid(np.clip(a, 0.0, None), t))
     if -neg > pos:
@@ -288,12 +365,13 @@ def pulse_problems(time_s: np.ndarray, accel_m_s2: np.ndarray, *, run_duration_s
             "forward (SAE x); pass --pulse-sign -1 if your data use the opposite sign")
         return report, problems
     # a pulse outside the limits that fits them once read in another unit: name that unit
-    if _limit_problems(whole):
+    # (not for a parametric pulse: bmh built its time axis, and it has no columns)
+    if _limit_problems(whole) and origin != "parametric":
         hints = []
         if t[-1] > 1.0 and not _limit_problems(pulse_metrics(t * 1e-3, a)):
-            hints.append(f"time looks like ms (the record ends at {t[-1]:.6g} 's'); the time_s column "
-                         "must be in seconds")
-        maybe_g = column == "accel_x_m_s2" or (column is None and whole["peak"] < G0)
+            hints.append(f"time looks like ms (the record ends at {t[-1]:.6g} 's'); "
+                         + ("the time_s column must be in seconds" if origin == "csv" else "time must be in seconds"))
+        maybe_g = origin == "csv" and (column == "accel_x_m_s2" or (column is None and whole["peak"] < G0))
         if maybe_g and not _limit_problems(pulse_metrics(t, a * G0)):
             hints.append(f"values look like g (peak {whole['peak']:.4g} in the {column or 'accel_x_m_s2'} "
                          "column); name the column accel_x_g if the values are in g")
@@ -317,10 +395,11 @@ def pulse_problems(time_s: np.ndarray, accel_m_s2: np.ndarray, *, run_duration_s
 
 def check_pulse_plausible(time_s: np.ndarray, accel_m_s2: np.ndarray, *, what: str = "pulse",
                           run_duration_s: float | None = None, column: str | None = None,
-                          force: bool = False) -> tuple[dict[str, Any], list[str]]:
+                          origin: str | None = None, force: bool = False) -> tuple[dict[str, Any], list[str]]:
     """:func:`pulse_problems`, raising :class:`InputError` on the first problem unless
     ``force`` (``--force``); returns ``(report, problems)``."""
-    report, problems = pulse_problems(time_s, accel_m_s2, run_duration_s=run_duration_s, column=column)
+    report, problems = pulse_problems(time_s, accel_m_s2, run_duration_s=run_duration_s, column=column,
+                                      origin=origin)
     if problems and not force:
         more = f" ({len(problems) - 1} more)" if len(problems) > 1 else ""
         raise InputError(f"{what}: {problems[0]}{more}; pass --force to run anyway")

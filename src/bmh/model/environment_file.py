@@ -3,12 +3,14 @@ pulse, frames and simulation settings -> :class:`bmh.model.spec.EnvironmentSpec`
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from bmh.env import pulse as pulse_mod
+from bmh.errors import BmhError, InputError, ModelDefinitionError
 from bmh.laws import (
     HINGE_LAWS,
 )
@@ -221,20 +223,45 @@ def _parse_head_restraint(h: Any, params: list[Parameter], body_names: set[str],
 INTEGRATORS = ("euler", "rk4")
 
 
-def check_sim_settings(duration: float, dt: float, out_dt: float, integrator: Any) -> None:
-    """Validate simulation settings (also used for CLI overrides)."""
+#: names of the simulation settings in an environment file (the default of
+#: :func:`check_sim_settings`) and on the command line
+SIM_SETTING_NAMES = {"duration": "simulation.duration", "dt": "simulation.dt",
+                     "output_interval": "simulation.output_interval", "integrator": "simulation.integrator"}
+CLI_SETTING_NAMES = {"duration": "--duration", "dt": "--dt", "output_interval": "--output-interval",
+                     "integrator": "--integrator"}
+
+
+def check_sim_settings(duration: float, dt: float, out_dt: float, integrator: Any, *,
+                       names: Mapping[str, str] | None = None) -> None:
+    """Validate simulation settings (also used for CLI overrides); ``names`` says what to
+    call each setting in a message (default :data:`SIM_SETTING_NAMES`; the CLI's are
+    :data:`CLI_SETTING_NAMES`). Every time must be a finite number > 0 (0, negative, NaN
+    and inf are refused before any division)."""
+    nm = dict(SIM_SETTING_NAMES, **(names or {}))
+
+    def fail(path: str, msg: str) -> BmhError:  # a file's setting: ModelDefinitionError; an option: InputError
+        return _err(path, msg) if names is None else InputError(f"{path}: {msg}")
+
     if integrator not in INTEGRATORS:
-        raise _err("simulation.integrator", f"{integrator!r}, expected one of {list(INTEGRATORS)}")
+        raise fail(nm["integrator"], f"{integrator!r}, expected one of {list(INTEGRATORS)}")
+    for key, v in (("dt", dt), ("output_interval", out_dt), ("duration", duration)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+            shown = f"{v * 1e3:.6g} ms" if isinstance(v, (int, float)) and not isinstance(v, bool) else repr(v)
+            raise fail(nm[key], f"{shown}, expected a finite time > 0")
     if not 1e-7 <= dt <= 2e-3:
-        raise _err("simulation.dt", f"{dt * 1e3:.6g} ms, expected 0.0001 ms <= dt <= 2 ms")
+        raise fail(nm["dt"], f"{dt * 1e3:.6g} ms, expected 0.0001 ms <= dt <= 2 ms")
     ratio = out_dt / dt
     if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
-        raise _err(
-            "simulation.output_interval",
+        raise fail(
+            nm["output_interval"],
             f"{out_dt * 1e3:.6g} ms, expected a whole multiple of dt = {dt * 1e3:.6g} ms",
         )
     if not duration >= 10 * dt:
-        raise _err("simulation.duration", f"{duration * 1e3:.6g} ms, expected at least 10 steps of dt")
+        raise fail(nm["duration"], f"{duration * 1e3:.6g} ms, expected at least 10 steps of dt "
+                   f"({10 * dt * 1e3:.6g} ms)")
+    if not duration >= out_dt:
+        raise fail(nm["output_interval"], f"{out_dt * 1e3:.6g} ms, expected at most the duration "
+                   f"({duration * 1e3:.6g} ms)")
 
 
 def _pulse_file(name: Any, src: str) -> Path:
@@ -270,10 +297,11 @@ def _parse_pulse(p: Mapping[str, Any], params: list[Parameter], override: Any, s
         mean = _quantity(p, "mean", "pulse", ("acceleration", "scalar", ">0"), params)
         frac = _quantity(p, "peak_time_fraction", "pulse", ("1", "scalar", "ratio"), params)
         start = _quantity(p, "start", "pulse", ("time", "scalar", ">=0"), params)
-        try:
+        try:  # refuses a pulse too long to tabulate before allocating it (MAX_PULSE_END_S)
             t, a = pulse_mod.power_triangle(dv, peak, mean, frac, start_s=start)
-        except Exception as exc:  # InputError -> model definition error with the path
-            raise _err("pulse", str(exc)) from None
+        except Exception as exc:  # InputError -> model definition error; the message names pulse.<key>
+            msg = str(exc)
+            raise (ModelDefinitionError(msg) if msg.startswith("pulse.") else _err("pulse", msg)) from None
         return PulseSpec("power_triangle", tuple(t.tolist()), tuple(a.tolist()), "built-in power_triangle")
     if shape == "csv":
         _check_keys(p, "pulse", {"shape", "file"}, {"shape", "file"})
@@ -283,3 +311,58 @@ def _parse_pulse(p: Mapping[str, Any], params: list[Parameter], override: Any, s
     raise _err("pulse.shape", f"{shape!r}, expected 'power_triangle' or 'csv'")
 
 
+
+
+# --------------------------------------------------------------------------- head restraint
+#: Plausible head-restraint placement [m] (checked before a run, :func:`head_restraint_problems`;
+#: ``--force`` runs anyway). Sources (/work/shared/reference/protocols-seats-scaling.md):
+#: - backset (> 0 by construction): front seats are rated up to 70 mm (Euro NCAP 2026,
+#:   lowest/rearmost position), FMVSS 202a allows 56 mm, IIHS counts > ~102 mm as poor,
+#:   female volunteer tests ran 100 and 150 mm, and the largest backset any protocol rates is
+#:   Euro NCAP's rear-seat limit 7.128 x torso angle + 153 mm = 331 mm at 25 deg. Upper
+#:   limit 350 mm: above every rated seat; beyond it the head restraint is effectively
+#:   absent (use ``enabled = false``) or the unit is wrong.
+#: - height (top of the head restraint relative to the top of the head, + up): IIHS rates
+#:   down to ~100 mm below the top of the head ("marginal"; "poor" below), the restraint's
+#:   top reaches about the head CG at ~89 mm below; an adjustable restraint spans 80-100 mm
+#:   and the occupants from the 5th female to the 95th male move the head top by about
+#:   +-100 mm against the seat. Limits +-250 mm leave a factor of about 2 beyond the worst
+#:   real placement; a head restraint 250 mm below the top of the head sits behind the
+#:   shoulders (and -2000 mm would be below the floor).
+HEAD_RESTRAINT_PLAUSIBLE = {"backset": (0.0, 0.35), "height": (-0.25, 0.25)}
+_HR_MEANING = {"backset": "horizontal distance from the back of the head rearward to the head restraint",
+               "height": "top of the head restraint above the top of the head, + up, - below"}
+
+
+def head_restraint_problems(env: EnvironmentSpec) -> list[str]:
+    """One message per head-restraint placement value of ``env`` outside
+    :data:`HEAD_RESTRAINT_PLAUSIBLE`, with the value as written, its meaning and the likely
+    cause (a unit or a sign); [] without a head restraint."""
+    hr = env.head_restraint
+    if hr is None:
+        return []
+    written = {p.path: p for p in env.parameters}
+    out = []
+    for key, (lo, hi) in HEAD_RESTRAINT_PLAUSIBLE.items():
+        v = float(getattr(hr, key))
+        if lo <= v <= hi:
+            continue
+        par = written.get(f"head_restraint.{key}")
+        as_written = f"{par.value!r} {par.unit}" if par is not None else f"{v:.6g} m"
+        hints = []
+        if par is not None and isinstance(par.value, (int, float)) and par.unit != "mm":
+            if lo <= float(par.value) * 1e-3 <= hi:
+                hints.append(f"is the unit mm? ({par.value!r} mm would be plausible)")
+        if lo <= -v <= hi:
+            hints.append("is the sign wrong? (+ is up for the height)" if key == "height" else
+                         "is the sign wrong?")
+        if key == "height" and abs(v) > 0.5:
+            hints.append("the height is measured from the top of the head, not from the floor, the seat "
+                         "or the H-point")
+        hint = "; " + " ".join(hints) if hints else ""
+        if par is None or par.unit != "mm":
+            as_written += f" = {v * 1e3:.6g} mm"
+        out.append(f"head_restraint.{key}: {as_written}, expected {lo * 1e3:.4g} to "
+                   f"{hi * 1e3:.4g} mm ({_HR_MEANING[key]}; the plausible range of real seats: "
+                   f"bmh.model.environment_file.HEAD_RESTRAINT_PLAUSIBLE){hint}")
+    return out
