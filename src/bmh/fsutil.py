@@ -4,6 +4,9 @@ files it did not write; JSON-safe copies of results.
 Every writing command (``bmh run``, ``validate``, ``calibrate``, ``export``, ...) goes
 through :func:`output_directory`; the rule is the same for all of them:
 
+- one bmh process at a time writes a folder: it holds the folder lock (:class:`FolderLock`,
+  the file :data:`LOCK_NAME`) from the check until the files are in place, and a second
+  process is refused ("in use by another bmh process");
 - a folder that does not exist, or is empty, is written;
 - a folder that bmh wrote before (it holds the manifest :data:`MANIFEST`, listing the files
   bmh wrote there) is replaced: bmh's old files are removed, the new ones moved in;
@@ -21,6 +24,7 @@ that no longer runs) are removed the next time the same folder is written.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import json
 import math
@@ -28,9 +32,10 @@ import os
 import re
 import shutil
 import socket
+import sys
 import tempfile
 import time
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path, PurePosixPath
 from types import TracebackType
 from typing import Any
@@ -127,6 +132,146 @@ def _files_under(folder: Path, skip: Iterable[str] = ()) -> list[str]:
     return out
 
 
+# --------------------------------------------------------------------------- folder lock
+#: name of the lock file every writing command keeps in its output folder while it runs
+LOCK_NAME = ".bmh.lock"
+#: locks this process holds: (pid, lock path) -> 1 (released at exit if still held)
+_HELD: dict[tuple[int, str], int] = {}
+#: folders created only to hold a lock, removed again if still empty when it is released
+_CREATED: dict[tuple[int, str], Path] = {}
+
+
+def _lock_pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    except (OverflowError, OSError):
+        return False
+    return True
+
+
+class FolderLock:
+    """An exclusive lock on an output folder: the file :data:`LOCK_NAME` in it, holding pid,
+    host, start time and who holds it (``what``). One writer at a time: a second one is
+    refused with the holder named ("in use by bmh run (pid ...): another bmh process ...").
+    A lock left by a process that no longer runs on this host is taken over, with a
+    message. Locks still held when the interpreter exits are released then (``atexit``),
+    so an error between taking the lock and writing leaves none behind."""
+
+    def __init__(self, folder: str | os.PathLike[str], *, what: str = "bmh",
+                 notify: Callable[[str], None] | None = None) -> None:
+        self.folder = Path(folder)
+        self.path = self.folder / LOCK_NAME
+        self.what = what
+        self.notify = notify or (lambda msg: print(f"bmh: {msg}", file=sys.stderr))
+        self.held = False
+
+    @property
+    def _key(self) -> tuple[int, str]:
+        return (os.getpid(), str(self.path.resolve()))
+
+    def _info(self) -> dict[str, Any]:
+        return {"pid": os.getpid(), "host": socket.gethostname(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                "what": self.what}
+
+    def acquire(self) -> FolderLock:
+        if self.held:
+            return self
+        key = self._key
+        if not self.folder.exists():
+            self.folder.mkdir(parents=True, exist_ok=True)
+            _CREATED[key] = self.folder
+        try:
+            self._take()
+        except BaseException:
+            self._remove_created(key)
+            raise
+        _HELD[key] = 1
+        self.held = True
+        return self
+
+    def _take(self) -> None:
+        for _ in range(3):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                holder = self._read()
+                pid, host = holder.get("pid"), holder.get("host")
+                if host == socket.gethostname() and isinstance(pid, int) and not _lock_pid_alive(pid):
+                    self.notify(f"taking over the lock of {str(self.folder)!r} left by process {pid} on {host} "
+                                f"(started {holder.get('started', '?')}), which is no longer running")
+                    with contextlib.suppress(FileNotFoundError):
+                        self.path.unlink()
+                    continue
+                if not holder:  # being written by another process right now, or empty
+                    time.sleep(0.2)
+                    holder = self._read()
+                    if not holder:
+                        raise InputError(f"output folder {str(self.folder)!r}: lock file {str(self.path)!r} is "
+                                         "unreadable; if no bmh run uses this folder, remove it") from None
+                    continue
+                raise InputError(
+                    f"output folder {str(self.folder)!r} is in use by {holder.get('what', 'bmh')} "
+                    f"(pid {pid} on {host}, since {holder.get('started', '?')}): another bmh process is "
+                    "writing it; wait for it to finish, stop it or choose another folder"
+                    + ("" if host == socket.gethostname() else
+                       f" -- if that run is gone, remove {str(self.path)!r}")
+                ) from None
+            with os.fdopen(fd, "w") as fh:
+                fh.write(json.dumps(self._info()) + "\n")
+            return
+        raise InputError(f"output folder {str(self.folder)!r}: could not take its lock {str(self.path)!r}")
+
+    def _read(self) -> dict[str, Any]:
+        try:
+            d = json.loads(self.path.read_text(encoding="utf-8") or "{}")
+        except (OSError, json.JSONDecodeError, UnicodeDecodeError):
+            return {}
+        return d if isinstance(d, dict) else {}
+
+    def _remove_created(self, key: tuple[int, str]) -> None:
+        folder = _CREATED.pop(key, None)
+        if folder is not None:
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # only if still empty: nothing but the lock was ever in it
+
+    def release(self) -> None:
+        if not self.held:
+            return
+        self.held = False
+        key = self._key
+        _HELD.pop(key, None)
+        if self._read().get("pid") == os.getpid():
+            with contextlib.suppress(FileNotFoundError):
+                self.path.unlink()
+        self._remove_created(key)
+
+    def __enter__(self) -> FolderLock:
+        return self.acquire()
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
+@atexit.register
+def _release_all() -> None:
+    """Locks of this process still held at exit (an error after the lock was taken)."""
+    pid = os.getpid()
+    for key in [k for k in _HELD if k[0] == pid]:
+        _HELD.pop(key, None)
+        lock = Path(key[1])
+        with contextlib.suppress(OSError, ValueError):
+            if json.loads(lock.read_text(encoding="utf-8") or "{}").get("pid") == pid:
+                lock.unlink()
+        folder = _CREATED.pop(key, None)
+        if folder is not None:
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+
+
 def _listing(names: list[str]) -> str:
     shown = ", ".join(names[:_MAX_LISTED])
     return shown + (f" and {len(names) - _MAX_LISTED} more" if len(names) > _MAX_LISTED else "")
@@ -155,19 +300,29 @@ class OutputDirectory:
     """
 
     def __init__(self, path: str | os.PathLike[str], *, overwrite: bool = False, kind: str = "run",
-                 preserve: Iterable[str] = (), need_bytes: int = 0) -> None:
+                 preserve: Iterable[str] = (), need_bytes: int = 0, lock: bool = True) -> None:
         self.path = Path(path)
         self.target = self.path.resolve()
         self.overwrite = overwrite
         self.kind = kind
-        self.preserve = {MANIFEST, *preserve}
+        self.preserve = {MANIFEST, LOCK_NAME, *preserve}
         self.need_bytes = int(need_bytes)
         self.files: list[str] = []
         self.removed: list[str] = []
         self.kept: list[str] = []
         self.cleaned: list[str] = []
         self._tmp: Path | None = None
+        self.lock: FolderLock | None = None
         self.check()
+        if lock:  # held from now (before the long computation) until the files are in place
+            self.lock = FolderLock(self.target, what=f"bmh {kind}").acquire()
+
+    def close(self) -> None:
+        """Release the folder lock (done by the ``with`` block; call it when the results
+        will not be written, e.g. the computation failed). Idempotent."""
+        if self.lock is not None:
+            self.lock.release()
+            self.lock = None
 
     # ------------------------------------------------------------------ checks
     @property
@@ -272,15 +427,18 @@ class OutputDirectory:
         tmp = self._tmp
         assert tmp is not None
         self._tmp = None
-        if exc_type is not None:
-            shutil.rmtree(tmp, ignore_errors=True)
-            return False
         try:
-            self._commit(tmp)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
-        return False
+            if exc_type is not None:
+                shutil.rmtree(tmp, ignore_errors=True)
+                return False
+            try:
+                self._commit(tmp)
+            except BaseException:
+                shutil.rmtree(tmp, ignore_errors=True)
+                raise
+            return False
+        finally:
+            self.close()
 
     def _commit(self, tmp: Path) -> None:
         t = self.target
@@ -390,7 +548,7 @@ def _utc_now() -> str:
 
 
 def output_directory(path: str | os.PathLike[str], *, overwrite: bool = False, kind: str = "run",
-                     preserve: Iterable[str] = (), need_bytes: int = 0) -> OutputDirectory:
+                     preserve: Iterable[str] = (), need_bytes: int = 0, lock: bool = True) -> OutputDirectory:
     """Check the output folder ``path`` now and return the context manager that writes it.
 
     Usage::
@@ -416,6 +574,12 @@ def output_directory(path: str | os.PathLike[str], *, overwrite: bool = False, k
         lock file): neither removed nor counted as foreign.
     need_bytes : int
         Expected size of the results; less free disk space is refused now.
+    lock : bool
+        Take the folder lock (:class:`FolderLock`, the one ``bmh study`` takes) now and keep
+        it until the ``with`` block ends (or :meth:`OutputDirectory.close`): a second bmh
+        process writing the same folder meanwhile is refused ("in use by another bmh
+        process"). A folder that does not exist yet is created to hold the lock (and
+        removed again if nothing is written).
 
     Raises
     ------
@@ -424,7 +588,8 @@ def output_directory(path: str | os.PathLike[str], *, overwrite: bool = False, k
         writable, or its disk has less than ``need_bytes`` free -- and, when the results are
         moved into place, a file bmh did not write has the name of a new file.
     """
-    return OutputDirectory(path, overwrite=overwrite, kind=kind, preserve=preserve, need_bytes=need_bytes)
+    return OutputDirectory(path, overwrite=overwrite, kind=kind, preserve=preserve, need_bytes=need_bytes,
+                           lock=lock)
 
 
 @contextlib.contextmanager

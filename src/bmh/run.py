@@ -327,7 +327,11 @@ def run_case(
     check_duration(duration)
     od = output_directory(out_dir, overwrite=overwrite, kind="run",
                           need_bytes=expected_output_bytes(duration, out_dt))
-    result = simulate(model, environment, **kwargs)
+    try:
+        result = simulate(model, environment, **kwargs)
+    except BaseException:
+        od.close()  # nothing will be written: release the folder lock now
+        raise
     with od as tmp:
         t0 = time.perf_counter()
         write_responses_csv(result.responses, tmp / "responses.csv")

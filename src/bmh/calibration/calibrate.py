@@ -260,7 +260,8 @@ def calibrate(
     from bmh.study.journal import LOCK_NAME
 
     preserve = [JOURNAL, LOCK_NAME] if jpath.resolve().parent == out.resolve() else []
-    od = output_directory(out, overwrite=overwrite, kind="calibrate", preserve=preserve)
+    # a journal in the folder takes its lock (bmh.study.journal.Journal); else the folder takes it here
+    od = output_directory(out, overwrite=overwrite, kind="calibrate", preserve=preserve, lock=not preserve)
     header = _journal_header(ts, defs, seed, popsize, sigma0, refine, max_ev, model, environment)
     ex = executor or SerialExecutor()
     workers = worker_count(ex)

@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import re
+import sys
 import tomllib
+from collections.abc import Iterator
+from typing import Any
 
 import click
 
@@ -42,6 +47,23 @@ def parse_set(items: tuple[str, ...]) -> dict[str, object]:
         except tomllib.TOMLDecodeError:
             out[key] = val.strip()
     return out
+
+
+@contextlib.contextmanager
+def stdout_may_close() -> Iterator[None]:
+    """Report lines to a reader that may stop early (``bmh run ... | head -1``): a closed
+    stdout (BrokenPipeError) ends the report quietly -- the results are already written, so
+    it is not an error. (Left alone, click turns it into exit code 1 without a word.) The
+    rest of the output goes to /dev/null, so the interpreter's final flush cannot fail."""
+    try:
+        yield
+    except BrokenPipeError:
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            os.close(devnull)
+        except (OSError, ValueError):  # pragma: no cover - no file descriptor behind sys.stdout
+            pass
 
 
 def register(cli: click.Group) -> None:
@@ -90,24 +112,9 @@ def register(cli: click.Group) -> None:
         )
         res = run_case(out, model, environment, plots=not no_plots, animation=not no_animation,
                        overwrite=overwrite, **kwargs)
-        s = res.summary
-        p = s["pulse"]
-        ev = s["events"]
-        click.echo(f"wrote {out}")
-        for note in res.output_notes:
-            click.echo(f"  {note}")
-        for w in s.get("warnings", []):
-            click.echo(f"  warning (--force): {w}", err=True)
-        click.echo(f"  model {s['model']['name']} ({s['model']['total_mass_kg']:.3f} kg), environment {s['environment']['name']}")
-        click.echo(f"  pulse dV {p['delta_v_kmh']:.2f} km/h, peak {p['peak_accel_g']:.2f} g, mean {p['mean_accel_g']:.2f} g, duration {p['duration_s'] * 1e3:.1f} ms"
-                   + (f" (in the simulated {p['window_end_s'] * 1e3:.0f} ms; the whole record: dV {p['record']['delta_v_kmh']:.2f} km/h "
-                      f"over {p['record']['end_s'] * 1e3:.0f} ms)" if "record" in p and p.get("window_end_s") else ""))
-        sep = ev["pelvis_seatback_separation_s"]
-        click.echo(f"  max head retraction at {ev['max_head_retraction_s'] * 1e3:.1f} ms; pelvis leaves the seat back at "
-                   + (f"{sep * 1e3:.1f} ms" if sep is not None else "(never)"))
-        click.echo("  largest torso rotations [deg]: " + ", ".join(f"{k} {v:+.1f}" for k, v in s["torso_max_rotation_deg"].items()))
-        tm = res.timings_s
-        click.echo(f"  time: setup {tm['setup']:.2f} s, integration {tm['integrate'] * 1e3:.1f} ms, responses {tm['responses'] * 1e3:.0f} ms, files {tm.get('write', 0):.2f} s")
+        with stdout_may_close():
+            _report_run(res, out)
+
 
     @cli.group("model")
     def model_grp():
@@ -138,3 +145,25 @@ def register(cli: click.Group) -> None:
         for _, p in rows:
             counts[p.source_class] = counts.get(p.source_class, 0) + 1
         click.echo("# source classes: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+
+
+def _report_run(res: Any, out: str) -> None:
+    """The lines `bmh run` prints after writing ``out``."""
+    s = res.summary
+    p = s["pulse"]
+    ev = s["events"]
+    click.echo(f"wrote {out}")
+    for note in res.output_notes:
+        click.echo(f"  {note}")
+    for w in s.get("warnings", []):
+        click.echo(f"  warning (--force): {w}", err=True)
+    click.echo(f"  model {s['model']['name']} ({s['model']['total_mass_kg']:.3f} kg), environment {s['environment']['name']}")
+    click.echo(f"  pulse dV {p['delta_v_kmh']:.2f} km/h, peak {p['peak_accel_g']:.2f} g, mean {p['mean_accel_g']:.2f} g, duration {p['duration_s'] * 1e3:.1f} ms"
+               + (f" (in the simulated {p['window_end_s'] * 1e3:.0f} ms; the whole record: dV {p['record']['delta_v_kmh']:.2f} km/h "
+                  f"over {p['record']['end_s'] * 1e3:.0f} ms)" if "record" in p and p.get("window_end_s") else ""))
+    sep = ev["pelvis_seatback_separation_s"]
+    click.echo(f"  max head retraction at {ev['max_head_retraction_s'] * 1e3:.1f} ms; pelvis leaves the seat back at "
+               + (f"{sep * 1e3:.1f} ms" if sep is not None else "(never)"))
+    click.echo("  largest torso rotations [deg]: " + ", ".join(f"{k} {v:+.1f}" for k, v in s["torso_max_rotation_deg"].items()))
+    tm = res.timings_s
+    click.echo(f"  time: setup {tm['setup']:.2f} s, integration {tm['integrate'] * 1e3:.1f} ms, responses {tm['responses'] * 1e3:.0f} ms, files {tm.get('write', 0):.2f} s")

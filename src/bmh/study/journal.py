@@ -5,10 +5,11 @@ or calibration settings), every further line one finished run. Each batch of lin
 flushed and fsynced, so a crash or Ctrl-C loses at most the runs in flight, and the same
 command resumes by replaying the journal and computing only what is missing.
 
-- **One writer per output folder**: opening a journal takes a lock file in its folder
-  (``.bmh.lock``: pid, host, start time). A second run on the same folder is refused with
-  the holder's pid and host; a lock left by a dead process on this host is taken over,
-  with a message saying so.
+- **One writer per output folder**: opening a journal takes the folder lock
+  (:class:`bmh.fsutil.FolderLock`, ``.bmh.lock``: pid, host, start time) -- the same lock
+  every writing command takes. A second run on the same folder is refused with the
+  holder's pid and host; a lock left by a dead process on this host is taken over, with a
+  message saying so.
 - **A cut last line** (the process was killed while writing it) is truncated before
   anything is appended, so the next record never lands on a broken line.
 - **A header mismatch** (the folder holds the journal of another study) is one clear
@@ -19,103 +20,15 @@ from __future__ import annotations
 
 import json
 import os
-import socket
-import sys
-import time
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 from bmh.errors import InputError
-from bmh.fsutil import json_safe
+from bmh.fsutil import LOCK_NAME, FolderLock, json_safe
 
-LOCK_NAME = ".bmh.lock"
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # exists, owned by someone else
-        return True
-    return True
-
-
-class FolderLock:
-    """An exclusive lock on an output folder (a lock file holding pid and host)."""
-
-    def __init__(self, folder: str | Path, *, what: str = "bmh", notify: Callable[[str], None] | None = None) -> None:
-        self.folder = Path(folder)
-        self.path = self.folder / LOCK_NAME
-        self.what = what
-        self.notify = notify or (lambda msg: print(f"bmh: {msg}", file=sys.stderr))
-        self.held = False
-
-    def _info(self) -> dict[str, Any]:
-        return {"pid": os.getpid(), "host": socket.gethostname(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-                "what": self.what}
-
-    def acquire(self) -> FolderLock:
-        self.folder.mkdir(parents=True, exist_ok=True)
-        for _ in range(3):
-            try:
-                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                holder = self._read()
-                pid, host = holder.get("pid"), holder.get("host")
-                if host == socket.gethostname() and isinstance(pid, int) and not _pid_alive(pid):
-                    self.notify(f"taking over the lock of {str(self.folder)!r} left by process {pid} on {host} "
-                                f"(started {holder.get('started', '?')}), which is no longer running")
-                    with _suppress_missing():
-                        self.path.unlink()
-                    continue
-                if not holder:  # being written by another process right now, or empty
-                    time.sleep(0.2)
-                    holder = self._read()
-                    if not holder:
-                        raise InputError(f"output folder {str(self.folder)!r}: lock file {str(self.path)!r} is "
-                                         "unreadable; if no bmh run uses this folder, remove it") from None
-                    continue
-                raise InputError(
-                    f"output folder {str(self.folder)!r} is in use by {holder.get('what', 'bmh')} "
-                    f"(pid {pid} on {host}, since {holder.get('started', '?')}); wait for it to finish or stop it"
-                    + ("" if host == socket.gethostname() else
-                       f" -- if that run is gone, remove {str(self.path)!r}")
-                ) from None
-            with os.fdopen(fd, "w") as fh:
-                fh.write(json.dumps(self._info()) + "\n")
-            self.held = True
-            return self
-        raise InputError(f"output folder {str(self.folder)!r}: could not take its lock {str(self.path)!r}")
-
-    def _read(self) -> dict[str, Any]:
-        try:
-            d = json.loads(self.path.read_text(encoding="utf-8") or "{}")
-        except (OSError, json.JSONDecodeError, UnicodeDecodeError):
-            return {}
-        return d if isinstance(d, dict) else {}
-
-    def release(self) -> None:
-        if self.held:
-            if self._read().get("pid") == os.getpid():
-                with _suppress_missing():
-                    self.path.unlink()
-            self.held = False
-
-    def __enter__(self) -> FolderLock:
-        return self.acquire()
-
-    def __exit__(self, *exc: object) -> None:
-        self.release()
-
-
-class _suppress_missing:
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(self, typ, val, tb) -> bool:
-        return typ is not None and issubclass(typ, FileNotFoundError)
+# the folder lock lives in bmh.fsutil (every writing command takes it); re-exported here
+__all__ = ["LOCK_NAME", "FolderLock", "Journal"]
 
 
 def _canonical(obj: Any) -> Any:

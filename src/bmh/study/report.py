@@ -25,7 +25,9 @@ def output_folder(out: Path, *, overwrite: bool = False) -> Any:
     from bmh.fsutil import output_directory
     from bmh.study.journal import LOCK_NAME
 
-    return output_directory(out, overwrite=overwrite, kind="study", preserve=("journal.jsonl", LOCK_NAME))
+    # the study's journal takes the folder lock (bmh.study.journal.Journal), not this
+    return output_directory(out, overwrite=overwrite, kind="study", preserve=("journal.jsonl", LOCK_NAME),
+                            lock=False)
 
 
 def write_table(table: Any, units: Mapping[str, str], out: Path) -> None:
