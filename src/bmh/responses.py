@@ -308,11 +308,13 @@ def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
     retraction = max_head_retraction(t, oc, ds["head_rel_t1_rot_deg"].values)
     # the S-shape at the retraction: lower cervical levels extended, upper levels flexed
     upper, lower = neck_levels(cm.model)
-    k_ret = int(np.searchsorted(t, retraction["time_s"]))
-    defl = ds["joint_deflection_deg"].values[k_ret]
+    ret_t = retraction["time_s"]
+    defl = ds["joint_deflection_deg"].values[int(np.searchsorted(t, ret_t))] if ret_t is not None else None
     jnames = [str(j) for j in ds["joint"].values]
-    retraction["upper_neck_rot_deg"] = float(sum(defl[jnames.index(j)] for j in upper)) if upper else None
-    retraction["lower_neck_rot_deg"] = float(sum(defl[jnames.index(j)] for j in lower)) if lower else None
+    retraction["upper_neck_rot_deg"] = (float(sum(defl[jnames.index(j)] for j in upper))
+                                        if upper and defl is not None else None)
+    retraction["lower_neck_rot_deg"] = (float(sum(defl[jnames.index(j)] for j in lower))
+                                        if lower and defl is not None else None)
     events = {"max_head_retraction_s": retraction["time_s"],
               "pelvis_seatback_separation_s": pelvis_separation_time(t, ds["pelvis_seatback_force_n"].values)}
     hr_start, hr_end = contact_interval(t, ds["head_restraint_force_n"].values)
@@ -470,10 +472,19 @@ def seat_contact_summary(raw: RawResult, t_load: float) -> dict:
     return out
 
 
+#: least peak of the pelvis seat-back force [N] for a separation event: the pelvis must have
+#: been pressed into the seat back before it can leave it. Why 10 N: ten times the contact
+#: threshold, so a pelvis that only touches the back (a few N, as at t = 0 in JARI: 4.6 N)
+#: cannot "separate" by a wobble around 1 N in the first samples; a rear impact presses it
+#: with hundreds of N (JARI 818 N, generic_seat 2.5 kN). Estimate, not a paper value.
+PELVIS_LOADED_N = 10.0
+
+
 def pelvis_separation_time(t: np.ndarray, f: np.ndarray) -> float | None:
     """First time after the peak of the pelvis seat-back force at which it falls below
-    CONTACT_THRESHOLD_N (the pelvis loses contact with the seat back); None if never."""
-    if f.max() < CONTACT_THRESHOLD_N:
+    CONTACT_THRESHOLD_N (the pelvis loses contact with the seat back); None if never, or
+    if the peak stays below PELVIS_LOADED_N (the pelvis was never pressed into the back)."""
+    if f.max() < PELVIS_LOADED_N:
         return None
     ip = int(np.argmax(f))
     below = np.flatnonzero(f[ip:] < CONTACT_THRESHOLD_N)
@@ -491,6 +502,13 @@ def pelvis_separation_time(t: np.ndarray, f: np.ndarray) -> float | None:
 #: extension that follows (25-60 deg at 9.3 km/h without head restraint), so that it marks
 #: the onset of extension, not a stage of it. Estimate, not a paper value.
 RETRACTION_EXTENSION_THRESHOLD_DEG = 2.0
+#: least rearward travel of the OC relative to T1 [m] (from its value at t = 0) that counts
+#: as a head retraction (:func:`max_head_retraction`). Why 1 mm: far above the numerical
+#: noise of the quantity before the neck is loaded (1e-17 to 1e-12 m in the first samples),
+#: about the resolution of a volunteer's film-target positions, and far below a real
+#: retraction (JARI 9.3 km/h: 15 mm). Without it a head that only moves forward relative to
+#: T1 (pushed by a close head restraint) had its "retraction" at 0.2 ms. Estimate.
+RETRACTION_MIN_M = 1e-3
 
 
 def max_head_retraction(t: np.ndarray, oc_rel_t1_x_m: np.ndarray, head_rel_t1_rot_deg: np.ndarray,
@@ -503,10 +521,13 @@ def max_head_retraction(t: np.ndarray, oc_rel_t1_x_m: np.ndarray, head_rel_t1_ro
     does). Once the head extends, the neck turns from the S into a C shape and a rearward
     OC is extension, not retraction.
 
-    Returns ``time_s`` (the event), ``value_m`` (OC x relative to T1 there, < 0 =
-    rearward), ``window_end_s`` (first time the head is extended past the threshold, None
-    if never), ``at_window_end`` (the minimum lies on the window end: the OC was still
-    moving rearward when the head began to extend), ``threshold_deg`` and ``definition``.
+    Returns ``time_s`` (the event; None when the OC never gets RETRACTION_MIN_M rearward
+    of its initial position relative to T1 in the window: no retraction -- so the event
+    cannot fire at the first samples), ``value_m`` (the most rearward OC x relative to T1
+    in the window, < 0 = rearward), ``window_end_s`` (first time the head is extended past
+    the threshold, None if never), ``at_window_end`` (the minimum lies on the window end:
+    the OC was still moving rearward when the head began to extend), ``threshold_deg``,
+    ``min_rearward_m`` and ``definition``.
     """
     t = np.asarray(t, dtype=float)
     x = np.asarray(oc_rel_t1_x_m, dtype=float)
@@ -515,9 +536,12 @@ def max_head_retraction(t: np.ndarray, oc_rel_t1_x_m: np.ndarray, head_rel_t1_ro
     end = int(above[0]) if above.size else t.size  # first sample outside the window
     end = max(end, 1)
     k = int(np.argmin(x[:end]))
-    return {"time_s": float(t[k]), "value_m": float(x[k]),
+    retracted = bool(x[k] - x[0] <= -RETRACTION_MIN_M)
+    return {"time_s": float(t[k]) if retracted else None, "value_m": float(x[k]),
             "window_end_s": float(t[end]) if above.size else None,
-            "at_window_end": bool(above.size and k == end - 1),
+            "at_window_end": bool(retracted and above.size and k == end - 1),
             "threshold_deg": float(threshold_deg),
+            "min_rearward_m": RETRACTION_MIN_M,
             "definition": "most rearward oc_rel_t1_x_m while head_rel_t1_rot_deg <= threshold_deg "
-                          "(from the start until the head first extends past the threshold relative to T1)"}
+                          "(from the start until the head first extends past the threshold relative to T1); "
+                          "null when it is less than min_rearward_m rearward of its value at t = 0"}

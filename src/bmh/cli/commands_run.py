@@ -162,7 +162,10 @@ def _report_run(res: Any, out: str) -> None:
                + (f" (in the simulated {p['window_end_s'] * 1e3:.0f} ms; the whole record: dV {p['record']['delta_v_kmh']:.2f} km/h "
                   f"over {p['record']['end_s'] * 1e3:.0f} ms)" if "record" in p and p.get("window_end_s") else ""))
     sep = ev["pelvis_seatback_separation_s"]
-    click.echo(f"  max head retraction at {ev['max_head_retraction_s'] * 1e3:.1f} ms; pelvis leaves the seat back at "
+    ret = ev["max_head_retraction_s"]
+    click.echo(("  max head retraction at " + (f"{ret * 1e3:.1f} ms" if ret is not None else "(none: the head never "
+                                               "moves 1 mm rearward relative to T1)"))
+               + "; pelvis leaves the seat back at "
                + (f"{sep * 1e3:.1f} ms" if sep is not None else "(never)"))
     click.echo("  largest torso rotations [deg]: " + ", ".join(f"{k} {v:+.1f}" for k, v in s["torso_max_rotation_deg"].items()))
     tm = res.timings_s

@@ -172,7 +172,8 @@ TABLE_COLUMNS = (
     ("lower Fx [N]", lambda r, m: _f(m["lower_neck_fx_n"], 0)),
     ("lower My ext/flex [N m]", lambda r, m: f"{m['neck_my']['lower']['extension_nm']:.0f}/{m['neck_my']['lower']['flexion_nm']:.0f}"),
     ("head-T1 ext [deg]", lambda r, m: f"{m['head_rel_t1_extension_deg']:.1f}"),
-    ("retraction [mm] @ [ms]", lambda r, m: f"{_f(m['head_retraction_mm'], 1)} @ {1e3 * m['max_head_retraction_s']:.0f}"),
+    ("retraction [mm] @ [ms]", lambda r, m: f"{_f(m['head_retraction_mm'], 1)} @ "
+     + (f"{1e3 * m['max_head_retraction_s']:.0f}" if m["max_head_retraction_s"] is not None else "none")),
     ("end stop [deg]", lambda r, m: f"{m['end_stop_excursion_deg']:.1f} ({m['end_stop_joint']})"),
     ("seat forces at t=0: back / pelvis-back / pelvis-pan / thighs [N]", lambda r, m: " / ".join(
         f"{m['contact'][g]['initial_force_n']:.0f}" for g in ("seat_back", "pelvis_on_back", "pelvis_on_pan", "thighs_on_pan"))),
