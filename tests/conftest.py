@@ -3,10 +3,20 @@ check of the physics tests."""
 
 from __future__ import annotations
 
+import os
+
 import pytest
+from hypothesis import settings
 
 from bmh.core import assemble
 from bmh.model import load_case
+
+# Hypothesis profiles (docs/testing.md): "default" keeps the property-based suite bounded in
+# the default test run; HYPOTHESIS_PROFILE=nightly runs 20x the examples with a longer
+# per-example deadline (a hang guard, not a speed measurement)
+settings.register_profile("default", max_examples=40, deadline=10_000, print_blob=True)
+settings.register_profile("nightly", max_examples=800, deadline=30_000, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 
 @pytest.fixture(scope="session")

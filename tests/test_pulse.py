@@ -57,7 +57,7 @@ def test_read_csv_in_g(tmp_path):
         ("t,accel_x_g\n0,0\n", "no 'time_s' column"),
         ("time_s,acc\n0,0\n0.1,1\n", "no acceleration column"),
         ("time_s,accel_x_g\n0,0\n0.1,abc\n", "line 3: .*expected two numbers"),
-        ("time_s,accel_x_g\n0,0\n0.1,1\n0.05,2\n", "time does not increase at sample 2"),
+        ("time_s,accel_x_g\n0,0\n0.1,1\n0.1,2\n", r"lines 3 and 4: time_s=0\.1 twice, expected each time once"),
         ("time_s,accel_x_m_s2\n0,0\n0.1,nan\n", "non-finite value at sample 1"),
         ("time_s,accel_x_g\n0,0\n", "1 samples, expected at least 2"),
         ("time_s,accel_x_m_s2\n0,0\n0.1,50000\n", "peak .* g, expected < 1000 g"),

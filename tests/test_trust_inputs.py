@@ -71,12 +71,12 @@ def test_shifted_pulse_gives_the_same_motion():
     assert late.raw.cm.pulse_onset_s == pytest.approx(shift, abs=1e-12)
     assert ref.raw.cm.pulse_onset_s == 0.0
     for seg, v in ref.summary["torso_max_rotation_deg"].items():
-        assert late.summary["torso_max_rotation_deg"][seg] == pytest.approx(v, abs=1e-3), seg
+        assert late.summary["torso_max_rotation_deg"][seg] == pytest.approx(v, abs=1e-9), seg
     for ev in ("max_head_retraction_s", "pelvis_seatback_separation_s"):
         assert late.summary["events"][ev] == pytest.approx(ref.summary["events"][ev] + shift, abs=1.5e-4), ev
     k = int(round(shift / 1e-4))  # output interval 0.1 ms: the late run's sample k is the reference's 0
     d = np.abs(late.responses["head_rel_t1_rot_deg"].values[k:k + 3001] - ref.responses["head_rel_t1_rot_deg"].values)
-    assert d.max() < 1e-3, f"head-T1 angle differs by {d.max():.3g} deg"
+    assert d.max() < 1e-9, f"head-T1 angle differs by {d.max():.3g} deg"
 
 
 def test_builtin_pulses_start_at_zero():

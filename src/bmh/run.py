@@ -209,12 +209,12 @@ def check_time_options(dt_s: Any = None, duration_s: Any = None, output_interval
                              + {"--dt": "0.1ms", "--duration": "300ms", "--output-interval": "0.1ms"}[opt])
 
 
-def check_duration(duration_s: float) -> None:
+def check_duration(duration_s: float, name: str = "--duration") -> None:
     """Refuse a simulated time above :data:`MAX_DURATION_S` (not overridable: the memory of
-    the run grows with it)."""
+    the run grows with it); ``name``: the setting's name in the message."""
     if not duration_s <= MAX_DURATION_S:
         raise InputError(
-            f"--duration {duration_s:.6g} s: expected at most {MAX_DURATION_S:g} s (a sled test is over "
+            f"{name} {duration_s:.6g} s: expected at most {MAX_DURATION_S:g} s (a sled test is over "
             f"in < 0.5 s; each simulated second writes ~25 MB)")
 
 
@@ -234,7 +234,7 @@ def check_case_plausible(
     from bmh.model.plausibility import check_masses
 
     warnings: list[str] = []
-    check_duration(duration_s or espec.duration)
+    check_duration(duration_s or espec.duration, "--duration" if duration_s else "simulation.duration")
     step = dt_s or espec.dt
     if (integrator or espec.integrator) == "rk4" and step > RK4_MAX_DT_S * (1 + 1e-9):
         msg = (f"rk4 needs dt <= {RK4_MAX_DT_S * 1e3:g} ms for this model (at {step * 1e3:.4g} ms it runs away "

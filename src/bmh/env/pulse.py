@@ -101,7 +101,9 @@ def power_triangle(
 def read_pulse_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """Read a pulse CSV with columns ``time_s`` and ``accel_x_m_s2`` or ``accel_x_g``.
 
-    The time base may be non-uniform; it must start at or after 0 and increase strictly.
+    The time base may be non-uniform; it must start at or after 0, each time once (rows
+    out of order are sorted by time). Other columns, ``#`` comment lines, a BOM and CRLF
+    line ends are allowed.
     Returns SI arrays (time [s], sled acceleration [m/s^2], + forward).
     """
     path = Path(path)
@@ -148,7 +150,19 @@ def read_pulse_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
                 f"pulse file {str(path)!r}, line {i}: time_s={row.get('time_s')!r}, "
                 f"{col}={row.get(col)!r}, expected two numbers"
             ) from None
-    t_arr, a_arr = np.asarray(t), np.asarray(a)
+    t_arr, a_arr = np.asarray(t, dtype=float), np.asarray(a, dtype=float)
+    # the rows of a table carry no order of their own (the time column does): rows out of
+    # order are sorted; a time that repeats is refused (two accelerations at one time)
+    if t_arr.size > 1 and np.all(np.isfinite(t_arr)) and np.any(np.diff(t_arr) <= 0):
+        order = np.argsort(t_arr, kind="stable")
+        ts = t_arr[order]
+        same = np.flatnonzero(np.diff(ts) == 0)
+        if same.size:
+            i, j = sorted((int(order[same[0]]), int(order[same[0] + 1])))
+            raise InputError(
+                f"pulse file {str(path)!r}, lines {i + 2} and {j + 2}: time_s={float(ts[same[0]])!r} twice, "
+                "expected each time once")
+        t_arr, a_arr = ts, a_arr[order]
     check_pulse(t_arr, a_arr, what=f"pulse file {str(path)!r}", csv=True)
     return t_arr, a_arr
 
@@ -387,8 +401,8 @@ def pulse_problems(time_s: np.ndarray, accel_m_s2: np.ndarray, *, run_duration_s
             problems.append(
                 f"the pulse goes on after the simulated {run_duration_s * 1e3:.4g} ms: dV "
                 f"{window['delta_v'] * 3.6:.4g} km/h inside the run, {whole['delta_v'] * 3.6:.4g} "
-                f"km/h over the whole record ({t[-1] * 1e3:.6g} ms); pass a longer --duration or "
-                "cut the pulse")
+                f"km/h over the whole record ({t[-1] * 1e3:.6g} ms); pass a longer --duration "
+                "(simulation.duration) or cut the pulse")
     problems += _limit_problems(window)  # the plausibility of what the occupant feels
     return report, problems
 

@@ -77,13 +77,13 @@ def parse_environment(
         if not isinstance(bd, Mapping):
             raise _err(p, f"{bd!r}, expected a table")
         lawname = bd.get("law")
-        if lawname not in HINGE_LAWS:
+        if not isinstance(lawname, str) or lawname not in HINGE_LAWS:
             raise _err(f"{p}.law", f"{lawname!r}, expected one of the hinge laws {sorted(HINGE_LAWS)}")
         schema = HINGE_LAWS[lawname].schema
         base = {"role", "hinge", "mass", "cg", "inertia", "law", "top", "parent"}
         _check_keys(bd, p, base | set(schema), (base - {"top", "parent"}) | set(schema))
         parent = bd.get("parent", "sled")
-        if parent != "sled" and parent not in {b.name for b in bodies}:
+        if parent != "sled" and (not isinstance(parent, str) or parent not in {b.name for b in bodies}):
             raise _err(f"{p}.parent", f"{parent!r}, expected 'sled' or a seat body defined before it "
                        f"{sorted(b.name for b in bodies)}")
         role = _role(bd, p, PART_ROLES)
@@ -134,7 +134,7 @@ def parse_environment(
         if not ext[0] < ext[1]:
             raise _err(f"{p}.extent.value", f"{list(sf['extent']['value'])}, expected [lower, upper] with lower < upper")
         foam = sf.get("foam")
-        if foam is not None and foam not in foam_names:
+        if foam is not None and (not isinstance(foam, str) or foam not in foam_names):
             raise _err(f"{p}.foam", f"{foam!r}, expected one of the seat foams {sorted(foam_names)}")
         planes.append(PlaneSpec(sname, pt, ang, ext, role, None if body == "sled" else body, True, foam))
 
@@ -209,7 +209,7 @@ def _parse_head_restraint(h: Any, params: list[Parameter], body_names: set[str],
         raise _err(f"{p}.round_radius.value", f"{h['round_radius']['value']!r}, expected at most the thickness")
     reach = _quantity(h, "max_reach", p, ("length", "scalar", ">=0"), params)
     foam = h.get("foam")
-    if foam is not None and foam not in foam_names:
+    if foam is not None and (not isinstance(foam, str) or foam not in foam_names):
         raise _err(f"{p}.foam", f"{foam!r}, expected one of the seat foams {sorted(foam_names)}")
     surfs = h["surfaces"]
     if not (isinstance(surfs, Sequence) and not isinstance(surfs, str) and surfs and all(isinstance(x, str) for x in surfs)):
