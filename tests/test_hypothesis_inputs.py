@@ -346,3 +346,13 @@ def test_csv_variants_give_the_same_run(tmp_path, bom, crlf, unit):
     r1 = simulate("bmh50m", "jari", pulse=str(p1), duration_s=0.05, criteria=False, force=True)
     np.testing.assert_allclose(r1.responses["head_rel_t1_rot_deg"].values, r0.responses["head_rel_t1_rot_deg"].values,
                                rtol=1e-9, atol=1e-9)
+
+
+@given(t=st.lists(any_number, max_size=6) | any_number, a=st.lists(any_number, max_size=6) | st.text(max_size=4))
+@example(t=[0.0, 0.1], a=[0.0])
+@example(t=[0.0, 1e6], a=[0.0, 1.0])
+def test_array_pulses_load_or_are_refused_by_name(t, a):
+    try:
+        load_case("bmh50m", "jari", pulse=(t, a))
+    except InputError as exc:
+        assert str(exc).startswith("pulse"), str(exc)

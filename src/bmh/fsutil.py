@@ -423,20 +423,19 @@ class OutputDirectory:
         return tmp
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> bool:
+                 tb: TracebackType | None) -> None:
         tmp = self._tmp
         assert tmp is not None
         self._tmp = None
         try:
-            if exc_type is not None:
+            if exc_type is not None:  # the exception goes on (None: not swallowed)
                 shutil.rmtree(tmp, ignore_errors=True)
-                return False
+                return
             try:
                 self._commit(tmp)
             except BaseException:
                 shutil.rmtree(tmp, ignore_errors=True)
                 raise
-            return False
         finally:
             self.close()
 

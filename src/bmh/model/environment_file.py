@@ -71,7 +71,7 @@ def parse_environment(
     foam_names = {f.name for f in foams}
 
     # environment bodies on hinges fixed to the sled
-    bodies = []
+    bodies: list[EnvBodySpec] = []
     for bname, bd in seat.get("bodies", {}).items():
         p = f"seat.bodies.{bname}"
         if not isinstance(bd, Mapping):
@@ -281,10 +281,17 @@ def _parse_pulse(p: Mapping[str, Any], params: list[Parameter], override: Any, s
             t, a = pulse_mod.read_pulse_csv(override)
             name = f"csv:{Path(override).name}"
         else:
-            t, a = (list(map(float, override[0])), list(map(float, override[1])))
             import numpy as np
 
-            t, a = np.asarray(t), np.asarray(a)
+            try:
+                t_in, a_in = override
+                t = np.asarray(list(map(float, t_in)), dtype=float)
+                a = np.asarray(list(map(float, a_in)), dtype=float)
+            except (TypeError, ValueError):
+                raise InputError(f"pulse: {type(override).__name__}, expected (time_s, accel_m_s2): two sequences "
+                                 "of numbers, or a CSV file") from None
+            if t.size != a.size:
+                raise InputError(f"pulse: {t.size} times and {a.size} accelerations, expected as many of each")
             pulse_mod.check_pulse(t, a)
             name = "array"
         return PulseSpec(name, tuple(map(float, t)), tuple(map(float, a)), "user pulse")
