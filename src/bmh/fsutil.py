@@ -162,11 +162,15 @@ class FolderLock:
     so an error between taking the lock and writing leaves none behind."""
 
     def __init__(self, folder: str | os.PathLike[str], *, what: str = "bmh",
-                 notify: Callable[[str], None] | None = None) -> None:
+                 notify: Callable[[str], None] | None = None, reentrant: bool = False) -> None:
         self.folder = Path(folder)
         self.path = self.folder / LOCK_NAME
         self.what = what
         self.notify = notify or (lambda msg: print(f"bmh: {msg}", file=sys.stderr))
+        #: a lock this process already holds counts as taken (it stays the holder's): the
+        #: output folder of a command guards against other processes; a journal (not
+        #: reentrant) also against a second writer in the same process
+        self.reentrant = reentrant
         self.held = False
 
     @property
@@ -186,6 +190,8 @@ class FolderLock:
             _CREATED[key] = self.folder
         try:
             self._take()
+        except _HeldHere:  # this process holds it already: nothing to take or release
+            return self
         except BaseException:
             self._remove_created(key)
             raise
@@ -200,6 +206,8 @@ class FolderLock:
             except FileExistsError:
                 holder = self._read()
                 pid, host = holder.get("pid"), holder.get("host")
+                if self.reentrant and host == socket.gethostname() and pid == os.getpid():
+                    raise _HeldHere from None
                 if host == socket.gethostname() and isinstance(pid, int) and not _lock_pid_alive(pid):
                     self.notify(f"taking over the lock of {str(self.folder)!r} left by process {pid} on {host} "
                                 f"(started {holder.get('started', '?')}), which is no longer running")
@@ -254,6 +262,10 @@ class FolderLock:
 
     def __exit__(self, *exc: object) -> None:
         self.release()
+
+
+class _HeldHere(Exception):
+    """The lock file is this process's own (a reentrant :class:`FolderLock`)."""
 
 
 @atexit.register
@@ -315,7 +327,7 @@ class OutputDirectory:
         self.lock: FolderLock | None = None
         self.check()
         if lock:  # held from now (before the long computation) until the files are in place
-            self.lock = FolderLock(self.target, what=f"bmh {kind}").acquire()
+            self.lock = FolderLock(self.target, what=f"bmh {kind}", reentrant=True).acquire()
 
     def close(self) -> None:
         """Release the folder lock (done by the ``with`` block; call it when the results
@@ -323,6 +335,10 @@ class OutputDirectory:
         if self.lock is not None:
             self.lock.release()
             self.lock = None
+
+    def __del__(self) -> None:  # an OutputDirectory dropped unwritten (its caller failed)
+        with contextlib.suppress(Exception):
+            self.close()
 
     # ------------------------------------------------------------------ checks
     @property
