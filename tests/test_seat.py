@@ -216,7 +216,8 @@ def test_larger_backset_later_contact_more_extension_and_nic(backset_sweep):
 
 @pytest.mark.parametrize("overrides", [{"head_restraint.enabled": False}, {"head_restraint.backset": 400}])
 def test_no_head_restraint_contact_when_removed_or_far(overrides):
-    r = simulate("bmh50m", "generic_seat", overrides=overrides)
+    # 400 mm is beyond the plausible 350 mm of real seats: forced (recorded as a warning)
+    r = simulate("bmh50m", "generic_seat", overrides=overrides, force=True)
     assert np.all(r.responses["head_restraint_force_n"].values == 0.0)
     assert r.summary["events"]["head_restraint_contact_start_s"] is None
     assert r.summary["criteria"]["T_HRC"]["value"] is None
