@@ -10,11 +10,19 @@ import re
 import shutil
 
 import pytest
+from hypothesis import settings
 
 from bmh.core import assemble
 from bmh.model import load_case
 
 pytest_plugins = ["pytester"]  # tests/test_skip_rule.py runs pytest on small test files
+
+# Hypothesis profiles (docs/testing.md): "default" keeps the property-based suite bounded in
+# the default test run; HYPOTHESIS_PROFILE=nightly runs 20x the examples with a longer
+# per-example deadline (a hang guard, not a speed measurement)
+settings.register_profile("default", max_examples=40, deadline=10_000, print_blob=True)
+settings.register_profile("nightly", max_examples=800, deadline=30_000, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 
 @pytest.fixture(scope="session")

@@ -76,6 +76,7 @@ def simulate(
     criteria: bool = True,
     pulse_sign: float = 1.0,
     force: bool = False,
+    at_rest: bool = False,
 ) -> Result:
     """Simulate the occupant ``model`` in ``environment`` (built-in names or TOML paths).
 
@@ -95,16 +96,16 @@ def simulate(
     force : bool
         Run even when a plausibility check refuses (pulse, masses, duration, rk4 step); the
         refusals are listed in ``summary["warnings"]``.
+    at_rest : bool
+        A run without a pulse on purpose (the seated occupant must stay where it is): the
+        pulse is multiplied by 0 and not checked; ``pulse_scale`` must be left at 1 or be 0.
+        Without it a zero pulse (``pulse_scale=0``) is refused like any implausible pulse.
     """
     t0 = time.perf_counter()
-    if not (isinstance(pulse_scale, (int, float)) and math.isfinite(pulse_scale) and pulse_scale >= 0):
-        raise InputError(f"pulse_scale: {pulse_scale}, expected a number >= 0")
-    if pulse_sign not in (1, -1):
-        raise InputError(f"pulse sign: {pulse_sign}, expected 1 or -1")
     spec = CaseSpec(str(model), str(environment), pulse=pulse, pulse_scale=pulse_scale,
                     overrides=tuple((overrides or {}).items()), warm_start=False, duration_s=duration_s,
                     dt_s=dt_s, output_interval_s=output_interval_s, integrator=integrator,
-                    pulse_sign=pulse_sign, force=force)
+                    pulse_sign=pulse_sign, force=force, at_rest=at_rest)
     case = Case(spec)
     t_case = time.perf_counter() - t0
     result = case.result(criteria=criteria)
@@ -130,26 +131,43 @@ def _rk4_failure_hint(cm: assemble.CoreModel, dt: float, duration: float) -> str
 
 
 
-def check_duration(duration_s: float) -> None:
+def check_time_options(dt_s: Any = None, duration_s: Any = None, output_interval_s: Any = None) -> None:
+    """Refuse a time option (``--dt``, ``--duration``, ``--output-interval``; SI) that is
+    not a finite number > 0 -- before anything divides by it."""
+    for opt, v in (("--dt", dt_s), ("--duration", duration_s), ("--output-interval", output_interval_s)):
+        if v is None:
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+            raise InputError(f"{opt} {v!r} s: expected a finite time > 0, e.g. {opt} "
+                             + {"--dt": "0.1ms", "--duration": "300ms", "--output-interval": "0.1ms"}[opt])
+
+
+def check_duration(duration_s: float, name: str = "--duration") -> None:
     """Refuse a simulated time above :data:`MAX_DURATION_S` (not overridable: the memory of
-    the run grows with it)."""
+    the run grows with it); ``name``: the setting's name in the message."""
     if not duration_s <= MAX_DURATION_S:
         raise InputError(
-            f"--duration {duration_s:.6g} s: expected at most {MAX_DURATION_S:g} s (a sled test is over "
+            f"{name} {duration_s:.6g} s: expected at most {MAX_DURATION_S:g} s (a sled test is over "
             f"in < 0.5 s; each simulated second writes ~25 MB)")
 
 
 def check_case_plausible(
     mspec: ModelSpec, espec: EnvironmentSpec, *, pulse: Any = None, pulse_scale: float = 1.0,
     duration_s: float | None = None, dt_s: float | None = None, integrator: str | None = None,
-    force: bool = False,
+    force: bool = False, at_rest: bool = False,
 ) -> list[str]:
     """The checks before a run (see the module docstring): raise :class:`InputError` on the
-    first refusal unless ``force``; return the refusals that ``force`` overrode."""
+    first refusal unless ``force``; return the refusals that ``force`` overrode.
+
+    The pulse checked is the one the occupant feels: the environment's (or ``pulse``) times
+    ``pulse_scale`` (sign included), so a scaled or overridden pulse meets the same limits.
+    ``at_rest``: a run without a pulse on purpose (``pulse_scale`` 0, e.g. a settling
+    check): the pulse is not checked. A zero pulse without ``at_rest`` is refused."""
+    from bmh.model.environment_file import head_restraint_problems
     from bmh.model.plausibility import check_masses
 
     warnings: list[str] = []
-    check_duration(duration_s or espec.duration)
+    check_duration(duration_s or espec.duration, "--duration" if duration_s else "simulation.duration")
     step = dt_s or espec.dt
     if (integrator or espec.integrator) == "rk4" and step > RK4_MAX_DT_S * (1 + 1e-9):
         msg = (f"rk4 needs dt <= {RK4_MAX_DT_S * 1e3:g} ms for the shipped models (at {step * 1e3:.4g} ms it "
@@ -165,13 +183,24 @@ def check_case_plausible(
         column = pulse_mod.pulse_unit_column(espec.pulse.name[4:])
     what = f"pulse {espec.pulse.name}" if pulse is None else (
         f"pulse file {str(pulse)!r}" if isinstance(pulse, (str, Path)) else "pulse")
-    if pulse_scale == 0:  # no pulse on purpose (e.g. a settling run): nothing to check
-        return warnings + check_masses(mspec, force=force, whole_occupant=not espec.root_fixed)
-    _, problems = pulse_mod.check_pulse_plausible(
-        np.asarray(espec.pulse.time_s), np.asarray(espec.pulse.accel_m_s2) * pulse_scale,
-        what=what, run_duration_s=duration, column=column, force=force)
-    warnings += problems
+    if pulse_scale != 1:
+        what += f" scaled by {pulse_scale:g}"
+    origin = ("csv" if isinstance(pulse, (str, Path)) or espec.pulse.name.startswith("csv:") else
+              "array" if pulse is not None else "parametric")
+    if at_rest:
+        if pulse_scale != 0:
+            raise InputError(f"pulse_scale: {pulse_scale:g} with at_rest, expected 0 (an at-rest run has no pulse)")
+    else:
+        _, problems = pulse_mod.check_pulse_plausible(
+            np.asarray(espec.pulse.time_s), np.asarray(espec.pulse.accel_m_s2) * pulse_scale,
+            what=what, run_duration_s=duration, column=column, origin=origin, force=force)
+        warnings += problems
     warnings += check_masses(mspec, force=force, whole_occupant=not espec.root_fixed)
+    hr_problems = head_restraint_problems(espec)
+    if hr_problems and not force:
+        more = f" ({len(hr_problems) - 1} more)" if len(hr_problems) > 1 else ""
+        raise InputError(f"{hr_problems[0]}{more}; pass --force to run anyway")
+    warnings += hr_problems
     return warnings
 
 
@@ -221,6 +250,7 @@ def run_case(
     from bmh.model.load import load_environment
 
     duration, out_dt = kwargs.get("duration_s"), kwargs.get("output_interval_s")
+    check_time_options(kwargs.get("dt_s"), duration, out_dt)
     if duration is None or out_dt is None:
         try:
             espec = load_environment(environment)
@@ -231,7 +261,11 @@ def run_case(
     check_duration(duration)
     od = output_directory(out_dir, overwrite=overwrite, kind="run",
                           need_bytes=expected_output_bytes(duration, out_dt))
-    result = simulate(model, environment, **kwargs)
+    try:
+        result = simulate(model, environment, **kwargs)
+    except BaseException:
+        od.close()  # nothing will be written: release the folder lock now
+        raise
     with od as tmp:
         t0 = time.perf_counter()
         write_responses_csv(result.responses, tmp / "responses.csv")
