@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from bmh import responses as resp
+from bmh.checks import check_case_plausible, check_time_options, rk4_failure_hint
 from bmh.core import assemble
 from bmh.core import dynamics as dyn
 from bmh.errors import BmhError, InputError, SimulationError
@@ -143,9 +144,7 @@ def explain_failure(exc: SimulationError, integrator: str, cm: assemble.CoreMode
     works (``cm``: the case that ran, at step ``dt`` for ``duration`` [s])."""
     msg = _SCIPY_WORDS.sub("", str(exc))
     if integrator == "rk4" and "numerical failure" in msg and cm is not None:
-        from bmh.run import _rk4_failure_hint
-
-        msg += _rk4_failure_hint(cm, dt, duration)
+        msg += rk4_failure_hint(cm, dt, duration)
     return exc if msg == str(exc) else SimulationError(msg)
 
 
@@ -154,8 +153,6 @@ class Case:
 
     def __init__(self, spec: CaseSpec) -> None:
         self.spec = spec
-        from bmh.run import check_time_options
-
         self.scale = _check_scale(spec.pulse_scale)
         if spec.at_rest:
             if self.scale not in (0, 1):
@@ -243,8 +240,6 @@ class Case:
         return mspec, espec
 
     def _plausible(self, mspec: ModelSpec, espec: EnvironmentSpec, scale: float) -> list[str]:
-        from bmh.run import check_case_plausible
-
         s = self.spec
         return check_case_plausible(mspec, espec, pulse=s.pulse, pulse_scale=scale * self.sign,
                                     duration_s=s.duration_s, dt_s=s.dt_s, integrator=s.integrator, force=s.force,
