@@ -158,3 +158,20 @@ def test_bom_and_locale_independent(tmp_path):
     bad.write_bytes("# Prüfstand\ntime_s,accel_x_g\n0,0\n".encode("latin-1"))
     with pytest.raises(InputError, match=r"latin1.csv'.*not UTF-8"):
         read_pulse_csv(bad)
+
+
+def test_a_pulse_file_rewritten_in_place_is_read_anew(tmp_path):
+    """Pulse files are parsed once per content: the same path rewritten at once with other
+    values of the same size (same mtime tick) gives the new values, and the arrays handed
+    out are the caller's own."""
+    from bmh.env.pulse import read_pulse_csv
+
+    p = tmp_path / "p.csv"
+    rows = "\n".join(f"{i * 1e-3:.3f},{v:.1f}" for i, v in enumerate([0.0, 5.0, 9.0, 5.0, 0.0]))
+    p.write_text("time_s,accel_x_m_s2\n" + rows + "\n")
+    t1, a1 = read_pulse_csv(p)
+    p.write_text("time_s,accel_x_m_s2\n" + rows.replace("9.0", "7.0") + "\n")
+    t2, a2 = read_pulse_csv(p)
+    assert a1[2] == 9.0 and a2[2] == 7.0
+    a2[0] = 123.0  # writable, and not the cached copy
+    assert read_pulse_csv(p)[1][0] == 0.0

@@ -7,6 +7,8 @@ in :func:`pulse_metrics`, and used for both built-in and user pulses.
 from __future__ import annotations
 
 import csv
+import hashlib
+import io
 import math
 from pathlib import Path
 from typing import Any
@@ -98,27 +100,53 @@ def power_triangle(
     return t, a
 
 
+#: pulse files read in this process, by their content: blake2b digest -> (time, accel),
+#: read-only. A study's variant that re-parses its environment (e.g. a head-restraint
+#: backset) read and parsed the same CSV for every run (~30 ms, more than the integration);
+#: the bytes are still read each time (~0.1 ms), so a file changed on disk is parsed anew.
+_CSV_CACHE: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+_CSV_CACHE_MAX = 16
+
+
 def read_pulse_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """Read a pulse CSV with columns ``time_s`` and ``accel_x_m_s2`` or ``accel_x_g``.
 
     The time base may be non-uniform; it must start at or after 0, each time once (rows
     out of order are sorted by time). Other columns, ``#`` comment lines, a BOM and CRLF
     line ends are allowed.
-    Returns SI arrays (time [s], sled acceleration [m/s^2], + forward).
+    Returns SI arrays (time [s], sled acceleration [m/s^2], + forward): new arrays at each
+    call (the same content is parsed once per process).
     """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"pulse file {str(path)!r}: not found")
     try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InputError(f"pulse file {str(path)!r}: cannot be read ({exc})") from exc
+    key = hashlib.blake2b(data, digest_size=20).digest()
+    hit = _CSV_CACHE.get(key)
+    if hit is None:
+        hit = _parse_pulse_csv(path, data)
+        for arr in hit:
+            arr.flags.writeable = False
+        if len(_CSV_CACHE) >= _CSV_CACHE_MAX:
+            _CSV_CACHE.pop(next(iter(_CSV_CACHE)))
+        _CSV_CACHE[key] = hit
+    return hit[0].copy(), hit[1].copy()
+
+
+def _parse_pulse_csv(path: Path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    try:
         # UTF-8 whatever the locale; a BOM (Excel's "CSV UTF-8") is tolerated
-        with path.open(newline="", encoding="utf-8-sig") as fh:
-            reader = csv.DictReader(row for row in fh if not row.lstrip().startswith("#"))
-            fields = [f.strip() for f in (reader.fieldnames or [])]
-            rows = list(reader)
+        text = data.decode("utf-8-sig")
+        reader = csv.DictReader(row for row in io.StringIO(text, newline="") if not row.lstrip().startswith("#"))
+        fields = [f.strip() for f in (reader.fieldnames or [])]
+        rows = list(reader)
     except UnicodeDecodeError as exc:
         raise InputError(f"pulse file {str(path)!r}: not UTF-8 text (byte {exc.start}); expected a "
                          "UTF-8 CSV file") from None
-    except (OSError, csv.Error) as exc:
+    except csv.Error as exc:
         raise InputError(f"pulse file {str(path)!r}: cannot be read ({exc})") from exc
     if "time_s" not in fields:
         raise InputError(
