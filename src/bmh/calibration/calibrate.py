@@ -22,6 +22,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import time
@@ -238,11 +239,10 @@ def calibrate(
     called after every generation: ``done`` of ``total`` evaluations (start point
     included), ``computed`` of them in this call (the others replayed from the journal).
     """
-    import cma
-
     from bmh.study.engine import chunk_size_for, run_chunks
     from bmh.study.executor import SerialExecutor, worker_count
     from bmh.study.journal import Journal
+    from bmh.study.optimise import cmaes, replayed
 
     ts = targets if isinstance(targets, TargetSet) else load_targets(targets)
     model = str(model or ts.model)
@@ -291,9 +291,9 @@ def calibrate(
             res: dict[tuple[int, int, int], dict[str, Any]] = {}
             todo = []
             for key, x in points:
-                rec = done.get(key)
-                if rec is not None and np.allclose(rec["u"], x, rtol=0, atol=1e-12):
-                    res[key] = rec
+                rec = replayed(done, key, x)
+                if rec is not None:
+                    res[key] = dict(rec)
                 else:
                     todo.append((key, overrides_for(defs, x)))
             xs = dict(points)
@@ -325,27 +325,23 @@ def calibrate(
             best_f, best_rows = float(init["objective"]), init["rows"]
         if progress is not None:
             progress(n_total, total, best_f, n_now)
+        def generation(phase: int, gen: int, X: list[np.ndarray]) -> list[float]:
+            nonlocal best_f, best_u, best_rows, n_total
+            res = evaluate([((phase, gen, i), X[i]) for i in range(len(X))])
+            F = [float(res[(phase, gen, i)]["objective"]) for i in range(len(X))]
+            for i, f in enumerate(F):
+                if f < best_f:
+                    best_f, best_u, best_rows = f, np.array(X[i]), res[(phase, gen, i)]["rows"]
+            n_total += len(X)
+            if progress is not None:
+                progress(n_total, total, best_f, n_now)
+            return F
+
         for phase, budget in enumerate(budgets):
             start = list(x0) if phase == 0 else [float(v) for v in best_u]
             sig = sigma0 if phase == 0 else sigma0 * refine
-            es = cma.CMAEvolutionStrategy(start, sig, {"bounds": [0.0, 1.0], "seed": seed + phase, "popsize": popsize,
-                                                       "verbose": -9, "maxfevals": budget})
-            n_phase, gen = 0, 0
-            while n_phase < budget and not es.stop():
-                X = es.ask()
-                n = min(len(X), budget - n_phase)  # the last generation is cut to the budget
-                res = evaluate([((phase, gen, i), np.asarray(X[i])) for i in range(n)])
-                F = [float(res[(phase, gen, i)]["objective"]) for i in range(n)]
-                if n == len(X):
-                    es.tell(X, F)
-                for i, f in enumerate(F):
-                    if f < best_f:
-                        best_f, best_u, best_rows = f, np.array(X[i]), res[(phase, gen, i)]["rows"]
-                n_total += n
-                n_phase += n
-                gen += 1
-                if progress is not None:
-                    progress(n_total, total, best_f, n_now)
+            cmaes(start, sig, seed=seed + phase, popsize=popsize, budget=budget,
+                  evaluate=functools.partial(generation, phase), options={"maxfevals": budget})
     best = overrides_for(defs, best_u)
     if not best_rows:
         raise InputError("calibration: no evaluation succeeded (every run failed); see the journal's error messages")

@@ -565,35 +565,32 @@ def cmaes_objective(spec: StudySpec, responses: Mapping[str, Any]) -> float:
 
 
 def _run_cmaes(spec, ex, workers, journal, done, progress) -> list[dict[str, Any]]:
-    import cma
+    from bmh.study.optimise import cmaes, replayed
 
     d = spec.design
     k = len(spec.factors)
     budget, popsize = int(d["max_evaluations"]), int(d["popsize"])
-    es = cma.CMAEvolutionStrategy([0.5] * k, d["sigma0"], {"bounds": [0.0, 1.0], "seed": spec.seed + 1,
-                                                            "popsize": popsize, "verbose": -9})
     records: list[dict[str, Any]] = []
-    replayed = sum(1 for rid in done if rid < budget)
-    prog = _Progress(progress, replayed, budget)
+    replayed_n = sum(1 for rid in done if rid < budget)
+    prog = _Progress(progress, replayed_n, budget)
     prog.add(0)
-    rid0 = 0
-    while rid0 < budget and not es.stop():
-        X = es.ask()
-        n = min(popsize, budget - rid0)  # the last generation may be cut to the budget
+
+    def evaluate(gen: int, X: list[np.ndarray]) -> list[float]:
+        rid0 = len(records)
         recs: dict[int, dict[str, Any]] = {}
         items, info = [], {}
-        for i in range(n):
+        for i, x in enumerate(X):
             rid = rid0 + i
-            vals, over = _variant(spec, X[i])
-            info[rid] = (X[i], vals)
-            rec = done.get(rid)
-            if rec is not None and np.allclose(rec["u"], X[i], rtol=0, atol=1e-12):
-                recs[rid] = rec
+            vals, over = _variant(spec, [float(v) for v in x])
+            info[rid] = (x, vals)
+            rec = replayed(done, rid, x)
+            if rec is not None:
+                recs[rid] = dict(rec)
             else:
                 items.append((rid, over))
 
-        def on_done(chunk, results, info=info, recs=recs):
-            new = [_record(r["run"], info[r["run"]][0], info[r["run"]][1], r) for r in results]
+        def on_done(chunk, results):
+            new = [_record(r["run"], [float(v) for v in info[r["run"]][0]], info[r["run"]][1], r) for r in results]
             if journal is not None:
                 journal.append(new)
             for rec in new:
@@ -602,11 +599,11 @@ def _run_cmaes(spec, ex, workers, journal, done, progress) -> list[dict[str, Any
 
         run_chunks(ex, run_chunk, spec.case, items, chunk_size=chunk_size_for(len(items), workers),
                    workers=workers, on_done=on_done, on_lost=_lost(spec))
-        gen = [recs[rid0 + i] for i in range(n)]
-        records += gen
-        if n == popsize:
-            es.tell(X, [cmaes_objective(spec, r["responses"]) for r in gen])
-        rid0 += n
+        gen_recs = [recs[rid0 + i] for i in range(len(X))]
+        records.extend(gen_recs)
+        return [cmaes_objective(spec, r["responses"]) for r in gen_recs]
+
+    cmaes([0.5] * k, d["sigma0"], seed=spec.seed + 1, popsize=popsize, budget=budget, evaluate=evaluate)
     return records
 
 
