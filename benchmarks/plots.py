@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         ds = _synthetic(args.rate_hz)
     t0 = time.perf_counter()
-    import matplotlib.backends.backend_agg
+    import matplotlib.backends.backend_agg  # noqa: F401 - imported to time it
     import matplotlib.figure  # noqa: F401
 
     import_s = time.perf_counter() - t0

@@ -65,7 +65,8 @@ def _write_journal(folder, ts, defs, seed, points, *, model=None):
     """points: [(u, rows) or (u, rows, error)]; the objective is the sum of the row costs."""
     folder.mkdir(parents=True, exist_ok=True)
     head = {"journal": "bmh-calibration",
-            **_journal_header(ts, defs, seed, 30, 0.25, 0.2, 100, model or ts.model, ts.environment)}
+            **_journal_header(ts, defs, seed=seed, popsize=30, sigma0=0.25, refine=0.2, max_ev=100,
+                              model=model or ts.model, environment=ts.environment)}
     lines = [json.dumps(head)]
     for i, pt in enumerate(points):
         u, rows = pt[0], pt[1]

@@ -202,7 +202,7 @@ class CalibrationResult:
     files: tuple[str, ...] = ()
 
 
-def _journal_header(targets: TargetSet, defs: list[ParamDef], seed: int, popsize: int, sigma0: float,
+def _journal_header(targets: TargetSet, defs: list[ParamDef], *, seed: int, popsize: int, sigma0: float,
                     refine: float, max_ev: int, model: str, environment: str) -> dict[str, Any]:
     return {"targets": targets.name, "model": str(model), "environment": str(environment),
             "seed": seed, "popsize": popsize, "sigma0": sigma0, "refine": refine, "max_evaluations": max_ev,
@@ -264,7 +264,8 @@ def calibrate(
     preserve = [JOURNAL, LOCK_NAME] if jpath.resolve().parent == out.resolve() else []
     # a journal in the folder takes its lock (bmh.study.journal.Journal); else the folder takes it here
     od = output_directory(out, overwrite=overwrite, kind="calibrate", preserve=preserve, lock=not preserve)
-    header = _journal_header(ts, defs, seed, popsize, sigma0, refine, max_ev, model, environment)
+    header = _journal_header(ts, defs, seed=seed, popsize=popsize, sigma0=sigma0, refine=refine, max_ev=max_ev,
+                             model=model, environment=environment)
     ex = executor or SerialExecutor()
     workers = worker_count(ex)
     cases = _case_specs(model, environment, ts)

@@ -120,7 +120,7 @@ def check_quantity_and_unit(quantity: Any, unit: Any, where: str, file: str = ""
                                     f"summary.json{hint}", file)
 
 
-def load_targets(name_or_path: str | Path) -> TargetSet:
+def load_targets(name_or_path: str | Path) -> TargetSet:  # noqa: C901 - a targets file: one check per key, in file order (issue 22: to split into per-table steps)
     """Load a targets file (built-in name or TOML path) and check it."""
     s = str(name_or_path)
     try:

@@ -62,7 +62,7 @@ class CoreModel:
     env: EnvironmentSpec
     body_names: list[str]
     tree: dyn.Tree
-    joints: dyn.Joints
+    joints: dyn.Joints | dyn.JointsWithPlugins
     contacts: dyn.Contacts
     origin_ref: np.ndarray  # reference-posture origin of each body frame (world)
     pair_names: list[tuple[str, str]]
@@ -229,7 +229,7 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
     pl_body = [-1 if p.body is None else names.index(p.body) for p in planes]
     pl_pt = [np.asarray(p.point, dtype=float) - (origin[names.index(p.body)] if p.body else 0.0) for p in planes]
     pl_n = [[np.cos(p.normal_angle), np.sin(p.normal_angle)] for p in planes]
-    pl_ext = [list(p.extent) if p.bounded else [-1e300, 1e300] for p in planes]
+    pl_ext = [list(p.extent) if p.bounded and p.extent is not None else [-1e300, 1e300] for p in planes]
     pl_bounded = [p.bounded for p in planes]
     pl_foam = [foam_row[p.foam] if p.foam else -1 for p in planes]
     pl_depth = [np.inf for p in planes]  # seat faces and planes: no depth limit
@@ -306,7 +306,7 @@ def copy_model(cm: CoreModel) -> CoreModel:
                    origin_ref=cm.origin_ref.copy(), q0=np.zeros(0), mem0=None, seat={})
 
 
-def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:
+def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:  # noqa: C901 - the seated balance: starts, relaxed joints, tone, seat preload
     """Solve the initial static equilibrium and the joint tone: a new case with q0, the
     memory, the tone and the placed head restraint (``cm`` itself is not changed).
 
@@ -465,6 +465,8 @@ def place_head_restraint(cm: CoreModel) -> None:
     from bmh.errors import ModelDefinitionError
 
     hr = cm.env.head_restraint
+    if hr is None or cm.mem0 is None:
+        raise RuntimeError("place_head_restraint: needs a head restraint and the equilibrium's memory")
     model = cm.model
     contours = [c for c in model.contours if c.name in hr.surfaces]
     if not contours:

@@ -250,7 +250,7 @@ class System(NamedTuple):
     """The compiled case: tree, joint laws, contact pairs and laws."""
 
     tree: Tree
-    joints: Joints
+    joints: Joints | JointsWithPlugins
     contacts: Contacts
 
 
@@ -392,7 +392,7 @@ def kinematics(q, v, a, tree, ws, with_acc):
 
 
 @njit(cache=True)
-def contact_forces(contacts, mem, commit, ws):
+def contact_forces(contacts, mem, commit, ws):  # noqa: C901 - one compiled pass over the pairs: split into inlined helpers it ran 2x slower
     """Add the contact forces of all (surface, plane) pairs to ws.F (force) and ws.T
     (moment about the CG) -- on the occupant body and, with the opposite sign, on the
     plane's environment body -- and report the normal force ws.cn, friction force ws.cf,

@@ -35,7 +35,7 @@ from bmh.model.spec import (
 )
 
 
-def parse_environment(
+def parse_environment(  # noqa: C901 - an environment file: one check per table and key, in file order
     raw: Mapping[str, Any], src: str = "<dict>", *, pulse: Any = None
 ) -> EnvironmentSpec:
     params: list[Parameter] = []

@@ -68,7 +68,7 @@ def _str(d: Mapping[str, Any], key: str, path: str) -> str:
     return v
 
 
-def _quantity(
+def _quantity(  # noqa: C901 - every parameter entry: value, unit, source, bounds and their checks
     d: Mapping[str, Any],
     key: str,
     path: str,

@@ -624,7 +624,7 @@ def _strip_scale_header(text: str) -> str:
     return text.split("\n\n", 1)[1]
 
 
-def scale_occupant(source: str | Path = REFERENCE_MODEL, target: str | Target = "05f", *,
+def scale_occupant(source: str | Path = REFERENCE_MODEL, target: str | Target = "05f", *,  # noqa: C901 - the scaling recipe, step by step as docs/scaling.md lists it
                    name: str | None = None) -> tuple[str, dict[str, Any]]:
     """Scale an occupant file (built-in name or TOML path) to ``target``.
 

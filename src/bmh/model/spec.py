@@ -235,7 +235,7 @@ class HeadRestraintSpec:
     top. Its faces meet the occupant ``surfaces`` (default: the head contour)."""
 
     name: str
-    body: str
+    body: str | None  # None: fixed to the sled
     backset: float
     height: float
     normal_angle: float

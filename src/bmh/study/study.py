@@ -125,7 +125,7 @@ def _num(x: Any, where: str) -> float:
     return float(x)
 
 
-def load_study(study: str | Path | Mapping[str, Any], *, base_dir: str | Path | None = None) -> StudySpec:
+def load_study(study: str | Path | Mapping[str, Any], *, base_dir: str | Path | None = None) -> StudySpec:  # noqa: C901 - a study file: one check per key, in file order (issue 22: to split into per-table steps)
     """Read a study file (or a dict of the same structure) into a :class:`StudySpec`.
 
     Checks the structure; :func:`validate_study` then checks it against the model (paths,

@@ -229,7 +229,8 @@ def validate(
                               res.summary, elapsed)
 
     with od as tmp:
-        _write_report_folder(tmp, report, sets, res, hs_ds, sens, model, environment, overrides, first_pass)
+        _write_report_folder(tmp, report, sets, res, hs_ds=hs_ds, sens=sens, model=model, environment=environment,
+                             overrides=overrides, first_pass=first_pass)
     report.elapsed_s = time.perf_counter() - t0
     return report
 
@@ -290,7 +291,7 @@ def _score_target_sets(sets: Sequence[TargetSet], res: Any, model: str | Path, e
     return objectives, rows
 
 
-def _write_report_folder(tmp: Path, report: ValidationReport, sets: Sequence[TargetSet], res: Any, hs_ds: Any,
+def _write_report_folder(tmp: Path, report: ValidationReport, sets: Sequence[TargetSet], res: Any, *, hs_ds: Any,
                          sens: Mapping[str, Any] | None, model: str | Path, environment: str | Path,
                          overrides: Mapping[str, Any], first_pass: bool) -> None:
     """The report folder's files: plots, motion strips, the sensitivity chart and runs,
