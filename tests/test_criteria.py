@@ -313,8 +313,12 @@ def test_criteria_summary_missing_channel_and_node():
     with pytest.raises(InputError, match="channel 'upper_neck_my_nm' is missing"):
         criteria_summary(ds)
     ds = make_responses().assign_coords(node=np.array(["head", "t1sp"], dtype=object))
-    with pytest.raises(InputError, match="node 'head_cg' is missing"):
+    with pytest.raises(InputError, match=r"node 'head_cg' \(the head CG landmark\) is missing"):
         criteria_summary(ds)
+    # the node is found by its landmark role: a head CG point named otherwise is read
+    renamed = make_responses().assign_coords(node=np.array(["cog_head", "t1sp"], dtype=object))
+    renamed.attrs["landmark_roles"] = '{"head_cg": "cog_head", "t1": "t1sp"}'
+    assert criteria_summary(renamed)["head_rebound_velocity"] == criteria_summary(make_responses())["head_rebound_velocity"]
 
 
 def test_criteria_summary_sample_rate_too_low():

@@ -677,19 +677,29 @@ for _key, (_name, _unit) in _PEAK_CHANNELS.items():
     register_criterion(_key, _unit, f"peak of {_name} after its CFC filter", (_name,))(_peak_entry(_name, _unit))
 
 
-@register_criterion("head_rebound_velocity", "m/s", "head rebound velocity", ("node_x_m",))
-def _rebound_entry(ctx: CriteriaContext) -> dict[str, Any]:
-    ds = ctx.ds
+def head_cg_x(ds: Any) -> np.ndarray:
+    """x [m] of the head CG node over time: the node of the point with the landmark role
+    ``head_cg`` (the dataset's ``landmark_roles``; the shipped name ``head_cg`` if the
+    dataset has none)."""
+    import json
+
     if "node_x_m" not in ds.variables or "node" not in ds.dims:
         raise InputError("responses dataset: 'node_x_m(time_s, node)' is missing; "
-                         "expected node positions with a node 'head_cg'")
+                         "expected node positions with the head CG landmark")
+    try:
+        name = json.loads(getattr(ds, "attrs", {}).get("landmark_roles", "{}")).get("head_cg") or "head_cg"
+    except (TypeError, ValueError):
+        name = "head_cg"
     nodes = [str(n) for n in ds["node"].values]
-    if "head_cg" not in nodes:
-        raise InputError(f"responses dataset: node 'head_cg' is missing (nodes: "
-                         f"{nodes}); expected a node named 'head_cg'")
-    x_head = ds["node_x_m"].sel(node="head_cg").transpose("time_s").values
-    return head_rebound_velocity(ctx.t, as_signal(x_head, "node_x_m[head_cg]"),
-                                 cfc=ctx.cfc["head_cg_vx_m_s"]).to_dict()
+    if name not in nodes:
+        raise InputError(f"responses dataset: node {name!r} (the head CG landmark) is missing (nodes: "
+                         f"{nodes}); expected the node of the point with the role 'head_cg'")
+    return as_signal(ds["node_x_m"].sel(node=name).transpose("time_s").values, f"node_x_m[{name}]")
+
+
+@register_criterion("head_rebound_velocity", "m/s", "head rebound velocity", ("node_x_m",))
+def _rebound_entry(ctx: CriteriaContext) -> dict[str, Any]:
+    return head_rebound_velocity(ctx.t, head_cg_x(ctx.ds), cfc=ctx.cfc["head_cg_vx_m_s"]).to_dict()
 
 
 @register_criterion("T_HRC", "s", "head-restraint contact time (null without a head restraint)",

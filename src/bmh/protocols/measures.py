@@ -156,8 +156,7 @@ def euroncap_measures(ds: Any, summary: dict[str, Any] | None = None) -> tuple[d
                          "bmh's upper-neck loads are the C1-head joint loads of the model, "
                          "not a load cell; the 0.01778 m OC offset of a BioRID load cell does "
                          "not apply")
-    x_head = ds["node_x_m"].sel(node="head_cg").transpose("time_s").values
-    rr = crit.head_rebound_velocity(t, x_head, cfc=c["head_cg_vx_m_s"])
+    rr = crit.head_rebound_velocity(t, crit.head_cg_x(ds), cfc=c["head_cg_vx_m_s"])
     out["head_rebound_velocity"] = Measure(
         "head_rebound_velocity", rr.value, "m/s", rr.t_s,
         "largest forward velocity of the head CG relative to the sled after its rearmost "
