@@ -637,8 +637,3 @@ CONTACT_LAWS: dict[str, LawEntry] = {
     ),
 }
 DEFAULT_CONTACT_LAW = "bmh_hysteresis"
-
-
-def law_row(values: dict[str, float], columns: tuple[str, ...]) -> np.ndarray:
-    """Parameter row for the core from SI values, in the given column order."""
-    return np.array([float(values[c]) for c in columns])
