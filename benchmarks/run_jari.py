@@ -96,6 +96,8 @@ def main() -> None:
                 times_np.append(time.perf_counter() - t0)
         print(f"process_bmh_run_jari_s best={min(times):.2f} (without plots/animation: {min(times_np):.2f}); target <= 3 s")
     print(f"target_ms_per_run=15 ratio={best * 1e3 / 15:.2f}")
+    # issue 19's batched core (many variants per kernel call) is not written yet: no figure
+    print("ms_per_variant_batched=n/a  (no batched core yet: variants run one per kernel call)")
     print(f"ms_per_run={best * 1e3:.2f}")
 
 

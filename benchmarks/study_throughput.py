@@ -8,10 +8,12 @@ Prints (one ``key=value`` per line, times in ms per run):
   ``bmh.run.simulate(..., criteria=False)`` per run (read + validate the TOML files, build,
   equilibrium from the fixed starts, integrate, every response), serially and through a
   2-process pool with one task per run (pool already started);
-- ``after_*``: the fast path (:mod:`bmh.case`) per run, and ``bmh.study.run_study``
-  end to end on ~1000 JARI variants (5 factors, Latin hypercube, 5 kept responses):
-  ``runs_per_s_serial=``, ``runs_per_s_2workers=`` (pool start excluded and included);
-- with ``--dask``: the same study on a ``distributed.LocalCluster`` (``runs_per_s_dask_2workers=``);
+- ``after_*``: the case pipeline (:mod:`bmh.case`) per JARI variant, and ``bmh.study.run_study``
+  end to end on ``--runs`` variants of the issue's case -- the generic seat at the Euro NCAP
+  Rear-Mid pulse with the summary criteria kept (docs/examples/generic_seat_rear_mid.toml:
+  ``runs_per_s_serial=``, ``runs_per_s_2workers=``, pool start excluded and included) -- and
+  of JARI (5 factors, 5 kept responses: ``jari_runs_per_s_*``);
+- with ``--dask``: the same studies on a ``distributed.LocalCluster`` (``runs_per_s_dask_2workers=``);
 - the 12 000-evaluation calibration (``bmh calibrate himmetoglu2009_bmh``: two runs per
   evaluation) estimated from a short measured calibration on the same machinery.
 
@@ -30,11 +32,12 @@ from pathlib import Path
 import numpy as np
 
 FACTORS = [
-    {"path": "joints.t3.damping_a", "range": [1.0, 10.0], "unit": "N*m*s/rad"},
-    {"path": "joints.l3_l4.damping_a", "range": [1.0, 10.0], "unit": "N*m*s/rad", "scale": "log"},
+    {"path": "joints.t3.damping_a", "range": [0.5, 5.0], "unit": "N*m*s/rad"},  # within the bounds [0.5, 5]
+    {"path": "joints.l3_l4.damping_a", "range": [0.5, 5.0], "unit": "N*m*s/rad", "scale": "log"},
     {"path": "contact_laws.torso.friction", "range": [0.3, 0.6], "unit": "1"},
     {"path": "posture.l3_l4", "range": [0.0, 4.0], "unit": "deg"},
-    {"path": "seat.planes.seat_back.normal_angle", "range": [20.0, 28.0], "unit": "deg"},
+    # 20-24 deg: from about 24.8 to 26 deg the initial equilibrium is not found (bmh50m, JARI; reported)
+    {"path": "seat.planes.seat_back.normal_angle", "range": [20.0, 24.0], "unit": "deg"},
 ]
 KEEP = ["torso_max_rotation_deg.TS1", "peaks.head_rel_t1_rot_deg.max", "events.max_head_retraction_s",
         "peaks.t1_x_m.min", "events.pelvis_seatback_separation_s"]
@@ -83,6 +86,60 @@ def variants(n: int) -> list[dict]:
     return [_variant(spec, u)[1] for u in design_points(spec)]
 
 
+REAR_MID_EXAMPLE = Path(__file__).resolve().parents[1] / "docs" / "examples" / "generic_seat_rear_mid.toml"
+
+
+def rear_mid_study(runs: int) -> dict:
+    """The shipped example study (generic seat, Euro NCAP Rear-Mid, 5 seat factors, the
+    summary criteria kept) with ``runs`` LHS runs."""
+    import tomllib
+
+    doc = tomllib.loads(REAR_MID_EXAMPLE.read_text(encoding="utf-8"))
+    doc["design"] = {"method": "lhs", "runs": runs}
+    doc["report"] = {"best": 0}
+    return doc
+
+
+def end_to_end(prefix: str, make: object, runs: int, workers: int, dask: bool, root: Path) -> tuple[float, float]:
+    """bmh.study.run_study of ``make(runs)``: serially, on a started process pool and (with
+    ``dask``) on a distributed.LocalCluster; prints ``{prefix}runs_per_s_*``; returns
+    (serial, pool) runs/s."""
+    from bmh.study import make_executor
+    from bmh.study.study import run_study
+
+    assert callable(make)
+    run_study(make(2), root / "warm_serial", report=False)  # the case built, the kernels loaded
+    t0 = time.perf_counter()
+    run_study(make(runs), root / "serial", report=False)
+    dt = time.perf_counter() - t0
+    serial = runs / dt
+    print(f"{prefix}runs_per_s_serial={serial:.1f}  ({runs} runs, {dt:.1f} s, validation included)")
+    t0 = time.perf_counter()
+    with make_executor("process", workers) as ex:
+        # start the workers and load the base case in each (a small study)
+        run_study(make(4 * workers), root / "warm", executor=ex, report=False)
+        t1 = time.perf_counter()
+        run_study(make(runs), root / "pool", executor=ex, report=False)
+        t2 = time.perf_counter()
+    par = runs / (t2 - t1)
+    print(f"{prefix}runs_per_s_{workers}workers={par:.1f}  (workers started; {runs / (t2 - t0):.1f} "
+          f"including the pool start and a warm-up study, {t1 - t0:.1f} s)")
+    print(f"{prefix}speedup_{workers}workers_vs_serial={par / serial:.2f}")
+    if dask:
+        import distributed
+
+        with distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                      dashboard_address=None) as cluster:
+            with make_executor("dask", address=cluster.scheduler_address) as ex:
+                run_study(make(4 * workers), root / "dwarm", executor=ex, report=False)
+                t1 = time.perf_counter()
+                run_study(make(runs), root / "dask", executor=ex, report=False)
+                t2 = time.perf_counter()
+        print(f"{prefix}runs_per_s_dask_{workers}workers={runs / (t2 - t1):.1f}  (LocalCluster, workers started; "
+              f"ratio to the process pool {runs / (t2 - t1) / par:.2f})")
+    return serial, par
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=1000)
@@ -95,7 +152,6 @@ def main() -> None:
     from bmh.calibration.calibrate import calibrate
     from bmh.case import Case, CaseSpec
     from bmh.study import make_executor
-    from bmh.study.study import run_study
 
     print(f"load_average_start={os.getloadavg()[0]:.2f} cpus={os.cpu_count()}")
     old_point({})  # compile / load the Numba cache
@@ -135,34 +191,12 @@ def main() -> None:
 
     # ---------------------------------------------------------------- after: end to end
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        run_study(study(args.runs), Path(tmp) / "serial", report=False)
-        dt = time.perf_counter() - t0
-        print(f"runs_per_s_serial={args.runs / dt:.1f}  ({args.runs} runs, {dt:.1f} s, validation included)")
-        t0 = time.perf_counter()
-        with make_executor("process", args.workers) as ex:
-            # start the workers and load the base case in each (a small study)
-            run_study(study(4 * args.workers), Path(tmp) / "warm", executor=ex, report=False)
-            t1 = time.perf_counter()
-            run_study(study(args.runs), Path(tmp) / "pool", executor=ex, report=False)
-            t2 = time.perf_counter()
-        par = args.runs / (t2 - t1)
-        print(f"runs_per_s_{args.workers}workers={par:.1f}  (workers started; {args.runs / (t2 - t0):.1f} "
-              f"including the pool start and a warm-up study, {t1 - t0:.1f} s)")
-        print(f"speedup_{args.workers}workers_vs_serial={par / (args.runs / dt):.2f}")
-
-        if args.dask:
-            import distributed
-
-            with distributed.LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
-                                          dashboard_address=None) as cluster:
-                with make_executor("dask", address=cluster.scheduler_address) as ex:
-                    run_study(study(4 * args.workers), Path(tmp) / "dwarm", executor=ex, report=False)
-                    t1 = time.perf_counter()
-                    run_study(study(args.runs), Path(tmp) / "dask", executor=ex, report=False)
-                    t2 = time.perf_counter()
-            print(f"runs_per_s_dask_{args.workers}workers={args.runs / (t2 - t1):.1f}  (LocalCluster, workers started; "
-                  f"ratio to the process pool {args.runs / (t2 - t1) / par:.2f})")
+        # the issue's case: the generic seat at the Euro NCAP Rear-Mid pulse, the summary
+        # criteria kept (docs/examples/generic_seat_rear_mid.toml's factors and responses)
+        rm = end_to_end("", rear_mid_study, args.runs, args.workers, args.dask, Path(tmp) / "rm")
+        jr = end_to_end("jari_", study, args.runs, args.workers, args.dask, Path(tmp) / "jari")
+        dt, par = args.runs / rm[0], rm[1]
+        print(f"rear_mid_over_jari_serial={rm[0] / jr[0]:.2f}  (runs/s ratio)")
 
         # ------------------------------------------------------------ calibration
         from bmh.calibration.calibrate import _case_specs, evaluate_chunk, overrides_for, parameter_defs
@@ -180,6 +214,7 @@ def main() -> None:
         print(f"calibration_ms_per_evaluation_serial={ms_ev:.1f}  (2 runs: the case + the 35 km/h scenario)")
         print(f"calibration_12000_estimate_min={12001 * ms_ev / 1e3 / par * (args.runs / dt) / 60:.1f}  "
               f"(serial time / the measured {args.workers}-worker speedup)")
+        cal_min = None
         with make_executor("process", args.workers) as ex:
             calibrate("himmetoglu2009_bmh", Path(tmp) / "calw", executor=ex, max_evaluations=30)
             t0 = time.perf_counter()
@@ -187,7 +222,10 @@ def main() -> None:
             dtc = time.perf_counter() - t0
         print(f"calibration_evaluations_per_s_{args.workers}workers={res.evaluated_now / dtc:.1f}  "
               f"(bmh.calibration.calibrate, {res.evaluated_now} evaluations in {dtc:.1f} s, workers started)")
-        print(f"calibration_12000_measured_rate_estimate_min={12001 / (res.evaluated_now / dtc) / 60:.1f}")
+        cal_min = 12001 / (res.evaluated_now / dtc) / 60
+        print(f"calibration_12000_measured_rate_estimate_min={cal_min:.1f}")
+        print(f"calibration_12000_min={cal_min:.1f}  (12 000 evaluations of himmetoglu2009_bmh, 2 runs each, at the "
+              f"measured {args.workers}-worker rate)")
     print(f"load_average_end={os.getloadavg()[0]:.2f}")
 
 
