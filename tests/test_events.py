@@ -103,3 +103,27 @@ def test_end_stop_first_reached_is_the_first_sample_strictly_beyond_the_rom():
     d = np.array([[0.0, 0.0, 1.0], [9.0, -5.0, 2.0], [10.5, -5.0, 3.0], [9.0, -4.0, 2.0], [11.0, -5.1, 1.0]])
     got = end_stop_first_reached_s(t, d, np.array([-3.0, -5.0, -20.0]), np.array([10.0, 8.0, 20.0]))
     assert got == [pytest.approx(0.2), pytest.approx(0.4), None]
+
+
+def test_a_registered_event_is_in_the_summary():
+    """An event is one registered function: the summary's events evaluate the registry (a
+    key registered twice is refused)."""
+    import numpy as np
+
+    from bmh.responses import EVENTS, register_event
+    from bmh.run import simulate
+
+    @register_event("test_t1_10mm_back_s", "first time T1 is 10 mm rearward (test)")
+    def _t1_back(ctx):
+        idx = np.flatnonzero(ctx.channel("t1_x_m") <= -0.010)
+        return float(ctx.t[idx[0]]) if idx.size else None
+
+    try:
+        res = simulate("bmh50m", "jari", criteria=False)
+        x, t = res.responses["t1_x_m"].values, res.responses["time_s"].values
+        want = float(t[np.flatnonzero(x <= -0.010)[0]])  # T1 moves 43 mm rearward in JARI
+        assert res.summary["events"]["test_t1_10mm_back_s"] == want
+        with pytest.raises(ValueError, match="registered already"):
+            register_event("test_t1_10mm_back_s", "again")(_t1_back)
+    finally:
+        del EVENTS["test_t1_10mm_back_s"]

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -334,11 +336,8 @@ def summarize(ds: xr.Dataset | Any, raw: RawResult) -> dict:
                                         if upper and defl is not None else None)
     retraction["lower_neck_rot_deg"] = (float(sum(defl[jnames.index(j)] for j in lower))
                                         if lower and defl is not None else None)
-    events = {"max_head_retraction_s": retraction["time_s"],
-              "pelvis_seatback_separation_s": pelvis_separation_time(t, ds["pelvis_seatback_force_n"].values)}
-    hr_start, hr_end = contact_interval(t, ds["head_restraint_force_n"].values)
-    events["head_restraint_contact_start_s"] = hr_start
-    events["head_restraint_contact_end_s"] = hr_end
+    ctx = EventContext(ds, t, {"head_retraction": retraction})
+    events = {key: ev.compute(ctx) for key, ev in EVENTS.items()}
     # ramping: how far T1 and IC rise (z is down) while the torso is loaded into the seat
     # back, i.e. until the pelvis leaves it (the whole run if it never does) -- a rise in
     # the rebound, after the occupant has come off the seat back, is not ramping
@@ -384,6 +383,72 @@ def summarize(ds: xr.Dataset | Any, raw: RawResult) -> dict:
         "end_stops": end_stops,
         "seat_contact": seat_contact_summary(raw, float(pm["duration"])),
     }
+
+
+@dataclass
+class EventContext:
+    """What an event's function reads: the responses ``ds`` (or a mapping of its
+    variables), their time ``t`` [s], and results computed once for several summary blocks
+    (``shared["head_retraction"]``: :func:`max_head_retraction`)."""
+
+    ds: Any
+    t: np.ndarray
+    shared: dict[str, Any] = field(default_factory=dict)
+
+    def channel(self, name: str) -> np.ndarray:
+        return np.asarray(self.ds[name].values)
+
+
+@dataclass(frozen=True)
+class EventDef:
+    """One event of the summary's ``events``, declared once: its key (a time [s], null when
+    it does not happen), what it is (the summary schema reads it) and its function."""
+
+    key: str
+    description: str
+    compute: Callable[[EventContext], float | None]
+
+
+#: the events, in the order of the summary's ``events`` object (:func:`register_event`)
+EVENTS: dict[str, EventDef] = {}
+
+
+def register_event(key: str, description: str) -> Callable[[Callable[[EventContext], float | None]],
+                                                          Callable[[EventContext], float | None]]:
+    """Decorator: add ``compute(ctx) -> time [s] or None`` to :data:`EVENTS` under ``key``
+    (a key registered twice is refused)."""
+    def deco(compute: Callable[[EventContext], float | None]) -> Callable[[EventContext], float | None]:
+        if key in EVENTS:
+            raise ValueError(f"event {key!r} is registered already")
+        EVENTS[key] = EventDef(key, description, compute)
+        return compute
+    return deco
+
+
+@register_event("max_head_retraction_s",
+                "time of maximum head retraction (most prominent S-shape: lowest oc_rel_t1_x_m while "
+                "the head is not yet extended relative to T1; null: the OC never gets 1 mm rearward)")
+def _retraction_event(ctx: EventContext) -> float | None:
+    ret = ctx.shared.get("head_retraction")
+    if ret is None:
+        ret = max_head_retraction(ctx.t, ctx.channel("oc_rel_t1_x_m"), ctx.channel("head_rel_t1_rot_deg"))
+    return ret["time_s"]
+
+
+@register_event("pelvis_seatback_separation_s",
+                "time the pelvis loses seat-back contact (absent: null, never, or never pressed with 10 N)")
+def _separation_event(ctx: EventContext) -> float | None:
+    return pelvis_separation_time(ctx.t, ctx.channel("pelvis_seatback_force_n"))
+
+
+@register_event("head_restraint_contact_start_s", "first head-restraint contact (T-HRC start; null without contact)")
+def _hr_start_event(ctx: EventContext) -> float | None:
+    return contact_interval(ctx.t, ctx.channel("head_restraint_force_n"))[0]
+
+
+@register_event("head_restraint_contact_end_s", "last head-restraint contact (null without contact)")
+def _hr_end_event(ctx: EventContext) -> float | None:
+    return contact_interval(ctx.t, ctx.channel("head_restraint_force_n"))[1]
 
 
 def contact_interval(t: np.ndarray, f: np.ndarray) -> tuple[float | None, float | None]:

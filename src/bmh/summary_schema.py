@@ -42,7 +42,7 @@ def summary_paths() -> tuple[SummaryPath, ...]:
     """Every numeric path of the summary (placeholders for families)."""
     # imported here: bmh.responses pulls in the dynamics core, not needed to read the list
     from bmh.criteria import CRITERIA
-    from bmh.responses import CHANNELS
+    from bmh.responses import CHANNELS, EVENTS
 
     rows = [
         SummaryPath("model.total_mass_kg", "kg", "total mass of the occupant model"),
@@ -64,10 +64,9 @@ def summary_paths() -> tuple[SummaryPath, ...]:
             SummaryPath(f"peaks.{ch}.t_max_s", "s", f"time of the largest value of {ch}"),
             SummaryPath(f"peaks.{ch}.t_min_s", "s", f"time of the smallest value of {ch}"),
         ]
+    # the events as their registry declares them (bmh.responses.EVENTS)
+    rows += [SummaryPath(f"events.{e.key}", "s", e.description) for e in EVENTS.values()]
     rows += [
-        SummaryPath("events.max_head_retraction_s", "s",
-                    "time of maximum head retraction (most prominent S-shape: lowest oc_rel_t1_x_m while "
-                    "the head is not yet extended relative to T1; null: the OC never gets 1 mm rearward)"),
         SummaryPath("head_retraction.time_s", "s", "time of maximum head retraction (= events.max_head_retraction_s)"),
         SummaryPath("head_retraction.value_m", "m", "oc_rel_t1_x_m at that time (- = OC rearward of T1)"),
         SummaryPath("head_retraction.window_end_s", "s",
@@ -79,11 +78,6 @@ def summary_paths() -> tuple[SummaryPath, ...]:
                     "sum of the OC-C1 and C1-C2 rotations at the retraction (+ extension, - flexion)"),
         SummaryPath("head_retraction.lower_neck_rot_deg", "deg",
                     "sum of the C2-C3 ... C7-T1 rotations at the retraction (+ extension, - flexion)"),
-        SummaryPath("events.pelvis_seatback_separation_s", "s",
-                    "time the pelvis loses seat-back contact (absent: null, never, or never pressed with 10 N)"),
-        SummaryPath("events.head_restraint_contact_start_s", "s",
-                    "first head-restraint contact (T-HRC start; null without contact)"),
-        SummaryPath("events.head_restraint_contact_end_s", "s", "last head-restraint contact (null without contact)"),
         SummaryPath("seat.backset_mm", "mm", "realised backset of the head restraint at t = 0 (null without one)"),
         SummaryPath("seat.height_mm", "mm", "head-restraint top above the top of the head (null without one)"),
         SummaryPath("seat.back_angle_deg", "deg", "seat-back face from vertical (+ reclined)"),
