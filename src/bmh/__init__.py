@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING, Any
 from bmh.errors import BmhError, InputError, ModelDefinitionError, SimulationError
 
 if TYPE_CHECKING:
+    __version__: str
     from bmh.calibration import calibrate, load_targets, score
     from bmh.criteria import criteria_summary
     from bmh.model import load_case, load_environment, load_model
@@ -92,7 +93,6 @@ def _read_version() -> str:
     """The version of this source tree: its pyproject.toml when run from a checkout
     (src layout), else the installed distribution's metadata."""
     import tomllib
-    from importlib import metadata
     from pathlib import Path
 
     pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
@@ -102,16 +102,19 @@ def _read_version() -> str:
             return str(project["version"])
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
         pass
+    from importlib import metadata  # only when installed (it imports email, zipfile, ...: ~40 ms)
+
     try:
         return metadata.version("bmh")
     except metadata.PackageNotFoundError:
         return "0+unknown"
 
 
-__version__ = _read_version()
-
-
 def __getattr__(name: str) -> Any:
+    if name == "__version__":  # read on first use: `import bmh` reads no file
+        version = _read_version()
+        globals()["__version__"] = version
+        return version
     if name in _LAZY:
         value = getattr(importlib.import_module(_LAZY[name]), name)
         globals()[name] = value

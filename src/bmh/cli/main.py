@@ -6,40 +6,97 @@ option) ends the program with one line on stderr and exit code 1 -- no traceback
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 import click
 
 from bmh.errors import BmhError
 
+#: command name -> (module that defines it with ``register(cli)``, its one-line help).
+#: The modules are imported only when their command runs (or its --help is asked for), so that
+#: ``bmh --help`` does not pull NumPy, Numba, xarray or the model; the one-line help is kept here
+#: for the command list (tests/test_cli_startup.py checks it against each command's own help).
+_COMMANDS: dict[str, tuple[str, str]] = {
+    "calibrate": ("bmh.cli.commands_calibrate",
+                  "Identify the parameters named in TARGETS (built-in name or TOML) with CMA-ES."),
+    "criteria": ("bmh.cli.commands_analysis", "Whiplash injury criteria of a run (RUN_DIR/responses.nc)."),
+    "ensemble": ("bmh.cli.commands_ensemble", "Ensemble of the calibrations in CAL_DIR..."),
+    "export": ("bmh.cli.commands_analysis", "Export a run (RUN_DIR/responses.nc) to an exchange format."),
+    "model": ("bmh.cli.commands_run", "Inspect the model definition."),
+    "protocol": ("bmh.cli.commands_protocol",
+                 "Run protocol NAME on a seat and write DIR/score.json, DIR/report.html and one run directory "
+                 "per pulse."),
+    "pulse": ("bmh.cli.commands_protocol", "Protocol sled pulses: list them, check a measured pulse against one."),
+    "rate": ("bmh.cli.commands_analysis", "ISO/TS 18571 rating of SIM_CSV against the reference REF_CSV."),
+    "run": ("bmh.cli.commands_run",
+            "Simulate a case and write DIR: responses.csv/.nc, summary.json, plots, animation."),
+    "scale": ("bmh.cli.commands_scale",
+              "Scale the occupant SOURCE (built-in name or TOML) to a family member or a size."),
+    "study": ("bmh.cli.commands_study", "Run the design study STUDY.toml (factors, design, responses) into --out."),
+    "validate": ("bmh.cli.commands_validate",
+                 "Validate a model: targets, paper plots, the 35 km/h end-stop check, parameter sources and a "
+                 "Morris sensitivity screening (OUT/report.md), the component cases (OUT/components/) and the "
+                 "severity sweep (OUT/severity/)."),
+}
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+
+class LazyGroup(click.Group):
+    """A click group whose subcommands are imported on first use (click's lazy-group pattern:
+    ``list_commands`` names them from a table, ``get_command`` imports the defining module)."""
+
+    def __init__(self, *args: Any, lazy: dict[str, tuple[str, str]], **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.lazy = lazy
+        self._loaded: set[str] = set()
+
+    def load_module(self, module: str) -> None:
+        """Import ``module`` and add its commands (once)."""
+        if module not in self._loaded:
+            importlib.import_module(module).register(self)
+            self._loaded.add(module)
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(set(super().list_commands(ctx)) | set(self.lazy))
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name not in self.commands and cmd_name in self.lazy:
+            self.load_module(self.lazy[cmd_name][0])
+        return super().get_command(ctx, cmd_name)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        # as click.Group.format_commands, but a command not loaded yet is listed with its
+        # one-line help from the table instead of being imported
+        names = self.list_commands(ctx)
+        if not names:
+            return
+        limit = formatter.width - 6 - max(len(n) for n in names)
+        rows = []
+        for name in names:
+            cmd = self.commands.get(name)
+            if cmd is None:
+                # shortened as click shortens a command's own help
+                rows.append((name, click.Command(name, help=self.lazy[name][1]).get_short_help_str(limit)))
+            elif not cmd.hidden:
+                rows.append((name, cmd.get_short_help_str(limit)))
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
+
+
+@click.group(cls=LazyGroup, lazy=_COMMANDS, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="bmh")
 def cli() -> None:
     """bmh -- biofidelic multi-body human model for rear-impact simulation."""
 
 
-def _register() -> None:
-    # Subcommands live in their own modules; each module exposes `register(cli)`.
-    from bmh.cli import commands_run
-
-    commands_run.register(cli)
-    # -- other command modules register below this line --
-    from bmh.cli import (
-        commands_analysis,
-        commands_calibrate,
-        commands_ensemble,
-        commands_protocol,
-        commands_scale,
-        commands_study,
-        commands_validate,
-    )
-
-    for mod in (commands_analysis, commands_calibrate, commands_validate, commands_protocol, commands_scale,
-                commands_study, commands_ensemble):
-        mod.register(cli)
+def load_all_commands() -> None:
+    """Import every command module (for tools that walk the whole command tree)."""
+    assert isinstance(cli, LazyGroup)
+    for module, _help in _COMMANDS.values():
+        cli.load_module(module)
 
 
 def _numba_cache_hint(exc: BaseException) -> str | None:
@@ -74,7 +131,6 @@ def main(argv: list[str] | None = None) -> int:
                 stream.reconfigure(errors="backslashreplace")
             except (ValueError, OSError):  # pragma: no cover - a replaced or closed stream
                 pass
-    _register()
     try:
         cli.main(args=argv, prog_name="bmh", standalone_mode=False)
     except click.exceptions.Abort:  # click turns Ctrl-C (KeyboardInterrupt) into Abort
