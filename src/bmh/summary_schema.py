@@ -116,7 +116,7 @@ def summary_paths() -> tuple[SummaryPath, ...]:
             SummaryPath(f"seat_contact.{g}.loss_start_s", "s", "start of that loss during the pulse (null: none)"),
             SummaryPath(f"seat_contact.{g}.loss_start_whole_run_s", "s", "start of that loss over the run (null: none)"),
         ]
-    from bmh.validation.components import STEMPER_QUANTITIES, stemper_key
+    from bmh.head_neck import STEMPER_QUANTITIES, stemper_key
 
     for q in STEMPER_QUANTITIES:
         k, unit = stemper_key(q), ("mm" if q.endswith("retraction") else "deg")

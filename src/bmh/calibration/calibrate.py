@@ -97,7 +97,7 @@ def scenario_overrides(targets: TargetSet, name: str, model: str, overrides: Map
     if sc is None or sc.model is None:
         return dict(overrides)
     if sc.neck_of_case:
-        from bmh.validation.components import head_neck_overrides
+        from bmh.head_neck import head_neck_overrides
 
         return head_neck_overrides(model, overrides=overrides)
     return {}
@@ -167,7 +167,7 @@ def scenario_summary(targets: TargetSet, name: str, model: str, environment: str
                    criteria=any(q.startswith("criteria.") for q in qs), pulse_scale=scale)
     summary = dict(res.summary)
     if any(q.startswith("stemper.") for q in qs):
-        from bmh.validation.components import stemper_summary
+        from bmh.head_neck import stemper_summary
 
         summary["stemper"] = stemper_summary(res.responses)
     return summary

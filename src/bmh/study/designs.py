@@ -158,3 +158,9 @@ def sample(design: Mapping[str, Any], n_levels: Sequence[int | None], seed: int)
 
 def unit_problem(k: int) -> dict[str, Any]:
     return {"num_vars": k, "names": [f"x{i}" for i in range(k)], "bounds": [[0.0, 1.0]] * k}
+
+
+def design_points(spec: Any) -> np.ndarray:
+    """Unit-cube points of a sampled design (rows = runs) of a study spec
+    (:class:`bmh.study.study.StudySpec`)."""
+    return sample(spec.design, [len(f.levels) if f.levels is not None else None for f in spec.factors], spec.seed)

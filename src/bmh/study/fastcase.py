@@ -308,7 +308,7 @@ class FastCase:
 
             summary["criteria"] = criteria_summary(ds, strict=False, only=None if full else self.criteria)
         if any(r.startswith("stemper.") for r in self.spec.responses):  # the head-neck component case
-            from bmh.validation.components import stemper_summary
+            from bmh.head_neck import stemper_summary
 
             summary["stemper"] = stemper_summary(ds)
         t4 = [c() for c in clock]

@@ -28,6 +28,19 @@ def output_folder(out: Path, *, overwrite: bool = False) -> Any:
     return output_directory(out, overwrite=overwrite, kind="study", preserve=("journal.jsonl", LOCK_NAME))
 
 
+def units_of(spec: Any, summary: Mapping[str, Any] | None = None) -> dict[str, str]:
+    """Column -> unit of a study table (:class:`bmh.study.study.StudySpec`): the factors'
+    units and the responses' units read from ``summary``."""
+    from bmh.study.paths import unit_of
+
+    u = {"run": "", "status": "", "error": ""}
+    for f in spec.factors:
+        u[f.name] = f.unit
+    for r in spec.responses:
+        u[r] = unit_of(summary or {}, r)
+    return u
+
+
 def write_table(table: Any, units: Mapping[str, str], out: Path) -> None:
     """``runs.parquet`` (units in the schema metadata), ``runs.csv`` and ``runs_units.csv``."""
     import pyarrow as pa
@@ -52,8 +65,6 @@ def best_runs(spec: Any, table: Any) -> Any:
 def write_outputs(spec: Any, table: Any, records: Sequence[Mapping[str, Any]], out: Path, *,
                   base_summary: Mapping[str, Any], report: bool = True, elapsed_s: float = 0.0) -> None:
     """Write the results into ``out`` (the temporary folder of :func:`output_folder`)."""
-    from bmh.study.study import units_of
-
     units = units_of(spec, base_summary)
     table.attrs["units"] = units
     write_table(table, units, out)
@@ -190,8 +201,7 @@ def sensitivity(spec: Any, table: Any) -> dict[str, Any] | None:
     m = spec.design["method"]
     if m not in ("morris", "saltelli"):
         return None
-    from bmh.study.designs import unit_problem
-    from bmh.study.study import design_points
+    from bmh.study.designs import design_points, unit_problem
 
     X = design_points(spec)
     k = len(spec.factors)

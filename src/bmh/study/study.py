@@ -58,9 +58,11 @@ import numpy as np
 
 from bmh.errors import BmhError, InputError
 from bmh.study import designs, fastcase
+from bmh.study.designs import design_points as design_points  # (moved: bmh.study.report uses it too)
 from bmh.study.engine import chunk_size_for, run_chunks
 from bmh.study.fastcase import PULSE_SCALE, CaseSpec, FastCase, run_chunk
-from bmh.study.paths import path_exists, unit_of
+from bmh.study.paths import path_exists
+from bmh.study.report import units_of as units_of  # (moved: bmh.study.report uses it too)
 from bmh.units import UNITS
 
 __all__ = ["Factor", "StudySpec", "load_study", "run_study", "validate_study"]
@@ -393,12 +395,6 @@ def n_runs(spec: StudySpec) -> int:
     return int(d["max_evaluations"])
 
 
-def design_points(spec: StudySpec) -> np.ndarray:
-    """Unit-cube points of a sampled design (rows = runs)."""
-    return designs.sample(spec.design, [len(f.levels) if f.levels is not None else None for f in spec.factors],
-                          spec.seed)
-
-
 def journal_header(spec: StudySpec) -> dict[str, Any]:
     """What a journal's runs belong to: everything that changes a run's result."""
     c = spec.case
@@ -630,15 +626,6 @@ def make_table(spec: StudySpec, records: Sequence[Mapping[str, Any]]) -> Any:
     df["run"] = df["run"].astype("int64")
     df.attrs["units"] = units_of(spec)
     return df
-
-
-def units_of(spec: StudySpec, summary: Mapping[str, Any] | None = None) -> dict[str, str]:
-    u = {"run": "", "status": "", "error": ""}
-    for f in spec.factors:
-        u[f.name] = f.unit
-    for r in spec.responses:
-        u[r] = unit_of(summary or {}, r)
-    return u
 
 
 def default_workers() -> int:
