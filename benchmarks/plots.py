@@ -55,7 +55,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--outdir", type=pathlib.Path, default=None, help="keep the files here")
     ap.add_argument("--dataset", type=pathlib.Path, default=None, help="responses.nc of a run instead")
+    ap.add_argument("--smoke", action="store_true", help="one repeat (checks the benchmark runs; CI)")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.repeat = 1
 
     if args.dataset is not None:
         import xarray as xr

@@ -29,7 +29,10 @@ def main() -> float:
     ap = argparse.ArgumentParser()
     ap.add_argument("--env", default="jari")
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--smoke", action="store_true", help="one repeat (checks the benchmark runs; CI)")
     args = ap.parse_args()
+    if args.smoke:
+        args.repeat = 1
     if hasattr(os, "sched_setaffinity"):
         cpu = min(os.sched_getaffinity(0))
         os.sched_setaffinity(0, {cpu})

@@ -38,4 +38,7 @@ def main(n_samples: int = 3000, repeats: int = 50) -> float:
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+
+    # --smoke (CI, tests/test_docs_commands.py): two repeats, a check that the benchmark runs
+    main(repeats=2 if "--smoke" in sys.argv[1:] else 50)

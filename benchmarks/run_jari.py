@@ -25,6 +25,8 @@ from bmh.model import load_case
 
 
 def main() -> None:
+    if "--smoke" in sys.argv[1:]:  # CI (tests/test_docs_commands.py): the smallest run that checks it works
+        sys.argv = [a for a in sys.argv if a != "--smoke"] + ["--repeat", "2", "--no-process"]
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=20)
     ap.add_argument("--no-process", action="store_true", help="skip the whole-process timing")

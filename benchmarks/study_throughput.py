@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -30,11 +31,12 @@ from pathlib import Path
 import numpy as np
 
 FACTORS = [
-    {"path": "joints.t3.damping_a", "range": [1.0, 10.0], "unit": "N*m*s/rad"},
-    {"path": "joints.l3_l4.damping_a", "range": [1.0, 10.0], "unit": "N*m*s/rad", "scale": "log"},
+    {"path": "joints.t3.damping_a", "range": [0.5, 5.0], "unit": "N*m*s/rad"},  # within the bounds [0.5, 5]
+    {"path": "joints.l3_l4.damping_a", "range": [0.5, 5.0], "unit": "N*m*s/rad", "scale": "log"},
     {"path": "contact_laws.torso.friction", "range": [0.3, 0.6], "unit": "1"},
     {"path": "posture.l3_l4", "range": [0.0, 4.0], "unit": "deg"},
-    {"path": "seat.planes.seat_back.normal_angle", "range": [20.0, 28.0], "unit": "deg"},
+    # 20-24 deg: from about 24.8 to 26 deg the initial equilibrium is not found (bmh50m, JARI; reported)
+    {"path": "seat.planes.seat_back.normal_angle", "range": [20.0, 24.0], "unit": "deg"},
 ]
 KEEP = ["torso_max_rotation_deg.TS1", "peaks.head_rel_t1_rot_deg.max", "events.max_head_retraction_s",
         "peaks.t1_x_m.min", "events.pelvis_seatback_separation_s"]
@@ -84,6 +86,9 @@ def variants(n: int) -> list[dict]:
 
 
 def main() -> None:
+    if "--smoke" in sys.argv[1:]:  # CI (tests/test_docs_commands.py): the smallest run that checks it works
+        sys.argv = [a for a in sys.argv if a != "--smoke"] + ["--runs", "8", "--before-runs", "4",
+                                                              "--calibration-evaluations", "30"]  # one generation
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=1000)
     ap.add_argument("--workers", type=int, default=2)
