@@ -97,7 +97,9 @@ def register(cli: click.Group) -> None:
                 if failed:
                     raise click.ClickException(f"validation failed: {'; '.join(failed)} (see {out}/)")
                 return
-        first = names[0]
+        # the first target set by its name (rep.rows is keyed by the set's name, which a
+        # --targets FILE does not have to share with its file name)
+        first = next(iter(rep.rows))
         rows = rep.rows[first]
         hs = rep.high_severity
         click.echo(f"wrote {out}/report.md in {rep.elapsed_s:.1f} s")
