@@ -120,7 +120,7 @@ def _numba_cache_hint(exc: BaseException) -> str | None:
     env = os.environ.get("NUMBA_CACHE_DIR")
     where = env if env else f"the __pycache__ folders under {Path(__file__).resolve().parents[1]}"
     return (f"the compiled-code cache of Numba is damaged ({type(exc).__name__}: {str(exc)[:80]}); delete "
-            f"the *.nbi and *.nbc files in {where} (they are rebuilt on the next run, 15-30 s) or set "
+            f"the *.nbi and *.nbc files in {where} (they are rebuilt on the next run: about 40 s of compiling) or set "
             "NUMBA_CACHE_DIR to an empty folder")
 
 
