@@ -17,11 +17,11 @@ import pytest
 import xarray as xr
 
 from bmh.cli.main import main
-from bmh.errors import BmhError, InputError
+from bmh.errors import InputError
 from bmh.protocols import euroncap_whiplash as ew
 from bmh.protocols import list_protocols, run_protocol
 from bmh.protocols.pulses import load_pulse
-from bmh.protocols.runner import _geometry, effective_height_mm
+from bmh.protocols.scoring import _geometry, effective_height_mm
 from bmh.signal import cfc_filter
 
 
@@ -194,7 +194,26 @@ def test_iiwpg_and_fmvss_report_values_and_mark_unverified(tmp_path):
     assert c["head_torso_rotation"]["limit"] == 12.0 and c["HIC15"]["limit"] == 500.0
     rot = c["head_torso_rotation"]["value"]
     assert c["head_torso_rotation"]["verdict"] == ("within the limit" if rot <= 12 else "exceeds the limit")
-    assert c["HIC15"]["value"] >= 0
+    # HIC15 recomputed from the run's own head accelerations (CFC 1000, resultant of x and z,
+    # in g) by the definition, over every pair of samples at most 15 ms apart, with SciPy's
+    # cumulative trapezoid instead of bmh's running sum
+    from scipy.integrate import cumulative_trapezoid
+
+    ds = r.responses["dynamic"]
+    t = ds["time_s"].values
+    fs = 1 / (t[1] - t[0])
+    a = np.hypot(cfc_filter(ds["head_accel_x_m_s2"].values, fs, 1000),
+                 cfc_filter(ds["head_accel_z_m_s2"].values, fs, 1000)) / 9.80665
+    cum = cumulative_trapezoid(a, t, initial=0.0)
+    best, start = 0.0, None
+    for k in range(1, int(round(0.015 * fs)) + 1):
+        d = t[k:] - t[:-k]
+        h = d * ((cum[k:] - cum[:-k]) / d) ** 2.5
+        if h.max() > best:
+            best, start = float(h.max()), float(t[int(np.argmax(h))])
+    assert best > 0 and c["HIC15"]["value"] == pytest.approx(best, rel=1e-6)
+    assert c["HIC15"]["t_s"] == pytest.approx(start, abs=1e-9)
+    assert c["HIC15"]["verdict"] == ("within the limit" if best <= 500 else "exceeds the limit")
 
 
 # ---------------------------------------------------------------------------------------
@@ -245,7 +264,7 @@ class _Table(HTMLParser):
 def test_report_renders_in_headless_chromium(euroncap_run):
     exe = _chromium()
     if exe is None:
-        pytest.skip("chromium not installed (.ci/run installs it)")
+        pytest.skip("needs chromium (.ci/run installs it)")
     report = (euroncap_run / "report.html").resolve()
     with tempfile.TemporaryDirectory(prefix="bmh-chromium-") as profile:
         proc = subprocess.run([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--dump-dom",
@@ -269,27 +288,33 @@ def test_report_renders_in_headless_chromium(euroncap_run):
     assert Path(report).read_text().count("<img") == 4
 
 
-def test_generic_seat_on_the_command_line_renders_with_geometry(tmp_path):
-    """`bmh protocol euroncap-whiplash --env generic_seat --out DIR` (the seat issue's
-    environment): both pulses with head-restraint contact, geometry assessed, and the
-    report's score table in Chromium equals score.json."""
-    try:
-        from bmh.model import load_environment
-
-        load_environment("generic_seat")
-    except BmhError:
-        pytest.skip("the generic_seat environment (seat issue) is not available")
-    exe = _chromium()
-    if exe is None:
-        pytest.skip("chromium not installed (.ci/run installs it)")
-    out = tmp_path / "gs"
+@pytest.fixture(scope="module")
+def generic_seat_run(tmp_path_factory):
+    """`bmh protocol euroncap-whiplash --env generic_seat --out DIR` (the shipped seat with a
+    head restraint)."""
+    out = tmp_path_factory.mktemp("proto_gs") / "gs"
     assert main(["protocol", "euroncap-whiplash", "--env", "generic_seat", "--out", str(out)]) == 0
-    s = json.loads((out / "score.json").read_text())
+    return out
+
+
+def test_generic_seat_on_the_command_line_scores_with_geometry(generic_seat_run):
+    """Both pulses with head-restraint contact, the static geometry assessed for both seats."""
+    s = json.loads((generic_seat_run / "score.json").read_text())
     for key in ("mid", "high"):
         assert s["pulses"][key]["head_restraint_contact"]["start_s"] is not None
     geo = s["geometry"]
     assert geo["assessed"] and set(geo["seats"]) == {"driver", "front_passenger"}
     assert 700 < geo["effective_height_mm"] < 900
+
+
+def test_generic_seat_report_renders_with_geometry(generic_seat_run):
+    """The report's score table in Chromium equals score.json, geometry rows included."""
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("needs chromium (.ci/run installs it)")
+    out = generic_seat_run
+    s = json.loads((out / "score.json").read_text())
+    geo = s["geometry"]
     with tempfile.TemporaryDirectory(prefix="bmh-chromium-") as profile:
         proc = subprocess.run([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--dump-dom",
                                (out / "report.html").resolve().as_uri()],
@@ -303,3 +328,43 @@ def test_generic_seat_on_the_command_line_renders_with_geometry(tmp_path):
         assert float(rows[f"geometry-{seat}"][1]) == pytest.approx(geo["seats"][seat]["points"], abs=5e-5)
     assert float(rows["total"][1]) == pytest.approx(s["total"]["points"], abs=5e-5)
     assert "Head-restraint contact" in proc.stdout
+
+
+def test_a_registered_protocol_runs_end_to_end(tmp_path, euroncap_run):
+    """A protocol is one registered declaration (pulses and hooks): run_protocol measures,
+    scores, finishes and reports it through the hooks, with no protocol named anywhere
+    else. Its NIC is the Euro NCAP Rear-Mid NIC of the same seat and pulse (the same run)."""
+    from bmh.protocols import measures as M
+    from bmh.protocols.registry import PROTOCOLS, Protocol, register_protocol
+
+    def measures(ds, summary):
+        ms, win = M.euroncap_measures(ds, summary)
+        return {"NIC": ms["NIC"]}, win
+
+    def score_pulse(key, ms, win, duration_s):
+        return {"criteria": {"NIC": {"value": ms["NIC"].value, "unit": ms["NIC"].unit}}, "points": None}
+
+    def finish(score, first):
+        score["total"] = {"worst_nic": max(p["criteria"]["NIC"]["value"] for p in score["pulses"].values())}
+
+    def report_pulse(key, p, ds, win):
+        return [f'<p id="test-nic-{key}">NIC {p["criteria"]["NIC"]["value"]:.3f}</p>']
+
+    proto = Protocol("test-nic-only", "NIC only (test)", ("mid",), ("euroncap-mid",), False, "test protocol",
+                     measures=measures, score_pulse=score_pulse, finish=finish, report_pulse=report_pulse,
+                     notes=("a test protocol",))
+    register_protocol(proto)
+    try:
+        with pytest.raises(ValueError, match="registered already"):
+            register_protocol(proto)
+        res = run_protocol("test-nic-only", environment="jari", out_dir=tmp_path / "p")
+        score = json.loads((tmp_path / "p" / "score.json").read_text())
+        enc = json.loads((euroncap_run / "score.json").read_text())
+        nic = score["pulses"]["mid"]["criteria"]["NIC"]["value"]
+        # the Euro NCAP entry is rounded to the calculator's 2 decimals
+        assert nic == pytest.approx(enc["pulses"]["mid"]["criteria"]["NIC"]["value"], abs=0.005)
+        assert score["total"] == {"worst_nic": nic} and "a test protocol" in score["estimates"]
+        html = (tmp_path / "p" / "report.html").read_text()
+        assert f'id="test-nic-mid">NIC {nic:.3f}<' in html and res.protocol == "test-nic-only"
+    finally:
+        del PROTOCOLS["test-nic-only"]

@@ -3,7 +3,7 @@
 ``head_neck`` model the neck of an occupant model.
 
 They live below :mod:`bmh.validation` because the summary schema (:mod:`bmh.summary_schema`),
-the calibration (:mod:`bmh.calibration`) and the study fast path (:mod:`bmh.study.fastcase`)
+the calibration (:mod:`bmh.calibration`) and the case pipeline (:mod:`bmh.case`)
 use them too; :mod:`bmh.validation.components` re-exports every name (its component suite
 runs the case and writes the plots).
 """
@@ -11,6 +11,7 @@ runs the case and writes the plots).
 from __future__ import annotations
 
 import csv
+import io
 import math
 from collections.abc import Mapping
 from importlib import resources
@@ -26,8 +27,8 @@ EXPERIMENTS = "data/experiments"
 def experiment_rows(name: str) -> list[dict[str, str]]:
     """The rows of the experiments CSV ``name`` (``src/bmh/data/experiments/``)."""
     path = resources.files("bmh") / EXPERIMENTS / name
-    with path.open("r", encoding="utf-8", newline="") as fh:
-        return list(csv.DictReader(fh))
+    # the csv module wants the text untranslated (newline=""), which Traversable.open does not take
+    return list(csv.DictReader(io.StringIO(path.read_bytes().decode("utf-8"), newline="")))
 
 
 def head_neck_overrides(model: str | Path = "bmh50m", *, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:

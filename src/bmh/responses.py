@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -14,6 +15,8 @@ import xarray as xr
 from bmh.core import dynamics as dyn
 from bmh.core.assemble import RawResult
 from bmh.env.pulse import pulse_metrics
+from bmh.errors import InputError
+from bmh.model.spec import BODY_ROLES
 from bmh.units import G0
 from bmh.viz import geometry
 
@@ -175,11 +178,13 @@ def neck_levels(model) -> tuple[list[str], list[str]]:
     return upper, [j.name for j in neck if j.name not in upper]
 
 
-def compute_responses(raw: RawResult) -> xr.Dataset:
+def compute_responses(raw: RawResult, *, drawing: bool = True) -> xr.Dataset:
     """Channels of docs/conventions.md from the recorded samples.
 
     Landmarks are found by role (model points' ``role``; bmh.model.spec.LANDMARK_ROLES),
     seat parts by the ``role`` of the environment's planes, surfaces and bodies.
+    ``drawing``: with the attributes the drawings read (outlines, seat parts; the
+    viewer, the animation and the figures need them, a study's summary does not).
     """
     cm = raw.cm
     names, bodies, local, edges = geometry.stick_nodes(raw)
@@ -207,14 +212,21 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
         return x - x[0], -(h - h[0])
 
     def rot(b):
-        if b not in bi and cm.tree.root_fixed:  # fixed-root case: an absent body is part of the base
-            return np.zeros(ns)
         return ang[:, bi[b]] - ang[0, bi[b]]
+
+    def rot_role(role):  # a torso segment, found by its body role (bmh.model.spec.BODY_ROLES)
+        try:
+            return rot(cm.model.body_with_role(role))
+        except KeyError:
+            if cm.tree.root_fixed:  # fixed-root case: an absent segment is part of the base
+                return np.zeros(ns)
+            raise InputError(f"model {cm.model.name!r}: no body with the role {role!r} (the responses need the "
+                             f"torso segments {list(BODY_ROLES)}: set `role = ...` on the bodies)") from None
 
     t1, oc, hcg, ic = lm["t1"], lm["oc"], lm["head_cg"], lm["ic"]
     ch: dict[str, np.ndarray] = {"sled_accel_x_m_s2": a_sled}
     ch["t1_x_m"], ch["t1_z_m"] = disp(t1)
-    r_ts1 = rot("ts1")
+    r_ts1 = rot_role("ts1")
     ch["t1_rot_deg"] = np.degrees(r_ts1)
     phi_acc = r_ts1 + env.frame_angle("t1_accelerometer")
     ch["t1_accel_x_m_s2"], ch["t1_accel_z_m_s2"] = _rotate_into(
@@ -227,8 +239,8 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
     rh = pos[:, idx[oc], 1] - pos[:, idx[lower_neck], 1]
     ox, oz = _rotate_into(rx, rh, phi_anat)
     ch["oc_rel_t1_x_m"], ch["oc_rel_t1_z_m"] = ox - ox[0], oz - oz[0]
-    hx, _ = _rotate_into(pos[:, idx["head_cg"], 0] - pos[:, idx["c7_t1"], 0],
-                         pos[:, idx["head_cg"], 1] - pos[:, idx["c7_t1"], 1], phi_anat)
+    hx, _ = _rotate_into(pos[:, idx[hcg], 0] - pos[:, idx[lower_neck], 0],
+                         pos[:, idx[hcg], 1] - pos[:, idx[lower_neck], 1], phi_anat)
     ch["head_cg_rel_t1_x_m"] = hx - hx[0]
     phi_head = r_head + env.frame_angle("head")
     ch["head_accel_x_m_s2"], ch["head_accel_z_m_s2"] = _rotate_into(
@@ -237,7 +249,7 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
     dist = np.hypot(pos[:, idx[ic], 0] - pos[:, idx[t1], 0], pos[:, idx[ic], 1] - pos[:, idx[t1], 1])
     ch["spine_elongation_m"] = dist - dist[0]
     for i in range(1, 6):
-        ch[f"ts{i}_rot_deg"] = np.degrees(rot(f"ts{i}"))
+        ch[f"ts{i}_rot_deg"] = np.degrees(rot_role(f"ts{i}"))
     fx, fz = _rotate_into(react[:, 0, 0], react[:, 0, 1], phi_head)
     ch["upper_neck_fx_n"], ch["upper_neck_fz_n"], ch["upper_neck_my_nm"] = fx, fz, react[:, 0, 2]
     fx, fz = _rotate_into(react[:, 1, 0], react[:, 1, 1], phi_anat)
@@ -267,24 +279,30 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
     data_vars["joint_rom_upper_deg"] = xr.Variable(("joint",), np.degrees(cm.jl[1:no, dyn.JL_HI]), {"units": "deg", "long_name": "upper ROM limit (extension side)"})
     data_vars["node_x_m"] = xr.Variable(("time_s", "node"), pos[:, :, 0], {"units": "m", "long_name": "node x, sled frame"})
     data_vars["node_z_m"] = xr.Variable(("time_s", "node"), -pos[:, :, 1], {"units": "m", "long_name": "node z (down), sled frame"})
-    ds = xr.Dataset(
-        data_vars,
-        coords={"time_s": xr.Variable(("time_s",), raw.t, {"units": "s", "long_name": "time"}),
-                "node": xr.Variable(("node",), np.array(names, dtype=object)),
-                "joint": xr.Variable(("joint",), np.array(jn, dtype=object))},
-        attrs={
-            "model_name": cm.model.name,
-            "environment_name": env.name,
-            "dt_s": float(raw.t[1] - raw.t[0]) if ns > 1 else 0.0,
+    attrs: dict[str, object] = {
+        "model_name": cm.model.name,
+        "environment_name": env.name,
+        "dt_s": float(raw.t[1] - raw.t[0]) if ns > 1 else 0.0,
+    }
+    if drawing:
+        attrs.update({
             "stick_edges": json.dumps(edges),
             "seat_lines": json.dumps(geometry.seat_lines(env)),
             **geometry.shape_attrs(cm.model),
             "seat_parts": json.dumps(seat_parts(raw)),
             "seat_back_pivot_m": json.dumps(_seat_back_pivot(raw)),
-            "has_head_restraint": int(cm.env.head_restraint is not None),
-            "landmark_roles": json.dumps(lm),
-            "conventions": "SAE J211: x forward, z down, + rotation about y = rearward/extension; docs/conventions.md",
-        },
+        })
+    attrs.update({
+        "has_head_restraint": int(cm.env.head_restraint is not None),
+        "landmark_roles": json.dumps(lm),
+        "conventions": "SAE J211: x forward, z down, + rotation about y = rearward/extension; docs/conventions.md",
+    })
+    ds = xr.Dataset(
+        data_vars,
+        coords={"time_s": xr.Variable(("time_s",), raw.t, {"units": "s", "long_name": "time"}),
+                "node": xr.Variable(("node",), np.array(names, dtype=object)),
+                "joint": xr.Variable(("joint",), np.array(jn, dtype=object))},
+        attrs=attrs,
     )
     for k, v in ch.items():
         if not np.all(np.isfinite(v)):
@@ -294,8 +312,9 @@ def compute_responses(raw: RawResult) -> xr.Dataset:
     return ds
 
 
-def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
-    """The summary object of summary.json (peaks, events, Table 4 rotations, pulse)."""
+def summarize(ds: xr.Dataset | Any, raw: RawResult) -> dict:
+    """The summary object of summary.json (peaks, events, Table 4 rotations, pulse); ``ds``:
+    the responses dataset, or any mapping of its variables (``ds[name].values``, ``.attrs``)."""
     cm = raw.cm
     t = ds["time_s"].values
     peaks = {}
@@ -323,14 +342,14 @@ def summarize(ds: xr.Dataset, raw: RawResult) -> dict:
     # the rebound, after the occupant has come off the seat back, is not ramping
     t_end = events["pelvis_seatback_separation_s"]
     win = t <= (t[-1] if t_end is None else t_end)
-    ramping = {"window_end_s": float(t[win][-1]),
-               "definition": "largest upward displacement (-z) of T1sp / IC from the start until the pelvis "
-                             "leaves the seat back (events.pelvis_seatback_separation_s; whole run if never)"}
+    ramping: dict[str, Any] = {"window_end_s": float(t[win][-1]),
+                               "definition": "largest upward displacement (-z) of T1sp / IC from the start until "
+                                             "the pelvis leaves the seat back (events.pelvis_seatback_separation_s; whole run if never)"}
     for name, ch in (("t1", "t1_z_m"), ("ic", "ic_z_m")):
         z = ds[ch].values[win]
-        k = int(np.argmin(z))
-        ramping[f"{name}_rise_m"] = max(0.0, -float(z[k]))
-        ramping[f"{name}_rise_t_s"] = float(t[win][k])
+        i_top = int(np.argmin(z))
+        ramping[f"{name}_rise_m"] = max(0.0, -float(z[i_top]))
+        ramping[f"{name}_rise_t_s"] = float(t[win][i_top])
     torso = {}
     for i in range(1, 6):
         y = ds[f"ts{i}_rot_deg"].values
@@ -391,7 +410,7 @@ def end_stop_first_reached_s(t: np.ndarray, deflection: np.ndarray, lower: np.nd
 def seat_summary(cm, ds: xr.Dataset) -> dict:
     """summary.json ``seat``: realised placement (backset_mm, height_mm of the head
     restraint, back_angle_deg, H-point) and the peak seat-back rotation."""
-    out = {"backset_mm": None, "height_mm": None, "back_angle_deg": None}
+    out: dict[str, Any] = {"backset_mm": None, "height_mm": None, "back_angle_deg": None}
     out.update({k: v for k, v in cm.seat.items()})
     rot = ds["seatback_rot_deg"].values
     out["seatback_rot_max_deg"] = float(rot.max())
@@ -413,23 +432,23 @@ CONTACT_GROUPS = {
 def longest_gap_s(t: np.ndarray, f: np.ndarray, t_end: float, threshold: float = CONTACT_THRESHOLD_N) -> tuple[float, float | None]:
     """Longest interval within [0, t_end] during which ``f < threshold`` (contact lost);
     returns (duration [s], start [s] or None). Sampled: a run of k samples below the
-    threshold lasts from its first sample to the first sample back in contact (or t_end)."""
+    threshold lasts from its first sample to the first sample back in contact (or t_end);
+    of runs of equal length the first counts. ``t`` ascending."""
     t = np.asarray(t, dtype=float)
-    off = np.asarray(f, dtype=float) < threshold
-    best, start_best = 0.0, None
-    i, n = 0, t.size
-    while i < n and t[i] <= t_end:
-        if off[i]:
-            j = i
-            while j < n and off[j] and t[j] <= t_end:
-                j += 1
-            stop = t[j] if j < n and t[j] <= t_end else min(t_end, t[-1])
-            if stop - t[i] > best:
-                best, start_best = float(stop - t[i]), float(t[i])
-            i = j
-        else:
-            i += 1
-    return best, start_best
+    n = t.size
+    m = int(np.searchsorted(t, t_end, side="right"))  # the samples with t <= t_end
+    off = np.asarray(f, dtype=float)[:m] < threshold
+    if m == 0 or not off.any():
+        return 0.0, None
+    edges = np.diff(np.concatenate(([0], off.astype(np.int8), [0])))
+    starts = np.flatnonzero(edges == 1)
+    ends = np.flatnonzero(edges == -1)  # first sample back in contact (m: none within t_end)
+    stops = np.where(ends < m, t[np.minimum(ends, n - 1)], min(t_end, t[-1]))
+    dur = stops - t[starts]
+    k = int(np.argmax(dur))
+    if not dur[k] > 0.0:
+        return 0.0, None
+    return float(dur[k]), float(t[starts[k]])
 
 
 def contact_groups(raw: RawResult) -> dict[str, np.ndarray]:

@@ -24,6 +24,8 @@ from bmh.model.quantities import (
     _xz_to_xh,
 )
 from bmh.model.spec import (
+    BODY_ROLES,
+    DEFAULT_BODY_ROLE,
     DEFAULT_LANDMARK_ROLE,
     LANDMARK_ROLES,
     REQUIRED_LANDMARK_ROLES,
@@ -38,6 +40,10 @@ from bmh.model.spec import (
 
 
 def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
+    """An occupant-model document (parsed TOML) -> a validated :class:`ModelSpec` (SI); the
+    first problem raises :class:`ModelDefinitionError` naming the key path. Steps: the
+    top-level tables and [meta], bodies, joints and their laws, the tree's order, landmark
+    points, contact laws and surfaces, contact contours (their chords become surfaces)."""
     params: list[Parameter] = []
     allowed_top = {"meta", "bodies", "neck_defaults", "joints", "points", "contact_surfaces", "contact_laws",
                    "contact_contours"}
@@ -50,8 +56,22 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
     _check_keys(meta, "meta", {"name", "description", "root"}, {"name", "root"})
     name = _str(meta, "name", "meta")
     root = _str(meta, "root", "meta")
+    bodies = _parse_bodies(raw, params)
+    if root not in bodies:
+        raise _err("meta.root", f"{root!r}, expected one of the bodies {sorted(bodies)}")
+    joints_by_child = _parse_joints(raw, bodies, root, params)
+    order = _tree_order(raw, bodies, joints_by_child, root)
+    points = _parse_points(raw, bodies, params)
+    laws, surfaces = _parse_surfaces(raw, bodies, params)
+    contours = _parse_contours(raw, bodies, {law.name for law in laws}, surfaces, params)
+    body_tuple = tuple(bodies[b] for b in order)
+    joint_tuple = tuple(joints_by_child[b] for b in order[1:])
+    return ModelSpec(name, root, body_tuple, joint_tuple, tuple(points), tuple(surfaces), tuple(laws), tuple(params), src,
+                     tuple(contours))
 
-    # bodies
+
+def _parse_bodies(raw: Mapping[str, Any], params: list[Parameter]) -> dict[str, BodySpec]:
+    """[bodies]: mass, CG and inertia (of one part, or fixed parts combined), sides, role."""
     bodies: dict[str, BodySpec] = {}
     for bname, b in raw["bodies"].items():
         p = f"bodies.{bname}"
@@ -60,6 +80,13 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
         sides = b.get("sides", 1)
         if sides not in (1, 2) or isinstance(sides, bool):
             raise _err(f"{p}.sides", f"{sides!r}, expected 1 or 2")
+        role = b.get("role", DEFAULT_BODY_ROLE.get(bname, ""))
+        if not isinstance(role, str) or role not in ("", *BODY_ROLES):
+            raise _err(f"{p}.role", f"{role!r}, expected one of {list(BODY_ROLES)}")
+        if role and any(o.role == role for o in bodies.values()):
+            other = next(o.name for o in bodies.values() if o.role == role)
+            raise _err(f"{p}.role", f"{role!r}, already the role of body {other!r} (one body per role)")
+        b = {k: v for k, v in b.items() if k != "role"}
         if "parts" in b:
             _check_keys(b, p, {"sides", "parts"}, {"parts"})
             parts = b["parts"]
@@ -84,11 +111,13 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
         cgx, cgh = mx / m_tot, mh / m_tot
         for m, cg, inertia in pieces:  # parallel-axis combination of fixed parts
             i_tot += inertia + m * ((cg[0] - cgx) ** 2 + (cg[1] - cgh) ** 2)
-        bodies[bname] = BodySpec(bname, sides * m_tot, (cgx, cgh), sides * i_tot, sides)
-    if root not in bodies:
-        raise _err("meta.root", f"{root!r}, expected one of the bodies {sorted(bodies)}")
+        bodies[bname] = BodySpec(bname, sides * m_tot, (cgx, cgh), sides * i_tot, sides, role)
+    return bodies
 
-    # joints
+
+def _parse_joints(raw: Mapping[str, Any], bodies: Mapping[str, BodySpec], root: str,
+                  params: list[Parameter]) -> dict[str, JointSpec]:
+    """[joints] (with [neck_defaults]): each body's parent joint and its law, by child."""
     neck_defaults = raw.get("neck_defaults", {})
     if not isinstance(neck_defaults, Mapping):
         raise _err("neck_defaults", "expected a table")
@@ -141,7 +170,13 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
             (law["damping_a"], law["damping_b"], law["damping_c"]), times, neck, lawname,
         )
 
-    # topology: every non-root body has exactly one parent joint, the tree is connected
+    return joints_by_child
+
+
+def _tree_order(raw: Mapping[str, Any], bodies: Mapping[str, BodySpec], joints_by_child: Mapping[str, JointSpec],
+                root: str) -> list[str]:
+    """Every non-root body has exactly one parent joint and the tree is connected; the
+    bodies in depth-first pre-order (children in file order)."""
     missing = sorted(set(bodies) - set(joints_by_child) - {root})
     if missing:
         raise _err(f"bodies.{missing[0]}", "has no parent joint (no joint names it as child)")
@@ -163,8 +198,12 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
         bad = sorted(set(bodies) - set(order))[0]
         raise _err(f"joints.{joints_by_child[bad].name}", "forms a loop; the joints must form a tree")
 
-    # points
-    points = []
+    return order
+
+
+def _parse_points(raw: Mapping[str, Any], bodies: Mapping[str, BodySpec], params: list[Parameter]) -> list[PointSpec]:
+    """[points]: landmarks with their roles (the responses' roles must all be there)."""
+    points: list[PointSpec] = []
     for pname, pt in raw["points"].items():
         p = f"points.{pname}"
         if not isinstance(pt, Mapping):
@@ -181,12 +220,17 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
             raise _err(f"{p}.role", f"{role!r} is already the role of points.{other}; a landmark role names one point")
         points.append(PointSpec(pname, body, _xz_to_xh(_quantity(pt, "at", p, ("length", "vec2", "any"), params)), role))
     roles = {pt.role for pt in points}
-    for required in REQUIRED_LANDMARK_ROLES:
-        if required not in roles:
-            guess = {v: k for k, v in DEFAULT_LANDMARK_ROLE.items()}.get(required, required)
-            raise _err(f"points.{guess}", f"missing (a point with the landmark role {required!r} is needed for the responses)")
+    for needed in REQUIRED_LANDMARK_ROLES:
+        if needed not in roles:
+            guess = {v: k for k, v in DEFAULT_LANDMARK_ROLE.items()}.get(needed, needed)
+            raise _err(f"points.{guess}", f"missing (a point with the landmark role {needed!r} is needed for the responses)")
 
-    # contact laws and surfaces
+    return points
+
+
+def _parse_surfaces(raw: Mapping[str, Any], bodies: Mapping[str, BodySpec],
+                    params: list[Parameter]) -> tuple[list[Any], list[SurfaceSpec]]:
+    """[contact_laws] and [contact_surfaces]."""
     laws = []
     for lname, law in raw["contact_laws"].items():
         laws.append(_contact_law(lname, law, f"contact_laws.{lname}", params))
@@ -210,6 +254,12 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
         breadth = _quantity(s, "breadth", p, ("length", "scalar", ">0"), params)
         surfaces.append(SurfaceSpec(sname, body, top, bottom, breadth, lname))
 
+    return laws, surfaces
+
+
+def _parse_contours(raw: Mapping[str, Any], bodies: Mapping[str, BodySpec], law_names: set[str],
+                    surfaces: list[SurfaceSpec], params: list[Parameter]) -> list[ContourSpec]:
+    """[contact_contours]: arcs of chords; each chord is appended to ``surfaces``."""
     contours = []
     for cname, cdef in raw.get("contact_contours", {}).items():
         p = f"contact_contours.{cname}"
@@ -246,9 +296,6 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
             # edges ordered so that the outward normal of the chord is (B - A) rotated -90 deg
             surfaces.append(SurfaceSpec(sname, body, pts[i + 1], pts[i], breadth, lname))
 
-    body_tuple = tuple(bodies[b] for b in order)
-    joint_tuple = tuple(joints_by_child[b] for b in order[1:])
-    return ModelSpec(name, root, body_tuple, joint_tuple, tuple(points), tuple(surfaces), tuple(laws), tuple(params), src,
-                     tuple(contours))
+    return contours
 
 

@@ -8,6 +8,11 @@ docs/conventions.md). The loader (:mod:`bmh.model.load`) is the only producer of
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import NDArray
 
 Vec2 = tuple[float, float]
 
@@ -35,6 +40,7 @@ class BodySpec:
     cg: Vec2  # [m] reference posture
     inertia: float  # [kg m^2] about the CG, about y (both sides)
     sides: int
+    role: str = ""  # one of BODY_ROLES, or "" (the responses find the torso segments by role)
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,6 +69,11 @@ DEFAULT_LANDMARK_ROLE = {"t1sp": "t1", "ic": "ic", "oc": "oc", "head_cg": "head_
                          "sacrum": "sacrum"}
 #: landmark roles the responses need
 REQUIRED_LANDMARK_ROLES = ("t1", "ic", "oc", "head_cg")
+#: roles of occupant bodies: the paper's five torso segments TS1 (upper thoracic) .. TS5
+#: (pelvis), whose rotations are its Table 4 and the responses' ``ts1_rot_deg`` ..
+BODY_ROLES = ("ts1", "ts2", "ts3", "ts4", "ts5")
+#: roles a body gets when its table has no ``role`` key (the shipped body names)
+DEFAULT_BODY_ROLE = {r: r for r in BODY_ROLES}
 #: roles of environment parts (planes, surfaces, bodies)
 PART_ROLES = ("seat_back", "seat_pan", "head_restraint", "floor")
 
@@ -152,6 +163,13 @@ class ModelSpec:
                 return p
         raise KeyError(name)
 
+    def body_with_role(self, role: str) -> str:
+        """The name of the body with the role ``role`` (``ts1`` .. ``ts5``; KeyError if none)."""
+        for b in self.bodies:
+            if b.role == role:
+                return b.name
+        raise KeyError(role)
+
     def landmark(self, role: str) -> PointSpec:
         """The point with the landmark role ``role`` (t1, oc, head_cg, ic, ...)."""
         for p in self.points:
@@ -232,8 +250,9 @@ class PulseSpec:
     """Sled acceleration, tabulated on a uniform grid (SI)."""
 
     name: str
-    time_s: tuple[float, ...]
-    accel_m_s2: tuple[float, ...]
+    #: as parsed, a tuple; the case pipeline keeps them as (read-only) arrays
+    time_s: tuple[float, ...] | NDArray[np.float64]
+    accel_m_s2: tuple[float, ...] | NDArray[np.float64]
     description: str
 
 

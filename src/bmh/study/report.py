@@ -31,7 +31,7 @@ def output_folder(out: Path, *, overwrite: bool = False) -> Any:
 def units_of(spec: Any, summary: Mapping[str, Any] | None = None) -> dict[str, str]:
     """Column -> unit of a study table (:class:`bmh.study.study.StudySpec`): the factors'
     units and the responses' units read from ``summary``."""
-    from bmh.study.paths import unit_of
+    from bmh.summary_paths import unit_of
 
     u = {"run": "", "status": "", "error": ""}
     for f in spec.factors:

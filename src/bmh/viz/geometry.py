@@ -292,7 +292,7 @@ def body_shapes(model: ModelSpec) -> list[dict]:
         cg = np.asarray(b.cg, float)
         if b.name == head_body and top is not None:
             up = pos[top.name] - cg
-            s = float(np.hypot(*up)) / _HEAD_VERTEX_MM * 1e3  # m per reference mm
+            scale = float(np.hypot(*up)) / _HEAD_VERTEX_MM * 1e3  # m per reference mm
             u = up / np.hypot(*up)
             f = np.array([u[1], -u[0]])  # forward = up turned -90 deg (x-h)
             if f[0] < 0:
@@ -300,7 +300,7 @@ def body_shapes(model: ModelSpec) -> list[dict]:
             ang = np.radians(np.linspace(10.0, 250.0, 40))
             cran = np.column_stack([100.0 * np.cos(ang), 30.0 + 87.0 * np.sin(ang)])
             prof = np.concatenate([cran, _HEAD_FACE_MM])  # (forward, up) mm
-            xh = cg + s * 1e-3 * (prof[:, :1] * f + prof[:, 1:] * u)
+            xh = cg + scale * 1e-3 * (prof[:, :1] * f + prof[:, 1:] * u)
             shapes.append(_entry(b.name, pair, pos, xh, kind="head", layer="near"))
             continue
         if b.name in torso:
@@ -373,9 +373,27 @@ def landmarks(model: ModelSpec) -> dict[str, str]:
     return out
 
 
+#: shape_attrs of the models seen in this process, by identity (a ModelSpec is frozen; the
+#: model is kept with its entry so that its id cannot be reused): the outlines take ~20 ms
+#: to compute (convex hulls), as much as a whole simulation, and do not change between runs
+_SHAPE_CACHE: dict[int, tuple[ModelSpec, dict[str, str]]] = {}
+_SHAPE_CACHE_MAX = 16
+
+
 def shape_attrs(model: ModelSpec) -> dict[str, str]:
     """JSON attributes ``body_shapes``, ``contact_surfaces`` and ``landmarks`` of the
-    responses dataset (module docstring)."""
+    responses dataset (module docstring); computed once per model object."""
+    hit = _SHAPE_CACHE.get(id(model))
+    if hit is not None and hit[0] is model:
+        return dict(hit[1])
+    attrs = _shape_attrs(model)
+    if len(_SHAPE_CACHE) >= _SHAPE_CACHE_MAX:
+        _SHAPE_CACHE.pop(next(iter(_SHAPE_CACHE)))
+    _SHAPE_CACHE[id(model)] = (model, attrs)
+    return dict(attrs)
+
+
+def _shape_attrs(model: ModelSpec) -> dict[str, str]:
     import json
 
     return {
