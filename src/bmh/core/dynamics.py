@@ -37,6 +37,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 from bmh.laws import (
     CL_C,
@@ -62,8 +63,12 @@ from bmh.laws import (
     JL_T3,
     JL_T4,
     JL_TONE,
+    JL_X0,
+    N_BUILTIN_JOINT,
     N_CL,
     N_JL,
+    N_JOINT_X,
+    JointPlugins,
     contact_pressure_damped,
     contact_pressure_static,
     damping_coefficient,
@@ -74,6 +79,7 @@ from bmh.laws import (
     joint_memory,
     joint_static_torque,
     joint_torque,
+    plugin_call,
     series_pressure,
 )
 
@@ -81,7 +87,7 @@ __all__ = [
     "CL_C", "CL_DS", "CL_KH", "CL_KL", "CL_KQ", "CL_MU", "CL_UO", "CL_UR", "CL_V0",
     "JL_CA", "JL_CB", "JL_CC", "JL_HI", "JL_K", "JL_KEND", "JL_KHARD", "JL_LO", "JL_QREF",
     "JL_T1", "JL_T2", "JL_T3", "JL_T4", "JL_TONE", "N_CL", "N_JL",
-    "Base", "Contacts", "Joints", "Memory", "Output", "Steps", "System", "Tree", "Workspace",
+    "Base", "Contacts", "Joints", "JointsWithPlugins", "Memory", "Output", "Steps", "System", "Tree", "Workspace",
     "assemble", "damping_coefficient", "joint_static_torque", "kinematics",
     "mechanical_energy", "postprocess", "pulse_accel", "pulse_accel_many", "simulate",
 ]
@@ -118,6 +124,15 @@ class Joints(NamedTuple):
 
     code: np.ndarray
     p: np.ndarray
+
+
+class JointsWithPlugins(NamedTuple):
+    """:class:`Joints` of a case that uses registered (plug-in) laws, with their functions
+    (``plug``: bmh.laws.joint_plugins)."""
+
+    code: np.ndarray
+    p: np.ndarray
+    plug: JointPlugins
 
 
 class Contacts(NamedTuple):
@@ -376,133 +391,6 @@ def kinematics(q, v, a, tree, ws, with_acc):
             ws.ac[b, 1] = ao[b, 1] + al[b] * sx - om[b] * om[b] * sh
 
 
-@njit(cache=True, inline="always")
-def _plane_world(contacts, pl, ws):
-    """World unit normal (nx, nh) and point (Px, Ph) of plane ``pl`` (on the sled or on an
-    environment body)."""
-    pb = contacts.pl_body[pl]
-    if pb >= 0:  # plane on an environment body: its world pose
-        cq = ws.cth[pb]
-        sq = ws.sth[pb]
-        nx = cq * contacts.pl_n[pl, 0] - sq * contacts.pl_n[pl, 1]
-        nh = sq * contacts.pl_n[pl, 0] + cq * contacts.pl_n[pl, 1]
-        Px = ws.o[pb, 0] + cq * contacts.pl_pt[pl, 0] - sq * contacts.pl_pt[pl, 1]
-        Ph = ws.o[pb, 1] + sq * contacts.pl_pt[pl, 0] + cq * contacts.pl_pt[pl, 1]
-        return nx, nh, Px, Ph
-    return contacts.pl_n[pl, 0], contacts.pl_n[pl, 1], contacts.pl_pt[pl, 0], contacts.pl_pt[pl, 1]
-
-
-@njit(cache=True, inline="always")
-def _no_force(ws, k, x, h):
-    """Pair ``k`` carries no force; its application point is reported at (x, h)."""
-    ws.cn[k] = 0.0
-    ws.cf[k] = 0.0
-    ws.cv[k, 0] = 0.0
-    ws.cv[k, 1] = 0.0
-    ws.cx[k, 0] = x
-    ws.cx[k, 1] = h
-
-
-@njit(cache=True, inline="always")
-def _forget_contact(mem, k, dA, dB, foam):
-    """Memory of pair ``k`` out of contact: no pressure, the edges' distances as deflection
-    (a later touch loads like a fresh contact); the foam side too where ``foam``."""
-    mem.p[k, 0] = 0.0
-    mem.p[k, 1] = 0.0
-    mem.d[k, 0] = dA
-    mem.d[k, 1] = dB
-    if foam:
-        mem.pf[k, 0] = 0.0
-        mem.pf[k, 1] = 0.0
-        mem.df[k, 0] = 0.0
-        mem.df[k, 1] = 0.0
-
-
-@njit(cache=True, inline="always")
-def _clip_to_extent(contacts, pl, ax, ah, bx, bh, ox, oh, nx, nh, Px, Ph):
-    """The occupant segment A-B (edge positions relative to the body origin (ox, oh), world
-    axes) clipped to the extent of bounded plane ``pl``: returns the clipped (ax, ah, bx,
-    bh) and whether the segment lies wholly outside the extent."""
-    lo = contacts.pl_ext[pl, 0]
-    hi = contacts.pl_ext[pl, 1]
-    sA = -(ox + ax - Px) * nh + (oh + ah - Ph) * nx
-    sB = -(ox + bx - Px) * nh + (oh + bh - Ph) * nx
-    if (sA < lo and sB < lo) or (sA > hi and sB > hi):
-        return ax, ah, bx, bh, True
-    a0x, a0h, b0x, b0h = ax, ah, bx, bh
-    if sA < lo:
-        f = (lo - sA) / (sB - sA)
-        ax = a0x + f * (b0x - a0x)
-        ah = a0h + f * (b0h - a0h)
-    elif sA > hi:
-        f = (hi - sA) / (sB - sA)
-        ax = a0x + f * (b0x - a0x)
-        ah = a0h + f * (b0h - a0h)
-    if sB < lo:
-        f = (lo - sB) / (sA - sB)
-        bx = b0x + f * (a0x - b0x)
-        bh = b0h + f * (a0h - b0h)
-    elif sB > hi:
-        f = (hi - sB) / (sA - sB)
-        bx = b0x + f * (a0x - b0x)
-        bh = b0h + f * (a0h - b0h)
-    return ax, ah, bx, bh, False
-
-
-@njit(cache=True, inline="always")
-def _edge_pressures(contacts, mem, commit, k, li, fi, dA, dB):
-    """Rate-independent pressures at the two edges of pair ``k`` (penetrations dA, dB [m]):
-    the occupant law ``li`` on a rigid plane, or occupant tissue and foam ``fi`` in series;
-    commits the hysteresis memory. Returns (pA, pB, pressure-rate damping, row of the law
-    whose friction applies)."""
-    law = contacts.claw
-    if fi < 0:
-        kl = law[li, CL_KL]
-        kq = law[li, CL_KQ]
-        ur = law[li, CL_UR]
-        uo = law[li, CL_UO]
-        kh = law[li, CL_KH]
-        pA = contact_pressure_static(dA, mem.p[k, 0], mem.d[k, 0], kl, kq, ur, uo, kh)
-        pB = contact_pressure_static(dB, mem.p[k, 1], mem.d[k, 1], kl, kq, ur, uo, kh)
-        if commit:
-            mem.p[k, 0] = pA
-            mem.p[k, 1] = pB
-            mem.d[k, 0] = dA
-            mem.d[k, 1] = dB
-        return pA, pB, law[li, CL_C], li
-    pA, xA = series_pressure(dA, mem.p[k, 0], mem.d[k, 0], mem.pf[k, 0], mem.df[k, 0], law, li, fi)
-    pB, xB = series_pressure(dB, mem.p[k, 1], mem.d[k, 1], mem.pf[k, 1], mem.df[k, 1], law, li, fi)
-    if commit:
-        mem.p[k, 0] = pA
-        mem.p[k, 1] = pB
-        mem.d[k, 0] = xA
-        mem.d[k, 1] = xB
-        mem.pf[k, 0] = pA
-        mem.pf[k, 1] = pB
-        mem.df[k, 0] = dA - xA
-        mem.df[k, 1] = dB - xB
-    # pressure-rate terms in series (dashpots in series): c = ct cf / (ct + cf)
-    ct = law[li, CL_C]
-    cf = law[fi, CL_C]
-    cd = 0.0
-    if ct > 0.0 and cf > 0.0:
-        cd = ct * cf / (ct + cf)
-    return pA, pB, cd, fi
-
-
-@njit(cache=True, inline="always")
-def _relative_velocity(ws, b, pb, rx, rh, x, h):
-    """Velocity of the occupant body ``b``'s material point at world (x, h) -- (rx, rh)
-    from the body's origin --, relative to the plane body ``pb``'s material point there
-    (-1: the sled)."""
-    vx = ws.vo[b, 0] - ws.om[b] * rh
-    vh = ws.vo[b, 1] + ws.om[b] * rx
-    if pb >= 0:
-        vx -= ws.vo[pb, 0] - ws.om[pb] * (h - ws.o[pb, 1])
-        vh -= ws.vo[pb, 1] + ws.om[pb] * (x - ws.o[pb, 0])
-    return vx, vh
-
-
 @njit(cache=True)
 def contact_forces(contacts, mem, commit, ws):
     """Add the contact forces of all (surface, plane) pairs to ws.F (force) and ws.T
@@ -521,18 +409,38 @@ def contact_forces(contacts, mem, commit, ws):
     parameters when it has a foam law, else the occupant law's. On commit the memory
     takes this state; the friction anchor follows the surface while out of contact."""
     o = ws.o
+    om = ws.om
+    vo = ws.vo
     c = ws.c
     F = ws.F
     T = ws.T
+    out_n = ws.cn
+    out_f = ws.cf
+    out_x = ws.cx
+    out_v = ws.cv
     law = contacts.claw
+    mem_p = mem.p
+    mem_d = mem.d
     mem_u = mem.u
-    for k in range(contacts.body.size):
+    npairs = contacts.body.size
+    for k in range(npairs):
         b = contacts.body[k]
         pl = contacts.plane[k]
         li = contacts.law[k]
         pb = contacts.pl_body[pl]
         fi = contacts.pl_foam[pl]
-        nx, nh, Px, Ph = _plane_world(contacts, pl, ws)
+        if pb >= 0:  # plane on an environment body: its world pose
+            cq = ws.cth[pb]
+            sq = ws.sth[pb]
+            nx = cq * contacts.pl_n[pl, 0] - sq * contacts.pl_n[pl, 1]
+            nh = sq * contacts.pl_n[pl, 0] + cq * contacts.pl_n[pl, 1]
+            Px = o[pb, 0] + cq * contacts.pl_pt[pl, 0] - sq * contacts.pl_pt[pl, 1]
+            Ph = o[pb, 1] + sq * contacts.pl_pt[pl, 0] + cq * contacts.pl_pt[pl, 1]
+        else:
+            nx = contacts.pl_n[pl, 0]
+            nh = contacts.pl_n[pl, 1]
+            Px = contacts.pl_pt[pl, 0]
+            Ph = contacts.pl_pt[pl, 1]
         cb = ws.cth[b]
         sb = ws.sth[b]
         # edge positions (relative to the body origin, world axes)
@@ -547,12 +455,26 @@ def contact_forces(contacts, mem, commit, ws):
             # bounded faces (head restraint, seat faces): the shortest path out. A memory
             # of "no contact" (p = 0, d < 0) loads like a fresh contact; the friction anchor
             # is taken at the first touch (NaN), i.e. no tangential preload
+            mem_p[k, 0] = 0.0 if commit else mem_p[k, 0]
+            mem_p[k, 1] = 0.0 if commit else mem_p[k, 1]
             if commit:
-                _forget_contact(mem, k, dA0, dB0, True)
+                mem_d[k, 0] = dA0
+                mem_d[k, 1] = dB0
+                mem.pf[k, 0] = 0.0
+                mem.pf[k, 1] = 0.0
+                mem.df[k, 0] = 0.0
+                mem.df[k, 1] = 0.0
                 mem_u[k] = np.nan
-            _no_force(ws, k, o[b, 0] + 0.5 * (ax + bx), o[b, 1] + 0.5 * (ah + bh))
+            out_n[k] = 0.0
+            out_f[k] = 0.0
+            out_v[k, 0] = 0.0
+            out_v[k, 1] = 0.0
+            out_x[k, 0] = o[b, 0] + 0.5 * (ax + bx)
+            out_x[k, 1] = o[b, 1] + 0.5 * (ah + bh)
             continue
-        if not (dA0 > 0.0 or dB0 > 0.0):
+        if dA0 > 0.0 or dB0 > 0.0:
+            pass
+        else:
             Ax = o[b, 0] + ax
             Ah = o[b, 1] + ah
             Bx = o[b, 0] + bx
@@ -561,24 +483,67 @@ def contact_forces(contacts, mem, commit, ws):
             dB = (Px - Bx) * nx + (Ph - Bh) * nh
             if dA <= 0.0 and dB <= 0.0:
                 if commit:
-                    _forget_contact(mem, k, dA, dB, fi >= 0)
-                _no_force(ws, k, 0.5 * (Ax + Bx), 0.5 * (Ah + Bh))
+                    mem_p[k, 0] = 0.0
+                    mem_p[k, 1] = 0.0
+                    mem_d[k, 0] = dA
+                    mem_d[k, 1] = dB
+                    if fi >= 0:
+                        mem.pf[k, 0] = 0.0
+                        mem.pf[k, 1] = 0.0
+                        mem.df[k, 0] = 0.0
+                        mem.df[k, 1] = 0.0
+                out_n[k] = 0.0
+                out_f[k] = 0.0
+                out_v[k, 0] = 0.0
+                out_v[k, 1] = 0.0
+                out_x[k, 0] = 0.5 * (Ax + Bx)
+                out_x[k, 1] = 0.5 * (Ah + Bh)
                 if commit:
-                    mem_u[k] = -(ws.cx[k, 0] - Px) * nh + (ws.cx[k, 1] - Ph) * nx
+                    mem_u[k] = -(out_x[k, 0] - Px) * nh + (out_x[k, 1] - Ph) * nx
                 continue
         outside = False
         if contacts.pl_bounded[pl]:
-            ax, ah, bx, bh, outside = _clip_to_extent(contacts, pl, ax, ah, bx, bh, o[b, 0], o[b, 1], nx, nh, Px, Ph)
+            lo = contacts.pl_ext[pl, 0]
+            hi = contacts.pl_ext[pl, 1]
+            sA = -(o[b, 0] + ax - Px) * nh + (o[b, 1] + ah - Ph) * nx
+            sB = -(o[b, 0] + bx - Px) * nh + (o[b, 1] + bh - Ph) * nx
+            if (sA < lo and sB < lo) or (sA > hi and sB > hi):
+                outside = True
+            else:
+                a0x, a0h, b0x, b0h = ax, ah, bx, bh
+                if sA < lo:
+                    f = (lo - sA) / (sB - sA)
+                    ax = a0x + f * (b0x - a0x)
+                    ah = a0h + f * (b0h - a0h)
+                elif sA > hi:
+                    f = (hi - sA) / (sB - sA)
+                    ax = a0x + f * (b0x - a0x)
+                    ah = a0h + f * (b0h - a0h)
+                if sB < lo:
+                    f = (lo - sB) / (sA - sB)
+                    bx = b0x + f * (a0x - b0x)
+                    bh = b0h + f * (a0h - b0h)
+                elif sB > hi:
+                    f = (hi - sB) / (sA - sB)
+                    bx = b0x + f * (a0x - b0x)
+                    bh = b0h + f * (a0h - b0h)
         Ax = o[b, 0] + ax
         Ah = o[b, 1] + ah
         Bx = o[b, 0] + bx
         Bh = o[b, 1] + bh
-        vAx, vAh = _relative_velocity(ws, b, pb, ax, ah, Ax, Ah)
-        vBx, vBh = _relative_velocity(ws, b, pb, bx, bh, Bx, Bh)
+        vAx = vo[b, 0] - om[b] * ah
+        vAh = vo[b, 1] + om[b] * ax
+        vBx = vo[b, 0] - om[b] * bh
+        vBh = vo[b, 1] + om[b] * bx
+        if pb >= 0:  # relative to the plane body's material velocity at the edges
+            vAx -= vo[pb, 0] - om[pb] * (Ah - o[pb, 1])
+            vAh -= vo[pb, 1] + om[pb] * (Ax - o[pb, 0])
+            vBx -= vo[pb, 0] - om[pb] * (Bh - o[pb, 1])
+            vBh -= vo[pb, 1] + om[pb] * (Bx - o[pb, 0])
         dA = (Px - Ax) * nx + (Ph - Ah) * nh
         dB = (Px - Bx) * nx + (Ph - Bh) * nh
         if (contacts.pl_bounded[pl] and (dA > contacts.pl_depth[pl] or dB > contacts.pl_depth[pl])
-                and mem.p[k, 0] <= 0.0 and mem.p[k, 1] <= 0.0):
+                and mem_p[k, 0] <= 0.0 and mem_p[k, 1] <= 0.0):
             # first seen beyond the solid part this face bounds: it came around an edge, it
             # is not in the part. (A contact already loaded that is pushed deeper keeps its
             # force: the pad bottoms out, it does not let the head through.)
@@ -588,11 +553,49 @@ def contact_forces(contacts, mem, commit, ws):
             dB = -1.0
         ddA = -(vAx * nx + vAh * nh)
         ddB = -(vBx * nx + vBh * nh)
-        pA, pB, cd, lfr = _edge_pressures(contacts, mem, commit, k, li, fi, dA, dB)
-        if dA <= 0.0 and dB <= 0.0:
-            _no_force(ws, k, 0.5 * (Ax + Bx), 0.5 * (Ah + Bh))
+        if fi < 0:
+            kl = law[li, CL_KL]
+            kq = law[li, CL_KQ]
+            ur = law[li, CL_UR]
+            uo = law[li, CL_UO]
+            kh = law[li, CL_KH]
+            cd = law[li, CL_C]
+            pA = contact_pressure_static(dA, mem_p[k, 0], mem_d[k, 0], kl, kq, ur, uo, kh)
+            pB = contact_pressure_static(dB, mem_p[k, 1], mem_d[k, 1], kl, kq, ur, uo, kh)
             if commit:
-                mem_u[k] = -(ws.cx[k, 0] - Px) * nh + (ws.cx[k, 1] - Ph) * nx
+                mem_p[k, 0] = pA
+                mem_p[k, 1] = pB
+                mem_d[k, 0] = dA
+                mem_d[k, 1] = dB
+            lfr = li
+        else:
+            pA, xA = series_pressure(dA, mem_p[k, 0], mem_d[k, 0], mem.pf[k, 0], mem.df[k, 0], law, li, fi)
+            pB, xB = series_pressure(dB, mem_p[k, 1], mem_d[k, 1], mem.pf[k, 1], mem.df[k, 1], law, li, fi)
+            if commit:
+                mem_p[k, 0] = pA
+                mem_p[k, 1] = pB
+                mem_d[k, 0] = xA
+                mem_d[k, 1] = xB
+                mem.pf[k, 0] = pA
+                mem.pf[k, 1] = pB
+                mem.df[k, 0] = dA - xA
+                mem.df[k, 1] = dB - xB
+            # pressure-rate terms in series (dashpots in series): c = ct cf / (ct + cf)
+            ct = law[li, CL_C]
+            cf = law[fi, CL_C]
+            cd = 0.0
+            if ct > 0.0 and cf > 0.0:
+                cd = ct * cf / (ct + cf)
+            lfr = fi
+        out_n[k] = 0.0
+        out_f[k] = 0.0
+        out_v[k, 0] = 0.0
+        out_v[k, 1] = 0.0
+        if dA <= 0.0 and dB <= 0.0:
+            out_x[k, 0] = 0.5 * (Ax + Bx)
+            out_x[k, 1] = 0.5 * (Ah + Bh)
+            if commit:
+                mem_u[k] = -(out_x[k, 0] - Px) * nh + (out_x[k, 1] - Ph) * nx
             continue
         if dA > 0.0:
             pA = contact_pressure_damped(pA, cd, ddA)
@@ -602,7 +605,8 @@ def contact_forces(contacts, mem, commit, ws):
         N, s = edge_pair_force(dA, dB, pA, pB, L, contacts.w[k])
         Xx = Ax + s * (Bx - Ax)
         Xh = Ah + s * (Bh - Ah)
-        _no_force(ws, k, Xx, Xh)
+        out_x[k, 0] = Xx
+        out_x[k, 1] = Xh
         if N <= 0.0:
             if commit:
                 mem_u[k] = -(0.5 * (Ax + Bx) - Px) * nh + (0.5 * (Ah + Bh) - Ph) * nx
@@ -611,7 +615,11 @@ def contact_forces(contacts, mem, commit, ws):
         mx = 0.5 * (Ax + Bx)
         mh = 0.5 * (Ah + Bh)
         u = -(mx - Px) * nh + (mh - Ph) * nx
-        vXx, vXh = _relative_velocity(ws, b, pb, Xx - o[b, 0], Xh - o[b, 1], Xx, Xh)
+        vXx = vo[b, 0] - om[b] * (Xh - o[b, 1])
+        vXh = vo[b, 1] + om[b] * (Xx - o[b, 0])
+        if pb >= 0:
+            vXx -= vo[pb, 0] - om[pb] * (Xh - o[pb, 1])
+            vXh -= vo[pb, 1] + om[pb] * (Xx - o[pb, 0])
         vt = -vXx * nh + vXh * nx
         ua = mem_u[k]
         if np.isnan(ua):
@@ -631,10 +639,54 @@ def contact_forces(contacts, mem, commit, ws):
             F[pb, 0] -= fx
             F[pb, 1] -= fh
             T[pb] -= (Xx - c[pb, 0]) * fh - (Xh - c[pb, 1]) * fx
-        ws.cn[k] = N
-        ws.cf[k] = Ff
-        ws.cv[k, 0] = fx
-        ws.cv[k, 1] = fh
+        out_n[k] = N
+        out_f[k] = Ff
+        out_v[k, 0] = fx
+        out_v[k, 1] = fh
+
+
+def _plugin_joint(joints, b, e, jm, commit):  # pragma: no cover - compiled by its overload
+    """Torque [N m] of the registered joint law of body ``b`` at deflection e; commits its
+    memory ``jm[b]`` (see :func:`_plugin_joint_impl`)."""
+    raise NotImplementedError
+
+
+@overload(_plugin_joint, jit_options={"cache": True})
+def _plugin_joint_impl(joints, b, e, jm, commit):
+    """Compiled per joint-table type: a case whose joints use registered laws carries their
+    functions (:class:`JointsWithPlugins`) and calls them out of line; a case with built-in
+    laws only (:class:`Joints`) compiles no call at all, so it does not pay for the function
+    tuple (it cost the JARI run ~18 % when carried, ~8 % when only passed along)."""
+    if "plug" not in getattr(joints, "fields", ()):
+        def none(joints, b, e, jm, commit):
+            return 0.0
+        return none
+
+    def call(joints, b, e, jm, commit):
+        slot = joints.code[b] - N_BUILTIN_JOINT
+        x = joints.p[b, JL_X0:JL_X0 + N_JOINT_X]
+        tau = plugin_call(joints.plug.torque, slot, e, x, jm[b])
+        if commit:
+            jm[b] = plugin_call(joints.plug.memory, slot, e, x, jm[b])
+        return tau
+    return call
+
+
+def _plugin_energy(joints, b, e, jm):  # pragma: no cover - compiled by its overload
+    raise NotImplementedError
+
+
+@overload(_plugin_energy, jit_options={"cache": True})
+def _plugin_energy_impl(joints, b, e, jm):
+    if "plug" not in getattr(joints, "fields", ()):
+        def none(joints, b, e, jm):
+            return 0.0
+        return none
+
+    def call(joints, b, e, jm):
+        return plugin_call(joints.plug.energy, joints.code[b] - N_BUILTIN_JOINT, e,
+                           joints.p[b, JL_X0:JL_X0 + N_JOINT_X], jm[b])
+    return call
 
 
 @njit(cache=True, inline="always")
@@ -717,10 +769,13 @@ def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_c
         oh = ws_o[b, 1]
         e = q[i] - jl[b, JL_QREF]
         code = joints.code[b]
-        tau = -joint_torque(code, e, jl, b, mem.jm[b])
+        if code < N_BUILTIN_JOINT:
+            tau = -joint_torque(code, e, jl, b, mem.jm[b])
+            if commit:
+                mem.jm[b] = joint_memory(code, e, jl, b, mem.jm[b])
+        else:  # a registered law, through its function pointer (out of line: see _plugin_joint)
+            tau = -_plugin_joint(joints, b, e, mem.jm, commit)
         tau += jl[b, JL_TONE]
-        if commit:
-            mem.jm[b] = joint_memory(code, e, jl, b, mem.jm[b])
         Q[i] = ms[b] - (ox * fs[b, 1] - oh * fs[b, 0]) + tau
         D[i] = damping_coefficient(t, jl[b, JL_CA], jl[b, JL_CB], jl[b, JL_CC], jl[b, JL_T1], jl[b, JL_T2], jl[b, JL_T3], jl[b, JL_T4])
         Jb = ck[b] - 2.0 * (ox * cp[b, 0] + oh * cp[b, 1]) + cm[b] * (ox * ox + oh * oh)
@@ -985,6 +1040,10 @@ def mechanical_energy(q, v, g, tree, joints, ws, jm):
         e += mass[b] * g * c[b, 1]
         if b > 0:
             x = q[b + 2] - jl[b, JL_QREF]
-            e += joint_energy(joints.code[b], x, jl, b, jm[b])
+            code = joints.code[b]
+            if code < N_BUILTIN_JOINT:
+                e += joint_energy(code, x, jl, b, jm[b])
+            else:
+                e += _plugin_energy(joints, b, x, jm)
             e -= jl[b, JL_TONE] * x
     return e
