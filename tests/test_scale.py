@@ -162,7 +162,7 @@ def _whiplash_motion(r, dv_kmh: float) -> None:
 @pytest.mark.parametrize("member", MEMBERS)
 def test_member_sits_in_equilibrium_on_jari_and_runs(member):
     name = f"bmh{member}"
-    still = simulate(name, "jari", pulse_scale=0.0, duration_s=0.05, criteria=False)
+    still = simulate(name, "jari", at_rest=True, duration_s=0.05, criteria=False)
     assert np.max(np.abs(still.raw.q - still.raw.q[0])) < 1e-6  # at rest: stays
     # seated like bmh50m: leaning on the seat back at t = 0, not pitched off it
     back = [i for i, (_s, pl) in enumerate(still.raw.cm.pair_names) if pl == "seat_back"]
@@ -193,7 +193,7 @@ def test_seat_back_force_scales_with_the_occupant_mass(pulse):
 def test_generic_seat():
     hr_peak = {}
     for m in MEMBERS:
-        still = simulate(f"bmh{m}", "generic_seat", pulse_scale=0.0, duration_s=0.05, criteria=False)
+        still = simulate(f"bmh{m}", "generic_seat", at_rest=True, duration_s=0.05, criteria=False)
         assert np.max(np.abs(still.raw.q - still.raw.q[0])) < 1e-6
         r = _run(m, "generic_seat")
         # every member's head reaches the head restraint during the run, and a heavier head

@@ -216,7 +216,8 @@ def test_larger_backset_later_contact_more_extension_and_nic(backset_sweep):
 
 @pytest.mark.parametrize("overrides", [{"head_restraint.enabled": False}, {"head_restraint.backset": 400}])
 def test_no_head_restraint_contact_when_removed_or_far(overrides):
-    r = simulate("bmh50m", "generic_seat", overrides=overrides)
+    # 400 mm is beyond the plausible 350 mm of real seats: forced (recorded as a warning)
+    r = simulate("bmh50m", "generic_seat", overrides=overrides, force=True)
     assert np.all(r.responses["head_restraint_force_n"].values == 0.0)
     assert r.summary["events"]["head_restraint_contact_start_s"] is None
     assert r.summary["criteria"]["T_HRC"]["value"] is None
@@ -449,7 +450,7 @@ def test_pelvis_rests_on_the_jari_seat_back_through_the_buttock_surface():
     for edge, p in (("top", line[0]), ("bottom", line[1])):
         assert np.allclose(s6[edge]["value"], p + 40.0 * n, atol=0.1), edge
     assert s6["law"] == "buttock" and "buttock" in raw["contact_laws"]
-    still = simulate("bmh50m", "jari", pulse_scale=0.0, duration_s=0.01, criteria=False)
+    still = simulate("bmh50m", "jari", at_rest=True, duration_s=0.01, criteria=False)
     cn0 = dict(zip(still.raw.cm.pair_names, still.raw.cn[0]))
     assert cn0[("s6", "seat_back")] > 1.0
     assert cn0[("s5", "seat_back")] == 0.0

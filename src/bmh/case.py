@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from bmh import responses as resp
+from bmh.checks import check_case_plausible, check_time_options, rk4_failure_hint
 from bmh.core import assemble
 from bmh.core import dynamics as dyn
 from bmh.errors import BmhError, InputError, SimulationError
@@ -106,6 +107,8 @@ class CaseSpec:
     integrator: str | None = None
     pulse_sign: float = 1.0
     force: bool = False
+    #: a run without a pulse on purpose (pulse_scale 0, not checked; :func:`bmh.run.simulate`)
+    at_rest: bool = False
 
 
 def _dimension(unit: str, hint: str) -> str:
@@ -141,9 +144,7 @@ def explain_failure(exc: SimulationError, integrator: str, cm: assemble.CoreMode
     works (``cm``: the case that ran, at step ``dt`` for ``duration`` [s])."""
     msg = _SCIPY_WORDS.sub("", str(exc))
     if integrator == "rk4" and "numerical failure" in msg and cm is not None:
-        from bmh.run import _rk4_failure_hint
-
-        msg += _rk4_failure_hint(cm, dt, duration)
+        msg += rk4_failure_hint(cm, dt, duration)
     return exc if msg == str(exc) else SimulationError(msg)
 
 
@@ -153,9 +154,15 @@ class Case:
     def __init__(self, spec: CaseSpec) -> None:
         self.spec = spec
         self.scale = _check_scale(spec.pulse_scale)
+        if spec.at_rest:
+            if self.scale not in (0, 1):
+                raise InputError(f"pulse_scale: {spec.pulse_scale!r} with at_rest, expected none (an at-rest run "
+                                 "has no pulse)")
+            self.scale = 0.0
         if spec.pulse_sign not in (1, -1):
             raise InputError(f"pulse sign: {spec.pulse_sign}, expected 1 or -1")
         self.sign = float(spec.pulse_sign)
+        check_time_options(spec.dt_s, spec.duration_s, spec.output_interval_s)
         mpath, mb = loader._resolve(spec.model, loader.BUILTIN_MODELS)
         self.mraw, self.msrc = loader._read_toml(mpath, mb)
         epath, eb = loader._resolve(spec.environment, loader.BUILTIN_ENVIRONMENTS)
@@ -181,6 +188,11 @@ class Case:
             k = out_dt / spec.dt_s
             self.output_interval = (out_dt if abs(k - round(k)) <= 1e-6 and round(k) >= 1
                                     else spec.dt_s * max(1, math.ceil(k - 1e-9)))
+        if (spec.dt_s, spec.duration_s, spec.output_interval_s, spec.integrator) != (None, None, None, None):
+            from bmh.model.environment_file import CLI_SETTING_NAMES, check_sim_settings
+
+            check_sim_settings(self.duration, self.dt, self.output_interval or self.espec.output_interval,
+                               self.integrator, names=CLI_SETTING_NAMES)
         self.params: dict[str, tuple[str, Parameter]] = {}
         for p in self.mspec.parameters:
             self.params[p.path] = ("model", p)
@@ -228,11 +240,10 @@ class Case:
         return mspec, espec
 
     def _plausible(self, mspec: ModelSpec, espec: EnvironmentSpec, scale: float) -> list[str]:
-        from bmh.run import check_case_plausible
-
         s = self.spec
         return check_case_plausible(mspec, espec, pulse=s.pulse, pulse_scale=scale * self.sign,
-                                    duration_s=s.duration_s, dt_s=s.dt_s, integrator=s.integrator, force=s.force)
+                                    duration_s=s.duration_s, dt_s=s.dt_s, integrator=s.integrator, force=s.force,
+                                    at_rest=s.at_rest)
 
     def pulse_section(self, env: EnvironmentSpec, scale: float, old: Mapping[str, Any]) -> dict[str, Any]:
         """``summary["pulse"]`` over the simulated window, computed once per pulse."""
@@ -340,11 +351,17 @@ class Case:
                 # only the pulse changes: a new (validated) environment, a new pulse table
                 espec = self._parse({}, eover)[1] if pulse_only else self.espec
                 warnings = self._plausible(self.mspec, espec, scale)
-                cm = dataclasses.replace(cm, env=espec, tab_a=assemble.pulse_table(espec, scale * self.sign))
+                onset = assemble.pulse_onset_of(espec) if pulse_only else cm.pulse_onset_s
+                # the damping schedule counts from the pulse onset (bmh.core.assemble.build)
+                cm.jl[1:cm.nocc, dyn.JL_T1:dyn.JL_T4 + 1] += onset - cm.pulse_onset_s
+                cm = dataclasses.replace(cm, env=espec, tab_a=assemble.pulse_table(espec, scale * self.sign),
+                                         pulse_onset_s=onset)
         touched_t = set()
         for plan, v in direct:
             arr, rows, col, factor = plan[0], plan[1], plan[2], plan[3]
             si = v * factor
+            if arr == "jl" and dyn.JL_T1 <= col <= dyn.JL_T4:
+                si += cm.pulse_onset_s  # the damping times count from the pulse onset
             for row in rows:
                 if arr == "jl":
                     cm.jl[row, col] = si
@@ -353,7 +370,7 @@ class Case:
                 else:
                     cm.law[row, col] = si
         for row in touched_t:
-            times = cm.jl[row, dyn.JL_T1:dyn.JL_T4 + 1]
+            times = cm.jl[row, dyn.JL_T1:dyn.JL_T4 + 1] - cm.pulse_onset_s
             if np.any(np.diff(times) < 0):
                 name = self.mspec.joints[row - 1].name
                 raise loader._err(f"joints.{name}.damping_t1..t4",
@@ -395,7 +412,7 @@ class Case:
         summary["run"] = {
             "integrator": self.integrator, "dt_s": self.dt, "duration_s": self.duration,
             "output_interval_s": self.output_interval or self.espec.output_interval,
-            "pulse_scale": scale, "pulse_sign": s.pulse_sign, "force": bool(s.force),
+            "pulse_scale": scale, "pulse_sign": s.pulse_sign, "force": bool(s.force), "at_rest": bool(s.at_rest),
             "overrides": {**dict(s.overrides), **{k: v for k, v in overrides.items()}},
             "model_source": raw.cm.model.source_path, "environment_source": raw.cm.env.source_path,
         }
