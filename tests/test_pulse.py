@@ -169,9 +169,9 @@ def test_a_pulse_file_rewritten_in_place_is_read_anew(tmp_path):
     p = tmp_path / "p.csv"
     rows = "\n".join(f"{i * 1e-3:.3f},{v:.1f}" for i, v in enumerate([0.0, 5.0, 9.0, 5.0, 0.0]))
     p.write_text("time_s,accel_x_m_s2\n" + rows + "\n")
-    t1, a1 = read_pulse_csv(p)
+    _t1, a1 = read_pulse_csv(p)
     p.write_text("time_s,accel_x_m_s2\n" + rows.replace("9.0", "7.0") + "\n")
-    t2, a2 = read_pulse_csv(p)
+    _t2, a2 = read_pulse_csv(p)
     assert a1[2] == 9.0 and a2[2] == 7.0
     a2[0] = 123.0  # writable, and not the cached copy
     assert read_pulse_csv(p)[1][0] == 0.0
