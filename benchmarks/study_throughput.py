@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -141,6 +142,9 @@ def end_to_end(prefix: str, make: object, runs: int, workers: int, dask: bool, r
 
 
 def main() -> None:
+    if "--smoke" in sys.argv[1:]:  # CI (tests/test_docs_commands.py): the smallest run that checks it works
+        sys.argv = [a for a in sys.argv if a != "--smoke"] + ["--runs", "8", "--before-runs", "4",
+                                                              "--calibration-evaluations", "30"]  # one generation
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=1000)
     ap.add_argument("--workers", type=int, default=2)

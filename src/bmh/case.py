@@ -422,7 +422,7 @@ class Case:
 
             summary["criteria"] = criteria_summary(ds, strict=False, only=criteria)
         if any(r.startswith("stemper.") for r in s.responses):  # the head-neck component case
-            from bmh.validation.components import stemper_summary
+            from bmh.head_neck import stemper_summary
 
             summary["stemper"] = stemper_summary(ds)
         return summary
