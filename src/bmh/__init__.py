@@ -39,7 +39,8 @@ from bmh.errors import BmhError, InputError, ModelDefinitionError, SimulationErr
 
 if TYPE_CHECKING:
     __version__: str
-    from bmh.calibration import calibrate, load_targets, score
+    from bmh.calibration import load_targets, score
+    from bmh.calibration.calibrate import calibrate
     from bmh.criteria import criteria_summary
     from bmh.model import load_case, load_environment, load_model
     from bmh.rating import iso18571

@@ -97,6 +97,8 @@ def register(cli: click.Group) -> None:
                 if failed:
                     raise click.ClickException(f"validation failed: {'; '.join(failed)} (see {out}/)")
                 return
+        if rep is None:  # pragma: no cover - every branch above sets it or returns
+            raise RuntimeError("validate: no report")
         # the first target set by its name (rep.rows is keyed by the set's name, which a
         # --targets FILE does not have to share with its file name)
         first = next(iter(rep.rows))
