@@ -183,6 +183,19 @@ def test_closed_stdout_is_not_an_error(tmp_path):
     assert json.loads((out / "summary.json").read_text())["run"]["duration_s"] == 0.15
 
 
+@pytest.mark.parametrize("args", [["model", "show"], ["protocol", "list"], ["--help"]])
+def test_closed_stdout_is_not_an_error_for_any_command(args):
+    """`bmh ... | head -1` for every command (not only `bmh run`): click turned the broken
+    pipe into exit status 1 with no message; the reader has what it wanted, so 0 and quiet."""
+    p = subprocess.Popen([sys.executable, "-m", "bmh.cli.main", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert p.stdout is not None
+    p.stdout.read(5)  # `head` takes the first bytes and goes
+    p.stdout.close()
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 0, err.decode()
+    assert err.decode().strip() == ""
+
+
 # ----------------------------------------------------------------- 8: one writer per folder
 def test_run_refuses_a_folder_in_use_by_another_bmh_process(tmp_path):
     out = tmp_path / "run"

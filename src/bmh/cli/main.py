@@ -59,6 +59,17 @@ class LazyGroup(click.Group):
             importlib.import_module(module).register(self)
             self._loaded.add(module)
 
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except BrokenPipeError:
+            # `bmh ... | head`: the reader closed the pipe, it has what it wanted -- not an
+            # error (click would turn it into exit status 1); stdout is pointed at devnull
+            # so that the flush at exit is quiet (the recipe of the Python docs, signal module)
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            return None
+
     def list_commands(self, ctx: click.Context) -> list[str]:
         return sorted(set(super().list_commands(ctx)) | set(self.lazy))
 
@@ -149,6 +160,11 @@ def main(argv: list[str] | None = None) -> int:
                 pass
     try:
         cli.main(args=argv, prog_name="bmh", standalone_mode=False)
+        sys.stdout.flush()  # a reader that closed the pipe early shows here, not at exit
+    except BrokenPipeError:  # the same as in LazyGroup.invoke, for output still buffered
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
     except click.exceptions.Abort:  # click turns Ctrl-C (KeyboardInterrupt) into Abort
         click.echo("bmh: interrupted", err=True)
         return 130
