@@ -21,7 +21,9 @@ trap cleanup EXIT
 python3 - "$work/constraints.txt" <<'EOF'
 import re, sys, tomllib
 project = tomllib.load(open("pyproject.toml", "rb"))["project"]
-reqs = list(project["dependencies"]) + [r for r in project["optional-dependencies"]["test"] if r.startswith("pytest")]
+# pytest, and hypothesis (tests/conftest.py registers its profiles): the test runner's floors
+reqs = list(project["dependencies"]) + [r for r in project["optional-dependencies"]["test"]
+                                        if r.startswith(("pytest", "hypothesis"))]
 pins = []
 for r in reqs:
     m = re.fullmatch(r"\s*([A-Za-z0-9_.-]+)(\[[^\]]*\])?\s*>=\s*([0-9][^,;\s]*)\s*(,[^;]*)?", r)
@@ -35,8 +37,8 @@ EOF
 python3 -m venv "$work/venv"
 . "$work/venv/bin/activate"
 # binary wheels only: a floor with no wheel for this Python is reported, not compiled
-pip install --quiet --only-binary :all: --constraint "$work/constraints.txt" . pytest
-pip list --format=freeze | grep -iE "^(numpy|numba|scipy|xarray|h5netcdf|h5py|matplotlib|pillow|click|cma|salib|tqdm|tomlkit|pytest)=="
+pip install --quiet --only-binary :all: --constraint "$work/constraints.txt" . pytest hypothesis
+pip list --format=freeze | grep -iE "^(numpy|numba|scipy|xarray|h5netcdf|h5py|matplotlib|pillow|click|cma|salib|tqdm|tomlkit|pytest|hypothesis)=="
 installed=$(date +%s)
 
 # a few fast tests against the installed package (not the source tree): loading and
