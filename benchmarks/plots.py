@@ -2,7 +2,7 @@
 
 Usage::
 
-    /work/venv/bin/python benchmarks/plots.py [--rate-hz 10000] [--repeat 3] [--outdir DIR]
+    python benchmarks/plots.py [--rate-hz 10000] [--repeat 3] [--outdir DIR]
                                               [--dataset responses.nc]
 
 Prints the time to import matplotlib, then the wall times of ``write_plots`` (five

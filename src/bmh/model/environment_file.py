@@ -322,16 +322,17 @@ def _parse_pulse(p: Mapping[str, Any], params: list[Parameter], override: Any, s
 
 # --------------------------------------------------------------------------- head restraint
 #: Plausible head-restraint placement [m] (checked before a run, :func:`head_restraint_problems`;
-#: ``--force`` runs anyway). Sources (/work/shared/reference/protocols-seats-scaling.md):
+#: ``--force`` runs anyway). Sources: the protocols' geometry rules (Euro NCAP 2026 whiplash
+#: assessment and its rating calculator, the U.S. static rule and the IIHS guidance; docs/references.md):
 #: - backset (> 0 by construction): front seats are rated up to 70 mm (Euro NCAP 2026,
-#:   lowest/rearmost position), FMVSS 202a allows 56 mm, IIHS counts > ~102 mm as poor,
+#:   lowest/rearmost position), the U.S. static rule allows 56 mm, IIHS relates > ~102 mm to more neck injuries,
 #:   female volunteer tests ran 100 and 150 mm, and the largest backset any protocol rates is
 #:   Euro NCAP's rear-seat limit 7.128 x torso angle + 153 mm = 331 mm at 25 deg. Upper
 #:   limit 350 mm: above every rated seat; beyond it the head restraint is effectively
 #:   absent (use ``enabled = false``) or the unit is wrong.
-#: - height (top of the head restraint relative to the top of the head, + up): IIHS rates
-#:   down to ~100 mm below the top of the head ("marginal"; "poor" below), the restraint's
-#:   top reaches about the head CG at ~89 mm below; an adjustable restraint spans 80-100 mm
+#: - height (top of the head restraint relative to the top of the head, + up): IIHS asks
+#:   for a top at least as high as the head CG, ~89 mm below the top of the head (lower
+#:   tops rate worse, in four zones); an adjustable restraint spans 80-100 mm (estimate)
 #:   and the occupants from the 5th female to the 95th male move the head top by about
 #:   +-100 mm against the seat. Limits +-250 mm leave a factor of about 2 beyond the worst
 #:   real placement; a head restraint 250 mm below the top of the head sits behind the
