@@ -1,7 +1,8 @@
 """Severity sweep (9.3 / 16 / 24 / 35 km/h) and its plausibility limits.
 
-The limits are asserted on the shipped model, which meets all of them (the 35 km/h seat
-contact, a strict xfail until the buttock surface of issue 10, included).
+The limits are asserted on the shipped model. It meets all of them but one: over the whole
+record (rebound included) the unbelted occupant without muscles floats above the seat pan
+for 133-185 ms at 16-35 km/h (issue 20; strict xfails, so a fix shows as a failure here).
 """
 
 from __future__ import annotations
@@ -30,7 +31,24 @@ def _metrics(dv, t1_ratio=2.0, gap=0.0, ext=20.0, nkm=0.3, nic=5.0):
             "neck_my": {"upper": {"extension_nm": ext, "flexion_nm": 1.0},
                         "lower": {"extension_nm": 0.5 * ext, "flexion_nm": 1.0}},
             "contact": {"seat_back": {"in_contact_at_start": True, "longest_loss_during_pulse_s": gap},
-                        "thighs_on_pan": {"in_contact_at_start": False, "longest_loss_during_pulse_s": 0.3}}}
+                        "thighs_on_pan": {"in_contact_at_start": False, "longest_loss_during_pulse_s": 0.3},
+                        "seat_pan": {"in_contact_at_start": True, "longest_loss_during_pulse_s": 0.0,
+                                     "longest_loss_whole_run_s": 0.0, "loss_start_whole_run_s": None}}}
+
+
+def test_seat_pan_limit_by_hand():
+    m = _metrics(16.0)
+    m["contact"]["seat_pan"] = {"in_contact_at_start": True, "longest_loss_during_pulse_s": 0.0,
+                                "longest_loss_whole_run_s": 0.051, "loss_start_whole_run_s": 0.2}
+    lim = sev.check_limits(m)["seat_pan_whole_record"]
+    assert lim["pass"] is False and lim["value"] == 0.051 and lim["start_s"] == 0.2
+    m["contact"]["seat_pan"]["longest_loss_whole_run_s"] = 0.049
+    assert sev.check_limits(m)["seat_pan_whole_record"]["pass"] is True
+    # a pan the occupant does not touch at t = 0 cannot be lost; no pan at all: not applicable
+    m["contact"]["seat_pan"]["in_contact_at_start"] = False
+    assert sev.check_limits(m)["seat_pan_whole_record"]["pass"] is None
+    del m["contact"]["seat_pan"]
+    assert sev.check_limits(m)["seat_pan_whole_record"]["pass"] is None
 
 
 def test_limits_by_hand():
@@ -68,8 +86,8 @@ def _limit(sweep, dv, key):
     return r["limits"][key]
 
 
-@pytest.mark.parametrize("key", ["t1_accel_ratio", "seat_contact", "end_stops", "neck_moment_extension",
-                                 "neck_moment_flexion", "nkm", "nic"])
+@pytest.mark.parametrize("key", ["t1_accel_ratio", "seat_contact", "seat_pan_whole_record", "end_stops",
+                                 "neck_moment_extension", "neck_moment_flexion", "nkm", "nic"])
 def test_volunteer_severity_limits(sweep, key):
     lim = _limit(sweep, 9.3, key)
     assert lim["pass"] is True, lim
@@ -88,8 +106,17 @@ def test_higher_severity_limits(sweep, dv, key):
     assert lim["pass"] is True, lim
 
 
+@pytest.mark.xfail(strict=True, reason="issue 20: no belt, no muscles -- the pelvis and thighs leave the pan in the "
+                                       "rebound for 133 ms (16 km/h), 159 ms (24), 185 ms (35)")
+@pytest.mark.parametrize("dv", [16.0, 24.0, 35.0])
+def test_higher_severity_seat_pan_whole_record(sweep, dv):
+    lim = _limit(sweep, dv, "seat_pan_whole_record")
+    assert lim["pass"] is True, lim
+
+
 def test_cli_validate_suites(tmp_path, capsys):
-    """--suite severity writes only OUT/severity (exit 0: the shipped model meets every limit);
+    """--suite severity writes only OUT/severity (exit 1: the shipped model floats above the pan
+    in the rebound at 16-35 km/h, issue 20 -- the one limit it misses, named on stderr);
     the default (all) adds the paper report and components/ in the same folder, whose
     report.md carries the severity table; a rerun into the same folder is allowed."""
     from bmh.cli.main import main
@@ -97,14 +124,17 @@ def test_cli_validate_suites(tmp_path, capsys):
     out = tmp_path / "v"
     rc = main(["validate", "--out", str(out), "--suite", "severity"])
     err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 0 and err == []
+    assert rc == 1 and len(err) == 1 and "severity limits fail" in err[0], err
     assert (out / "severity" / "severity.md").is_file() and not (out / "report.md").exists()
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.strip().startswith("severity ")] or None
+    table = (out / "severity" / "severity.md").read_text()
+    assert table.count("FAIL: seat_pan_whole_record") == 3 and "seat_pan_whole_record" in table, lines
     rc = main(["validate", "--out", str(out), "--no-sensitivity", "--executor", "serial"])
     cap = capsys.readouterr()
     err = cap.err.strip().splitlines()
-    # exit 1: the documented misses of the shipped model (paper targets); the severity limits
-    # hold and every cervical level is inside its bounds
-    assert rc == 1 and "targets of himmetoglu2009_physio fail" in err[0] and "severity limits fail" not in err[0]
+    # exit 1: the documented misses of the shipped model (paper targets; the pan unloaded in the
+    # rebound at 16-35 km/h, issue 20); every cervical level is inside its bounds
+    assert rc == 1 and "targets of himmetoglu2009_physio fail" in err[0] and "severity limits fail" in err[0]
     assert "cervical stiffness" not in err[0]
     assert "components: 0 of 8 cervical levels beyond their stiffness bounds" in cap.out
     assert "ensemble: 20 calibrated parameter sets" in cap.out

@@ -421,6 +421,10 @@ class Case:
             from bmh.criteria import criteria_summary
 
             summary["criteria"] = criteria_summary(ds, strict=False, only=criteria)
+            # a peak that comes with a limb's stop impact is flagged (T-HRC is a time, not a peak)
+            summary["artefacts"] = resp.end_stop_artefacts(
+                {k: v.get("t_s") for k, v in summary["criteria"].items()
+                 if k != "T_HRC" and v.get("value") is not None}, summary["end_stops"]["engagements"])
         if any(r.startswith("stemper.") for r in s.responses):  # the head-neck component case
             from bmh.head_neck import stemper_summary
 

@@ -362,11 +362,19 @@ def summarize(ds: xr.Dataset | Any, raw: RawResult) -> dict:
     exc = np.maximum(np.maximum(d - hi, lo - d), 0.0).max(axis=0)
     jmax = int(np.argmax(exc))
     first = end_stop_first_reached_s(t, d, lo, hi)
-    end_stops = {"max_excursion_deg": float(exc[jmax]), "joint": str(ds["joint"].values[jmax]),
-                 "excursion_deg": {str(j): float(x) for j, x in zip(ds["joint"].values, exc)},
-                 "first_reached_s": {str(j): f for j, f in zip(ds["joint"].values, first)},
+    jnames = [str(j) for j in ds["joint"].values]
+    engaged = end_stop_engagements(t, d, lo, hi, jnames, limb_joints(cm.model), _end_stop_laws(cm, len(jnames)))
+    end_stops = {"max_excursion_deg": float(exc[jmax]), "joint": jnames[jmax],
+                 "excursion_deg": {j: float(x) for j, x in zip(jnames, exc)},
+                 "first_reached_s": dict(zip(jnames, first)),
+                 "n_engagements": len(engaged), "n_limb_engagements": sum(e["limb"] for e in engaged),
+                 "engagements": engaged,
                  "definition": "largest rotation beyond the ROM limit (end stop) of each joint; "
-                               "first_reached_s: first sample beyond it (null: never)"}
+                               "first_reached_s: first sample beyond it (null: never); engagements: each "
+                               "interval a joint spends beyond a limit (intervals less than "
+                               f"{END_STOP_MERGE_S * 1e3:g} ms apart count as one), with its largest excursion "
+                               "and the end-stop moment there (the moment beyond the in-range stiffness; null "
+                               "for a law without the BMH stop); limb = a joint off the pelvis-to-head chain"}
     pm = pulse_metrics(np.asarray(cm.env.pulse.time_s), np.interp(np.asarray(cm.env.pulse.time_s), np.arange(cm.tab_a.size) * cm.tab_dt, cm.tab_a))
     return {
         "model": {"name": cm.model.name, "total_mass_kg": round(float(cm.mass[:cm.nocc or cm.mass.size].sum()), 6)},
@@ -474,6 +482,117 @@ def end_stop_first_reached_s(t: np.ndarray, deflection: np.ndarray, lower: np.nd
     return out
 
 
+#: two intervals of one joint beyond the same limit less than this apart [s] count as one
+#: engagement (:func:`end_stop_engagements`). Why 5 ms: a joint that rattles on its stop
+#: (out by a hundredth of a degree and back within a few samples) is one impact, not many;
+#: 5 ms is well below the ~50-100 ms over which a limb swings onto a stop and back. Estimate.
+END_STOP_MERGE_S = 0.005
+#: a criterion whose peak lies from this long [s] before a limb end-stop engagement starts
+#: until this long after its largest excursion is flagged as a possible end-stop artefact
+#: (:func:`criteria_near_limb_end_stops`; issue 20: "within 5 ms of a limb end-stop
+#: engagement"). Why 5 ms: the load of a stop impact reaches the neck through the torso in
+#: 1-3 ms (generic_seat Rear-High: neck peaks 1-3 ms after the elbow and knee stops).
+END_STOP_ARTEFACT_WINDOW_S = 0.005
+
+
+def limb_joints(model) -> set[str]:
+    """The joints off the axial chain from the pelvis (root) to the head -- arms and legs --
+    found from the tree (any occupant): a joint whose child is not on the path from the
+    head body down to the root is a limb joint."""
+    by_child = {j.child: j for j in model.joints}
+    axial: set[str] = set()
+    body = model.landmark("head_cg").body
+    while body in by_child:
+        axial.add(by_child[body].name)
+        body = by_child[body].parent
+    return {j.name for j in model.joints if j.name not in axial}
+
+
+def _end_stop_laws(cm, njoints: int) -> list[tuple[float, float] | None]:
+    """(end-stop stiffness [N m/rad], hardening [N m/rad^2]) of each occupant joint whose law
+    is the BMH joint law (:func:`bmh.laws.joint_static_torque`), None for another law."""
+    from bmh.laws import JOINT_BMH
+
+    out: list[tuple[float, float] | None] = []
+    for i in range(1, njoints + 1):
+        if int(cm.joints.code[i]) == JOINT_BMH:
+            out.append((float(cm.jl[i, dyn.JL_KEND]), float(cm.jl[i, dyn.JL_KHARD])))
+        else:
+            out.append(None)
+    return out
+
+
+def end_stop_engagements(t: np.ndarray, deflection: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                         names: list[str], limbs: set[str],
+                         stop_laws: list[tuple[float, float] | None] | None = None) -> list[dict[str, Any]]:
+    """Every interval a joint spends beyond its ROM (``deflection`` [deg], samples x joints, at
+    ``t`` [s]; limits ``lower`` / ``upper`` [deg]), as events sorted by start: ``joint``,
+    ``side`` (extension above ``upper``, flexion below ``lower``), ``limb`` (in ``limbs``),
+    ``start_s`` / ``end_s`` (first and last sample beyond), ``peak_excursion_deg`` and its
+    time ``t_peak_s``, ``peak_end_stop_moment_nm``: ``k_end x + k_hard x^2`` at the largest
+    excursion x [rad] (``stop_laws[k] = (k_end, k_hard)``; None without). Intervals less
+    than :data:`END_STOP_MERGE_S` apart are one engagement."""
+    t = np.asarray(t, dtype=float)
+    out: list[dict[str, Any]] = []
+    for k, name in enumerate(names):
+        for side, x in (("extension", deflection[:, k] - upper[k]), ("flexion", lower[k] - deflection[:, k])):
+            beyond = x > 0.0
+            if not beyond.any():
+                continue
+            edges = np.diff(np.concatenate(([0], beyond.astype(np.int8), [0])))
+            starts = list(np.flatnonzero(edges == 1))
+            ends = list(np.flatnonzero(edges == -1) - 1)  # last sample beyond
+            runs = [[starts[0], ends[0]]]
+            for s0, e0 in zip(starts[1:], ends[1:]):
+                if t[s0] - t[runs[-1][1]] < END_STOP_MERGE_S:
+                    runs[-1][1] = e0
+                else:
+                    runs.append([s0, e0])
+            for i0, i1 in runs:
+                ip = i0 + int(np.argmax(x[i0:i1 + 1]))
+                xr_ = math.radians(float(x[ip]))
+                law = stop_laws[k] if stop_laws is not None else None
+                out.append({"joint": name, "side": side, "limb": name in limbs,
+                            "start_s": float(t[i0]), "end_s": float(t[i1]),
+                            "peak_excursion_deg": float(x[ip]), "t_peak_s": float(t[ip]),
+                            "peak_end_stop_moment_nm": (None if law is None else
+                                                        float(law[0] * xr_ + law[1] * xr_ * xr_))})
+    out.sort(key=lambda e: (e["start_s"], e["joint"], e["side"]))
+    return out
+
+
+def criteria_near_limb_end_stops(peaks: dict[str, float | None], engagements: list[dict[str, Any]],
+                                 window_s: float = END_STOP_ARTEFACT_WINDOW_S) -> list[dict[str, Any]]:
+    """The criteria (``peaks``: name -> time of its peak [s], None when it has none) whose peak
+    lies within ``window_s`` of a limb end-stop engagement: from ``window_s`` before it starts
+    to ``window_s`` after its largest excursion. One entry per criterion (the nearest
+    engagement start): ``criterion``, ``t_s``, ``joint``, ``side``, ``engagement_start_s``,
+    ``dt_ms`` (peak time minus engagement start)."""
+    out = []
+    limb = [e for e in engagements if e["limb"]]
+    for crit, tp in peaks.items():
+        if tp is None:
+            continue
+        near = [e for e in limb if e["start_s"] - window_s <= tp <= e["t_peak_s"] + window_s]
+        if not near:
+            continue
+        e = min(near, key=lambda e: abs(tp - e["start_s"]))
+        out.append({"criterion": crit, "t_s": float(tp), "joint": e["joint"], "side": e["side"],
+                    "engagement_start_s": e["start_s"], "dt_ms": 1e3 * (float(tp) - e["start_s"])})
+    return out
+
+
+def end_stop_artefacts(peaks: dict[str, float | None], engagements: list[dict[str, Any]]) -> dict[str, Any]:
+    """summary.json ``artefacts``: :func:`criteria_near_limb_end_stops` with its count and
+    definition."""
+    flags = criteria_near_limb_end_stops(peaks, engagements)
+    return {"n_criteria_near_limb_end_stop": len(flags), "criteria_near_limb_end_stop": flags,
+            "definition": f"a criterion whose peak lies from {END_STOP_ARTEFACT_WINDOW_S * 1e3:g} ms before a limb "
+                          f"joint reaches its end stop until {END_STOP_ARTEFACT_WINDOW_S * 1e3:g} ms after its "
+                          "largest excursion there (end_stops.engagements with limb = true): the peak may come "
+                          "from the limb's stop impact (a model artefact), not from the seat"}
+
+
 def seat_summary(cm, ds: xr.Dataset) -> dict:
     """summary.json ``seat``: realised placement (backset_mm, height_mm of the head
     restraint, back_angle_deg, H-point) and the peak seat-back rotation."""
@@ -493,6 +612,7 @@ CONTACT_GROUPS = {
     "pelvis_on_back": lambda surface, plane, body, root: plane == "seat_back" and body == root,
     "pelvis_on_pan": lambda surface, plane, body, root: plane == "seat_pan" and body == root,
     "thighs_on_pan": lambda surface, plane, body, root: plane == "seat_pan" and body != root,
+    "seat_pan": lambda surface, plane, body, root: plane == "seat_pan",
 }
 
 

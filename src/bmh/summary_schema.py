@@ -97,12 +97,19 @@ def summary_paths() -> tuple[SummaryPath, ...]:
         SummaryPath(f"end_stops.excursion_deg.{JOINT}", "deg", "rotation of that joint beyond its ROM limit"),
         SummaryPath(f"end_stops.first_reached_s.{JOINT}", "s",
                     "first time that joint is beyond its ROM limit (null: never)"),
+        SummaryPath("end_stops.n_engagements", "1",
+                    "number of end-stop engagements (intervals of a joint beyond a ROM limit; end_stops.engagements)"),
+        SummaryPath("end_stops.n_limb_engagements", "1", "of those, engagements of limb joints (arms, legs)"),
+        SummaryPath("artefacts.n_criteria_near_limb_end_stop", "1",
+                    "criteria whose peak lies within 5 ms of a limb end-stop engagement (possible model artefacts; "
+                    "with the criteria only)", optional=True),
     ]
     rows += [SummaryPath("seat_contact.worst_loss_during_pulse_s", "s",
                          "longest loss of seat contact during the pulse of any contact group in contact at t = 0")]
     for g, what in (("seat_back", "the seat back"), ("pelvis_on_back", "the pelvis on the seat back"),
                     ("pelvis_on_pan", "the pelvis on the seat pan"),
-                    ("thighs_on_pan", "the thighs on the seat pan")):
+                    ("thighs_on_pan", "the thighs on the seat pan"),
+                    ("seat_pan", "the seat pan (every occupant body on it)")):
         rows += [
             SummaryPath(f"seat_contact.{g}.initial_force_n", "N", f"normal force of {what} at t = 0"),
             SummaryPath(f"seat_contact.{g}.longest_loss_during_pulse_s", "s",

@@ -313,6 +313,13 @@ def write_report(path: Path, score: Mapping[str, Any], responses: Mapping[str, A
             f'{_esc(e["joint"])} {e["t_s"] * 1e3:.1f} ms' for e in stops) + "; an end-stop impact shows as a "
             "sharp peak in T1 acceleration, NIC and neck shear." if stops else
             "No joint reaches its end stop.") + "</p>")
+        arts = p.get("end_stop_artefacts") or []
+        if arts:
+            body.append('<p class="notice artefact" id="artefacts-' + _esc(key) + '"><b>Possible model artefacts:</b> '
+                        + ", ".join(f'{_esc(a["criterion"])} peaks at {a["t_s"] * 1e3:.1f} ms, {a["dt_ms"]:+.1f} ms from '
+                                    f'the {_esc(a["joint"])} reaching its {_esc(a["side"])} end stop' for a in arts)
+                        + ". A limb's stop impact, not the seat, may set these peaks (the occupant model's limbs "
+                        "have hard stops); read their points with care.</p>")
         ds = responses[key]
         win = windows[key]
         body += resolve(proto.report_pulse)(key, p, ds, win)

@@ -159,6 +159,13 @@ def run_protocol(
             sc["end_stops_reached"] = sorted(
                 ({"joint": j, "t_s": v} for j, v in summ["end_stops"]["first_reached_s"].items() if v is not None),
                 key=lambda e: (e["t_s"], e["joint"]))
+            # a criterion peak that comes with a limb's stop impact is a possible model artefact
+            # (bmh.responses.criteria_near_limb_end_stops): named beside the score
+            from bmh.responses import criteria_near_limb_end_stops
+
+            sc["end_stop_artefacts"] = criteria_near_limb_end_stops(
+                {k: m.t_s for k, m in ms.items() if m.value is not None and m.unit != "s"},
+                summ["end_stops"]["engagements"])
             per_pulse[key] = sc
         first = summaries[proto.pulses[0]]
         score: dict[str, Any] = {

@@ -21,8 +21,18 @@ Plausibility limits (each a judgement with its reason, not a paper value):
     accelerates (``pulse.duration_s``). The occupant is pushed into the seat during the
     pulse; losing the seat for longer than a third of the JARI pulse (146 ms) is a
     bounce-off. Estimate (issue 10).
+``seat_pan_whole_record``
+    The seat pan (all occupant bodies on it) never unloaded -- total normal force < 1 N --
+    for more than 50 ms over the whole record, rebound included (issue 20: the checks run
+    over the whole record, not only while the sled accelerates). An occupant that floats
+    above the cushion for longer is not retained by anything a seated person has (a belt,
+    muscle tone, the feet on the floor); 50 ms is the issue's bound for the unbelted JARI
+    seat (a belted seat should stay within 20 ms once belts exist). The pelvis leaving the
+    seat *back* in the rebound is physical (the paper's 175 ms event) and is not limited.
+    Estimate.
 ``end_stops``
-    No joint more than 5 deg beyond its ROM limit (the margin of docs/validation.md).
+    No joint more than 5 deg beyond its ROM limit (the margin of docs/validation.md), over
+    the whole record.
 ``neck_moment`` (only at the volunteer severity, <= 10 km/h)
     |upper- and lower-neck My| below the Nkm intercepts: extension 47.5 N m, flexion
     88.1 N m (Mertz & Patrick; the intercepts of Schmitt et al. 2002, Traffic Inj. Prev.
@@ -53,6 +63,8 @@ DEFAULT_DELTA_V_KMH = (9.3, 16.0, 24.0, 35.0)
 LIMITS: dict[str, dict[str, Any]] = {
     "t1_accel_ratio": {"max": 3.0, "unit": "1", "text": "T1 x-acc (CFC 60) peak <= 3 x sled peak (no head restraint)"},
     "seat_contact": {"max": 0.050, "unit": "s", "text": "no seat contact group lost for > 50 ms while the sled accelerates"},
+    "seat_pan_whole_record": {"max": 0.050, "unit": "s",
+                              "text": "seat pan never unloaded for > 50 ms over the whole record (unbelted)"},
     "end_stops": {"max": 5.0, "unit": "deg", "text": "no joint > 5 deg beyond its ROM limit"},
     "neck_moment_extension": {"max": 47.5, "unit": "N*m", "volunteer_only": True,
                               "text": "neck extension moment < 47.5 N m (Nkm extension intercept)"},
@@ -111,7 +123,10 @@ def check_limits(m: Mapping[str, Any], *, limits: Mapping[str, Mapping[str, Any]
                       key=lambda k: m["contact"][k]["longest_loss_during_pulse_s"], default=None)
     ext = max(m["neck_my"]["upper"]["extension_nm"], m["neck_my"]["lower"]["extension_nm"])
     flx = max(m["neck_my"]["upper"]["flexion_nm"], m["neck_my"]["lower"]["flexion_nm"])
+    pan = m["contact"].get("seat_pan")
+    pan_loss = pan["longest_loss_whole_run_s"] if pan is not None and pan["in_contact_at_start"] else None
     values = {"t1_accel_ratio": m["t1_accel_ratio"], "seat_contact": worst_contact,
+              "seat_pan_whole_record": pan_loss,
               "end_stops": m["end_stop_excursion_deg"], "neck_moment_extension": ext,
               "neck_moment_flexion": flx, "nkm": m["nkm"], "nic": m["nic_m2_s2"]}
     out = {}
@@ -122,6 +137,8 @@ def check_limits(m: Mapping[str, Any], *, limits: Mapping[str, Mapping[str, Any]
         row = {"value": v, "limit": lim["max"], "unit": lim["unit"], "pass": ok, "text": lim["text"]}
         if key == "seat_contact":
             row["group"] = worst_group
+        if key == "seat_pan_whole_record" and pan is not None:
+            row["start_s"] = pan["loss_start_whole_run_s"]
         out[key] = row
     return out
 
