@@ -121,6 +121,8 @@ BLOCKS: dict[tuple[str, str], Smoke] = {
     ("docs/calibration.md", "bmh ensemble cal/s1 cal/s2 cal/s3 --out ens/                  # all CPUs (local processes)"):
         Smoke(setup=tuple(f"bmh calibrate himmetoglu2009_physio --out cal/s{i} --seed {i} {_CAL}" for i in (1, 2, 3)),
               append=(("bmh ensemble", "--n-max 2 --executor serial"),), slow=True),
+    ("docs/calibration.md", "bmh run jari --model bmh50m_paper --out paper_run/"):
+        Smoke(append=(("bmh run", _RUN), ("bmh calibrate", _CAL)), slow=True),
     ("docs/validation.md", "bmh validate --out validation/report                 # BMH 50th male, JARI rigid seat"):
         Smoke(append=(("bmh validate", "--suite paper --trajectories 2 --executor serial"),), verdict=("bmh validate",),
               slow=True),

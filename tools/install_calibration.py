@@ -1,6 +1,11 @@
 """Install a finished `bmh calibrate` folder as the shipped bmh50m / jari files.
 
     python tools/install_calibration.py CAL_DIR [--dry-run]
+    python tools/install_calibration.py CAL_DIR --as-paper [--dry-run]
+
+``--as-paper``: the folder of ``bmh calibrate himmetoglu2009_paper`` (occupant parameters only,
+in the shipped jari seat) becomes ``src/bmh/data/models/bmh50m_paper.toml`` (``[meta] name``
+bmh50m_paper) and ``bmh50m_paper_calibration.json``; the seat files are not touched.
 
 Copies ``CAL_DIR/<model>_calibrated.toml`` to ``src/bmh/data/models/bmh50m.toml`` and
 ``CAL_DIR/<environment>_calibrated.toml`` to ``src/bmh/data/environments/jari_rigid_seat.toml``
@@ -32,6 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("cal_dir", type=Path)
     ap.add_argument("--dry-run", action="store_true")
+    ap.add_argument("--as-paper", action="store_true", help="install the model only, as bmh50m_paper")
     a = ap.parse_args(argv)
     rec_path = a.cal_dir / "calibration.json"
     if not rec_path.is_file():
@@ -47,7 +53,16 @@ def main(argv: list[str] | None = None) -> int:
         (a.cal_dir / efile, DATA / "environments" / "jari_rigid_seat.toml", "jari_rigid_seat",
          f"JARI rigid-seat sled test, no head restraint, no belt -- seat and pulse parameters {how}"),
     ]
-    header = (f"# The shipped model: {how}\n"
+    stem = "bmh50m"
+    if a.as_paper:
+        if rec["targets"] != "himmetoglu2009_paper":
+            sys.exit(f"install_calibration: --as-paper expects a calibration of himmetoglu2009_paper, "
+                     f"not {rec['targets']!r}")
+        stem = "bmh50m_paper"
+        jobs = [(a.cal_dir / mfile, DATA / "models" / "bmh50m_paper.toml", "bmh50m_paper",
+                 f"The seed paper's BMH model (paper damping, every paper target, no physiological bounds; "
+                 f"for reproducing the paper, not for seats: docs/calibration.md) -- {how}")]
+    header = (f"# {'The paper-faithful model' if a.as_paper else 'The shipped model'}: {how}\n"
               f"# (written by tools/install_calibration.py from the calibration folder; the calibrated values are\n"
               f"# marked 'calibrated: {rec['targets']}', every other value is the starting file's)\n\n")
     for src, dst, name, desc in jobs:
@@ -61,9 +76,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{src} -> {dst} ({name})")
         if not a.dry_run:
             dst.write_text(text)
-    print(f"{a.cal_dir / 'calibration.json'} -> {DATA / 'models' / 'bmh50m_calibration.json'}")
+    print(f"{a.cal_dir / 'calibration.json'} -> {DATA / 'models' / f'{stem}_calibration.json'}")
     if not a.dry_run:
-        shutil.copyfile(a.cal_dir / "calibration.json", DATA / "models" / "bmh50m_calibration.json")
+        shutil.copyfile(a.cal_dir / "calibration.json", DATA / "models" / f"{stem}_calibration.json")
     return 0
 
 

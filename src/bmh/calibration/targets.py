@@ -34,6 +34,7 @@ BUILTIN_TARGETS = {
     "himmetoglu2009_bmh": "targets/himmetoglu2009_bmh.toml",
     "representative_volunteer": "targets/representative_volunteer.toml",
     "himmetoglu2009_physio": "targets/himmetoglu2009_physio.toml",
+    "himmetoglu2009_paper": "targets/himmetoglu2009_paper.toml",
 }
 
 
