@@ -53,7 +53,17 @@ BUILTIN_MODELS = {"bmh50m": "models/bmh50m.toml", "bmh50m_first_estimate": "mode
 BUILTIN_ENVIRONMENTS = {"jari": "environments/jari_rigid_seat.toml",
                         "jari_first_estimate": "environments/jari_rigid_seat_first_estimate.toml",
                         "generic_seat": "environments/generic_seat.toml",
-                        "head_neck": "environments/head_neck_stemper2004.toml"}
+                        "head_neck": "environments/head_neck_stemper2004.toml",
+                        # the seat-back strength classes (docs/seats.md): generic_seat's geometry
+                        # and foams on a recliner of each sourced strength
+                        "seat_yielding_1970s": "environments/seat_yielding_1970s.toml",
+                        "seat_stiff_benchmark": "environments/seat_stiff_benchmark.toml",
+                        "seat_high_retention_1997": "environments/seat_high_retention_1997.toml",
+                        "seat_all_belts_to_seat": "environments/seat_all_belts_to_seat.toml"}
+
+#: the seat-back strength classes, weakest first (docs/seats.md)
+SEAT_CLASSES = ("seat_yielding_1970s", "seat_stiff_benchmark", "seat_high_retention_1997",
+                "seat_all_belts_to_seat")
 
 
 # --------------------------------------------------------------------------- model

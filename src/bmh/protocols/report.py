@@ -313,6 +313,9 @@ def write_report(path: Path, score: Mapping[str, Any], responses: Mapping[str, A
             f'{_esc(e["joint"])} {e["t_s"] * 1e3:.1f} ms' for e in stops) + "; an end-stop impact shows as a "
             "sharp peak in T1 acceleration, NIC and neck shear." if stops else
             "No joint reaches its end stop.") + "</p>")
+        if p.get("seatback_rotation_max_deg") is not None:  # every pulse (the limit: Rear-High only)
+            body.append(f'<p id="seatback-rotation-{_esc(key)}">Largest seat-back rotation from its initial '
+                        f'angle: <b>{p["seatback_rotation_max_deg"]:.1f} deg</b>.</p>')
         ds = responses[key]
         win = windows[key]
         body += resolve(proto.report_pulse)(key, p, ds, win)

@@ -154,6 +154,10 @@ def run_protocol(
                 "message": ("no head-restraint contact" if win["start_s"] is None else
                             f"head-restraint contact {win['start_s'] * 1e3:.1f}-"
                             f"{win['end_s'] * 1e3:.1f} ms")}
+            # the seat back's largest rotation from its initial angle (every pulse; the Euro
+            # NCAP limit applies at Rear-High only): 0 for a rigid back
+            sb = (summ.get("seat") or {}).get("seatback_rot_max_deg")
+            sc["seatback_rotation_max_deg"] = None if sb is None else float(sb)
             # an end-stop impact (e.g. the arm reaching the shoulder's end stop) drives sharp
             # peaks of T1 acceleration, NIC and neck shear: the report names them
             sc["end_stops_reached"] = sorted(
