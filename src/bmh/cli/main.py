@@ -23,6 +23,9 @@ from bmh.errors import BmhError
 _COMMANDS: dict[str, tuple[str, str]] = {
     "calibrate": ("bmh.cli.commands_calibrate",
                   "Identify the parameters named in TARGETS (built-in name or TOML) with CMA-ES."),
+    "compare": ("bmh.cli.commands_compare",
+                "Run a protocol (or one pulse) on each seat and write DIR/report.html (seats side by side) and "
+                "DIR/compare.json."),
     "criteria": ("bmh.cli.commands_analysis", "Whiplash injury criteria of a run (RUN_DIR/responses.nc)."),
     "ensemble": ("bmh.cli.commands_ensemble", "Ensemble of the calibrations in CAL_DIR..."),
     "export": ("bmh.cli.commands_analysis", "Export a run (RUN_DIR/responses.nc) to an exchange format."),
