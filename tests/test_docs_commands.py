@@ -121,6 +121,11 @@ BLOCKS: dict[tuple[str, str], Smoke] = {
     ("docs/calibration.md", "bmh ensemble cal/s1 cal/s2 cal/s3 --out ens/                  # all CPUs (local processes)"):
         Smoke(setup=tuple(f"bmh calibrate himmetoglu2009_physio --out cal/s{i} --seed {i} {_CAL}" for i in (1, 2, 3)),
               append=(("bmh ensemble", "--n-max 2 --executor serial"),), slow=True),
+    ("docs/seats.md", "bmh compare seat_yielding_1970s seat_all_belts_to_seat --protocol euroncap-whiplash --out DIR"):
+        Smoke(),  # full size: four 300 ms runs and the page, ~15 s
+    ("docs/seats.md", "bmh compare generic_seat seat_high_retention_1997 --pulse euroncap-mid --out DIR"):
+        Smoke(append=(("bmh compare", "--duration 150ms"),)),
+    ("docs/seats.md", "from bmh.compare import compare"): Smoke(),
     ("docs/validation.md", "bmh validate --out validation/report                 # BMH 50th male, JARI rigid seat"):
         Smoke(append=(("bmh validate", "--suite paper --trajectories 2 --executor serial"),), verdict=("bmh validate",),
               slow=True),
