@@ -53,6 +53,7 @@ def test_compare_json_is_each_seats_own_protocol_result(cmp_dir):
         for key in ("mid", "high"):
             assert seat["pulses"][key]["points"] == own["pulses"][key]["points"]
             assert seat["pulses"][key]["capped_by"] == own["pulses"][key]["capped_by"]
+            assert seat["pulses"][key]["end_stop_artefacts"] == own["pulses"][key]["end_stop_artefacts"]
             summary = json.loads((cmp_dir / seat["folder"] / key / "summary.json").read_text())
             assert seat["pulses"][key]["seatback_rotation_max_deg"] == pytest.approx(
                 summary["seat"]["seatback_rot_max_deg"], rel=1e-6)

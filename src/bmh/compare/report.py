@@ -208,6 +208,14 @@ def _criteria_table(doc: Mapping[str, Any], key: str) -> list[str]:
         stops.append("<td>" + (_esc(", ".join(f'{e["joint"]} {e["t_s"] * 1e3:.0f}' for e in es)) if es else "none") + "</td>")
     out.append(f'<tr data-criterion="head_restraint_contact"><td>head-restraint contact [ms]</td>'
                f'<td colspan="4">start&ndash;end</td>{"".join(hrc)}</tr>')
+    arts = []
+    for s in seats:
+        a = s["pulses"][key].get("end_stop_artefacts") or []
+        arts.append("<td>" + (_esc(", ".join(f'{x["criterion"]} ({x["joint"]} {x["dt_ms"]:+.1f})' for x in a))
+                              if a else "none") + "</td>")
+    out.append('<tr data-criterion="end_stop_artefacts"><td>possible model artefacts [criterion (limb, ms from its '
+               'end stop)]</td><td colspan="4">a criterion peaking within a few ms of a limb reaching its end '
+               f'stop: the limb\'s stop impact, not the seat, may set it</td>{"".join(arts)}</tr>')
     out.append(f'<tr data-criterion="end_stops"><td>end stops reached [joint, first time in ms]</td>'
                f'<td colspan="4">an end-stop impact drives sharp peaks of T1 acceleration, NIC and neck loads</td>'
                f'{"".join(stops)}</tr>')

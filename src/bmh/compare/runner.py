@@ -178,6 +178,12 @@ def _run_pulse_seat(pulse_csv: Path, ncap_key: str | None, env: str | Path, labe
     entry["end_stops_reached"] = sorted(
         ({"joint": j, "t_s": v} for j, v in summ["end_stops"]["first_reached_s"].items() if v is not None),
         key=lambda e: (e["t_s"], e["joint"]))
+    from bmh.responses import criteria_near_limb_end_stops
+
+    # criteria peaking within a few ms of a limb reaching its end stop (as run_protocol flags them)
+    entry["end_stop_artefacts"] = criteria_near_limb_end_stops(
+        {k: m.t_s for k, m in ms.items() if m.value is not None and m.unit != "s"},
+        summ["end_stops"]["engagements"])
     entry["pulse"] = {"sled": summ["pulse"], "file": str(pulse_csv)}
     entry["seatback_rotation_max_deg"] = _seatback(summ)
     return json_safe(entry), ds
@@ -329,7 +335,8 @@ def _document(results: Mapping[str, SeatResult], protocol: str | None, pulse: Ma
                 "head_restraint_contact_start_s": hrc.get("start_s"),
                 "head_restraint_contact_end_s": hrc.get("end_s"),
                 "seatback_rotation_max_deg": p.get("seatback_rotation_max_deg"),
-                "end_stops_reached": p.get("end_stops_reached", [])}
+                "end_stops_reached": p.get("end_stops_reached", []),
+                "end_stop_artefacts": p.get("end_stop_artefacts", [])}
         if r.score is not None and "total" in r.score:
             geo = r.score["geometry"]
             entry["geometry"] = {"assessed": geo["assessed"], "points": geo.get("points"),
