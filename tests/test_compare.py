@@ -109,8 +109,8 @@ class _Page(HTMLParser):
         if tag == "table" and a.get("id"):
             self.table = a["id"]
             self.rows[self.table] = {}
-        elif tag == "tr" and self.table and (a.get("data-part") or a.get("data-criterion")):
-            self._row = self.rows[self.table].setdefault(a.get("data-part") or a["data-criterion"], [])
+        elif tag == "tr" and self.table and (a.get("data-part") or a.get("data-criterion") or a.get("data-channel")):
+            self._row = self.rows[self.table].setdefault(a.get("data-part") or a.get("data-criterion") or a["data-channel"], [])
         elif tag in ("td", "th") and self._row is not None:
             self._cell = []
         elif tag == "iframe":
@@ -300,3 +300,106 @@ def test_report_controls_drive_both_seats_in_chromium(cmp_dir, tmp_path):
         assert not errors, errors
     finally:
         driver.quit()
+
+
+# ------------------------------------------------------------- a physical test beside the seats
+def _responses(cmp_dir: Path, label: str, key: str = "mid"):
+    import xarray as xr
+
+    with xr.open_dataset(cmp_dir / "seats" / label / key / "responses.nc", engine="h5netcdf") as ds:
+        return ds.load()
+
+
+#: another lab's coding of the same quantities: test object 1, position 1, fine location 3
+#: B3 (BioRID II), filter classes A/B/C, and its own units
+_LAB = {  # bmh channel: (code, unit, factor from bmh's unit to the lab's)
+    "head_rel_t1_rot_deg": ("11HEAD00DIB3ANYC", "deg", 1.0),
+    "t1_accel_x_m_s2": ("11THSP0100B3ACXC", "g", 1.0 / 9.80665),
+    "upper_neck_fx_n": ("11NECKUP00B3FOXA", "kN", 1e-3),
+    "upper_neck_fz_n": ("11NECKUP00B3FOZA", "kN", 1e-3),
+    "upper_neck_my_nm": ("11NECKUP00B3MOYB", "Nm", 1.0),
+    "lower_neck_fx_n": ("11NECKLO00B3FOXA", "kN", 1e-3),
+    "lower_neck_my_nm": ("11NECKLO00B3MOYB", "Nm", 1.0),
+    "sled_accel_x_m_s2": ("10SLED000000ACXD", "g", 1.0 / 9.80665),  # not compared: listed as not used
+}
+
+
+def _lab_folder(root: Path, ds, *, units: dict[str, str] | None = None) -> Path:
+    """A hand-written ISO-MME folder as a seat lab's might be: 20 kHz, 20 ms of pre-trigger
+    zeros, header items in another order, its own channel codes and units."""
+    import numpy as np
+
+    tn = "LAB-0042"
+    folder = root / tn
+    (folder / "Channel").mkdir(parents=True)
+    (folder / f"{tn}.mme").write_text("Data format      :ISO-MME\nVersion          :1.6\n"
+                                      f"Test number      :{tn}\nLaboratory name  :a seat lab\n", encoding="latin-1")
+    t_sim = ds["time_s"].values
+    dt = 5e-5
+    t = -0.02 + dt * np.arange(int(round((t_sim[-1] + 0.02) / dt)) + 1)
+    chn = ["Instrumentation standard :SAEJ211\n", f"Number of channels       :{len(_LAB)}\n"]
+    for k, (name, (code, unit, f)) in enumerate(_LAB.items(), start=1):
+        x = np.interp(t, t_sim, ds[name].values, left=0.0) * f  # zeros before the trigger
+        unit = (units or {}).get(name, unit)
+        chn.append(f"Name of channel {k:03d}      :{code}\n")
+        head = (f"Channel code             :{code}\nUnit                     :{unit}\n"
+                f"Time of first sample     :{float(t[0])!r}\nSampling interval        :{dt!r}\n"
+                f"Number of samples        :{t.size}\nName of the channel      :{name} (lab)\n")
+        (folder / "Channel" / f"{tn}.{k:03d}").write_text(head + "\n".join(f"{v:.9g}" for v in x) + "\n")
+    (folder / "Channel" / f"{tn}.chn").write_text("".join(chn))
+    return folder
+
+
+def test_a_seat_rated_against_its_own_export_scores_one(cmp_dir, tmp_path):
+    """bmh's own ISO-MME export of one seat's Rear-Mid run as the test: that seat's rating is
+    1 on every channel (identical signals), the other seat's below it."""
+    from bmh.io.isomme import write_isomme
+
+    test = write_isomme(_responses(cmp_dir, SEATS[0]), tmp_path / "own_test")
+    assert main(["compare", *SEATS, "--out", str(tmp_path / "c"), "--test", str(test), "--test-pulse", "mid"]) == 0
+    doc = _doc(tmp_path / "c")
+    t = doc["test"]
+    assert t["pulse"] == "mid" and "S0SLED000000ACX0" in t["not_used"]
+    own, other = t["ratings"][SEATS[0]], t["ratings"][SEATS[1]]
+    assert len(own) == 8  # every compared channel of bmh's export
+    for ch, r in own.items():
+        assert r["overall"] == pytest.approx(1.0, abs=1e-9), ch
+        assert other[ch]["overall"] < 0.95, ch
+    page = _page((tmp_path / "c" / "report.html").read_text())
+    assert set(page.rows["rating-table"]) == set(own)
+
+
+def test_another_labs_folder_is_mapped_by_its_codes_and_units(cmp_dir, tmp_path):
+    """A test folder in another lab's coding (BioRID fine location, filter classes, g / kN /
+    deg, 20 kHz, pre-trigger) of the all-belts-to-seat seat's Rear-Mid run: mapped back to
+    bmh's channels and units, it rates that seat close to 1 and above the other seat."""
+    folder = _lab_folder(tmp_path, _responses(cmp_dir, SEATS[1]))
+    res = compare(list(SEATS), pulse="euroncap-mid", out=tmp_path / "c", test=folder)
+    t = res.doc["test"]
+    assert t["test_number"] == "LAB-0042" and t["not_used"] == ["10SLED000000ACXD"]
+    assert {n: c["code"] for n, c in t["channels"].items()} == {n: v[0] for n, v in _LAB.items() if n in t["channels"]}
+    match, other = t["ratings"][SEATS[1]], t["ratings"][SEATS[0]]
+    assert len(match) == 7
+    for ch in match:
+        # the same signal, resampled and filtered at another rate: nearly, not exactly, 1
+        assert match[ch]["overall"] > 0.95, (ch, match[ch])
+        assert match[ch]["overall"] > other[ch]["overall"], ch
+
+
+@pytest.mark.parametrize(("units", "needle"), [
+    ({"upper_neck_fx_n": "g"}, "unit 'g' is not a unit of its dimension 'FO'"),
+    ({"t1_accel_x_m_s2": "furlong/s2"}, "unit 'furlong/s2' is unknown"),
+])
+def test_a_test_channel_in_a_wrong_unit_is_refused_before_the_runs(cmp_dir, tmp_path, units, needle):
+    folder = _lab_folder(tmp_path, _responses(cmp_dir, SEATS[1]), units=units)
+    with pytest.raises(BmhError, match=needle):
+        compare(list(SEATS), pulse="euroncap-mid", out=tmp_path / "c", test=folder)
+    assert not (tmp_path / "c").exists()
+
+
+def test_the_test_pulse_must_be_one_of_the_protocol(cmp_dir, tmp_path):
+    folder = _lab_folder(tmp_path, _responses(cmp_dir, SEATS[1]))
+    with pytest.raises(BmhError, match="test pulse None; expected the pulse the test belongs to, one of mid, high"):
+        compare(list(SEATS), out=tmp_path / "c", test=folder)
+    with pytest.raises(BmhError, match="test_pulse without a test folder"):
+        compare(list(SEATS), out=tmp_path / "c", test_pulse="mid")

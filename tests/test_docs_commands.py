@@ -124,7 +124,7 @@ BLOCKS: dict[tuple[str, str], Smoke] = {
     ("docs/seats.md", "bmh compare seat_yielding_1970s seat_all_belts_to_seat --protocol euroncap-whiplash --out DIR"):
         Smoke(),  # full size: four 300 ms runs and the page, ~15 s
     ("docs/seats.md", "bmh compare generic_seat seat_high_retention_1997 --pulse euroncap-mid --out DIR"):
-        Smoke(append=(("bmh compare", "--duration 150ms"),)),
+        Smoke(append=(("bmh compare", "--duration 150ms"),)),  # and bmh export of one seat's run
     ("docs/seats.md", "from bmh.compare import compare"): Smoke(),
     ("docs/validation.md", "bmh validate --out validation/report                 # BMH 50th male, JARI rigid seat"):
         Smoke(append=(("bmh validate", "--suite paper --trajectories 2 --executor serial"),), verdict=("bmh validate",),

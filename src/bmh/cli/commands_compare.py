@@ -17,8 +17,10 @@ def register(cli: click.Group) -> None:
     @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a parameter of every seat by its TOML path. Repeatable.")
     @click.option("--label", "labels", multiple=True, help="Label of each seat, in order (default: built-in name or file stem). Repeatable.")
     @click.option("--duration", "duration", default=None, help="Simulated time of a --pulse comparison, with unit (e.g. 200ms).")
+    @click.option("--test", "test", default=None, type=click.Path(file_okay=False), help="ISO-MME test folder overlaid and rated (ISO/TS 18571) against every seat.")
+    @click.option("--test-pulse", "test_pulse", default=None, help="The protocol pulse the --test belongs to (e.g. mid).")
     @click.option("--overwrite", is_flag=True, help="Write into a folder holding other files too (they are kept).")
-    def compare_cmd(seats, out, protocol, pulse, model, sets, labels, duration, overwrite):
+    def compare_cmd(seats, out, protocol, pulse, model, sets, labels, duration, test, test_pulse, overwrite):
         """Run a protocol (or one pulse) on each seat and write DIR/report.html (seats side by side) and
         DIR/compare.json."""
         from bmh.cli.commands_run import parse_duration, parse_set
@@ -34,7 +36,7 @@ def register(cli: click.Group) -> None:
         res = compare(list(seats), out=out, protocol=protocol or "euroncap-whiplash", pulse=pulse,
                       model=model, overrides=parse_set(sets), labels=list(labels) or None,
                       duration_s=None if duration is None else parse_duration(duration, "--duration"),
-                      overwrite=overwrite)
+                      overwrite=overwrite, test=test, test_pulse=test_pulse)
         d = res.doc
         click.echo(f"wrote {out} ({d['what']}; {len(d['labels'])} seats; occupant {d['occupant']['model']}: "
                    "the BMH human model, not a dummy)")
@@ -50,6 +52,11 @@ def register(cli: click.Group) -> None:
             if "total" in s:
                 parts.append(f"total {s['total']['points']:.3f} / {s['total']['max_points']:g}")
             click.echo(f"  {s['label']}: " + "; ".join(parts))
+        if "test" in d:
+            for lab, rt in d["test"]["ratings"].items():
+                vals = [r["overall"] for r in rt.values() if r.get("overall") is not None]
+                click.echo(f"  {lab} against test {d['test']['test_number']}: ISO/TS 18571 "
+                           + (f"R {min(vals):.3f}-{max(vals):.3f} over {len(vals)} channels" if vals else "not rated"))
         for note in res.output_notes:
             click.echo(f"  {note}")
         click.echo(f"  time {res.timings_s['total']:.2f} s")

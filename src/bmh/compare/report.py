@@ -23,23 +23,10 @@ from typing import Any
 
 import numpy as np
 
+from bmh.compare.curves import CURVES, curve
 from bmh.protocols.report import BAND_CSS, CSS
 
-__all__ = ["CURVES", "curve", "write_compare_report"]
-
-#: the overlaid curves: (title, unit, channel or "NIC", CFC or None, Euro NCAP limit row
-#: whose capping limit is drawn, or None)
-CURVES: tuple[tuple[str, str, str, int | None, str | None], ...] = (
-    ("head rotation rel. T1 (+ rearward)", "deg", "head_rel_t1_rot_deg", 180, None),
-    ("NIC(t), whole record", "m²/s²", "NIC", 60, "NIC"),
-    ("T1 x-acceleration", "g", "t1_accel_x_m_s2", 60, "t1_accel_x"),
-    ("upper neck Fx (+ head pushed forward)", "N", "upper_neck_fx_n", 1000, "upper_neck_fx_pos"),
-    ("upper neck Fz (+ tension)", "N", "upper_neck_fz_n", 1000, "upper_neck_fz"),
-    ("upper neck My (+ flexion)", "N·m", "upper_neck_my_nm", 600, None),
-    ("lower neck Fx (C7-T1)", "N", "lower_neck_fx_n", 1000, "lower_neck_fx_abs"),
-    ("lower neck My (+ flexion)", "N·m", "lower_neck_my_nm", 600, None),
-    ("seat-back rotation (+ rearward)", "deg", "seatback_rot_deg", None, None),
-)
+__all__ = ["write_compare_report"]
 
 #: one colour per seat (the curves and the swatches of the tables)
 SEAT_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2")
@@ -53,32 +40,6 @@ iframe.viewer { width: 660px; height: 660px; border: 1px solid #bbb; }
 .anim-controls { display: flex; gap: 10px; align-items: center; margin: 0.4em 0; }
 .anim-controls input.sync { width: 600px; }
 """
-
-
-def curve(ds: Any, channel: str, cfc: int | None) -> np.ndarray:
-    """One curve of :data:`CURVES` from a responses dataset: ``"NIC"`` is NIC(t) = 0.2 m
-    a_rel + v_rel^2 (a_rel = a_T1,x - a_head,x at ``cfc``, v_rel its integral from t = 0:
-    the definition of :func:`bmh.criteria.nic`, over the whole record); T1 acceleration in
-    g; angles in deg as the channels hold them; a channel the dataset lacks is zeros (a
-    rigid seat back does not turn)."""
-    from bmh.signal import cfc_filter, sample_interval_s
-    from bmh.units import G0
-
-    t = np.asarray(ds["time_s"].values, dtype=float)
-    fs = 1.0 / sample_interval_s(t)
-
-    def ch(name: str, c: int | None) -> np.ndarray:
-        x = np.asarray(ds[name].values, dtype=float)
-        return x if c is None else cfc_filter(x, fs, c)
-
-    if channel == "NIC":
-        a_rel = ch("t1_accel_x_m_s2", cfc) - ch("head_accel_x_m_s2", cfc)
-        v = np.concatenate([[0.0], np.cumsum(0.5 * (a_rel[1:] + a_rel[:-1]) * np.diff(t))])
-        return 0.2 * a_rel + v ** 2
-    if channel not in ds.variables:
-        return np.zeros_like(t)
-    x = ch(channel, cfc)
-    return x / G0 if channel == "t1_accel_x_m_s2" else x
 
 
 def _esc(x: Any) -> str:
@@ -224,7 +185,7 @@ def _criteria_table(doc: Mapping[str, Any], key: str) -> list[str]:
 
 
 # ------------------------------------------------------------------------------ curves
-def _figure(results: Mapping[str, Any], key: str, ncap_key: str | None) -> str:
+def _figure(results: Mapping[str, Any], key: str, ncap_key: str | None, test: Any = None) -> str:
     from matplotlib.figure import Figure
     from matplotlib.ticker import MaxNLocator
 
@@ -240,6 +201,12 @@ def _figure(results: Mapping[str, Any], key: str, ncap_key: str | None) -> str:
             ds = r.responses[key]
             t_ms = np.asarray(ds["time_s"].values, dtype=float) * 1e3
             ax.plot(t_ms, curve(ds, channel, cfc), color=SEAT_COLOURS[i % len(SEAT_COLOURS)], lw=1.2, label=lab)
+        if test is not None:
+            from bmh.compare.test_data import test_curve
+
+            tc = test_curve(test, channel, cfc)
+            if tc is not None:
+                ax.plot(tc[0] * 1e3, tc[1], color="k", ls="--", lw=1.2, label=f"test {test.test_number}")
         if table is not None and lim_key is not None and lim_key in table and table[lim_key].capping is not None:
             ax.axhline(table[lim_key].capping, color="#e6194b", ls="--", lw=1.0, label="capping")
             if lim_key == "lower_neck_fx_abs":
@@ -326,10 +293,39 @@ _SCRIPT = r"""<script>
 
 
 # ------------------------------------------------------------------------------- page
-def write_compare_report(path: Path, doc: Mapping[str, Any], results: Mapping[str, Any], root: Path) -> Path:
+def _rating_table(doc: Mapping[str, Any]) -> list[str]:
+    t = doc["test"]
+    labels = doc["labels"]
+    head = "".join(f"<th>{_swatch(i)}{_esc(lab)}</th>" for i, lab in enumerate(labels))
+    out = [f'<h3>ISO/TS 18571 rating against test {_esc(t["test_number"])}</h3>',
+           f'<p class="small">Test folder {_esc(t["folder"])}, pulse {_esc(t["pulse"])}. Reference = the test, '
+           "comparison = each seat's simulation, on their common time span, both filtered with the curve's CFC. "
+           "Overall rating R = 0.4 corridor + 0.2 (phase + magnitude + slope), 1 = identical. Channels used "
+           "(ISO-MME code, unit in the file): "
+           + _esc(", ".join(f'{n} = {c["code"]} [{c["unit_in_file"]}]' for n, c in t["channels"].items()))
+           + (f'; not used: {_esc(", ".join(t["not_used"]))}' if t["not_used"] else "") + ".</p>",
+           '<table id="rating-table">', f"<tr><th>channel</th>{head}</tr>"]
+    for ch in t["channels"]:
+        cells = []
+        for lab in labels:
+            r = t["ratings"][lab].get(ch)
+            if r is None or r.get("overall") is None:
+                cells.append(f'<td>{_esc((r or {}).get("reason", "not rated"))}</td>')
+            else:
+                cells.append(f'<td class="num" data-overall="{r["overall"]:.6f}"><b>{r["overall"]:.3f}</b> '
+                             f'<span class="small">Z {r["corridor"]:.2f} E<sub>P</sub> {r["phase"]:.2f} '
+                             f'E<sub>M</sub> {r["magnitude"]:.2f} E<sub>S</sub> {r["slope"]:.2f}</span></td>')
+        out.append(f'<tr data-channel="{_esc(ch)}"><td>{_esc(ch)}</td>{"".join(cells)}</tr>')
+    out.append("</table>")
+    return out
+
+
+def write_compare_report(path: Path, doc: Mapping[str, Any], results: Mapping[str, Any], root: Path,
+                         test: Any = None) -> Path:
     """Write the comparison page ``path`` from ``doc`` (compare.json), the seats' results
-    (:class:`bmh.compare.runner.SeatResult` by label, with their responses) and ``root``,
-    the folder holding each seat's ``viewer.html`` files."""
+    (:class:`bmh.compare.runner.SeatResult` by label, with their responses), ``root``, the
+    folder holding each seat's ``viewer.html`` files, and the test overlaid (a
+    :class:`bmh.compare.test_data.TestData`, or None)."""
     single = doc["pulse"] is not None
     est = "".join(f"<li>{_esc(e)}</li>" for e in doc["estimates"])
     body = [
@@ -349,7 +345,10 @@ def write_compare_report(path: Path, doc: Mapping[str, Any], results: Mapping[st
         body.append(f'<h2 id="pulse-{_esc(key)}">Pulse {_esc(key)}: criteria side by side</h2>')
         body += _criteria_table(doc, key)
         body.append(f"<h3>Key curves, pulse {_esc(key)}</h3>")
-        body.append(f'<img alt="curves {_esc(key)}" src="data:image/png;base64,{_figure(results, key, ncap)}">')
+        with_test = test if doc.get("test") and doc["test"]["pulse"] == key else None
+        body.append(f'<img alt="curves {_esc(key)}" src="data:image/png;base64,{_figure(results, key, ncap, with_test)}">')
+        if with_test is not None:
+            body += _rating_table(doc)
         body.append(f"<h3>Outline animations, pulse {_esc(key)}</h3>")
         body += _animations(doc, results, key, root, single)
     page = ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"

@@ -202,6 +202,8 @@ def compare(
     report: bool = True,
     overwrite: bool = False,
     viewer_frames: int = 151,
+    test: str | Path | None = None,
+    test_pulse: str | None = None,
 ) -> CompareResult:
     """Run ``protocol`` (or the single ``pulse``) on every seat and write one report.
 
@@ -233,6 +235,13 @@ def compare(
         Write into a folder holding files bmh did not write (they are kept).
     viewer_frames : int
         Instants of each seat's animation.
+    test : path, optional
+        An ISO-MME test folder (a seat lab's sled test): its channels are overlaid on the
+        curves of ``test_pulse`` and each seat is rated against it with ISO/TS 18571
+        (:mod:`bmh.compare.test_data`).
+    test_pulse : str, optional
+        The pulse key the test belongs to (``mid`` / ``high`` of the Euro NCAP protocol);
+        not needed for a single pulse or a one-pulse protocol.
 
     Returns
     -------
@@ -259,6 +268,19 @@ def compare(
                              "its own durations")
         proto_obj = get_protocol(protocol)
         mode = proto_obj.title
+    test_data = None
+    if test is not None:
+        from bmh.compare.test_data import load_test
+
+        keys = ["pulse"] if pulse is not None else list(proto_obj.pulses) if proto_obj else []
+        if test_pulse is None and len(keys) == 1:
+            test_pulse = keys[0]
+        if test_pulse not in keys:
+            raise InputError(f"compare: test pulse {test_pulse!r}; expected the pulse the test belongs to, one "
+                             f"of {', '.join(keys)}")
+        test_data = load_test(test)  # a bad test folder: now, before the runs
+    elif test_pulse is not None:
+        raise InputError("compare: test_pulse without a test folder; expected test=FOLDER too")
     if not (isinstance(viewer_frames, int) and viewer_frames >= 2):
         raise InputError(f"compare: viewer_frames must be an integer >= 2, got {viewer_frames!r}")
     timings: dict[str, float] = {}
@@ -285,12 +307,22 @@ def compare(
                         None if pulse is None else {"name": pulse_name, "file": str(pulse_csv),
                                                     "euroncap_pulse": ncap_key},
                         mode, str(model), overrides)
+        if test_data is not None and test_pulse is not None:
+            from bmh.compare.curves import CURVES
+            from bmh.compare.test_data import TEST_CHANNELS, rate_against_test
+
+            # the curves' channels with the curves' CFC, and the head x-acceleration (NIC's input, CFC 60)
+            cfcs = {ch: cfc for _, _, ch, cfc, _ in CURVES if ch in TEST_CHANNELS} | {"head_accel_x_m_s2": 60}
+            doc["test"] = {**test_data.describe(), "pulse": test_pulse,
+                           "ratings": {lab: rate_against_test(test_data, r.responses[test_pulse], cfcs)
+                                       for lab, r in results.items()}}
+            doc = json_safe(doc)
         (tmp / "compare.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
         if report:
             t0 = time.perf_counter()
             from bmh.compare.report import write_compare_report
 
-            write_compare_report(tmp / "report.html", doc, results, root)
+            write_compare_report(tmp / "report.html", doc, results, root, test_data)
             timings["report"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
     return CompareResult(Path(out), doc, results, timings, od.notes())
