@@ -152,10 +152,13 @@ def _criteria_table(doc: Mapping[str, Any], key: str) -> list[str]:
     head = "".join(f"<th>{_swatch(i)}{_esc(lab)}</th>" for i, lab in enumerate(labels))
     out = [f'<table class="criteria" id="criteria-{_esc(key)}">',
            f"<tr><th>criterion [unit]</th><th>HPL</th><th>band edges</th><th>LPL</th><th>capping</th>{head}</tr>"]
+    sb_note = ('<td colspan="4">no limit here (Euro NCAP limits it at Rear-High: the seatback_rotation row)</td>'
+               if "seatback_rotation" in doc["criteria"][key] or doc["protocol"] == "euroncap-whiplash"
+               else '<td colspan="4">no limit</td>')
     for name, row in doc["criteria"][key].items():
         cells = "".join(_value_cell(row["values"][lab], (row.get("colours") or {}).get(lab)) for lab in labels)
         out.append(f'<tr data-criterion="{_esc(name)}"><td>{_esc(name)} [{_esc(row.get("unit") or "")}]</td>'
-                   f"{_limit_cells(row) if name != 'seatback_rotation_max' else '<td colspan=4>(reported; the Rear-High limit is the seatback_rotation row)</td>'}"
+                   f"{_limit_cells(row) if name != 'seatback_rotation_max' else sb_note}"
                    f"{cells}</tr>")
     seats = doc["seats"]
     hrc = []
