@@ -223,12 +223,12 @@ def _ink_fraction(im: Image.Image) -> float:
 def test_write_plots_files(ds: xr.Dataset, tmp_path: pathlib.Path) -> None:
     paths = write_plots(ds, tmp_path / "plots")
     assert [p.name for p in paths] == EXPECTED_PNGS
-    # layout: 2x3 panels for Figs 11-12, one row of 3 for Fig. 13, one axes for Fig. 15
+    # layout: 2x3 panels for Figs 11-12, one row of 3 for Fig. 13, one axes and a margin for Fig. 15
     aspect = {
         "fig11_t1.png": (1.5, 2.0),
         "fig12_head.png": (1.5, 2.0),
         "fig13_ic_spine.png": (2.5, 3.5),
-        "fig15_torso.png": (1.2, 1.6),
+        "fig15_torso.png": (1.8, 2.2),  # the axes and, right of it, the references (a JARI run)
         "pulse.png": (2.0, 3.0),
     }
     for p in paths:

@@ -27,6 +27,7 @@ Before a case runs, its pulse, masses, duration and integrator step are checked
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import re
 import time
@@ -438,6 +439,7 @@ class Case:
         summary = self._summary(ds, raw, scale, warnings, overrides, None if criteria else ())
         if not criteria:
             summary.pop("criteria", None)
+        ds.attrs.update(_variant_attrs(raw.cm.env.pulse.name, summary))
         t_end = time.perf_counter()
         return Result(raw.cm.model, raw.cm.env, ds, summary, raw,
                       {"setup": m[4] - m[0], "equilibrium": m[4] - m[2], "integrate": m[6] - m[4],
@@ -464,6 +466,19 @@ class Case:
         if full:
             out["summary"] = summary
         return out
+
+
+def _variant_attrs(pulse_name: str, summary: Mapping[str, Any]) -> dict[str, str]:
+    """Attributes naming the variant of a run for its figures and viewer: ``pulse`` (name,
+    factor, delta-V and peak) and ``overrides`` (JSON of ``summary["run"]["overrides"]``)."""
+    p, run = summary.get("pulse", {}), summary.get("run", {})
+    scale = run.get("pulse_scale", 1.0)
+    if pulse_name.startswith("csv:"):  # the file's name, not the folder it lies in on this machine
+        pulse_name = "csv:" + pulse_name[4:].replace("\\", "/").rsplit("/", 1)[-1]
+    name = pulse_name + (f" x{scale:g}" if scale != 1.0 else "")
+    if p.get("delta_v_kmh") is not None and p.get("peak_accel_g") is not None:
+        name += f" (dV {p['delta_v_kmh']:.1f} km/h, peak {p['peak_accel_g']:.1f} g)"
+    return {"pulse": name, "overrides": json.dumps(run.get("overrides", {}), default=str)}
 
 
 def _pulse_summary(prep: dict[str, Any], old: Mapping[str, Any]) -> dict[str, Any]:

@@ -174,14 +174,14 @@ def run_case(
             from bmh import plots as plotmod
 
             if plots:
-                plotmod.write_plots(result.responses, tmp / "plots")
+                plotmod.write_plots(result.responses, tmp / "plots", summary=result.summary)
             if animation:
                 plotmod.write_animation(result.responses, tmp / "animation.gif")
                 plotmod.write_motion_strip(result.responses, tmp / "motion.png")
         if animation if viewer is None else viewer:  # the viewer follows `animation` by default
             from bmh.viz.viewer import write_viewer
 
-            write_viewer(result.responses, tmp / "viewer.html")
+            write_viewer(result.responses, tmp / "viewer.html", summary=result.summary)
         result.timings_s["write"] = time.perf_counter() - t0
         write_summary_json(result.summary, tmp / "summary.json")
     result.output_notes = od.notes()

@@ -299,7 +299,7 @@ def _write_report_folder(tmp: Path, report: ValidationReport, sets: Sequence[Tar
     from bmh import plots as plotmod
     from bmh.run import json_default
 
-    figs = plotmod.write_plots(res.responses, tmp / "plots")
+    figs = plotmod.write_plots(res.responses, tmp / "plots", summary=res.summary)
     plotmod.write_motion_strip(res.responses, tmp / "motion.png")
     if hs_ds is not None:
         plotmod.write_motion_strip(hs_ds, tmp / "motion_high_severity.png")

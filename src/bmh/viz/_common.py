@@ -104,11 +104,39 @@ def _require_channels(ds: xr.Dataset, names: Sequence[str], what: str) -> None:
             )
 
 
-def _title(ds: xr.Dataset, what: str) -> str:
+def _overrides_text(ds: xr.Dataset, max_chars: int | None = None) -> str:
+    """The run's overrides (attribute ``overrides``, JSON) as ``"key=value, ..."``; "none"
+    without any. ``max_chars``: cut after that many characters, saying how many are left out."""
+    raw = ds.attrs.get("overrides")
+    try:
+        items = json.loads(raw) if isinstance(raw, str) else {}
+    except json.JSONDecodeError:
+        items = {}
+    if not isinstance(items, dict) or not items:
+        return "none"
+    parts = [f"{k}={json.dumps(v) if not isinstance(v, str) else v}" for k, v in items.items()]
+    if max_chars is None:
+        return ", ".join(parts)
+    out: list[str] = []
+    for k, part in enumerate(parts):
+        if out and len(", ".join([*out, part])) > max_chars:
+            return ", ".join(out) + f" (+{len(parts) - k} more)"
+        out.append(part)
+    return ", ".join(out)
+
+
+def _title(ds: xr.Dataset, what: str, *, max_override_chars: int | None = 70, sep: str = " - ") -> str:
+    """``"<what> - model M, seat E, pulse P, overrides: k=v"``: the variant a figure shows
+    (pulse and overrides from the attributes ``pulse`` and ``overrides`` of a run); ``sep``
+    between ``what`` and the rest (a figure's two-line title: a newline)."""
     model = str(ds.attrs.get("model_name", "unnamed model"))
     env = str(ds.attrs.get("environment_name", "unnamed environment"))
-    return f"{what} - model {model}, environment {env}"
-
+    out = f"{what}{sep}model {model}, seat {env}"
+    if "pulse" in ds.attrs:
+        out += f", pulse {ds.attrs['pulse']}"
+    if "overrides" in ds.attrs:
+        out += f", overrides: {_overrides_text(ds, max_override_chars)}"
+    return out
 
 
 def _json_attr(ds: xr.Dataset, name: str, what: str) -> Any:

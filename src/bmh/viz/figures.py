@@ -23,7 +23,7 @@ import math
 import pathlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -43,6 +43,7 @@ from bmh.viz._common import (
     _time_s,
     _title,
 )
+from bmh.viz.references import Reference, run_references
 
 if TYPE_CHECKING:  # pragma: no cover
     import xarray as xr
@@ -94,6 +95,8 @@ class _FigureSpec:
     ncols: int
     size_in: tuple[float, float]
     panels: tuple[_Panel, ...]
+    #: right margin [in]: a single-panel figure writes its references' table and legend there
+    right_in: float = 0.2
 
 
 _ACC = "[m/s²]"
@@ -152,7 +155,7 @@ _FIGURES: tuple[_FigureSpec, ...] = (
         "Torso-segment rotations (Fig. 15(a))",
         1,
         1,
-        (7.0, 5.0),
+        (10.0, 5.0),
         (
             _Panel(
                 tuple(f"ts{i}_rot_deg" for i in range(1, 6)),
@@ -160,6 +163,7 @@ _FIGURES: tuple[_FigureSpec, ...] = (
                 labels=tuple(f"TS{i}" for i in range(1, 6)),
             ),
         ),
+        right_in=3.4,
     ),
     _FigureSpec(
         "pulse.png",
@@ -180,6 +184,144 @@ _FIGURES: tuple[_FigureSpec, ...] = (
 )
 
 _OVERLAY_STYLES = ("--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 3)))
+
+#: where a reference (:mod:`bmh.viz.references`, by its summary path) is drawn: the channel
+#: of the panel that shows it and how -- "hline" (a value of the channel: a dashed line in
+#: the channel's colour), "vline" (an event time), "range" (the bounds of a plausibility
+#: range, the model's peak marked when outside), "text" (a line of text in the panel)
+_REF_PLACES: dict[str, tuple[tuple[str, str], ...]] = {
+    **{f"torso_max_rotation_deg.TS{i}": ((f"ts{i}_rot_deg", "hline"),) for i in range(1, 6)},
+    "events.max_head_retraction_s": (("oc_rel_t1_x_m", "vline"), ("head_rel_t1_rot_deg", "vline")),
+    "events.pelvis_seatback_separation_s": (("seatback_force_n", "vline"), ("ts1_rot_deg", "vline")),
+    "peaks.head_rel_t1_rot_deg.max": (("head_rel_t1_rot_deg", "range"),),
+    "peaks.t1_x_m.min": (("t1_x_m", "range"),),
+    "ramping.t1_rise_m": (("t1_z_m", "text"),),
+    "pulse.peak_accel_g": (("sled_accel_x_m_s2", "hline"), ("sled_accel_x_m_s2", "text")),
+    "pulse.delta_v_kmh": (("sled_accel_x_m_s2", "text"),),
+    "pulse.mean_accel_g": (("sled_accel_x_m_s2", "text"),),
+}
+#: short names of the events on the figures
+_EVENT_WORDS = {"events.max_head_retraction_s": "max head retraction",
+                "events.pelvis_seatback_separation_s": "pelvis leaves seat back"}
+#: factor from a reference's unit to the unit the figures show
+_DISPLAY = {"m": (_MM, "mm"), "s": (_MS, "ms")}
+_LIMIT_COLOR = "#c0392b"
+
+
+def _display(ref: Reference, v: float | None) -> tuple[float | None, str]:
+    factor, unit = _DISPLAY.get(ref.unit, (1.0, ref.unit))
+    return (None if v is None else v * factor), unit
+
+
+def _shown(ref: Reference, v: float) -> tuple[float, str]:
+    """:func:`_display` of a number that is there."""
+    factor, unit = _DISPLAY.get(ref.unit, (1.0, ref.unit))
+    return v * factor, unit
+
+
+def _fmt(v: float | None) -> str:
+    return "n/a" if v is None else f"{v:.3g}"
+
+
+#: short names of the quantities in a panel's text (the panel's label says the rest)
+_SHORT = {"pulse.delta_v_kmh": "dV", "pulse.peak_accel_g": "peak", "pulse.mean_accel_g": "mean",
+          "ramping.t1_rise_m": "T1 rise in the seat back", "peaks.head_rel_t1_rot_deg.max": "peak",
+          "peaks.t1_x_m.min": "largest rearward"}
+
+
+def _ref_line(ref: Reference) -> str:
+    """One line of a panel's reference text: reference and model value in display units."""
+    name = _SHORT.get(ref.quantity, ref.name)
+    if ref.kind == "range":
+        lo, unit = _display(ref, ref.lower)
+        hi, _ = _display(ref, ref.upper)
+        m, _ = _display(ref, ref.model)
+        out = f"{name}: model {_fmt(m)} {unit}, plausible {_fmt(lo)} to {_fmt(hi)} {unit}"
+        return out + (" -- LIMIT CROSSED" if ref.crossed else "")
+    v, unit = _display(ref, ref.value)
+    m, _ = _display(ref, ref.model)
+    who = ref.label.split(" (")[0]  # "paper", "volunteer"
+    return f"{name}: model {_fmt(m)} {unit}, {who} {_fmt(v)} {unit}"
+
+
+def _value_table(panel: _Panel, rows: dict[str, dict[int, float | None]], model: dict[int, float | None],
+                 unit: str) -> str:
+    """A small text table: one column per channel of ``panel``, a row per reference set and the model."""
+    names = panel.labels or panel.channels
+    cols = sorted({j for r in rows.values() for j in r} | set(model))
+    width = max(len(k) for k in [*rows, "model"])
+    head = f"{'[' + unit + ']':<{width}}" + "".join(f"{names[j]:>7}" for j in cols)
+    body = [f"{label:<{width}}" + "".join(f"{_fmt(r.get(j)):>7}" for j in cols) for label, r in [*rows.items(),
+                                                                                              ("model", model)]]
+    return "\n".join([head, *body])
+
+
+def _draw_references(ax: Axes, panel: _Panel, refs: Sequence[Reference], *, beside: bool = False) -> bool:
+    """Draw the references placed on ``panel`` (``_REF_PLACES``); True if any was drawn.
+
+    Their text goes above the axes (``beside``: right of it, in the figure's right margin)."""
+    if panel.trajectory or not refs:
+        return False
+    lines: list[str] = []
+    table: dict[str, dict[int, float | None]] = {}
+    table_model: dict[int, float | None] = {}
+    table_unit = ""
+    drawn = False
+    multi = len(panel.channels) > 1
+    for ref in refs:
+        for channel, how in _REF_PLACES.get(ref.quantity, ()):
+            if channel not in panel.channels:
+                continue
+            j = panel.channels.index(channel)
+            color = f"C{j % 10}" if multi else "0.25"
+            drawn = True
+            if how == "text":
+                lines.append(_ref_line(ref))
+            elif how == "hline" and ref.value is not None:
+                v, unit = _shown(ref, ref.value)
+                paper = ref.label.startswith("paper")
+                if paper:
+                    ax.axhline(v, color=color, linestyle=(0, (4, 2)), linewidth=0.9,
+                               label=f"{ref.label}{' (dashed)' if multi else f': {_fmt(v)} {unit}'}"
+                               if not multi or j == 0 else None)
+                if multi:  # several channels: their values in a table
+                    table.setdefault(ref.label, {})[j] = v
+                    table_model[j] = _display(ref, ref.model)[0]
+                    table_unit = unit
+            elif how == "vline" and ref.value is not None:
+                word = _EVENT_WORDS.get(ref.quantity, ref.name)
+                v, unit = _shown(ref, ref.value)
+                m, _ = _display(ref, ref.model)
+                ax.axvline(v, color="0.3", linestyle=(0, (4, 2)), linewidth=0.9,
+                           label=f"{ref.label}: {word} {_fmt(v)} {unit}")
+                if m is not None:
+                    ax.axvline(m, color=_LIMIT_COLOR, linestyle=":", linewidth=1.1,
+                               label=f"model: {word} {_fmt(m)} {unit}")
+                else:
+                    lines.append(f"model: no {word}")
+            elif how == "range":
+                lo, unit = _display(ref, ref.lower)
+                hi, _ = _display(ref, ref.upper)
+                color = _LIMIT_COLOR if ref.crossed else "0.45"
+                for k, b in enumerate((lo, hi)):
+                    if b is not None:
+                        ax.axhline(b, color=color, linestyle=(0, (2, 2)), linewidth=0.9,
+                                   label=f"plausible {_fmt(lo)} to {_fmt(hi)} {unit}" if k == 0 else None)
+                m, _ = _display(ref, ref.model)
+                if ref.crossed and m is not None and ref.model_time_s is not None:
+                    ax.plot([ref.model_time_s * _MS], [m], marker="X", color=_LIMIT_COLOR, markersize=9,
+                            linestyle="none", label=f"limit crossed: {_fmt(m)} {unit}")
+                lines.append(_ref_line(ref))
+    unique = list(dict.fromkeys(lines))
+    text = "; ".join(unique) if len("; ".join(unique)) <= 100 else "\n".join(unique)
+    if table:
+        text = "\n".join(t for t in (_value_table(panel, table, table_model, table_unit), text) if t)
+    if text and beside:
+        ax.text(1.02, 1.0, text, transform=ax.transAxes, fontsize=7, va="top", ha="left", color="0.1",
+                family="monospace")
+    elif text:
+        ax.text(0.0, 1.015, text, transform=ax.transAxes, fontsize=6.5, va="bottom", ha="left", color="0.1")
+    return drawn
 
 
 def required_plot_channels() -> list[str]:
@@ -308,15 +450,15 @@ def _draw_panel(
 
 
 def _grid_rects(
-    nrows: int, ncols: int, size_in: tuple[float, float]
+    nrows: int, ncols: int, size_in: tuple[float, float], right_in: float = 0.2
 ) -> list[tuple[float, float, float, float]]:
     """Axes rectangles (figure fraction) of a row-major grid with fixed margins in inches.
 
     Fixed margins are much faster than tight or constrained layout.
     """
     w_in, h_in = size_in
-    left, right = 0.8 / w_in, 1.0 - 0.2 / w_in
-    bottom, top = 0.75 / h_in, 1.0 - 0.45 / h_in
+    left, right = 0.8 / w_in, 1.0 - right_in / w_in
+    bottom, top = 0.75 / h_in, 1.0 - 0.7 / h_in  # room for a two-line title and a line of references
     wgap, hgap = 0.85 / w_in, 0.75 / h_in
     cw = (right - left - (ncols - 1) * wgap) / ncols
     rh = (top - bottom - (nrows - 1) * hgap) / nrows
@@ -359,6 +501,7 @@ def write_plots(
     outdir: str | pathlib.Path,
     *,
     overlays: Mapping[str, xr.Dataset] | None = None,
+    summary: Mapping[str, Any] | None = None,
 ) -> list[pathlib.Path]:
     """Write the response figures of a run as PNG files.
 
@@ -376,6 +519,11 @@ def write_plots(
         Optional mapping ``label -> dataset`` of other runs or reference curves drawn on
         the same axes with dashed/dotted lines. An overlay needs ``time_s`` and may hold
         any subset of the channels; panels whose channels it lacks are left without it.
+    summary
+        The run's summary (``summary.json``). With it, a JARI run's figures draw the
+        references of :mod:`bmh.viz.references` -- the paper's Table 4 values, the section 4
+        events (89 ms, 175 ms), the pulse, the plausibility ranges -- each with the model's
+        value beside it, and mark a crossed range.
 
     Returns
     -------
@@ -393,6 +541,7 @@ def write_plots(
     _time_s(ds, "the response plots")
     _require_channels(ds, required_plot_channels(), "the response plots")
     runs = _normalise_overlays(ds, overlays)
+    refs = run_references(str(ds.attrs.get("environment_name", "")), summary)
     out = pathlib.Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
 
@@ -411,15 +560,22 @@ def write_plots(
     written: list[pathlib.Path] = []
     for spec in _FIGURES:
         fig.set_size_inches(spec.size_in)
-        rects = _grid_rects(spec.nrows, spec.ncols, spec.size_in)
+        rects = _grid_rects(spec.nrows, spec.ncols, spec.size_in, spec.right_in)
         for k, ax in enumerate(pool):
             _clear_axes(ax)
             ax.set_visible(k < len(spec.panels))
             if k < len(spec.panels):
                 ax.set_position(rects[k])
                 _draw_panel(ax, spec.panels[k], runs)
+                beside = len(spec.panels) == 1 and spec.right_in > 1.0
+                if (_draw_references(ax, spec.panels[k], refs, beside=beside)
+                        and len(ax.get_legend_handles_labels()[0]) > 1):
+                    if beside:
+                        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 0.6), frameon=False)
+                    else:
+                        ax.legend(fontsize=6.5, loc="best", framealpha=0.8, edgecolor="0.8")
                 ax.relim()
                 ax.autoscale_view()
-        fig.suptitle(_title(ds, spec.title), fontsize=11)
+        fig.suptitle(_title(ds, spec.title, sep="\n"), fontsize=10)
         written.append(_save_png(fig, out / spec.filename))
     return written

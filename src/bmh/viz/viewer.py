@@ -9,7 +9,9 @@ the values at the cursor are printed beside each curve. Nothing is loaded from a
 Elements a test (or a user's script) can read: ``#slider`` (``input type=range``, value =
 frame index), ``#time`` (``"t = 120.0 ms"``), ``#head-cg`` (SVG circle; ``cx``/``cy`` =
 head CG x/z in mm), ``line.cursor`` (one per chart; ``x1`` = cursor abscissa in the
-chart's pixels, ``data-t-ms`` = its time), ``body[data-frame]``.
+chart's pixels, ``data-t-ms`` = its time), ``body[data-frame]``, ``line.ref`` (a reference
+value or event drawn on a chart; ``data-label``, ``data-crossed``), ``#references`` (the
+table of reference values beside the model's: a JARI run, :mod:`bmh.viz.references`).
 """
 
 from __future__ import annotations
@@ -17,13 +19,15 @@ from __future__ import annotations
 import json
 import math
 import pathlib
-from typing import TYPE_CHECKING
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from bmh.errors import InputError
 from bmh.viz._common import _MM, _MS, SIGN_NOTE, _title
-from bmh.viz.figures import _decimate
+from bmh.viz.figures import _REF_PLACES, _decimate, _display, _fmt
+from bmh.viz.references import Reference, run_references
 from bmh.viz.scene import scene, scene_json
 from bmh.viz.stick import CAPTION
 
@@ -57,7 +61,64 @@ def _round(a: np.ndarray, decimals: int) -> list:
     return np.round(np.asarray(a, dtype=float), decimals).tolist()
 
 
-def _viewer_data(ds: xr.Dataset, max_frames: int, max_points: int) -> dict:
+def _chart_refs(channels: list[str], refs: list[Reference]) -> list[dict[str, Any]]:
+    """The reference lines of a chart showing ``channels`` (display units: ms, mm, deg, g)."""
+    out: list[dict[str, Any]] = []
+    for ref in refs:
+        for channel, how in _REF_PLACES.get(ref.quantity, ()):
+            if channel not in channels or how == "text":
+                continue
+            if how == "range":
+                for b in (ref.lower, ref.upper):
+                    v, unit = _display(ref, b)
+                    if v is not None:
+                        out.append({"kind": "h", "value": v, "crossed": ref.crossed,
+                                    "label": f"plausible {_fmt(_display(ref, ref.lower)[0])} to "
+                                             f"{_fmt(_display(ref, ref.upper)[0])} {unit}"})
+            elif ref.value is not None and ref.label.startswith("paper"):
+                v, unit = _display(ref, ref.value)
+                out.append({"kind": "v" if how == "vline" else "h", "value": v, "crossed": False,
+                            "label": f"paper {_fmt(v)} {unit}"})
+                m, _ = _display(ref, ref.model)
+                if how == "vline" and m is not None:
+                    out.append({"kind": "v", "value": m, "crossed": False, "model": True,
+                                "label": f"model {_fmt(m)} {unit}"})
+    return out
+
+
+def _source_words(source: str) -> str:
+    """A target's source as a reader can look it up: the seed paper by name (docs/references.md)."""
+    if source.upper().startswith("SEED:"):
+        return "Himmetoglu et al. 2009," + source[5:]
+    return source
+
+
+def _references_table(refs: list[Reference]) -> str:
+    """The HTML table of the references (empty string without any)."""
+    if not refs:
+        return ""
+    rows = []
+    for r in refs:
+        if r.kind == "range":
+            lo, unit = _display(r, r.lower)
+            hi, _ = _display(r, r.upper)
+            ref_text = f"{_fmt(lo)} to {_fmt(hi)}"
+        else:
+            v, unit = _display(r, r.value)
+            ref_text = _fmt(v)
+        m, _ = _display(r, r.model)
+        status = "limit crossed" if r.crossed else ("inside" if r.kind == "range" else "")
+        cls = ' class="crossed"' if r.crossed else ""
+        rows.append(f"<tr{cls}><td>{_html_escape(r.name)}</td><td>{_html_escape(r.label)}</td>"
+                    f"<td>{ref_text}</td><td>{_fmt(m)}</td><td>{_html_escape(unit)}</td>"
+                    f"<td>{status}</td><td>{_html_escape(_source_words(r.source))}</td></tr>")
+    return ('<table id="references"><caption>References of this run beside the model\'s values</caption>'
+            "<thead><tr><th>quantity</th><th>reference</th><th>reference value</th><th>model</th>"
+            "<th>unit</th><th>range</th><th>source</th></tr></thead><tbody>" + "".join(rows) + "</tbody></table>")
+
+
+def _viewer_data(ds: xr.Dataset, max_frames: int, max_points: int,
+                 refs: list[Reference] | None = None) -> dict:
     sc = scene(ds, "the viewer")
     nt = sc.t_s.size
     step = max(1, math.ceil(nt / max_frames))
@@ -73,7 +134,7 @@ def _viewer_data(ds: xr.Dataset, max_frames: int, max_points: int) -> dict:
     }
     charts = []
     for title, unit, series in VIEWER_CHARTS:
-        out = []
+        out: list[dict[str, Any]] = []
         for ch, label, factor in series:
             if ch not in ds.variables or ds[ch].dims != ("time_s",):
                 continue
@@ -86,7 +147,8 @@ def _viewer_data(ds: xr.Dataset, max_frames: int, max_points: int) -> dict:
             out.append({"label": label, "channel": ch, "t": _round(tt, 3), "y": _round(yy, 4),
                         "v": _round(y[fidx], 4)})
         if out:
-            charts.append({"title": title, "unit": unit, "series": out})
+            charts.append({"title": title, "unit": unit, "series": out,
+                           "refs": _chart_refs([str(o["channel"]) for o in out], refs or [])})
     return {"scene": json.loads(scene_json(sc)), "frames": frames, "charts": charts}
 
 
@@ -96,6 +158,7 @@ def write_viewer(
     *,
     max_frames: int = 301,
     max_points: int = 800,
+    summary: Mapping[str, Any] | None = None,
 ) -> pathlib.Path:
     """Write ``viewer.html``: the occupant and the main curves with one time slider.
 
@@ -110,6 +173,11 @@ def write_viewer(
         Most instants the slider steps through (every k-th sample, and the last one).
     max_points
         Most samples per curve (peak-preserving thinning).
+    summary
+        The run's summary: with it a JARI run's page draws the references of
+        :mod:`bmh.viz.references` on its charts and lists them beside the model's values.
+        The title names the model, the seat, the pulse and the overrides (the attributes
+        of the run's dataset).
 
     Returns
     -------
@@ -124,12 +192,14 @@ def write_viewer(
     for name, v in (("max_frames", max_frames), ("max_points", max_points)):
         if not (isinstance(v, int) and v >= 2):
             raise InputError(f"{name} of the viewer must be an integer >= 2, got {v!r}")
-    data = _viewer_data(ds, max_frames, max_points)
-    title = _title(ds, "Motion and responses")
+    refs = run_references(str(ds.attrs.get("environment_name", "")), summary)
+    data = _viewer_data(ds, max_frames, max_points, refs)
+    title = _title(ds, "Motion and responses", max_override_chars=None)
     payload = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
     html = (
         _TEMPLATE.replace("%%TITLE%%", _html_escape(title))
         .replace("%%CAPTION%%", _html_escape(f"{CAPTION} {SIGN_NOTE}."))
+        .replace("%%REFS%%", _references_table(refs))
         .replace("%%DATA%%", payload)
     )
     out = pathlib.Path(path)
@@ -165,6 +235,12 @@ h1 { font-size: 16px; margin: 0 0 8px 0; }
 .caption { font-size: 12px; color: #555; max-width: 1400px; }
 .lm { fill: #1b2631; }
 .ticks { fill: #555; }
+.ref { stroke: #555; stroke-width: 1; stroke-dasharray: 4 2; }
+.ref.model { stroke: #c0392b; stroke-dasharray: 1 2; }
+.ref.crossed { stroke: #c0392b; stroke-width: 1.5; }
+#references { border-collapse: collapse; font-size: 12px; margin: 10px 0; }
+#references td, #references th { border: 1px solid #ddd; padding: 2px 6px; text-align: left; }
+#references tr.crossed td { color: #c0392b; font-weight: 600; }
 </style>
 </head>
 <body data-frame="0">
@@ -180,6 +256,7 @@ h1 { font-size: 16px; margin: 0 0 8px 0; }
 </div>
 <p class="caption">%%CAPTION%% Body outlines are display estimates; curves thinned for display (peaks kept); the
 figure steps through the recorded samples shown by the slider.</p>
+%%REFS%%
 <script id="bmh-data" type="application/json">%%DATA%%</script>
 <script>
 "use strict";
@@ -273,6 +350,8 @@ figure steps through the recorded samples shown by the slider.</p>
     let lo = Infinity, hi = -Infinity, t0 = Infinity, t1 = -Infinity;
     ch.series.forEach((s) => { s.y.forEach((v) => { lo = Math.min(lo, v); hi = Math.max(hi, v); });
                                t0 = Math.min(t0, s.t[0]); t1 = Math.max(t1, s.t[s.t.length - 1]); });
+    const refs = ch.refs || [];
+    refs.forEach((r) => { if (r.kind === "h") { lo = Math.min(lo, r.value); hi = Math.max(hi, r.value); } });
     if (lo === hi) { lo -= 1; hi += 1; }
     const pad = 0.05 * (hi - lo); lo -= pad; hi += pad;
     const sx = (t) => L + (W - L - R) * (t - t0) / Math.max(t1 - t0, 1e-9);
@@ -300,6 +379,18 @@ figure steps through the recorded samples shown by the slider.</p>
         points: s.t.map((t, i) => sx(t).toFixed(1) + "," + sy(s.y[i]).toFixed(1)).join(" ")}, g);
       const v = el("tspan", {fill: colors[k % 3], dx: k ? 14 : 0, "data-channel": s.channel}, readout);
       vals.push([v, s]);
+    });
+    refs.forEach((r) => {
+      const cls = "ref" + (r.model ? " model" : "") + (r.crossed ? " crossed" : "");
+      if (r.kind === "h") {
+        el("line", {class: cls, x1: L, x2: W - R, y1: sy(r.value), y2: sy(r.value), "data-label": r.label,
+                    "data-crossed": r.crossed ? "1" : "0"}, g);
+      } else if (r.value >= t0 && r.value <= t1) {
+        el("line", {class: cls, x1: sx(r.value), x2: sx(r.value), y1: T, y2: H - B, "data-label": r.label,
+                    "data-crossed": "0"}, g);
+        el("text", {x: sx(r.value) + 2, y: T + 8 + (r.model ? 10 : 0), fill: r.model ? "#c0392b" : "#555"}, g)
+          .textContent = r.label;
+      }
     });
     const cursor = el("line", {class: "cursor", y1: T, y2: H - B}, g);
     return {sx, cursor, vals};

@@ -1,0 +1,125 @@
+"""What a run's figures and viewer draw beside the model's curves: reference values and limits.
+
+A JARI run (an environment whose name starts with ``jari_rigid_seat``: the rigid-seat sled
+test of the seed paper) is compared with
+
+* the seed paper's BMH model (Himmetoglu et al. 2009, Table 4 BMH column, the section 4
+  events at 89 ms and 175 ms, the section 2.2 pulse) and the representative volunteer of
+  Table 4 (Ono et al. 1999 via the paper): the ``value`` targets of
+  ``data/targets/himmetoglu2009_bmh.toml`` and ``data/targets/representative_volunteer.toml``;
+* the plausibility ranges of the same targets file (``kind = "range"``, the case itself, not
+  a scenario): peak head extension relative to T1, peak T1 rearward displacement, T1 rise.
+
+The numbers are read from those data files (their sources are written there), so the
+figures and the calibration use the same values. Every reference carries the model's
+value from the run's summary beside it; a range the model leaves is marked as crossed.
+Other environments have no reference of this kind (an empty list).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from importlib import resources
+from typing import Any
+
+from bmh.summary_paths import lookup
+
+__all__ = ["Reference", "applies_to", "run_references"]
+
+#: the target files drawn for a JARI run, with the label of each one's values
+_FILES = (
+    ("himmetoglu2009_bmh.toml", "paper (BMH model)"),
+    ("representative_volunteer.toml", "volunteer (Table 4)"),
+)
+_JARI_PREFIX = "jari_rigid_seat"
+
+
+@dataclass(frozen=True)
+class Reference:
+    """One reference value or plausibility range, and the model's value of the same quantity.
+
+    ``quantity`` is a summary path (``torso_max_rotation_deg.TS1``, ``events.*``, ...);
+    ``value`` (kind "value") or ``lower``/``upper`` (kind "range") are in ``unit``, as is
+    ``model`` (None when the run's summary lacks it, e.g. an event that did not occur).
+    ``model_time_s`` is the time of a peak's model value, when the summary has it.
+    """
+
+    name: str
+    quantity: str
+    kind: str
+    value: float | None
+    lower: float | None
+    upper: float | None
+    unit: str
+    source: str
+    label: str
+    model: float | None
+    model_time_s: float | None = None
+
+    @property
+    def crossed(self) -> bool:
+        """A range whose bounds the model's value leaves (a value target is never "crossed")."""
+        if self.kind != "range" or self.model is None:
+            return False
+        lo = -math.inf if self.lower is None else self.lower
+        hi = math.inf if self.upper is None else self.upper
+        return not lo <= self.model <= hi
+
+    def text(self, digits: int = 3) -> str:
+        """``"<name>: <label> 22.3 deg, model 21.9 deg"`` (a range: ``"15-60 deg"``; a
+        crossed range ends with ``"-- limit crossed"``)."""
+        def num(v: float | None) -> str:
+            return "n/a" if v is None else f"{v:.{digits}g}"
+
+        if self.kind == "range":
+            ref = f"plausible {num(self.lower)} to {num(self.upper)} {self.unit}"
+        else:
+            ref = f"{self.label} {num(self.value)} {self.unit}"
+        out = f"{self.name}: {ref}, model {num(self.model)} {self.unit if self.model is not None else ''}".rstrip()
+        return out + (" -- limit crossed" if self.crossed else "")
+
+
+def applies_to(environment_name: str) -> bool:
+    """True for the JARI rigid-seat environments (the seed paper's test)."""
+    return str(environment_name).startswith(_JARI_PREFIX)
+
+
+def _read(filename: str) -> list[Mapping[str, Any]]:
+    text = resources.files("bmh").joinpath("data", "targets", filename).read_text(encoding="utf-8")
+    return list(tomllib.loads(text).get("targets", []))
+
+
+def _number(x: Any) -> float | None:
+    return float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) else None
+
+
+def _model_value(summary: Mapping[str, Any], path: str) -> tuple[float | None, float | None]:
+    """The summary's number at ``path`` and, for a peak (``peaks.<ch>.max``/``.min``), its time."""
+    v = lookup(summary, path)
+    head, _, last = path.rpartition(".")
+    t = lookup(summary, f"{head}.t_{last}_s") if head.startswith("peaks.") and last in ("max", "min") else None
+    return v, t
+
+
+def run_references(environment_name: str, summary: Mapping[str, Any] | None) -> list[Reference]:
+    """The references of a run in ``environment_name`` with the model's values of ``summary``
+    (empty for an environment without references, or without a summary)."""
+    if summary is None or not applies_to(environment_name):
+        return []
+    out: list[Reference] = []
+    for filename, label in _FILES:
+        for t in _read(filename):
+            if t.get("scenario"):
+                continue  # another case (e.g. the 35 km/h run), not this one
+            kind = str(t.get("kind", "value"))
+            quantity = str(t["quantity"])
+            model, t_model = _model_value(summary, quantity)
+            out.append(Reference(
+                name=str(t["name"]), quantity=quantity, kind=kind, value=_number(t.get("value")),
+                lower=_number(t.get("lower")), upper=_number(t.get("upper")), unit=str(t["unit"]),
+                source=str(t.get("source", "")), label="plausibility range" if kind == "range" else label,
+                model=model, model_time_s=t_model))
+    return out
