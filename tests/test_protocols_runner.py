@@ -20,6 +20,7 @@ from bmh.cli.main import main
 from bmh.errors import InputError
 from bmh.protocols import euroncap_whiplash as ew
 from bmh.protocols import list_protocols, run_protocol
+from bmh.protocols import report as report_mod
 from bmh.protocols.pulses import load_pulse
 from bmh.protocols.scoring import _geometry, effective_height_mm
 from bmh.signal import cfc_filter
@@ -368,3 +369,92 @@ def test_a_registered_protocol_runs_end_to_end(tmp_path, euroncap_run):
         assert f'id="test-nic-mid">NIC {nic:.3f}<' in html and res.protocol == "test-nic-only"
     finally:
         del PROTOCOLS["test-nic-only"]
+
+
+# ---------------------------------------------------------------------------------------
+# colours that cannot contradict the capping (issue 23)
+# ---------------------------------------------------------------------------------------
+_PASSING = {"green", "yellow", "orange", "brown"}  # the band colours that give points
+
+
+class _Criteria(HTMLParser):
+    """Rows of the criteria tables: {criterion: {"capped": text, "colour": data-colour, "style": style}}."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.rows: list[dict[str, str]] = []
+        self._row: dict[str, str] | None = None
+        self._cells: list[str] = []
+        self._cell: list[str] | None = None
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "tr" and a.get("data-criterion"):
+            self._row, self._cells = {"criterion": a["data-criterion"]}, []
+        elif self._row is not None and tag == "td":
+            self._cell = []
+            if "band" in (a.get("class") or "").split():
+                self._row["colour"] = a.get("data-colour", "")
+                self._row["style"] = a.get("style", "")
+
+    def handle_endtag(self, tag):
+        if tag == "td" and self._cell is not None and self._row is not None:
+            self._cells.append("".join(self._cell).strip())
+            self._cell = None
+        elif tag == "tr" and self._row is not None:
+            self._row["cells"] = "|".join(self._cells)
+            self.rows.append(self._row)
+            self._row = None
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell.append(data)
+
+
+def _capped_rows(page: str) -> list[dict[str, str]]:
+    """The criteria rows of a report whose 'capped' cell (the 10th column) says yes."""
+    p = _Criteria()
+    p.feed(page)
+    return [r for r in p.rows if r["cells"].split("|")[9:10] == ["yes"]]
+
+
+def _assert_no_capped_passes(rows: list[dict[str, str]]) -> None:
+    for r in rows:
+        assert r["colour"] not in _PASSING, r
+        for colour in _PASSING:
+            assert f"background:{report_mod.BAND_CSS[colour]}" not in r["style"], r
+
+
+def test_capped_criterion_is_never_coloured_as_passing():
+    """The issue's case: T1 acceleration at or above its capping limit caps only together with
+    T-HRC(start), so the scorer gives it the colour green; the report must not show green."""
+    p = {"criteria": {"t1_accel_x": {
+        "value": 18.19 * 9.80665, "unit": "g", "hpl": None, "lpl": None, "capping_limit": 15.55,
+        "thresholds": None, "colour": "green", "score_pct": None, "capped": True,
+        "definition": "T1 x-acceleration", "note": "at or above its capping limit, but it caps only together "
+                                                    "with t_hrc_start"}}}
+    page = "".join(report_mod._criteria_table("high", p))
+    rows = _capped_rows(page)
+    assert len(rows) == 1 and rows[0]["colour"] == "capping"
+    _assert_no_capped_passes(rows)
+    assert "capping limit reached" in page and "(band alone: green)" in page
+
+
+def test_reports_in_chromium_colour_no_capped_criterion_as_passing(euroncap_run, generic_seat_run):
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("needs chromium (.ci/run installs it)")
+    n_capped = 0
+    for out in (euroncap_run, generic_seat_run):
+        with tempfile.TemporaryDirectory(prefix="bmh-chromium-") as profile:
+            proc = subprocess.run([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--dump-dom",
+                                   (out / "report.html").resolve().as_uri()],
+                                  capture_output=True, text=True, timeout=120, check=False)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        rows = _capped_rows(proc.stdout)
+        _assert_no_capped_passes(rows)
+        n_capped += len(rows)
+        s = json.loads((out / "score.json").read_text())
+        expect = sum(bool(c["capped"]) for p in s["pulses"].values() for c in p["criteria"].values())
+        assert len(rows) == expect
+    assert n_capped >= 1  # the rigid JARI seat has no head-restraint contact: T-HRC caps

@@ -233,7 +233,7 @@ def test_full_factorial_morris_saltelli_cmaes_and_report(tmp_path):
     df = run_study(d, tmp_path / "m")
     assert len(df) == 2 * (3 + 1)
     page = (tmp_path / "m" / "report.html").read_text()
-    assert "Sensitivity indices (Morris, SALib)" in page and "mu_star" in page
+    assert "Sensitivity indices (Morris, SALib)" in page and "mu* [deg]" in page  # TS1 in deg
     assert "data:image/png;base64," in page
     best = df.sort_values(KEEP[0]).iloc[0]
     assert (tmp_path / "m" / "best" / f"{int(best['run']):06d}" / "summary.json").exists()

@@ -53,7 +53,20 @@ def _fmt(v: Any, digits: int = 3) -> str:
     return _esc(v)
 
 
-def _band_td(colour: str | None, text: str | None = None) -> str:
+#: the colour of a criterion at or above its capping limit whose band would say otherwise
+#: (a coupled pair: T1 acceleration caps only together with T-HRC): never a passing colour
+CAPPING_REACHED_CSS = "repeating-linear-gradient(135deg, #e6194b 0 6px, #f7b2c0 6px 12px)"
+
+
+def _band_td(colour: str | None, text: str | None = None, *, capped: bool = False) -> str:
+    """The colour cell of a criterion. ``capped`` (the value is at or above its capping
+    limit): red, or -- when the band colour is another one (a coupled pair that caps only
+    together) -- red hatching with the words "capping limit reached", never the passing colour."""
+    if capped and colour != "red":
+        words = "capping limit reached" + (f" (band alone: {colour})" if colour else "")
+        return (f'<td class="band capping" data-colour="capping" data-band="{_esc(colour or "")}" '
+                f'style="background:{CAPPING_REACHED_CSS};color:#000">'
+                f'<span style="background:#fff;padding:0 3px">{_esc(words)}</span></td>')
     fg = "#fff" if colour in ("brown", "red", "green") else "#000"
     return (f'<td class="band" data-colour="{_esc(colour or "")}" style="background:'
             f'{BAND_CSS.get(colour, "#ddd")};color:{fg}">{_esc(text or colour or "not assessed")}</td>')
@@ -254,7 +267,8 @@ def _criteria_table(key: str, p: Mapping[str, Any]) -> list[str]:
                    f'<td class="num">{_fmt(c["value"], 4)}</td><td>{_esc(c["unit"])}</td>'
                    f'<td class="num">{_fmt(c["hpl"], 6)}</td><td class="num">{edges}</td>'
                    f'<td class="num">{_fmt(c["lpl"], 6)}</td><td class="num">{_fmt(c["capping_limit"], 6)}</td>'
-                   f'{_band_td(c["colour"], colour_text)}<td class="num">{_fmt(c["score_pct"])}</td>'
+                   f'{_band_td(c["colour"], colour_text, capped=bool(c["capped"]))}'
+                   f'<td class="num">{_fmt(c["score_pct"])}</td>'
                    f'<td>{_fmt(c["capped"])}</td><td>{notes}</td></tr>')
     out.append("</table>")
     return out
