@@ -109,7 +109,7 @@ def test_rear_impact_kinematics_are_plausible(case_responses):
     assert ds.spine_elongation_m.values.max() > 0.002
 
 
-def test_run_with_pulse_csv_and_set(tmp_path):
+def test_run_with_pulse_csv_and_set(tmp_path, capsys):
     p = tmp_path / "p.csv"
     t = np.linspace(0, 0.1, 101)
     a = 2.0 * np.sin(np.pi * t / 0.1)
@@ -122,6 +122,13 @@ def test_run_with_pulse_csv_and_set(tmp_path):
     # half-sine 2 g over 100 ms: dV = 2 * 9.80665 * 0.1 * 2/pi = 1.2486 m/s = 4.495 km/h
     assert s["pulse"]["delta_v_kmh"] == pytest.approx(2 * 9.80665 * 0.1 * 2 / np.pi * 3.6, rel=1e-3)
     assert s["run"]["overrides"] == {"joints.t3.stiffness": 600}
+    # no CASE: the seat used is said, in the console and in the summary (issue 23)
+    said = capsys.readouterr()
+    assert "seat: no CASE or --env given: the seat is the built-in JARI rigid seat" in said.err
+    assert "with the pulse p.csv" in said.err
+    assert s["environment"]["name"] == "jari_rigid_seat"
+    assert s["environment"]["note"].startswith("no CASE or --env given: the seat is the built-in JARI rigid seat")
+    assert "environment jari_rigid_seat (no CASE or --env given" in said.out
 
 
 def test_errors_are_one_line_and_leave_results_untouched(tmp_path, capsys):

@@ -134,6 +134,7 @@ def run_case(
     animation: bool = True,
     viewer: bool | None = None,
     overwrite: bool = False,
+    environment_note: str | None = None,
     **kwargs: Any,
 ) -> Result:
     """Simulate and write ``out_dir`` (see :func:`bmh.fsutil.output_directory` for which
@@ -144,7 +145,9 @@ def run_case(
     space for the requested duration). Files: ``responses.csv`` (+ ``responses_units.csv``),
     ``responses.nc``, ``summary.json``, ``parameters.csv``, ``plots/*.png``,
     ``animation.gif``, ``motion.png``, ``viewer.html`` (``viewer``: default as
-    ``animation``) and the manifest ``.bmh-run.json``.
+    ``animation``) and the manifest ``.bmh-run.json``. ``environment_note``: why this
+    environment was used (e.g. ``bmh run --pulse X.csv`` without a case runs the JARI seat),
+    written to ``summary["environment"]["note"]``.
     """
     from bmh.model.load import load_environment
 
@@ -165,6 +168,8 @@ def run_case(
     except BaseException:
         od.close()  # nothing will be written: release the folder lock now
         raise
+    if environment_note:
+        result.summary["environment"]["note"] = environment_note
     with od as tmp:
         t0 = time.perf_counter()
         write_responses_csv(result.responses, tmp / "responses.csv")
