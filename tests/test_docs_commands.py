@@ -25,7 +25,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-DOC_FILES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+DOC_FILES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT / "docs" / "tutorials").glob("*.md"))]
 EXAMPLES = sorted((ROOT / "docs" / "examples").glob("*.toml"))
 BENCHMARKS = sorted((ROOT / "benchmarks").glob("*.py"))
 #: languages whose blocks are commands
@@ -121,6 +121,11 @@ BLOCKS: dict[tuple[str, str], Smoke] = {
     ("docs/calibration.md", "bmh ensemble cal/s1 cal/s2 cal/s3 --out ens/                  # all CPUs (local processes)"):
         Smoke(setup=tuple(f"bmh calibrate himmetoglu2009_physio --out cal/s{i} --seed {i} {_CAL}" for i in (1, 2, 3)),
               append=(("bmh ensemble", "--n-max 2 --executor serial"),), slow=True),
+    **{(f"docs/tutorials/{name}.md", f"python docs/tutorials/{name}.py{args}"):
+       Smoke(not_run="run in its smoke size by tests/test_tutorials.py (which checks the output too)")
+       for name, run_args in (("paper", " --out paper_figures"), ("python_api", " --out api_figures"),
+                              ("design_study", " --out study_figures --keep my_study"))
+       for args in (run_args, "")},
     ("docs/validation.md", "bmh validate --out validation/report                 # BMH 50th male, JARI rigid seat"):
         Smoke(append=(("bmh validate", "--suite paper --trajectories 2 --executor serial"),), verdict=("bmh validate",),
               slow=True),

@@ -1,0 +1,76 @@
+"""The tutorials (docs/tutorials/) run in their smoke size, and their pages show what the
+scripts write: each page's *Run it* command is the script run here; every figure a page shows
+is in the repository and is one of the files the script writes."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from test_docs_commands import read_blocks
+
+ROOT = Path(__file__).resolve().parents[1]
+TUT = ROOT / "docs" / "tutorials"
+
+#: script -> (figures it writes, lines its output must hold)
+EXPECT = {
+    "paper": (["fig11_t1.png", "fig12_head.png", "fig13_ic_spine.png", "fig15_torso.png", "pulse.png"],
+              [r"^TS1 largest rotation +paper 22\.3 +-?[0-9.]+ +deg$",
+               r"^time of maximum head retraction +paper 89 +[0-9.]+ +ms$",
+               r"^pelvis loses seat-back contact +paper 175 +[0-9.]+ +ms$",
+               r"^TS1\* largest rotation +volunteer 17 +-?[0-9.]+ +deg$",
+               r"^sled delta-V +paper 9\.3 +9\.3 +km/h$"]),
+    "python_api": (["overrides.png", "study.png"],
+                   [r"^study: 4 runs, 4 ok$", r"^as a pandas table: 3001 rows x 2 columns$"]),
+    "design_study": (["main_effects.png", "scatter_matrix.png"],
+                     [r"^6 runs, 6 ok, 0 failed$", r"^best run \(report\.html\):$",
+                      r"^  criteria\.T_HRC \[ms\]: [0-9.]+$", r"^  backset \[mm\]: [0-9.]+$"]),
+}
+
+
+def _run_line(name: str) -> str:
+    """The page's first command: ``python docs/tutorials/<name>.py ...``."""
+    blocks = [b for b in read_blocks(TUT / f"{name}.md") if b.lang == "bash"]
+    assert blocks, f"{name}.md has no command block"
+    line = blocks[0].lines[0]
+    assert line.startswith(f"python docs/tutorials/{name}.py"), line
+    return line
+
+
+@pytest.mark.parametrize("name", sorted(EXPECT))
+def test_tutorial_runs_and_its_page_shows_its_figures(name: str, tmp_path: Path) -> None:
+    figures, lines = EXPECT[name]
+    _run_line(name)
+    out = tmp_path / "figures"
+    p = subprocess.run([sys.executable, str(TUT / f"{name}.py"), "--smoke", "--out", str(out)], cwd=ROOT,
+                       capture_output=True, text=True, timeout=600, env={**os.environ,
+                                                                          "MPLBACKEND": "Agg"})
+    assert p.returncode == 0, p.stderr[-3000:]
+    for pattern in lines:
+        assert re.search(pattern, p.stdout, flags=re.M), f"{name}: no line like {pattern!r} in\n{p.stdout}"
+    assert sorted(f.name for f in out.iterdir()) == sorted(figures)
+    for f in figures:
+        a = np.asarray(Image.open(out / f).convert("L"))
+        assert a.shape[0] > 200 and a.shape[1] > 300 and np.mean(a < 250) > 0.01, f"{f} looks blank"
+    # the page shows figures of this script, committed in docs/tutorials/img/<name>/
+    page = (TUT / f"{name}.md").read_text(encoding="utf-8")
+    shown = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", page)
+    assert shown, f"{name}.md shows no figure"
+    for rel in shown:
+        assert rel.startswith(f"img/{name}/") and Path(rel).name in figures, rel
+        assert (TUT / rel).is_file(), f"{rel} is not in the repository: run `python docs/tutorials/{name}.py`"
+
+
+def test_index_lists_every_tutorial() -> None:
+    index = (TUT / "README.md").read_text(encoding="utf-8")
+    scripts = sorted(p.stem for p in TUT.glob("*.py") if not p.name.startswith("_"))
+    assert scripts == sorted(EXPECT)
+    for s in scripts:
+        assert f"({s}.md)" in index and f"`{s}.py`" in index
