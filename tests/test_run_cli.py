@@ -124,11 +124,11 @@ def test_run_with_pulse_csv_and_set(tmp_path, capsys):
     assert s["run"]["overrides"] == {"joints.t3.stiffness": 600}
     # no CASE: the seat used is said, in the console and in the summary (issue 23)
     said = capsys.readouterr()
-    assert "seat: no CASE or --env given: the seat is the built-in JARI rigid seat" in said.err
-    assert "with the pulse p.csv" in said.err
+    lines = said.out.splitlines()
+    assert lines[1].startswith("  seat: no CASE or --env given: the seat is the built-in JARI rigid seat"), lines
+    assert "with the pulse p.csv" in lines[1]
     assert s["environment"]["name"] == "jari_rigid_seat"
-    assert s["environment"]["note"].startswith("no CASE or --env given: the seat is the built-in JARI rigid seat")
-    assert "environment jari_rigid_seat (no CASE or --env given" in said.out
+    assert s["environment"]["note"] == lines[1].removeprefix("  seat: ")
 
 
 def test_errors_are_one_line_and_leave_results_untouched(tmp_path, capsys):

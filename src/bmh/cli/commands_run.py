@@ -103,7 +103,6 @@ def register(cli: click.Group) -> None:
             seat_note = (f"no CASE or --env given: the seat is the built-in JARI rigid seat (jari: rigid seat, "
                          f"no head restraint, no belt) with the pulse {os.path.basename(pulse)}; give a CASE "
                          "(e.g. generic_seat) or --env FILE for another seat")
-            click.echo(f"seat: {seat_note}", err=True)
         if model is None:  # the model the environment is built for (head_neck: the head-neck model)
             from bmh.model.load import default_model
 
@@ -158,12 +157,13 @@ def _report_run(res: Any, out: str) -> None:
     p = s["pulse"]
     ev = s["events"]
     click.echo(f"wrote {out}")
+    if s["environment"].get("note"):  # the seat bmh chose (no CASE or --env): said first
+        click.echo(f"  seat: {s['environment']['note']}")
     for note in res.output_notes:
         click.echo(f"  {note}")
     for w in s.get("warnings", []):
         click.echo(f"  warning (--force): {w}", err=True)
-    click.echo(f"  model {s['model']['name']} ({s['model']['total_mass_kg']:.3f} kg), environment {s['environment']['name']}"
-               + (f" ({s['environment']['note']})" if s["environment"].get("note") else ""))
+    click.echo(f"  model {s['model']['name']} ({s['model']['total_mass_kg']:.3f} kg), environment {s['environment']['name']}")
     click.echo(f"  pulse dV {p['delta_v_kmh']:.2f} km/h, peak {p['peak_accel_g']:.2f} g, mean {p['mean_accel_g']:.2f} g, duration {p['duration_s'] * 1e3:.1f} ms"
                + (f" (in the simulated {p['window_end_s'] * 1e3:.0f} ms; the whole record: dV {p['record']['delta_v_kmh']:.2f} km/h "
                   f"over {p['record']['end_s'] * 1e3:.0f} ms)" if "record" in p and p.get("window_end_s") else ""))
