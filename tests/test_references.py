@@ -61,9 +61,32 @@ def test_references_are_the_papers_numbers(jari_run) -> None:
     assert (head.lower, head.upper) == (15.0, 60.0)
     # the 35 km/h scenario's limit is another case's, not drawn on this run
     assert not any(r.quantity.startswith("end_stops") for r in refs)
-    # other seats: no paper reference
-    assert not applies_to("generic_seat") and run_references("generic_seat", jari_run.summary) == []
+    # other seats: no paper reference (the neck-moment limits depend on the severity only)
+    assert not applies_to("generic_seat")
+    assert {r.quantity.split(".")[1] for r in run_references("generic_seat", jari_run.summary)} == {
+        "upper_neck_my_nm", "lower_neck_my_nm"}
     assert run_references("jari_rigid_seat", None) == []
+
+
+def test_neck_moment_limits_at_the_volunteer_severity(jari_run) -> None:
+    """|My| below the Nkm intercepts, 88.1 N m flexion (+ My) and 47.5 N m extension (- My)
+    (Schmitt et al. 2002), at a delta-V of at most 10 km/h, as bmh validate's severity sweep."""
+    from bmh.validation import severity
+
+    assert severity.VOLUNTEER_MAX_KMH == 10.0
+    limits = {r.quantity: (r.lower, r.upper) for r in run_references("jari_rigid_seat", jari_run.summary)
+              if "neck_my" in r.quantity}
+    assert limits == {"peaks.upper_neck_my_nm.max": (None, 88.1), "peaks.upper_neck_my_nm.min": (-47.5, None),
+                      "peaks.lower_neck_my_nm.max": (None, 88.1), "peaks.lower_neck_my_nm.min": (-47.5, None)}
+    assert severity.LIMITS["neck_moment_flexion"]["max"] == 88.1
+    assert severity.LIMITS["neck_moment_extension"]["max"] == 47.5
+    fast = copy.deepcopy(jari_run.summary)
+    fast["pulse"]["delta_v_kmh"] = 16.0  # above the volunteer severity: no neck limit
+    assert not [r for r in run_references("jari_rigid_seat", fast) if "neck_my" in r.quantity]
+    fast["pulse"]["delta_v_kmh"] = 9.3
+    fast["peaks"]["upper_neck_my_nm"]["min"] = -60.0  # an extension moment beyond 47.5 N m
+    crossed = [r for r in run_references("jari_rigid_seat", fast) if r.crossed]
+    assert [r.name for r in crossed] == ["upper-neck extension moment"]
 
 
 def test_torso_figure_shows_table4_beside_the_model(jari_run) -> None:

@@ -34,12 +34,14 @@ def main() -> None:
 
     # 2. the paper's numbers, with the model's beside them (the same list the figures draw)
     refs = run_references(s["environment"]["name"], s)
-    shown = {"s": (1e3, "ms"), "m": (1e3, "mm")}  # the units at the edges (docs/conventions.md)
+    shown = {"s": (1e3, "ms"), "m": (1e3, "mm"), "N*m": (1.0, "N m")}  # the units at the edges
     print(f"\n{'quantity':<44} {'reference':>22} {'model':>8}  unit")
     for r in refs:
         k, unit = shown.get(r.unit, (1.0, r.unit))
-        if r.kind == "range":
+        if r.kind == "range" and r.lower is not None and r.upper is not None:
             ref = f"plausible {r.lower * k:g} to {r.upper * k:g}"
+        elif r.kind == "range":  # one bound only (the neck moments)
+            ref = f"plausible <= {r.upper * k:g}" if r.upper is not None else f"plausible >= {r.lower * k:g}"
         else:
             ref = f"{r.label.split(' (')[0]} {r.value * k:g}"
         model = "n/a" if r.model is None else f"{r.model * k:.3g}"

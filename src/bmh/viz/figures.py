@@ -199,6 +199,7 @@ _REF_PLACES: dict[str, tuple[tuple[str, str], ...]] = {
     "pulse.peak_accel_g": (("sled_accel_x_m_s2", "hline"), ("sled_accel_x_m_s2", "text")),
     "pulse.delta_v_kmh": (("sled_accel_x_m_s2", "text"),),
     "pulse.mean_accel_g": (("sled_accel_x_m_s2", "text"),),
+    **{f"peaks.{w}_neck_my_nm.{e}": ((f"{w}_neck_my_nm", "range"),) for w in ("upper", "lower") for e in ("max", "min")},
 }
 #: short names of the events on the figures
 _EVENT_WORDS = {"events.max_head_retraction_s": "max head retraction",
@@ -211,6 +212,13 @@ _LIMIT_COLOR = "#c0392b"
 def _display(ref: Reference, v: float | None) -> tuple[float | None, str]:
     factor, unit = _DISPLAY.get(ref.unit, (1.0, ref.unit))
     return (None if v is None else v * factor), unit
+
+
+def _range_words(lo: float | None, hi: float | None, unit: str) -> str:
+    """``"plausible 15 to 60 deg"``; one-sided: ``"plausible <= 88.1 N*m"``, ``">= -47.5"``."""
+    if lo is not None and hi is not None:
+        return f"plausible {_fmt(lo)} to {_fmt(hi)} {unit}"
+    return f"plausible <= {_fmt(hi)} {unit}" if hi is not None else f"plausible >= {_fmt(lo)} {unit}"
 
 
 def _shown(ref: Reference, v: float) -> tuple[float, str]:
@@ -236,7 +244,7 @@ def _ref_line(ref: Reference) -> str:
         lo, unit = _display(ref, ref.lower)
         hi, _ = _display(ref, ref.upper)
         m, _ = _display(ref, ref.model)
-        out = f"{name}: model {_fmt(m)} {unit}, plausible {_fmt(lo)} to {_fmt(hi)} {unit}"
+        out = f"{name}: model {_fmt(m)} {unit}, {_range_words(lo, hi, unit)}"
         return out + (" -- LIMIT CROSSED" if ref.crossed else "")
     v, unit = _display(ref, ref.value)
     m, _ = _display(ref, ref.model)
@@ -306,7 +314,7 @@ def _draw_references(ax: Axes, panel: _Panel, refs: Sequence[Reference], *, besi
                 for k, b in enumerate((lo, hi)):
                     if b is not None:
                         ax.axhline(b, color=color, linestyle=(0, (2, 2)), linewidth=0.9,
-                                   label=f"plausible {_fmt(lo)} to {_fmt(hi)} {unit}" if k == 0 else None)
+                                   label=_range_words(lo, hi, unit) if k == 0 else None)
                 m, _ = _display(ref, ref.model)
                 if ref.crossed and m is not None and ref.model_time_s is not None:
                     ax.plot([ref.model_time_s * _MS], [m], marker="X", color=_LIMIT_COLOR, markersize=9,

@@ -10,10 +10,14 @@ test of the seed paper) is compared with
 * the plausibility ranges of the same targets file (``kind = "range"``, the case itself, not
   a scenario): peak head extension relative to T1, peak T1 rearward displacement, T1 rise.
 
+Any run at the volunteer severity (delta-V <= 10 km/h) also gets the neck-moment limits of
+``bmh validate``'s severity sweep: |upper- and lower-neck My| below the Nkm intercepts
+(:data:`bmh.criteria.NKM_INTERCEPTS`, 88.1 N m flexion, 47.5 N m extension).
+
 The numbers are read from those data files (their sources are written there), so the
 figures and the calibration use the same values. Every reference carries the model's
 value from the run's summary beside it; a range the model leaves is marked as crossed.
-Other environments have no reference of this kind (an empty list).
+Other environments at higher severity have none (an empty list).
 """
 
 from __future__ import annotations
@@ -75,7 +79,9 @@ class Reference:
             return "n/a" if v is None else f"{v:.{digits}g}"
 
         if self.kind == "range":
-            ref = f"plausible {num(self.lower)} to {num(self.upper)} {self.unit}"
+            ref = ("plausible " + (f"{num(self.lower)} to {num(self.upper)}" if None not in (self.lower, self.upper)
+                                   else f"<= {num(self.upper)}" if self.upper is not None else f">= {num(self.lower)}")
+                   + f" {self.unit}")
         else:
             ref = f"{self.label} {num(self.value)} {self.unit}"
         out = f"{self.name}: {ref}, model {num(self.model)} {self.unit if self.model is not None else ''}".rstrip()
@@ -104,11 +110,50 @@ def _model_value(summary: Mapping[str, Any], path: str) -> tuple[float | None, f
     return v, t
 
 
+#: the volunteer severity [km/h]: at most this delta-V the neck-moment limits apply (the
+#: JARI tests were non-injurious volunteer tests; bmh.validation.severity.VOLUNTEER_MAX_KMH)
+VOLUNTEER_MAX_KMH = 10.0
+_NKM_SOURCE = ("Nkm intercepts (Schmitt, Muser, Walz, Niederer 2002, Traffic Inj. Prev. 3:117, as quoted by "
+               "Schmitt et al., Trauma Biomechanics, 4.4.3): a plausibility limit of a non-injurious run at "
+               "<= 10 km/h, as in bmh validate's severity sweep")
+
+
+def _neck_moment_limits(summary: Mapping[str, Any]) -> list[Reference]:
+    """|upper- and lower-neck My| below the Nkm intercepts (flexion: + My; extension: - My),
+    for a run at the volunteer severity (delta-V <= :data:`VOLUNTEER_MAX_KMH`)."""
+    from bmh.criteria import NKM_INTERCEPTS
+
+    dv = lookup(summary, "pulse.delta_v_kmh")
+    if dv is None or dv > VOLUNTEER_MAX_KMH + 1e-9:
+        return []
+    out = []
+    for where in ("upper", "lower"):
+        for side, path, lo, hi in (("flexion", "max", None, NKM_INTERCEPTS.moment_flexion_nm),
+                                   ("extension", "min", -NKM_INTERCEPTS.moment_extension_nm, None)):
+            q = f"peaks.{where}_neck_my_nm.{path}"
+            model, t = _model_value(summary, q)
+            if model is None:
+                continue
+            out.append(Reference(name=f"{where}-neck {side} moment", quantity=q, kind="range", value=None,
+                                 lower=lo, upper=hi, unit="N*m", source=_NKM_SOURCE, label="plausibility range",
+                                 model=model, model_time_s=t))
+    return out
+
+
 def run_references(environment_name: str, summary: Mapping[str, Any] | None) -> list[Reference]:
     """The references of a run in ``environment_name`` with the model's values of ``summary``
-    (empty for an environment without references, or without a summary)."""
-    if summary is None or not applies_to(environment_name):
+    (empty for an environment without references, or without a summary): the paper's and the
+    volunteer's values and ranges of a JARI run, and for any run at the volunteer severity the
+    neck-moment limits."""
+    if summary is None:
         return []
+    out: list[Reference] = []
+    if applies_to(environment_name):
+        out += _paper_references(summary)
+    return out + _neck_moment_limits(summary)
+
+
+def _paper_references(summary: Mapping[str, Any]) -> list[Reference]:
     out: list[Reference] = []
     for filename, label in _FILES:
         for t in _read(filename):

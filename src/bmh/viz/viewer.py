@@ -26,7 +26,7 @@ import numpy as np
 
 from bmh.errors import InputError
 from bmh.viz._common import _MM, _MS, SIGN_NOTE, _title
-from bmh.viz.figures import _REF_PLACES, _decimate, _display, _fmt
+from bmh.viz.figures import _REF_PLACES, _decimate, _display, _fmt, _range_words
 from bmh.viz.references import Reference, run_references
 from bmh.viz.scene import scene, scene_json
 from bmh.viz.stick import CAPTION
@@ -69,12 +69,12 @@ def _chart_refs(channels: list[str], refs: list[Reference]) -> list[dict[str, An
             if channel not in channels or how == "text":
                 continue
             if how == "range":
-                for b in (ref.lower, ref.upper):
-                    v, unit = _display(ref, b)
+                lo, unit = _display(ref, ref.lower)
+                hi, _ = _display(ref, ref.upper)
+                for v in (lo, hi):
                     if v is not None:
                         out.append({"kind": "h", "value": v, "crossed": ref.crossed,
-                                    "label": f"plausible {_fmt(_display(ref, ref.lower)[0])} to "
-                                             f"{_fmt(_display(ref, ref.upper)[0])} {unit}"})
+                                    "label": _range_words(lo, hi, unit)})
             elif ref.value is not None and ref.label.startswith("paper"):
                 v, unit = _display(ref, ref.value)
                 out.append({"kind": "v" if how == "vline" else "h", "value": v, "crossed": False,
@@ -83,7 +83,14 @@ def _chart_refs(channels: list[str], refs: list[Reference]) -> list[dict[str, An
                 if how == "vline" and m is not None:
                     out.append({"kind": "v", "value": m, "crossed": False, "model": True,
                                 "label": f"model {_fmt(m)} {unit}"})
-    return out
+    seen: set[tuple[Any, ...]] = set()  # one line per value (the upper and lower neck share a chart)
+    unique = []
+    for r in out:
+        key = (r["kind"], r["value"], r["label"])
+        if key not in seen:
+            seen.add(key)
+            unique.append(r)
+    return unique
 
 
 def _source_words(source: str) -> str:
@@ -102,7 +109,7 @@ def _references_table(refs: list[Reference]) -> str:
         if r.kind == "range":
             lo, unit = _display(r, r.lower)
             hi, _ = _display(r, r.upper)
-            ref_text = f"{_fmt(lo)} to {_fmt(hi)}"
+            ref_text = _range_words(lo, hi, "").removeprefix("plausible ").strip()
         else:
             v, unit = _display(r, r.value)
             ref_text = _fmt(v)
@@ -351,7 +358,13 @@ figure steps through the recorded samples shown by the slider.</p>
     ch.series.forEach((s) => { s.y.forEach((v) => { lo = Math.min(lo, v); hi = Math.max(hi, v); });
                                t0 = Math.min(t0, s.t[0]); t1 = Math.max(t1, s.t[s.t.length - 1]); });
     const refs = ch.refs || [];
-    refs.forEach((r) => { if (r.kind === "h") { lo = Math.min(lo, r.value); hi = Math.max(hi, r.value); } });
+    // a reference value near the curves widens the chart; one far off it (more than the
+    // curves' own span beyond them) is named at the chart's edge instead of squashing them
+    const span0 = Math.max(hi - lo, 1e-9);
+    refs.forEach((r) => {
+      r.off = r.kind === "h" && (r.value > hi + span0 || r.value < lo - span0) ? (r.value > hi ? 1 : -1) : 0;
+      if (r.kind === "h" && !r.off) { lo = Math.min(lo, r.value); hi = Math.max(hi, r.value); }
+    });
     if (lo === hi) { lo -= 1; hi += 1; }
     const pad = 0.05 * (hi - lo); lo -= pad; hi += pad;
     const sx = (t) => L + (W - L - R) * (t - t0) / Math.max(t1 - t0, 1e-9);
@@ -382,7 +395,11 @@ figure steps through the recorded samples shown by the slider.</p>
     });
     refs.forEach((r) => {
       const cls = "ref" + (r.model ? " model" : "") + (r.crossed ? " crossed" : "");
-      if (r.kind === "h") {
+      if (r.kind === "h" && r.off) {
+        el("text", {x: W - R - 2, y: r.off > 0 ? T + 9 : H - B - 3, "text-anchor": "end", class: "ref-off",
+                    fill: r.crossed ? "#c0392b" : "#555", "data-label": r.label, "data-crossed": r.crossed ? "1" : "0"},
+           g).textContent = (r.off > 0 ? "\u2191 " : "\u2193 ") + fmt(r.value) + " (" + r.label + ", off the chart)";
+      } else if (r.kind === "h") {
         el("line", {class: cls, x1: L, x2: W - R, y1: sy(r.value), y2: sy(r.value), "data-label": r.label,
                     "data-crossed": r.crossed ? "1" : "0"}, g);
       } else if (r.value >= t0 && r.value <= t1) {
