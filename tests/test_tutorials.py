@@ -4,9 +4,8 @@ is in the repository and is one of the files the script writes."""
 
 from __future__ import annotations
 
-import os
 import re
-import subprocess
+import runpy
 import sys
 from pathlib import Path
 
@@ -45,16 +44,19 @@ def _run_line(name: str) -> str:
 
 
 @pytest.mark.parametrize("name", sorted(EXPECT))
-def test_tutorial_runs_and_its_page_shows_its_figures(name: str, tmp_path: Path) -> None:
+def test_tutorial_runs_and_its_page_shows_its_figures(name: str, tmp_path: Path, capsys, monkeypatch) -> None:
+    """The script as `python docs/tutorials/<name>.py --smoke --out DIR` runs it, in this
+    process (the imports and the compiled core are paid once for the three)."""
     figures, lines = EXPECT[name]
     _run_line(name)
     out = tmp_path / "figures"
-    p = subprocess.run([sys.executable, str(TUT / f"{name}.py"), "--smoke", "--out", str(out)], cwd=ROOT,
-                       capture_output=True, text=True, timeout=600, env={**os.environ,
-                                                                          "MPLBACKEND": "Agg"})
-    assert p.returncode == 0, p.stderr[-3000:]
+    monkeypatch.chdir(ROOT)
+    monkeypatch.setattr(sys, "argv", [str(TUT / f"{name}.py"), "--smoke", "--out", str(out)])
+    monkeypatch.setattr(sys, "path", list(sys.path))  # the script puts its folder first
+    runpy.run_path(str(TUT / f"{name}.py"), run_name="__main__")
+    stdout = capsys.readouterr().out
     for pattern in lines:
-        assert re.search(pattern, p.stdout, flags=re.M), f"{name}: no line like {pattern!r} in\n{p.stdout}"
+        assert re.search(pattern, stdout, flags=re.M), f"{name}: no line like {pattern!r} in\n{stdout}"
     assert sorted(f.name for f in out.iterdir()) == sorted(figures)
     for f in figures:
         a = np.asarray(Image.open(out / f).convert("L"))
