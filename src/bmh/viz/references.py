@@ -72,21 +72,6 @@ class Reference:
         hi = math.inf if self.upper is None else self.upper
         return not lo <= self.model <= hi
 
-    def text(self, digits: int = 3) -> str:
-        """``"<name>: <label> 22.3 deg, model 21.9 deg"`` (a range: ``"15-60 deg"``; a
-        crossed range ends with ``"-- limit crossed"``)."""
-        def num(v: float | None) -> str:
-            return "n/a" if v is None else f"{v:.{digits}g}"
-
-        if self.kind == "range":
-            ref = ("plausible " + (f"{num(self.lower)} to {num(self.upper)}" if None not in (self.lower, self.upper)
-                                   else f"<= {num(self.upper)}" if self.upper is not None else f">= {num(self.lower)}")
-                   + f" {self.unit}")
-        else:
-            ref = f"{self.label} {num(self.value)} {self.unit}"
-        out = f"{self.name}: {ref}, model {num(self.model)} {self.unit if self.model is not None else ''}".rstrip()
-        return out + (" -- limit crossed" if self.crossed else "")
-
 
 def applies_to(environment_name: str) -> bool:
     """True for the JARI rigid-seat environments (the seed paper's test)."""
