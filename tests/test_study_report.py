@@ -4,6 +4,7 @@ failed runs and for a response whose runs split into groups (a bimodality check)
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 import shutil
@@ -198,3 +199,39 @@ def test_failed_runs_and_two_modes_are_flagged(tmp_path: Path) -> None:
     assert "torso_max_rotation_deg.TS1" in note and "events.max_head_retraction_s" not in note
     assert "(56 % of the runs)" in note and "(44 % of the runs)" in note  # 20 and 16 of the 36 that ran
     assert "equilibrium not found" in page
+
+
+def test_log_axis_tick_labels_do_not_overlap() -> None:
+    """A log-scale factor over less than a decade (the generic-seat example's back-foam
+    stiffness, 150-600 kPa/m): matplotlib labels its minor ticks too, and they overlapped.
+    Every labelled tick of every panel must stand clear of its neighbours."""
+    from bmh.study.report import main_effects_plot
+    from bmh.study.study import load_study
+
+    spec = load_study({
+        "study": {"name": "log_axis", "seed": 1},
+        "base": {"model": "bmh50m", "environment": "jari"},
+        "factors": [{"path": "contact_laws.torso.friction", "range": [0.15, 0.55], "unit": "1", "scale": "log"},
+                    {"path": "joints.t3.damping_a", "range": [1.0, 4.0], "unit": "N*m*s/rad"}],
+        "design": {"method": "lhs", "runs": 30},
+        "responses": {"keep": ["torso_max_rotation_deg.TS1"]},
+        "report": {"best": 0},
+    })
+    rng = np.random.default_rng(2)
+    table = pd.DataFrame({"run": np.arange(30), "status": ["ok"] * 30, "error": [""] * 30,
+                          "contact_laws.torso.friction": np.exp(rng.uniform(np.log(0.15), np.log(0.55), 30)),
+                          "joints.t3.damping_a": rng.uniform(1.0, 4.0, 30),
+                          "torso_max_rotation_deg.TS1": rng.normal(20.0, 2.0, 30)})
+    fig = main_effects_plot(spec, table, {"torso_max_rotation_deg.TS1": "deg"})
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    checked = 0
+    for ax in fig.axes:
+        boxes = [t.get_window_extent(renderer) for t in ax.get_xticklabels(which="both")
+                 if t.get_visible() and t.get_text() and ax.get_xlim()[0] <= t.get_position()[0] <= ax.get_xlim()[1]]
+        boxes.sort(key=lambda b: b.x0)
+        assert len(boxes) >= 2, "a panel with fewer than two labelled ticks cannot be read"
+        for a, b in itertools.pairwise(boxes):
+            assert a.x1 <= b.x0, f"tick labels overlap: {a} and {b}"
+        checked += 1
+    assert checked == 2

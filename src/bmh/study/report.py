@@ -160,7 +160,13 @@ def _wrap(name: str, width: int = 14) -> str:
 
 
 def main_effects_figure(spec: Any, table: Any, units: Mapping[str, str]) -> str:
-    """One panel per (response, factor): the runs and the mean response per factor bin."""
+    """One panel per (response, factor): the runs and the mean response per factor bin
+    (a PNG data URI; :func:`main_effects_plot` draws it)."""
+    return _png(main_effects_plot(spec, table, units))
+
+
+def main_effects_plot(spec: Any, table: Any, units: Mapping[str, str]) -> Any:
+    """The matplotlib figure of :func:`main_effects_figure`."""
     ok = table[table["status"] == "ok"]
     facs, resps = [f for f in spec.factors], list(spec.responses)[:6]
     fig = _figure(2.6 * len(facs) + 0.6, 2.1 * len(resps) + 0.6)
@@ -193,7 +199,7 @@ def main_effects_figure(spec: Any, table: Any, units: Mapping[str, str]) -> str:
                 ax.set_ylabel(f"{r} [{units.get(r, '')}]", fontsize=6)
     fig.suptitle("main effects: runs (grey) and mean per factor bin (blue)", fontsize=9)
     fig.tight_layout()
-    return _png(fig)
+    return fig
 
 
 def _axis_label(name: str, units: Mapping[str, str]) -> str:
