@@ -25,7 +25,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-DOC_FILES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+DOC_FILES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT / "docs" / "tutorials").glob("*.md"))]
 EXAMPLES = sorted((ROOT / "docs" / "examples").glob("*.toml"))
 BENCHMARKS = sorted((ROOT / "benchmarks").glob("*.py"))
 #: languages whose blocks are commands
@@ -116,7 +116,7 @@ BLOCKS: dict[tuple[str, str], Smoke] = {
     ("docs/study.md", "import bmh.study"): Smoke(),
     ("docs/study.md", "# on the scheduler machine"):
         Smoke(append=(("dask worker", _DASK_WORKER),), background=("dask scheduler", "dask worker"), slow=True),
-    ("docs/calibration.md", "bmh calibrate himmetoglu2009_physio --out calibrated/     # both cores (local processes), ~10 min"):
+    ("docs/calibration.md", "bmh calibrate himmetoglu2009_physio --out calibrated/     # both cores (local processes)"):
         Smoke(append=(("bmh calibrate", _CAL), ("bmh run", _RUN)), slow=True),
     ("docs/calibration.md", "bmh ensemble cal/s1 cal/s2 cal/s3 --out ens/                  # all CPUs (local processes)"):
         Smoke(setup=tuple(f"bmh calibrate himmetoglu2009_physio --out cal/s{i} --seed {i} {_CAL}" for i in (1, 2, 3)),
@@ -128,6 +128,11 @@ BLOCKS: dict[tuple[str, str], Smoke] = {
     ("docs/seats.md", "bmh compare generic_seat seat_high_retention_1997 --pulse euroncap-mid --out DIR"):
         Smoke(append=(("bmh compare", "--duration 150ms"),)),  # and bmh export of one seat's run
     ("docs/seats.md", "from bmh.compare import compare"): Smoke(),
+    **{(f"docs/tutorials/{name}.md", f"python docs/tutorials/{name}.py{args}"):
+       Smoke(not_run="run in its smoke size by tests/test_tutorials.py (which checks the output too)")
+       for name, run_args in (("paper", " --out paper_figures"), ("python_api", " --out api_figures"),
+                              ("design_study", " --out study_figures --keep my_study"))
+       for args in (run_args, "")},
     ("docs/validation.md", "bmh validate --out validation/report                 # BMH 50th male, JARI rigid seat"):
         Smoke(append=(("bmh validate", "--suite paper --trajectories 2 --executor serial"),), verdict=("bmh validate",),
               slow=True),

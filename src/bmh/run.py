@@ -134,6 +134,7 @@ def run_case(
     animation: bool = True,
     viewer: bool | None = None,
     overwrite: bool = False,
+    environment_note: str | None = None,
     **kwargs: Any,
 ) -> Result:
     """Simulate and write ``out_dir`` (see :func:`bmh.fsutil.output_directory` for which
@@ -144,7 +145,9 @@ def run_case(
     space for the requested duration). Files: ``responses.csv`` (+ ``responses_units.csv``),
     ``responses.nc``, ``summary.json``, ``parameters.csv``, ``plots/*.png``,
     ``animation.gif``, ``motion.png``, ``viewer.html`` (``viewer``: default as
-    ``animation``) and the manifest ``.bmh-run.json``.
+    ``animation``) and the manifest ``.bmh-run.json``. ``environment_note``: why this
+    environment was used (e.g. ``bmh run --pulse X.csv`` without a case runs the JARI seat),
+    written to ``summary["environment"]["note"]``.
     """
     from bmh.model.load import load_environment
 
@@ -165,6 +168,8 @@ def run_case(
     except BaseException:
         od.close()  # nothing will be written: release the folder lock now
         raise
+    if environment_note:
+        result.summary["environment"]["note"] = environment_note
     with od as tmp:
         t0 = time.perf_counter()
         write_responses_csv(result.responses, tmp / "responses.csv")
@@ -174,14 +179,14 @@ def run_case(
             from bmh import plots as plotmod
 
             if plots:
-                plotmod.write_plots(result.responses, tmp / "plots")
+                plotmod.write_plots(result.responses, tmp / "plots", summary=result.summary)
             if animation:
                 plotmod.write_animation(result.responses, tmp / "animation.gif")
                 plotmod.write_motion_strip(result.responses, tmp / "motion.png")
         if animation if viewer is None else viewer:  # the viewer follows `animation` by default
             from bmh.viz.viewer import write_viewer
 
-            write_viewer(result.responses, tmp / "viewer.html")
+            write_viewer(result.responses, tmp / "viewer.html", summary=result.summary)
         result.timings_s["write"] = time.perf_counter() - t0
         write_summary_json(result.summary, tmp / "summary.json")
     result.output_notes = od.notes()

@@ -95,10 +95,14 @@ def register(cli: click.Group) -> None:
         if case is not None and env is not None:
             raise InputError("give either CASE or --env, not both")
         environment = env or case
+        seat_note = None
         if environment is None:
             if pulse is None:
                 raise InputError("nothing to run: give a CASE (e.g. jari), --env FILE or --pulse FILE")
             environment = "jari"
+            seat_note = (f"no CASE or --env given: the seat is the built-in JARI rigid seat (jari: rigid seat, "
+                         f"no head restraint, no belt) with the pulse {os.path.basename(pulse)}; give a CASE "
+                         "(e.g. generic_seat) or --env FILE for another seat")
         if model is None:  # the model the environment is built for (head_neck: the head-neck model)
             from bmh.model.load import default_model
 
@@ -111,7 +115,7 @@ def register(cli: click.Group) -> None:
             integrator=integrator, pulse_sign=int(pulse_sign), force=force,
         )
         res = run_case(out, model, environment, plots=not no_plots, animation=not no_animation,
-                       overwrite=overwrite, **kwargs)
+                       overwrite=overwrite, environment_note=seat_note, **kwargs)
         with stdout_may_close():
             _report_run(res, out)
 
@@ -153,6 +157,8 @@ def _report_run(res: Any, out: str) -> None:
     p = s["pulse"]
     ev = s["events"]
     click.echo(f"wrote {out}")
+    if s["environment"].get("note"):  # the seat bmh chose (no CASE or --env): said first
+        click.echo(f"  seat: {s['environment']['note']}")
     for note in res.output_notes:
         click.echo(f"  {note}")
     for w in s.get("warnings", []):
