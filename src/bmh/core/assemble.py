@@ -283,16 +283,40 @@ def fresh_memory(cm: CoreModel) -> dyn.Memory:
 
 def generalized_forces(cm: CoreModel, q: np.ndarray, v: np.ndarray, t: float = 0.0, *,
                        a_sled: float = 0.0, mem: dyn.Memory | None = None, mem_p=None, mem_d=None,
-                       mem_u=None, commit=False, with_contact=True) -> dict[str, np.ndarray]:
-    """Evaluate M, Q, D and the contact and body forces at one state (Python access)."""
+                       mem_u=None, commit=False, with_contact=True,
+                       mass_matrix: bool = False) -> dict[str, np.ndarray]:
+    """Evaluate Q, D and the contact and body forces at one state (Python access): the
+    workspace arrays by name (:class:`bmh.core.dynamics.Workspace`). ``commit``: the law
+    memory ``mem`` takes this state.
+
+    The evaluation is the first one of the simulation kernel run for zero Euler steps
+    (:func:`bmh.core.dynamics.simulate`; the same arithmetic as
+    :func:`bmh.core.dynamics.assemble`, which it inlines): the kernel every run needs, so
+    the equilibrium and the seat placement compile nothing of their own on a first run (a
+    separate assemble kernel was about a sixth of its compilation). That kernel factorises
+    the mass matrix in place, so ``M`` is returned only with ``mass_matrix=True`` (or a
+    non-zero ``a_sled``), which calls :func:`bmh.core.dynamics.assemble` itself (compiled on
+    its first use).
+    """
     ws = cm.workspace()
     if mem is None:
         f = fresh_memory(cm)
         mem = f._replace(p=f.p if mem_p is None else mem_p, d=f.d if mem_d is None else mem_d,
                          u=f.u if mem_u is None else mem_u)
-    dyn.assemble(t, np.asarray(q, dtype=float), np.asarray(v, dtype=float), a_sled, cm.g, cm.tree,
-                 cm.joints, cm.contacts, mem, commit, ws, with_contact)
-    return ws._asdict()
+    q = np.asarray(q, dtype=float)
+    v = np.asarray(v, dtype=float)
+    if mass_matrix or a_sled != 0.0:
+        dyn.assemble(t, q, v, a_sled, cm.g, cm.tree, cm.joints, cm.contacts, mem, commit, ws, with_contact)
+        return ws._asdict()
+    # the kernel always commits (at the step start, after the forces are evaluated): without
+    # commit it works on a copy of the memory, which leaves the forces the same
+    run_mem = mem if commit else _copy_mem(mem)
+    out = dyn.make_output(1, q.size, cm.parent.size, cm.pr_body.size)
+    dyn.simulate(q, v, dyn.Steps(float(t), 0.0, 0, 1, 0, bool(with_contact)), dyn.Base(1.0, np.zeros(2), float(cm.g)),
+                       dyn.System(cm.tree, cm.joints, cm.contacts), run_mem, ws, out)
+    forces = ws._asdict()
+    del forces["M"]  # its Cholesky factor by now
+    return forces
 
 
 def copy_model(cm: CoreModel) -> CoreModel:
@@ -447,10 +471,17 @@ def _equilibrate_fixed_root(cm: CoreModel, q: np.ndarray, v: np.ndarray) -> Core
 
 
 def _world(cm: CoreModel, q: np.ndarray, body: int, local: np.ndarray) -> np.ndarray:
-    ws = cm.workspace()
-    dyn.kinematics(q, np.zeros_like(q), q, cm.tree, ws, False)
-    c, s = np.cos(ws.th[body]), np.sin(ws.th[body])
-    return ws.o[body] + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
+    """World position [m] of the point ``local`` of ``body`` at q. The body's origin and
+    angle come from :func:`bmh.core.dynamics.postprocess` on a one-sample record (the kernel
+    the responses compile anyway: no kernel of its own on a first run)."""
+    nb = cm.parent.size
+    out = dyn.make_output(1, q.size, nb, cm.pr_body.size)
+    out.q[0] = q
+    pos, ang = np.zeros((1, 1, 2)), np.zeros((1, nb))
+    dyn.postprocess(out, cm.tree, cm.workspace(), np.array([body], dtype=np.int64), np.zeros((1, 2)),
+                    np.zeros(0, dtype=np.int64), pos, np.zeros((1, 1, 2)), ang, np.zeros((1, 0, 3)))
+    c, s = np.cos(ang[0, body]), np.sin(ang[0, body])
+    return pos[0, 0] + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
 
 
 def place_head_restraint(cm: CoreModel) -> None:

@@ -722,7 +722,10 @@ def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_c
         F[b, 1] = -mass[b] * g
         T[b] = 0.0
     if with_contact:
-        contact_forces(contacts, mem, commit, ws)
+        # bool(): one compiled contact_forces for every caller. A literal True/False reaching
+        # it through this inlined function would compile it once per literal (Numba
+        # specialises calls on literal arguments), 3 times in all for what is a runtime branch
+        contact_forces(contacts, mem, bool(commit), ws)
     # backward pass: subtree force (with inertial bias), moment about world origin,
     # composite mass, first moment, second moment
     for b in range(nb):

@@ -48,7 +48,7 @@ def _damping_rate(cm, t: float) -> tuple[float, int]:
     carries most of its mode (index into q)."""
     from bmh.core.assemble import generalized_forces
 
-    g = generalized_forces(cm, cm.q0, np.zeros(cm.ndof), t, with_contact=False)
+    g = generalized_forces(cm, cm.q0, np.zeros(cm.ndof), t, with_contact=False, mass_matrix=True)
     lam, vec = scipy.linalg.eigh(np.diag(g["D"]), g["M"])
     mode = vec[:, -1]
     # the hinge whose damper the mode loads most (share of x' D x)
