@@ -12,7 +12,9 @@ Prints one ``key=value`` per line (seconds, median of ``--repeat`` processes):
   Numba cache; ``run_jari_warm_noplots_s=``: the same with ``--no-plots --no-animation``;
 - ``first_run_compile_s=``: one ``bmh run jari --no-plots --no-animation`` with an empty
   ``NUMBA_CACHE_DIR`` (what a fresh clone's first run compiles) minus the warm one;
-  skipped with ``--no-compile``.
+  skipped with ``--no-compile``. ``first_run_compile_cpu_s=``: the same difference in CPU
+  time (user + system of the process), which a busy machine inflates much less than the
+  wall time.
 
 ``--smoke`` runs every process once (a check that the benchmark works, not a measurement).
 No timing is asserted. The machine may be shared: the load average is printed first and
@@ -23,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -42,13 +45,24 @@ def _bmh() -> list[str]:
     return [found] if found else [sys.executable, "-m", "bmh.cli.main"]
 
 
-def _timed(cmd: list[str], env: dict[str, str] | None = None) -> float:
+def _children_cpu() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def _timed_cpu(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float]:
+    """(wall, CPU) seconds of one process running ``cmd``."""
+    c0 = _children_cpu()
     t0 = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, text=True, env=env)
     dt = time.perf_counter() - t0
     if p.returncode != 0:
         raise SystemExit(f"failed ({p.returncode}): {' '.join(cmd)}\n{p.stderr.strip()[-2000:]}")
-    return dt
+    return dt, _children_cpu() - c0
+
+
+def _timed(cmd: list[str], env: dict[str, str] | None = None) -> float:
+    return _timed_cpu(cmd, env)[0]
 
 
 def _median(cmd_of: Callable[[int], list[str]], n: int) -> float:
@@ -83,16 +97,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f"import_bmh_run_s={_median(lambda i: [py, '-c', 'import bmh.run'], n):.3f}")
         warm = _median(lambda i: [*bmh, "run", "jari", "--out", str(d / f"p{i}")], n)
         print(f"run_jari_warm_s={warm:.3f}")
-        warm_np = _median(lambda i: [*bmh, "run", "jari", "--out", str(d / f"n{i}"), "--no-plots",
-                                     "--no-animation"], n)
+        noplots = [_timed_cpu([*bmh, "run", "jari", "--out", str(d / f"n{i}"), "--no-plots", "--no-animation"])
+                   for i in range(n)]
+        warm_np = statistics.median(w for w, _ in noplots)
+        warm_np_cpu = statistics.median(c for _, c in noplots)
         print(f"run_jari_warm_noplots_s={warm_np:.3f}")
         if not args.no_compile:
             cache = d / "numba-cache"
             cache.mkdir()
             env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
-            cold = _timed([*bmh, "run", "jari", "--out", str(d / "cold"), "--no-plots", "--no-animation"], env=env)
+            cold, cold_cpu = _timed_cpu([*bmh, "run", "jari", "--out", str(d / "cold"), "--no-plots", "--no-animation"],
+                                        env=env)
             print(f"first_run_s={cold:.3f}")
             print(f"first_run_compile_s={cold - warm_np:.3f}")
+            print(f"first_run_compile_cpu_s={cold_cpu - warm_np_cpu:.3f}")
     print(f"load_average_after={_load()}")
     return 0
 
