@@ -19,6 +19,7 @@ import numpy as np
 from scipy import optimize
 
 from bmh.core import dynamics as dyn
+from bmh.core import seating
 from bmh.env.pulse import pulse_onset
 from bmh.errors import SimulationError
 from bmh.laws import (
@@ -44,6 +45,12 @@ EQUILIBRIUM_STARTS = ((0.0, 0.0, 0.0), (0.0, -0.01, 0.0), (0.0, -0.02, 0.0), (-0
 #: reference posture, so a real equilibrium is a few cm and degrees away. A root solution
 #: beyond this (e.g. the occupant lying on the seat back) is rejected, not simulated.
 EQUILIBRIUM_MAX_SETTLE = (0.08, 0.08, 0.20)
+#: the same for an occupant seated into an adjusted seat (bmh.core.seating): estimate --
+#: the torso reclines about the spine while a seat back given by a face angle turns about
+#: that face's point, so the pelvis slides along the cushion to stay in the bight (63 mm
+#: forward for the generic seat's back at 35 deg instead of 25, 87 mm with a flat
+#: cushion); 150 mm forward or back still rejects an occupant lying on the back
+SEATED_MAX_SETTLE = (0.15, 0.08, 0.20)
 #: largest turn of a relaxed joint from its posture angle in the initial balance [rad]
 RELAXED_MAX_TURN = 0.35
 
@@ -306,7 +313,7 @@ def copy_model(cm: CoreModel) -> CoreModel:
                    origin_ref=cm.origin_ref.copy(), q0=np.zeros(0), mem0=None, seat={})
 
 
-def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:  # noqa: C901 - the seated balance: starts, relaxed joints, tone, seat preload
+def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:
     """Solve the initial static equilibrium and the joint tone: a new case with q0, the
     memory, the tone and the placed head restraint (``cm`` itself is not changed).
 
@@ -319,6 +326,41 @@ def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:  # no
     equilibrium (:func:`place_head_restraint`).
     """
     cm = copy_model(cm)
+    # seating (bmh.core.seating): a seat adjusted away from the one the posture is set up
+    # for changes the posture first (the torso reclines with the back, the thighs follow
+    # the cushion); at the set-up adjustment nothing changes
+    base = cm
+    first: SimulationError | None = None
+    for rule in seating.RULES:
+        cm = copy_model(base)
+        st = seating.seating_for(cm, rule)
+        for row, d in st.dq.items():
+            cm.jl[row, dyn.JL_QREF] += d
+        try:
+            out = _balance(cm, x0, SEATED_MAX_SETTLE if st.active else EQUILIBRIUM_MAX_SETTLE,
+                           np.array([0.0, 0.0, st.pelvis_turn]))
+            break
+        except SimulationError as exc:
+            first = first or SimulationError(f"{exc} [{seating.describe(cm, st)}]")
+            if not st.active:  # the posture as written: there is no other rule to try
+                break
+    else:
+        assert first is not None
+        raise first
+    if first is not None and not st.active:
+        raise first
+    out.seat.update(seating.seat_report(out, st))
+    if out.mem0 is not None and not out.tree.root_fixed:
+        # the balance as measured back on the finished case (tone, hinge preloads, head restraint)
+        w = generalized_forces(out, out.q0, np.zeros(out.ndof), mem=_copy_mem(out.mem0))
+        out.seat["residual_force_n"] = float(np.max(np.abs(w["Q"][:2])))
+        out.seat["residual_moment_nm"] = float(np.max(np.abs(w["Q"][2:])))
+    return out
+
+
+def _balance(cm: CoreModel, x0: np.ndarray | None, max_settle: tuple[float, float, float],
+             root0: np.ndarray) -> CoreModel:  # noqa: C901 - the seated balance: starts, relaxed joints, tone, seat preload
+    """(Part of :func:`equilibrate`, on the case it is building.) The balance at the posture of ``cm``."""
     n = cm.ndof
     nocc = cm.nocc
     q = np.zeros(n)
@@ -353,9 +395,9 @@ def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:  # no
 
     # Powell's hybrid method from a few placements (the contact set changes with the pose,
     # so one start can stall at a kink); a least-squares solve as the last resort
-    settle = np.array(EQUILIBRIUM_MAX_SETTLE)
-    lo = np.concatenate([-settle, q_posture - RELAXED_MAX_TURN])
-    hi = np.concatenate([settle, q_posture + RELAXED_MAX_TURN])
+    settle = np.array(max_settle)
+    lo = np.concatenate([root0 - settle, q_posture - RELAXED_MAX_TURN])
+    hi = np.concatenate([root0 + settle, q_posture + RELAXED_MAX_TURN])
 
     def solved(x, res):  # judged by the residual (hybr may say "not converged" at 1e-15)
         return np.max(np.abs(res)) <= 1e-9
@@ -363,10 +405,10 @@ def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:  # no
     def near(x):  # a seated balance: root near the placement, relaxed joints near the posture
         return bool(np.all(x >= lo) and np.all(x <= hi))
 
-    x = np.concatenate([np.zeros(3), q_posture])
+    x = np.concatenate([root0, q_posture])
     res = residual(x)
     why, far = "", None
-    starts = [np.concatenate([np.asarray(st, dtype=float), q_posture]) for st in EQUILIBRIUM_STARTS]
+    starts = [np.concatenate([np.asarray(st, dtype=float) + root0, q_posture]) for st in EQUILIBRIUM_STARTS]
     if x0 is not None:  # a root pose (3) or a full solution of a nearby case
         x0 = np.asarray(x0, dtype=float)
         starts.insert(0, x0 if x0.size == dofs.size else np.concatenate([x0[:3], q_posture]))
@@ -379,7 +421,7 @@ def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:  # no
                 break
             far = x.copy()
     else:
-        sol = optimize.least_squares(residual, np.concatenate([np.zeros(3), q_posture]), bounds=(lo, hi),
+        sol = optimize.least_squares(residual, np.concatenate([root0, q_posture]), bounds=(lo, hi),
                                      xtol=1e-15, ftol=1e-15, gtol=1e-15)
         x, res = sol.x, residual(sol.x)
         why = " ".join(str(sol.message).split())

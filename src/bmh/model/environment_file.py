@@ -32,6 +32,7 @@ from bmh.model.spec import (
     Parameter,
     PlaneSpec,
     PulseSpec,
+    SeatingSpec,
 )
 
 
@@ -39,7 +40,8 @@ def parse_environment(  # noqa: C901 - an environment file: one check per table 
     raw: Mapping[str, Any], src: str = "<dict>", *, pulse: Any = None
 ) -> EnvironmentSpec:
     params: list[Parameter] = []
-    allowed_top = {"meta", "seat", "contacts", "posture", "pulse", "frames", "simulation", "head_restraint"}
+    allowed_top = {"meta", "seat", "contacts", "posture", "pulse", "frames", "simulation", "head_restraint",
+                   "seating"}
     for k in raw:
         if k not in allowed_top:
             raise _err(k, f"unknown table, expected one of {sorted(allowed_top)} (an environment feature "
@@ -171,11 +173,38 @@ def parse_environment(  # noqa: C901 - an environment file: one check per table 
     check_sim_settings(duration, dt, out_dt, integrator)
 
     pulse_spec = _parse_pulse(raw["pulse"], params, pulse, src)
+    seating = None
+    if "seating" in raw:
+        seating = _parse_seating(raw["seating"], params, planes, root_fixed)
     return EnvironmentSpec(
         name, tuple(planes), tuple(pairs), tuple(posture), pulse_spec, tuple(frames),
         duration, dt, out_dt, integrator, tuple(params), src, tuple(bodies), tuple(foams), hr,
-        root_fixed, tuple(relaxed),
+        root_fixed, tuple(relaxed), seating,
     )
+
+
+def _parse_seating(st: Any, params: list[Parameter], planes: list[PlaneSpec], root_fixed: bool) -> SeatingSpec:
+    """``[seating]``: back_angle (seat-back face from vertical) and cushion_angle (cushion
+    from horizontal, + front up) the ``[posture]`` is set up for; each needs a plane of
+    that role (seat_back, seat_pan)."""
+    p = "seating"
+    if not isinstance(st, Mapping):
+        raise _err(p, f"{st!r}, expected a table")
+    _check_keys(st, p, {"back_angle", "cushion_angle"}, set())
+    if root_fixed:
+        raise _err(p, "with root_fixed = true; expected a seating only with a seat equilibrium")
+    out: dict[str, float | None] = {"back_angle": None, "cushion_angle": None}
+    for key, role, lim in (("back_angle", "seat_back", (-30.0, 60.0)), ("cushion_angle", "seat_pan", (-20.0, 40.0))):
+        if key not in st:
+            continue
+        v = _quantity(st, key, p, ("angle", "scalar", "any"), params)
+        if not math.radians(lim[0]) <= v <= math.radians(lim[1]):
+            raise _err(f"{p}.{key}.value", f"{st[key]['value']!r} {st[key]['unit']}, expected {lim[0]:g}..{lim[1]:g} deg")
+        if not any(pl.role == role for pl in planes):
+            raise _err(f"{p}.{key}", f"given, but the seat has no plane or surface with the role {role!r}; "
+                       "expected one (the angle is that plane's)")
+        out[key] = float(v)
+    return SeatingSpec(out["back_angle"], out["cushion_angle"])
 
 
 def _parse_head_restraint(h: Any, params: list[Parameter], body_names: set[str],
@@ -194,10 +223,10 @@ def _parse_head_restraint(h: Any, params: list[Parameter], body_names: set[str],
     if body != "sled" and body not in body_names:
         raise _err(f"{p}.body", f"{body!r}, expected 'sled' or one of the seat bodies {sorted(body_names)}")
     backset = _quantity(h, "backset", p, ("length", "scalar", "any"), params)
-    if not backset > 0:
-        raise _err(f"{p}.backset.value", f"{h['backset']['value']!r} {h['backset']['unit']}, expected > 0 "
+    if not backset >= 0:
+        raise _err(f"{p}.backset.value", f"{h['backset']['value']!r} {h['backset']['unit']}, expected >= 0 "
                    "(horizontal distance from the back of the head rearward to the head restraint; "
-                   "0 or less puts the head restraint into the head)")
+                   "less than 0 puts the head restraint into the head, 0 touches it)")
     height = _quantity(h, "height", p, ("length", "scalar", "any"), params)
     ang = _quantity(h, "normal_angle", p, ("angle", "scalar", "any"), params)
     pad = _quantity(h, "pad_height", p, ("length", "scalar", ">0"), params)
@@ -324,7 +353,7 @@ def _parse_pulse(p: Mapping[str, Any], params: list[Parameter], override: Any, s
 #: Plausible head-restraint placement [m] (checked before a run, :func:`head_restraint_problems`;
 #: ``--force`` runs anyway). Sources: the protocols' geometry rules (Euro NCAP 2026 whiplash
 #: assessment and its rating calculator, the U.S. static rule and the IIHS guidance; docs/references.md):
-#: - backset (> 0 by construction): front seats are rated up to 70 mm (Euro NCAP 2026,
+#: - backset (>= 0 by construction; 0 = touching the back of the head): front seats are rated up to 70 mm (Euro NCAP 2026,
 #:   lowest/rearmost position), the U.S. static rule allows 56 mm, IIHS relates > ~102 mm to more neck injuries,
 #:   female volunteer tests ran 100 and 150 mm, and the largest backset any protocol rates is
 #:   Euro NCAP's rear-seat limit 7.128 x torso angle + 153 mm = 331 mm at 25 deg. Upper

@@ -224,6 +224,15 @@ class EnvBodySpec:
 
 
 @dataclass(frozen=True, slots=True)
+class SeatingSpec:
+    """``[seating]``: the seat adjustment the environment's ``[posture]`` is set up for
+    (:mod:`bmh.core.seating` seats the occupant into any other one)."""
+
+    back_angle: float | None  # [rad] seat-back face from vertical (+ reclined)
+    cushion_angle: float | None  # [rad] cushion from horizontal (+ front up)
+
+
+@dataclass(frozen=True, slots=True)
 class HeadRestraintSpec:
     """A head restraint placed as labs specify it, after the occupant's equilibrium is
     known: ``backset`` [m] horizontal distance from the back of the head (rearmost point
@@ -282,6 +291,9 @@ class EnvironmentSpec:
     #: angle is solved with the root pose, so the limbs they carry rest on the seat under
     #: gravity (e.g. ``hip``: the thighs lie on the seat pan)
     relaxed_joints: tuple[str, ...] = ()
+    #: the seat adjustment the posture is set up for (None: the posture is kept at any
+    #: adjustment, the occupant is not re-seated)
+    seating: SeatingSpec | None = None
 
     def frame_angle(self, name: str) -> float:
         return dict(self.frames).get(name, 0.0)
