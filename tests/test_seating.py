@@ -1,0 +1,172 @@
+"""Seating at any adjustment (bmh.core.seating, issue 21 item 1).
+
+Every grid point must seat, and its static geometry is checked by invariants that do not
+come from the code's output: the balance residual is ~0 against the body weight; the torso
+line turns with the seat back (torso angle - back angle - pelvis turn is the same for every
+point of the grid, since the recline turns the torso line by exactly the back's change);
+the head keeps its orientation relative to the pelvis; the H-point is the root origin; the
+reported head-restraint height and backset are the ones asked for; the pelvis touches the
+pan and the back, the feet the floor.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from bmh.case import Case, CaseSpec
+from bmh.core import assemble, seating
+from bmh.errors import SimulationError
+from bmh.units import G0
+
+BACK = "seat.surfaces.seat_back_face.normal_angle"
+CUSHION = "seat.surfaces.cushion.normal_angle"
+
+# a sampled grid: every value of each axis appears, the corners of back x cushion are in
+SAMPLED = [(10, 0, 0, -100), (10, 20, 150, 20), (35, 0, 150, -60), (35, 20, 0, 20), (18, 12, 75, -40),
+           (30, 5, 45, -89), (25, 15, 100, 0)]
+FULL = list(itertools.product([10, 15, 20, 25, 30, 35], [0, 5, 10, 15, 20], [0, 45, 100, 150], [-100, -60, 0, 20]))
+
+
+def bight_gap(point) -> bool:
+    """Known gap (issue 21): with the back at 10 deg the balance seats the occupant upright
+    on the cushion with the pelvis clear of the back (nothing pushes it into the bight)."""
+    return point[0] <= 10
+
+
+def _overrides(back, cushion, backset, height):
+    ov = {BACK: float(back), CUSHION: 90.0 + cushion, "head_restraint.backset": float(backset),
+          "head_restraint.height": float(height)}
+    if backset == 0:  # touching the back of the head: a face parallel to its tangent there
+        ov["head_restraint.normal_angle"] = 0.0
+    return ov
+
+
+def _seat(case, point):
+    cm, _, _ = case.core_model(_overrides(*point))
+    return assemble.equilibrate(cm)
+
+
+def _check(cm, point, offset, head_rel):
+    back, cushion, backset, height = point
+    s = cm.seat
+    weight = cm.mass[:cm.nocc].sum() * G0
+    assert s["residual_force_n"] < 1e-6 * weight
+    assert s["residual_moment_nm"] < 1e-6 * weight * 1.0  # body weight x 1 m
+    theta = np.degrees(cm.q0[2])
+    # the torso line turns with the back: the same offset at every adjustment
+    assert s["torso_angle_deg"] - back - theta == pytest.approx(offset, abs=1e-6)
+    assert abs(s["torso_angle_deg"] - back) < 15.0
+    # the head keeps its orientation relative to the pelvis
+    assert s["head_angle_deg"] - theta == pytest.approx(head_rel, abs=1e-6)
+    # the H-point is the hip joint centre = origin of the root body
+    assert s["h_point_xz_mm"] == pytest.approx([cm.q0[0] * 1e3, -cm.q0[1] * 1e3], abs=1e-9)
+    assert s["back_angle_deg"] == pytest.approx(back, abs=1e-9)
+    assert s["cushion_angle_deg"] == pytest.approx(cushion, abs=1e-9)
+    assert s["backset_mm"] == pytest.approx(backset, abs=1e-6)
+    assert s["height_mm"] == pytest.approx(height, abs=1e-6)
+    # height: head-restraint top above the head top (z down)
+    assert s["head_top_xz_mm"][1] - s["head_restraint_top_xz_mm"][1] == pytest.approx(height, abs=1e-6)
+    w = assemble.generalized_forces(cm, cm.q0, np.zeros(cm.ndof), mem=assemble._copy_mem(cm.mem0))
+    roles = [cm.plane_roles[p] for p in cm.contacts.plane]
+    pelvis = cm.contacts.body == 0
+    if not bight_gap(point):
+        assert w["cn"][pelvis & (np.array(roles) == "seat_back")].sum() > 1.0  # pelvis in the bight
+    assert w["cn"][pelvis & (np.array(roles) == "seat_pan")].sum() > 100.0
+    assert w["cn"][np.array(roles) == "floor"].sum() > 10.0  # feet on the floor
+    assert w["cn"][np.array(roles) == "head_restraint"].sum() == 0.0
+
+
+@pytest.fixture(scope="module")
+def generic():
+    return Case(CaseSpec("bmh50m", "generic_seat"))
+
+
+def _reference(case):
+    """Offsets at the set-up adjustment (the shipped seat: the posture as written)."""
+    cm = case.base
+    th = np.degrees(cm.q0[2])
+    return cm.seat["torso_angle_deg"] - cm.seat["back_angle_deg"] - th, cm.seat["head_angle_deg"] - th
+
+
+def test_sampled_grid_seats_bmh50m(generic):
+    offset, head_rel = _reference(generic)
+    for point in SAMPLED:
+        cm = _seat(generic, point)
+        assert cm.seat["seated"]
+        _check(cm, point, offset, head_rel)
+
+
+@pytest.mark.xfail(strict=True, reason="issue 21: an upright back (10 deg) seats the pelvis clear of the back")
+def test_upright_back_pelvis_in_the_bight(generic):
+    for point in [(10, 0, 50, -40), (10, 20, 50, -40)]:
+        cm = _seat(generic, point)
+        w = assemble.generalized_forces(cm, cm.q0, np.zeros(cm.ndof), mem=assemble._copy_mem(cm.mem0))
+        roles = np.array([cm.plane_roles[p] for p in cm.contacts.plane])
+        assert w["cn"][(cm.contacts.body == 0) & (roles == "seat_back")].sum() > 1.0
+
+
+def test_set_up_adjustment_keeps_the_posture(generic):
+    """At the [seating] angles the occupant is not re-seated: the posture as written, the
+    joints' reference angles untouched (the shipped cases stay as calibrated)."""
+    cm = generic.base
+    assert cm.seat["seated"] is False and cm.seat["seating_rule"] == "posture"
+    assert cm.seat["recline_deg"] == 0.0 and cm.seat["thigh_turn_deg"] == 0.0
+    st = seating.seating_for(assemble.copy_model(cm))
+    assert not st.active and st.dq == {}
+    # a back turned by 10 deg: the torso line turns by exactly 10 deg at the posture
+    moved = _seat(generic, (35, 7, 50, -40))
+    assert moved.seat["recline_deg"] == pytest.approx(10.0, abs=1e-9)
+
+
+def test_no_seating_table_keeps_the_posture():
+    """Without [seating] the posture is kept at any adjustment (the rule is explicit)."""
+    from bmh.model import load_case
+
+    m, e = load_case("bmh50m", "generic_seat")
+    e2 = type(e)(**{f: getattr(e, f) for f in e.__dataclass_fields__ if f != "seating"})
+    cm = assemble.build(m, e2)
+    st = seating.seating_for(cm)
+    assert not st.active
+
+
+def test_knee_keeps_heel_height():
+    """Hand check of the two-link rule: a thigh turned by 5 deg about the hip, then the
+    knee turn found, leaves the heel at its height."""
+    knee, heel = np.array([0.4, 0.05]), np.array([0.7, -0.3])
+    turn = np.radians(5.0)
+    kt = seating.knee_for_heel_height(knee, heel, turn)
+
+    def rot(v, a):
+        return np.array([np.cos(a) * v[0] - np.sin(a) * v[1], np.sin(a) * v[0] + np.cos(a) * v[1]])
+
+    k1 = rot(knee, turn)
+    h1 = k1 + rot(heel - knee, turn + kt)
+    assert h1[1] == pytest.approx(heel[1], abs=1e-12)
+    with pytest.raises(ValueError):
+        seating.knee_for_heel_height(knee, np.array([0.4, -2.0]), turn)
+
+
+def test_unseatable_geometry_names_the_seat(generic):
+    """A seat that cannot hold the occupant: the error names the geometry."""
+    cm, _, _ = generic.core_model({"seat.surfaces.cushion.point": [-45.0, 600.0], "seat.planes.floor.point": [660.0, 1200.0]})
+    with pytest.raises(SimulationError, match=r"generic_seat seat: seat back 25 deg from vertical, cushion 7 deg"):
+        assemble.equilibrate(cm)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model", ["bmh50m", "bmh05f", "bmh50f", "bmh95m"])
+def test_full_grid_seats_the_family(model):
+    case = Case(CaseSpec(model, "generic_seat"))
+    offset, head_rel = _reference(case)
+    failed = []
+    for point in FULL:
+        try:
+            cm = _seat(case, point)
+        except SimulationError as exc:
+            failed.append((point, str(exc)[:200]))
+            continue
+        _check(cm, point, offset, head_rel)
+    assert not failed, failed
