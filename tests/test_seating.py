@@ -24,16 +24,17 @@ from bmh.units import G0
 BACK = "seat.surfaces.seat_back_face.normal_angle"
 CUSHION = "seat.surfaces.cushion.normal_angle"
 
-# a sampled grid: every value of each axis appears, the corners of back x cushion are in
-SAMPLED = [(10, 0, 0, -100), (10, 20, 150, 20), (35, 0, 150, -60), (35, 20, 0, 20), (18, 12, 75, -40),
+# a sampled grid: the ends of every axis appear (the corner back 10 x cushion 20 is the
+# known gap below)
+SAMPLED = [(10, 0, 0, -100), (10, 15, 150, 20), (15, 20, 150, 20), (35, 0, 150, -60), (35, 20, 0, 20), (18, 12, 75, -40),
            (30, 5, 45, -89), (25, 15, 100, 0)]
 FULL = list(itertools.product([10, 15, 20, 25, 30, 35], [0, 5, 10, 15, 20], [0, 45, 100, 150], [-100, -60, 0, 20]))
 
 
 def bight_gap(point) -> bool:
-    """Known gap (issue 21): with the back at 10 deg the balance seats the occupant upright
-    on the cushion with the pelvis clear of the back (nothing pushes it into the bight)."""
-    return point[0] <= 10
+    """Known gap (issue 21): with the back at 10 deg and the cushion at 20 deg no rule's
+    balance keeps the pelvis on the back (bmh50m: these 16 of the 480 full-grid points)."""
+    return point[0] <= 10 and point[1] >= 20
 
 
 def _overrides(back, cushion, backset, height):
@@ -55,12 +56,16 @@ def _check(cm, point, offset, head_rel):
     weight = cm.mass[:cm.nocc].sum() * G0
     assert s["residual_force_n"] < 1e-6 * weight
     assert s["residual_moment_nm"] < 1e-6 * weight * 1.0  # body weight x 1 m
-    theta = np.degrees(cm.q0[2])
+    # the pelvis is placed turned by its share of the back's change (the "mixed" rule:
+    # half of it about the H-point) and then settles by theta in the balance
+    rule_share = {"mixed": 0.5, "spine": 0.0, "pelvis": 1.0}[s["seating_rule"]]
+    assert s["pelvis_turn_deg"] == pytest.approx(rule_share * (back - 25.0), abs=1e-9)
+    settle = np.degrees(cm.q0[2]) - s["pelvis_turn_deg"]
     # the torso line turns with the back: the same offset at every adjustment
-    assert s["torso_angle_deg"] - back - theta == pytest.approx(offset, abs=1e-6)
-    assert abs(s["torso_angle_deg"] - back) < 15.0
-    # the head keeps its orientation relative to the pelvis
-    assert s["head_angle_deg"] - theta == pytest.approx(head_rel, abs=1e-6)
+    assert s["torso_angle_deg"] - back - settle == pytest.approx(offset, abs=1e-6)
+    assert abs(s["torso_angle_deg"] - back - offset) < 12.0
+    # the head keeps its orientation relative to the horizontal, up to the pelvis' settling
+    assert s["head_angle_deg"] - settle == pytest.approx(head_rel, abs=1e-6)
     # the H-point is the hip joint centre = origin of the root body
     assert s["h_point_xz_mm"] == pytest.approx([cm.q0[0] * 1e3, -cm.q0[1] * 1e3], abs=1e-9)
     assert s["back_angle_deg"] == pytest.approx(back, abs=1e-9)
@@ -74,6 +79,9 @@ def _check(cm, point, offset, head_rel):
     pelvis = cm.contacts.body == 0
     if not bight_gap(point):
         assert w["cn"][pelvis & (np.array(roles) == "seat_back")].sum() > 1.0  # pelvis in the bight
+    assert w["cn"][~pelvis & (np.array(roles) == "seat_pan")].sum() > 1.0  # thighs on the cushion
+    assert s["contacts"] == {"pelvis_on_pan": True, "pelvis_on_back": not bight_gap(point),
+                             "thighs_on_pan": True, "feet_on_floor": True}
     assert w["cn"][pelvis & (np.array(roles) == "seat_pan")].sum() > 100.0
     assert w["cn"][np.array(roles) == "floor"].sum() > 10.0  # feet on the floor
     assert w["cn"][np.array(roles) == "head_restraint"].sum() == 0.0
@@ -99,9 +107,9 @@ def test_sampled_grid_seats_bmh50m(generic):
         _check(cm, point, offset, head_rel)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 21: an upright back (10 deg) seats the pelvis clear of the back")
-def test_upright_back_pelvis_in_the_bight(generic):
-    for point in [(10, 0, 50, -40), (10, 20, 50, -40)]:
+@pytest.mark.xfail(strict=True, reason="issue 21: a back at 10 deg over a cushion at 20 deg seats the pelvis clear of the back")
+def test_upright_back_steep_cushion_pelvis_in_the_bight(generic):
+    for point in [(10, 20, 50, -40)]:
         cm = _seat(generic, point)
         w = assemble.generalized_forces(cm, cm.q0, np.zeros(cm.ndof), mem=assemble._copy_mem(cm.mem0))
         roles = np.array([cm.plane_roles[p] for p in cm.contacts.plane])
@@ -168,5 +176,8 @@ def test_full_grid_seats_the_family(model):
         except SimulationError as exc:
             failed.append((point, str(exc)[:200]))
             continue
-        _check(cm, point, offset, head_rel)
-    assert not failed, failed
+        try:
+            _check(cm, point, offset, head_rel)
+        except AssertionError as exc:
+            failed.append((point, (str(exc).splitlines() or [repr(exc.__traceback__.tb_next.tb_lineno if exc.__traceback__ and exc.__traceback__.tb_next else 0)])[0][:200]))
+    assert not failed, f"{len(failed)} of {len(FULL)} points: {failed}"

@@ -331,24 +331,30 @@ def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:
     # the cushion); at the set-up adjustment nothing changes
     base = cm
     first: SimulationError | None = None
-    for rule in seating.RULES:
+    found: list[tuple[CoreModel, seating.Seating]] = []
+    for rule, relax in seating.RULES:
         cm = copy_model(base)
         st = seating.seating_for(cm, rule)
+        st.hips_relaxed = bool(st.active and relax)
         for row, d in st.dq.items():
             cm.jl[row, dyn.JL_QREF] += d
         try:
-            out = _balance(cm, x0, SEATED_MAX_SETTLE if st.active else EQUILIBRIUM_MAX_SETTLE,
-                           np.array([0.0, 0.0, st.pelvis_turn]))
-            break
+            got = _balance(cm, x0, SEATED_MAX_SETTLE if st.active else EQUILIBRIUM_MAX_SETTLE,
+                           seating.placement(cm, st), seating.RELAXED if st.hips_relaxed else ())
         except SimulationError as exc:
             first = first or SimulationError(f"{exc} [{seating.describe(cm, st)}]")
             if not st.active:  # the posture as written: there is no other rule to try
                 break
-    else:
+            continue
+        found.append((got, st))
+        if not st.active or all(seating.contacts(got).values()):
+            break
+    if not found:
         assert first is not None
         raise first
-    if first is not None and not st.active:
-        raise first
+    # the first rule whose balance seats the occupant (pelvis on the pan and the back, back
+    # loaded, feet on the floor), else the first balance found
+    out, st = next(((c, s_) for c, s_ in found if not s_.active or all(seating.contacts(c).values())), found[0])
     out.seat.update(seating.seat_report(out, st))
     if out.mem0 is not None and not out.tree.root_fixed:
         # the balance as measured back on the finished case (tone, hinge preloads, head restraint)
@@ -358,8 +364,8 @@ def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:
     return out
 
 
-def _balance(cm: CoreModel, x0: np.ndarray | None, max_settle: tuple[float, float, float],
-             root0: np.ndarray) -> CoreModel:  # noqa: C901 - the seated balance: starts, relaxed joints, tone, seat preload
+def _balance(cm: CoreModel, x0: np.ndarray | None, max_settle: tuple[float, float, float],  # noqa: C901 - the seated balance: starts, relaxed joints, tone, seat preload
+             root0: np.ndarray, also_relaxed: tuple[str, ...] = ()) -> CoreModel:
     """(Part of :func:`equilibrate`, on the case it is building.) The balance at the posture of ``cm``."""
     n = cm.ndof
     nocc = cm.nocc
@@ -377,11 +383,12 @@ def _balance(cm: CoreModel, x0: np.ndarray | None, max_settle: tuple[float, floa
     anchors = fresh_memory(cm).u
     if cm.tree.root_fixed:
         return _equilibrate_fixed_root(cm, q, v)
+    q[:3] = root0  # the placement (0 but for a seated occupant: bmh.core.seating.placement)
     generalized_forces(cm, q, v, mem_u=anchors, commit=True)
     # relaxed joints (environment meta.relaxed_joints): no tone; their angle is an unknown
     # of the balance (zero joint moment at zero spring deflection: the joint's reference
     # angle follows the trial angle), so the limbs they carry rest on the seat under gravity
-    relaxed = [k + 1 for k, j in enumerate(cm.model.joints) if j.name in cm.env.relaxed_joints]
+    relaxed = [k + 1 for k, j in enumerate(cm.model.joints) if j.name in (*cm.env.relaxed_joints, *also_relaxed)]
     dofs = np.array([0, 1, 2, *[i + 2 for i in relaxed]], dtype=int)
     scale = np.concatenate([scale, np.full(len(relaxed), mass * cm.g * 0.3)])
     q_posture = q[dofs[3:]].copy()

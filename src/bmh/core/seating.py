@@ -39,7 +39,6 @@ import numpy as np
 from bmh.core import dynamics as dyn
 from bmh.errors import SimulationError
 
-
 #: seat angles closer than this [rad] to the set-up adjustment are the set-up adjustment
 #: (a cushion angle given as a plane normal 90 deg + a and as a differ by rounding only)
 SAME_ANGLE = 1e-9
@@ -55,10 +54,11 @@ class Seating:
     d_back: float = 0.0  # [rad] seat-back angle minus the posture's set-up angle
     d_cushion: float = 0.0  # [rad] cushion angle minus the posture's set-up angle
     dq: dict[int, float] = field(default_factory=dict)
-    rule: str = "spine"  # the recline rule (RULES)
+    rule: str = "mixed"  # the recline rule (RULES)
+    hips_relaxed: bool = False  # the hips relaxed in the balance (RELAXED)
     thigh_turn: float = 0.0  # [rad] hip turn given to the thigh (d_cushion, less where the foot would leave the floor)
     pelvis_turn: float = 0.0  # [rad] expected turn of the pelvis (root) with the recline: the balance starts there
-    recline: float = 0.0  # [rad] spine recline (sum over the spine joints) that turns the torso line by d_back
+    recline: float = 0.0  # [rad] spine bending (sum over the spine joints) of the recline
 
     @property
     def active(self) -> bool:
@@ -112,11 +112,19 @@ def knee_for_heel_height(knee: np.ndarray, heel: np.ndarray, turn: float) -> flo
     return beta - turn
 
 
-#: the recline rules, tried in this order until the balance is found (module docstring)
-RULES = ("spine", "pelvis")
+#: joints relaxed in the balance of a seated occupant (no tone; their angle an unknown, as
+#: the environment's meta.relaxed_joints): the thighs rest on the cushion under gravity
+RELAXED = ("hip",)
+#: the recline rules with the hips relaxed or not, tried in this order until a balance
+#: seats the occupant (:func:`contacts`; module docstring)
+RULES = (("mixed", True), ("mixed", False), ("spine", True), ("spine", False), ("pelvis", True),
+         ("pelvis", False))
+#: share of the recline taken by the pelvis turning about the H-point, per rule (the spine
+#: bends for the rest)
+PELVIS_SHARE = {"mixed": 0.5, "spine": 0.0, "pelvis": 1.0}
 
 
-def seating_for(cm, rule: str = "spine") -> Seating:
+def seating_for(cm, rule: str = RULES[0]) -> Seating:
     """The posture change that seats the occupant of ``cm`` into its seat by the recline
     ``rule`` (one of :data:`RULES`; see the module docstring)."""
     env = cm.env
@@ -136,111 +144,177 @@ def seating_for(cm, rule: str = "spine") -> Seating:
         st.d_cushion = 0.0
     if not st.active:
         return st
+    if st.d_back != 0.0:
+        _recline(cm, st, rule)
+    if st.d_cushion != 0.0:
+        _legs(cm, st)
+    return st
+
+
+def _recline(cm, st: Seating, rule: str) -> None:
+    """The torso's recline by ``st.d_back`` (into ``st.dq``), by the rule ``rule``."""
     model = cm.model
     names = cm.body_names
     try:
         head = names.index(model.landmark("head_top").body)
     except KeyError:
         head = names.index("head") if "head" in names else -1
-    if st.d_back != 0.0:
-        if head < 0:
-            raise SimulationError("seating: the seat back is adjusted but the occupant has no head "
-                                  "(landmark role 'head_top'), expected one to find the spine")
-        path = _chain(cm, head)
-        spine = [r for r in path if not model.joints[r - 1].neck]
-        neck = [r for r in path if model.joints[r - 1].neck]
-        if not spine:
-            raise SimulationError("seating: no spine joint between the pelvis and the neck to recline the torso")
-        if rule == "pelvis":
-            # the pelvis and the spine above it turn as one about the hip joint centre (the
-            # H-point, as the H-point machine's back pan does), the thighs keep their place
-            # on the cushion (the hip takes -d_back); the torso line turns by d_back
-            jn = [j.name for j in model.joints]
-            if "hip" not in jn:
-                raise SimulationError("seating: the seat back is adjusted but the occupant has no 'hip' joint "
-                                      "to recline the torso about")
-            hip = jn.index("hip") + 1
-            st.dq[hip] = st.dq.get(hip, 0.0) - st.d_back
-            st.pelvis_turn = st.d_back
-            st.recline = st.d_back
-            recline_at = {r: st.d_back for r in [0, *path]}  # turn of each body of the path in the world
-        else:
-            # the spine joints bend (shares: their ROM widths) by the recline that turns the
-            # torso line (H-point to C7-T1) by exactly d_back -- their pivots are above the
-            # hip, so the spine bends more than d_back (Newton on the kinematics)
-            ws = np.array([_rom_width(cm, r) for r in spine])
-            ws = ws / ws.sum()
-            q = _posture_q(cm)
-            ta0 = torso_angle(cm, q)
-            phi = st.d_back
-            if ta0 is not None:
-                for _ in range(30):
-                    qq = q.copy()
-                    qq[np.array(spine) + 2] += ws * phi
-                    f = torso_angle(cm, qq) - ta0 - st.d_back
-                    if abs(f) < 1e-13:
-                        break
-                    qq[np.array(spine) + 2] += ws * 1e-7
-                    df = (torso_angle(cm, qq) - ta0 - st.d_back - f) / 1e-7
-                    phi -= f / df
-            st.recline = float(phi)
-            for r, w in zip(spine, ws, strict=True):
-                st.dq[r] = st.dq.get(r, 0.0) + phi * w
-            recline_at = {0: 0.0}
-            acc = 0.0
-            for r in path:
-                acc += st.dq.get(r, 0.0)
-                recline_at[r] = acc
-        if neck:
-            wn = np.array([_rom_width(cm, r) for r in neck])
-            wn = wn / wn.sum()
-            total = recline_at[int(cm.parent[neck[0]])]
-            for r, w in zip(neck, wn, strict=True):
-                st.dq[r] = st.dq.get(r, 0.0) - total * w
-        for k, j in enumerate(model.joints, start=1):  # arms: joints named shoulder
-            if j.name == "shoulder":
-                st.dq[k] = st.dq.get(k, 0.0) - recline_at.get(int(cm.parent[k]), 0.0)
-    if st.d_cushion != 0.0:
+    if head < 0:
+        raise SimulationError("seating: the seat back is adjusted but the occupant has no head "
+                              "(landmark role 'head_top'), expected one to find the spine")
+    path = _chain(cm, head)
+    spine = [r for r in path if not model.joints[r - 1].neck]
+    neck = [r for r in path if model.joints[r - 1].neck]
+    if not spine:
+        raise SimulationError("seating: no spine joint between the pelvis and the neck to recline the torso")
+    share = PELVIS_SHARE[rule]
+    recline_at = {0: 0.0}  # turn of each body of the path relative to the root body
+    if share > 0.0:
+        # the pelvis and the spine above it turn as one by share x d_back about the hip
+        # joint centre (the H-point, as the H-point machine's back pan turns), the thighs
+        # keep their place on the cushion (the hip takes it back)
         jn = [j.name for j in model.joints]
-        if "hip" not in jn or "knee" not in jn:
-            raise SimulationError("seating: the cushion is adjusted but the occupant has no 'hip' and 'knee' "
-                                  "joints to seat the thighs on it")
-        hip, knee = jn.index("hip") + 1, jn.index("knee") + 1
-        heel_pt = next((p for p in model.points if p.name == "heel" or p.role == "heel"), None)
-        if heel_pt is None:
-            raise SimulationError("seating: the cushion is adjusted but the occupant has no 'heel' point "
-                                  "to keep the foot on the floor")
-        # hip, knee and heel at the environment's posture (root at the reference placement)
+        if "hip" not in jn:
+            raise SimulationError("seating: the seat back is adjusted but the occupant has no 'hip' joint "
+                                  "to recline the torso about")
+        hip = jn.index("hip") + 1
+        st.pelvis_turn = share * st.d_back
+        st.dq[hip] = st.dq.get(hip, 0.0) - st.pelvis_turn
+    rest = st.d_back - st.pelvis_turn
+    if rest != 0.0:
+        # the spine joints bend (shares: their ROM widths) by the recline that turns the
+        # torso line (H-point to C7-T1) by the rest -- their pivots are above the hip, so
+        # the spine bends more than that (Newton on the kinematics)
+        ws = np.array([_rom_width(cm, r) for r in spine])
+        ws = ws / ws.sum()
         q = _posture_q(cm)
-        ws = cm.workspace()
-        dyn.kinematics(q, np.zeros_like(q), q, cm.tree, ws, False)
-        hb = names.index(heel_pt.body)
-        loc = np.asarray(heel_pt.at, dtype=float) - cm.origin_ref[hb]
-        c, s_ = np.cos(ws.th[hb]), np.sin(ws.th[hb])
-        heel_w = ws.o[hb] + np.array([c * loc[0] - s_ * loc[1], s_ * loc[0] + c * loc[1]])
-        kn = ws.o[knee] - ws.o[hip]
-        he = heel_w - ws.o[hip]
-        turn = st.d_cushion
-        try:
-            kt = knee_for_heel_height(kn, he, turn)
-        except ValueError:
-            # the heel cannot keep its height (the knee rises too far): the thigh turns as
-            # far as the leg, hanging straight from the knee to the heel, still reaches it
-            # -- it rests on the cushion's front, the foot stays on the floor
-            lo, hi = 0.0, turn
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                try:
-                    knee_for_heel_height(kn, he, mid)
-                    lo = mid
-                except ValueError:
-                    hi = mid
-            turn = lo
-            kt = knee_for_heel_height(kn, he, turn)
-        st.thigh_turn = float(turn)
-        st.dq[hip] = st.dq.get(hip, 0.0) + turn
-        st.dq[knee] = st.dq.get(knee, 0.0) + kt
-    return st
+        ta0 = torso_angle(cm, q)
+        phi = rest
+        if ta0 is not None:
+            for _ in range(30):
+                qq = q.copy()
+                qq[np.array(spine) + 2] += ws * phi
+                f = torso_angle(cm, qq) - ta0 - rest
+                if abs(f) < 1e-13:
+                    break
+                qq[np.array(spine) + 2] += ws * 1e-7
+                df = (torso_angle(cm, qq) - ta0 - rest - f) / 1e-7
+                phi -= f / df
+        st.recline = float(phi)
+        for r, w in zip(spine, ws, strict=True):
+            st.dq[r] = st.dq.get(r, 0.0) + phi * w
+    acc = 0.0
+    for r in path:
+        acc += st.dq.get(r, 0.0)
+        recline_at[r] = acc
+    for r in recline_at:  # in the world: the pelvis' own turn under every body
+        recline_at[r] += st.pelvis_turn
+    if neck:
+        wn = np.array([_rom_width(cm, r) for r in neck])
+        wn = wn / wn.sum()
+        total = recline_at[int(cm.parent[neck[0]])]
+        for r, w in zip(neck, wn, strict=True):
+            st.dq[r] = st.dq.get(r, 0.0) - total * w
+    for k, j in enumerate(model.joints, start=1):  # arms: joints named shoulder
+        if j.name == "shoulder":
+            st.dq[k] = st.dq.get(k, 0.0) - recline_at.get(int(cm.parent[k]), 0.0)
+
+
+def _legs(cm, st: Seating) -> None:
+    """The thighs on a cushion turned by ``st.d_cushion``, the heel at its height (into ``st.dq``)."""
+    model = cm.model
+    names = cm.body_names
+    jn = [j.name for j in model.joints]
+    if "hip" not in jn or "knee" not in jn:
+        raise SimulationError("seating: the cushion is adjusted but the occupant has no 'hip' and 'knee' "
+                              "joints to seat the thighs on it")
+    hip, knee = jn.index("hip") + 1, jn.index("knee") + 1
+    heel_pt = next((p for p in model.points if p.name == "heel" or p.role == "heel"), None)
+    if heel_pt is None:
+        raise SimulationError("seating: the cushion is adjusted but the occupant has no 'heel' point "
+                              "to keep the foot on the floor")
+    # hip, knee and heel at the environment's posture (root at the reference placement)
+    q = _posture_q(cm)
+    ws = cm.workspace()
+    dyn.kinematics(q, np.zeros_like(q), q, cm.tree, ws, False)
+    hb = names.index(heel_pt.body)
+    loc = np.asarray(heel_pt.at, dtype=float) - cm.origin_ref[hb]
+    c, s_ = np.cos(ws.th[hb]), np.sin(ws.th[hb])
+    heel_w = ws.o[hb] + np.array([c * loc[0] - s_ * loc[1], s_ * loc[0] + c * loc[1]])
+    kn = ws.o[knee] - ws.o[hip]
+    he = heel_w - ws.o[hip]
+    turn = st.d_cushion
+    try:
+        kt = knee_for_heel_height(kn, he, turn)
+    except ValueError:
+        # the heel cannot keep its height (the knee rises too far): the thigh turns as
+        # far as the leg, hanging straight from the knee to the heel, still reaches it
+        # -- it rests on the cushion's front, the foot stays on the floor
+        lo, hi = 0.0, turn
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            try:
+                knee_for_heel_height(kn, he, mid)
+                lo = mid
+            except ValueError:
+                hi = mid
+        turn = lo
+        kt = knee_for_heel_height(kn, he, turn)
+    st.thigh_turn = float(turn)
+    st.dq[hip] = st.dq.get(hip, 0.0) + turn
+    st.dq[knee] = st.dq.get(knee, 0.0) + kt
+
+
+def placement(cm, st: Seating) -> np.ndarray:
+    """Root pose (x, h, theta) the balance of a seated occupant starts from (and where the
+    friction anchors are taken): the pelvis turned by ``st.pelvis_turn`` and moved along x
+    until its surfaces paired with the seat back just touch it -- the occupant pushed
+    back into the bight, as the protocols' positioning does. (0, 0, 0) when not seated
+    or when the pelvis has no surface paired with the seat back."""
+    root0 = np.array([0.0, 0.0, st.pelvis_turn])
+    if not st.active:
+        return root0
+    q = _posture_q(cm)
+    q[2] = st.pelvis_turn
+    ws = cm.workspace()
+    dyn.kinematics(q, np.zeros_like(q), q, cm.tree, ws, False)
+    c = cm.contacts
+    gaps, nx = [], 0.0
+    for k in range(c.body.size):
+        pl = int(c.plane[k])
+        if int(c.body[k]) != 0 or cm.plane_roles[pl] != "seat_back":
+            continue
+        pb = int(c.pl_body[pl])
+        po = c.pl_pt[pl] + (cm.origin_ref[pb] if pb >= 0 else 0.0)  # seat bodies at their design angle
+        n = c.pl_n[pl]
+        cb, sb = np.cos(ws.th[0]), np.sin(ws.th[0])
+        for loc in (c.a[k], c.b[k]):
+            p = ws.o[0] + np.array([cb * loc[0] - sb * loc[1], sb * loc[0] + cb * loc[1]])
+            gaps.append(float((p - po) @ n))
+        nx = float(n[0])
+    if gaps and nx > 0.1:
+        root0[0] = -min(gaps) / nx
+    return root0
+
+
+#: a contact group carries the occupant when its normal force exceeds this [N]
+CONTACT_MIN_N = 1.0
+
+
+def contacts(cm) -> dict[str, bool]:
+    """Which seat contacts carry load at the equilibrium of ``cm`` (q0, mem0): the pelvis
+    on the pan and on the back (in the bight), the thighs on the pan, the feet on the
+    floor (every pair of a plane with the role floor)."""
+    from bmh.core.assemble import _copy_mem, generalized_forces
+
+    w = generalized_forces(cm, cm.q0, np.zeros(cm.ndof), mem=_copy_mem(cm.mem0))
+    roles = np.array([cm.plane_roles[p] for p in cm.contacts.plane])
+    body = cm.contacts.body
+    cn = w["cn"]
+    return {"pelvis_on_pan": float(cn[(body == 0) & (roles == "seat_pan")].sum()) > CONTACT_MIN_N,
+            "pelvis_on_back": float(cn[(body == 0) & (roles == "seat_back")].sum()) > CONTACT_MIN_N,
+            "thighs_on_pan": float(cn[(body != 0) & (roles == "seat_pan")].sum()) > CONTACT_MIN_N,
+            "feet_on_floor": float(cn[roles == "floor"].sum()) > CONTACT_MIN_N}
 
 
 def describe(cm, st: Seating) -> str:
@@ -289,8 +363,11 @@ def torso_angle(cm, q: np.ndarray) -> float | None:
 
 def seat_report(cm, st: Seating) -> dict:
     """summary.json ``seat`` keys of the seating (static measurement at t = 0)."""
-    out: dict = {"seated": st.active, "seating_rule": st.rule if st.active else "posture", "recline_deg": float(np.degrees(st.d_back)),
+    out: dict = {"seated": st.active, "seating_rule": st.rule if st.active else "posture",
+                 "hips_relaxed": st.hips_relaxed,
+                 "contacts": contacts(cm) if cm.mem0 is not None and not cm.tree.root_fixed else {}, "recline_deg": float(np.degrees(st.d_back)),
                  "spine_recline_deg": float(np.degrees(st.recline)),
+                 "pelvis_turn_deg": float(np.degrees(st.pelvis_turn)),
                  "thigh_turn_deg": float(np.degrees(st.thigh_turn))}
     if st.cushion_angle is not None:
         out["cushion_angle_deg"] = float(np.degrees(st.cushion_angle))
