@@ -347,21 +347,29 @@ def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:
                 break
             continue
         found.append((got, st))
-        if not st.active or all(seating.contacts(got).values()):
+        if not st.active or all(seat_contacts(got).values()):
             break
     if not found:
         assert first is not None
         raise first
     # the first rule whose balance seats the occupant (pelvis on the pan and the back, back
     # loaded, feet on the floor), else the first balance found
-    out, st = next(((c, s_) for c, s_ in found if not s_.active or all(seating.contacts(c).values())), found[0])
-    out.seat.update(seating.seat_report(out, st))
+    out, st = next(((c, s_) for c, s_ in found if not s_.active or all(seat_contacts(c).values())), found[0])
+    out.seat.update(seating.seat_report(out, st, seat_contacts(out)))
     if out.mem0 is not None and not out.tree.root_fixed:
         # the balance as measured back on the finished case (tone, hinge preloads, head restraint)
         w = generalized_forces(out, out.q0, np.zeros(out.ndof), mem=_copy_mem(out.mem0))
         out.seat["residual_force_n"] = float(np.max(np.abs(w["Q"][:2])))
         out.seat["residual_moment_nm"] = float(np.max(np.abs(w["Q"][2:])))
     return out
+
+
+def seat_contacts(cm: CoreModel) -> dict[str, bool]:
+    """Which seat contacts carry load at the equilibrium of ``cm`` (:func:`bmh.core.seating.contacts_from`)."""
+    if cm.mem0 is None or cm.tree.root_fixed:
+        return {}
+    w = generalized_forces(cm, cm.q0, np.zeros(cm.ndof), mem=_copy_mem(cm.mem0))
+    return seating.contacts_from(cm, w["cn"])
 
 
 def _balance(cm: CoreModel, x0: np.ndarray | None, max_settle: tuple[float, float, float],  # noqa: C901 - the seated balance: starts, relaxed joints, tone, seat preload

@@ -124,7 +124,7 @@ RULES = (("mixed", True), ("mixed", False), ("spine", True), ("spine", False), (
 PELVIS_SHARE = {"mixed": 0.5, "spine": 0.0, "pelvis": 1.0}
 
 
-def seating_for(cm, rule: str = RULES[0]) -> Seating:
+def seating_for(cm, rule: str = RULES[0][0]) -> Seating:
     """The posture change that seats the occupant of ``cm`` into its seat by the recline
     ``rule`` (one of :data:`RULES`; see the module docstring)."""
     env = cm.env
@@ -194,11 +194,11 @@ def _recline(cm, st: Seating, rule: str) -> None:
             for _ in range(30):
                 qq = q.copy()
                 qq[np.array(spine) + 2] += ws * phi
-                f = torso_angle(cm, qq) - ta0 - rest
+                f = _torso_angle(cm, qq) - ta0 - rest
                 if abs(f) < 1e-13:
                     break
                 qq[np.array(spine) + 2] += ws * 1e-7
-                df = (torso_angle(cm, qq) - ta0 - rest - f) / 1e-7
+                df = (_torso_angle(cm, qq) - ta0 - rest - f) / 1e-7
                 phi -= f / df
         st.recline = float(phi)
         for r, w in zip(spine, ws, strict=True):
@@ -301,22 +301,6 @@ def placement(cm, st: Seating) -> np.ndarray:
 CONTACT_MIN_N = 1.0
 
 
-def contacts(cm) -> dict[str, bool]:
-    """Which seat contacts carry load at the equilibrium of ``cm`` (q0, mem0): the pelvis
-    on the pan and on the back (in the bight), the thighs on the pan, the feet on the
-    floor (every pair of a plane with the role floor)."""
-    from bmh.core.assemble import _copy_mem, generalized_forces
-
-    w = generalized_forces(cm, cm.q0, np.zeros(cm.ndof), mem=_copy_mem(cm.mem0))
-    roles = np.array([cm.plane_roles[p] for p in cm.contacts.plane])
-    body = cm.contacts.body
-    cn = w["cn"]
-    return {"pelvis_on_pan": float(cn[(body == 0) & (roles == "seat_pan")].sum()) > CONTACT_MIN_N,
-            "pelvis_on_back": float(cn[(body == 0) & (roles == "seat_back")].sum()) > CONTACT_MIN_N,
-            "thighs_on_pan": float(cn[(body != 0) & (roles == "seat_pan")].sum()) > CONTACT_MIN_N,
-            "feet_on_floor": float(cn[roles == "floor"].sum()) > CONTACT_MIN_N}
-
-
 def describe(cm, st: Seating) -> str:
     """The seat geometry of a case in words (for an error that names it)."""
     parts = []
@@ -361,11 +345,29 @@ def torso_angle(cm, q: np.ndarray) -> float | None:
     return float(np.arctan2(-d[0], d[1]))
 
 
-def seat_report(cm, st: Seating) -> dict:
+def _torso_angle(cm, q: np.ndarray) -> float:
+    a = torso_angle(cm, q)
+    assert a is not None
+    return a
+
+
+def contacts_from(cm, cn: np.ndarray) -> dict[str, bool]:
+    """Which seat contacts carry load (normal forces ``cn`` of the pairs at the
+    equilibrium): the pelvis on the pan and on the back (in the bight), the thighs on the
+    pan, the feet on the floor (every pair of a plane with the role floor)."""
+    roles = np.array([cm.plane_roles[p] for p in cm.contacts.plane])
+    body = cm.contacts.body
+    return {"pelvis_on_pan": float(cn[(body == 0) & (roles == "seat_pan")].sum()) > CONTACT_MIN_N,
+            "pelvis_on_back": float(cn[(body == 0) & (roles == "seat_back")].sum()) > CONTACT_MIN_N,
+            "thighs_on_pan": float(cn[(body != 0) & (roles == "seat_pan")].sum()) > CONTACT_MIN_N,
+            "feet_on_floor": float(cn[roles == "floor"].sum()) > CONTACT_MIN_N}
+
+
+def seat_report(cm, st: Seating, contacts: dict[str, bool]) -> dict:
     """summary.json ``seat`` keys of the seating (static measurement at t = 0)."""
     out: dict = {"seated": st.active, "seating_rule": st.rule if st.active else "posture",
                  "hips_relaxed": st.hips_relaxed,
-                 "contacts": contacts(cm) if cm.mem0 is not None and not cm.tree.root_fixed else {}, "recline_deg": float(np.degrees(st.d_back)),
+                 "contacts": dict(contacts), "recline_deg": float(np.degrees(st.d_back)),
                  "spine_recline_deg": float(np.degrees(st.recline)),
                  "pelvis_turn_deg": float(np.degrees(st.pelvis_turn)),
                  "thigh_turn_deg": float(np.degrees(st.thigh_turn))}
