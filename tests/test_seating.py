@@ -66,8 +66,14 @@ def _check(cm, point, offset, head_rel):
     assert abs(s["torso_angle_deg"] - back - offset) < 12.0
     # the head keeps its orientation relative to the horizontal, up to the pelvis' settling
     assert s["head_angle_deg"] - settle == pytest.approx(head_rel, abs=1e-6)
-    # the H-point is the hip joint centre = origin of the root body
-    assert s["h_point_xz_mm"] == pytest.approx([cm.q0[0] * 1e3, -cm.q0[1] * 1e3], abs=1e-9)
+    # the H-point is the hip joint centre: the root's placement (x, h) and turn theta
+    # applied to its reference position (rigid motion of the root body)
+    hip = np.asarray(next(j for j in cm.model.joints if j.name == "hip").centre)
+    o0 = cm.origin_ref[0]
+    c, sn = np.cos(cm.q0[2]), np.sin(cm.q0[2])
+    d = hip - o0
+    hp = o0 + cm.q0[:2] + np.array([c * d[0] - sn * d[1], sn * d[0] + c * d[1]])
+    assert s["h_point_xz_mm"] == pytest.approx([hp[0] * 1e3, -hp[1] * 1e3], abs=1e-6)
     assert s["back_angle_deg"] == pytest.approx(back, abs=1e-9)
     assert s["cushion_angle_deg"] == pytest.approx(cushion, abs=1e-9)
     assert s["backset_mm"] == pytest.approx(backset, abs=1e-6)
