@@ -339,7 +339,9 @@ def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:
         for row, d in st.dq.items():
             cm.jl[row, dyn.JL_QREF] += d
         try:
-            got = _balance(cm, x0, SEATED_MAX_SETTLE if st.active else EQUILIBRIUM_MAX_SETTLE,
+            # a seated occupant starts from its placement (a warm start x0 is the solution of
+            # another posture; seated, the cold and the warm start are the same solve)
+            got = _balance(cm, None if st.active else x0, SEATED_MAX_SETTLE if st.active else EQUILIBRIUM_MAX_SETTLE,
                            seating.placement(cm, st), seating.RELAXED if st.hips_relaxed else ())
         except SimulationError as exc:
             first = first or SimulationError(f"{exc} [{seating.describe(cm, st)}]")
