@@ -47,9 +47,9 @@ EQUILIBRIUM_STARTS = ((0.0, 0.0, 0.0), (0.0, -0.01, 0.0), (0.0, -0.02, 0.0), (-0
 EQUILIBRIUM_MAX_SETTLE = (0.08, 0.08, 0.20)
 #: the same for an occupant seated into an adjusted seat (bmh.core.seating): estimate --
 #: the torso reclines about the spine while a seat back given by a face angle turns about
-#: that face's point, so the pelvis slides along the cushion to stay in the bight (63 mm
-#: forward for the generic seat's back at 35 deg instead of 25, 87 mm with a flat
-#: cushion); 150 mm forward or back still rejects an occupant lying on the back
+#: that face's point, so the pelvis slides along the cushion to stay in the bight (89-94 mm
+#: forward for the generic seat's back at 35 deg instead of 25, bmh50m); 150 mm forward or
+#: back still rejects an occupant lying on the back
 SEATED_MAX_SETTLE = (0.15, 0.08, 0.20)
 #: largest turn of a relaxed joint from its posture angle in the initial balance [rad]
 RELAXED_MAX_TURN = 0.35
@@ -318,6 +318,9 @@ def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:
     memory, the tone and the placed head restraint (``cm`` itself is not changed).
 
     ``x0``: a root pose (x, h, theta) to try first (e.g. the solution of a nearby case).
+
+    The occupant is first seated into the seat when it is adjusted away from the one its
+    posture is set up for (:mod:`bmh.core.seating`; the rules are tried in turn).
 
     Environment bodies stay at their design position (the seat back at its design angle
     with the occupant in it): their hinge law gets the preload that holds them there

@@ -5,29 +5,33 @@ adjustment: the seat-back angle and cushion angle of its ``[seating]`` table
 (``back_angle``, ``cushion_angle``). When the seat is adjusted away from them (a
 ``--set`` of the seat-back or cushion ``normal_angle``, a study factor, another seat file
 with the same table), the occupant is seated into it the way the protocols' positioning
-does it -- the torso reclined with the seat back, the thighs on the cushion, the feet on
-the floor -- before the root pose is solved (:func:`bmh.core.assemble.equilibrate`):
+does it -- the torso reclined with the seat back, the pelvis in the bight, the thighs on
+the cushion, the feet on the floor -- before the root pose is solved
+(:func:`bmh.core.assemble.equilibrate`; docs/model.md "Seating"):
 
-* **torso**: the seat back's change ``d_back`` (rad, + reclined) is a recline of the
-  torso relative to the pelvis, distributed over the spine joints between the pelvis and
-  the neck (the joints on the path from the root body to the head that are not neck
-  joints) in proportion to the width of each joint's range of motion (the more mobile
-  joint takes more of it).
-* **head**: the neck joints take back ``-d_back`` in proportion to their ROM widths, so
-  the head keeps its posture orientation relative to the pelvis (and, up to the pelvis'
-  own settling, relative to the horizontal: a level head stays level).
-* **arms**: the shoulder takes back the recline of the body it hangs from, so the upper
-  arm keeps its orientation (it hangs under gravity; a reclining torso does not swing it).
+* **torso**: the seat back's change ``d_back`` (rad, + reclined) turns the torso line (hip
+  joint centre = H-point to the lowest neck joint, C7-T1) by exactly ``d_back``. A share
+  of it (:data:`PELVIS_SHARE` of the rule) is a turn of the pelvis with everything above
+  it about the H-point (the hip takes it back: the thighs stay); the rest is bent into the
+  spine joints between the pelvis and the neck (the joints on the path from the root body
+  to the head that are not neck joints) in proportion to each joint's ROM width.
+* **head**: the neck joints take back the recline above them in proportion to their ROM
+  widths: the head keeps its orientation relative to the horizontal (up to the pelvis'
+  settling in the balance).
+* **arms**: the shoulder takes back the recline of the body it hangs from.
 * **thighs**: the cushion's change ``d_cushion`` (rad, + front up) turns the hip by
-  ``d_cushion`` (the thigh follows the cushion); the knee turns so that the heel
-  (landmark ``heel``) keeps its height below the hip joint centre (the foot stays on the
-  floor), the closed form of a two-link chain (:func:`knee_for_heel_height`).
+  ``d_cushion``; the knee turns so that the heel (point ``heel``) keeps its height below
+  the hip joint centre (:func:`knee_for_heel_height`); where it cannot, the thigh turns as
+  far as the straight-hanging leg still reaches that height.
+* **placement**: the balance starts from the pelvis turned by its share and moved along x
+  until its back surfaces touch the seat back (:func:`placement`).
 
-The seated angles become the posture: the joints' laws measure their deflection from
-them and the tone holds them. With no ``[seating]`` table, or with the seat at the
-``[seating]`` angles, nothing changes (the shipped cases are bit-identical to the
-posture-only balance). What cannot be seated (a cushion angle whose knee lift leaves the
-foot above the floor) is refused naming the geometry (:class:`bmh.errors.SimulationError`).
+The rules (:data:`RULES`: pelvis share, hips relaxed or held) are tried in turn until a
+balance carries the occupant on the cushion, the back and the floor
+(:func:`contacts_from`). The seated angles become the posture: the joints' laws measure
+their deflection from them and the tone holds them. With no ``[seating]`` table, or with
+the seat at the ``[seating]`` angles (within :data:`SAME_ANGLE`), nothing changes (the
+shipped cases are bit-identical to the posture-only balance).
 """
 
 from __future__ import annotations
