@@ -24,11 +24,13 @@ from bmh.units import G0
 BACK = "seat.surfaces.seat_back_face.normal_angle"
 CUSHION = "seat.surfaces.cushion.normal_angle"
 
-# a sampled grid: the ends of every axis appear (the corner back 10 x cushion 20 is the
-# known gap below)
-SAMPLED = [(10, 0, 0, -100), (10, 15, 150, 20), (15, 20, 150, 20), (35, 0, 150, -60), (35, 20, 0, 20), (18, 12, 75, -40),
-           (30, 5, 45, -89), (25, 15, 100, 0)]
-FULL = list(itertools.product([10, 15, 20, 25, 30, 35], [0, 5, 10, 15, 20], [0, 45, 100, 150], [-100, -60, 0, 20]))
+# a sampled grid: every back x cushion pair of the full grid but the known-gap corner
+# (back 10 x cushion 20, below), each with a backset and a head-restraint height taken in
+# turn, so every value of every axis appears
+_BACKS, _CUSHIONS, _BACKSETS, _HEIGHTS = [10, 15, 20, 25, 30, 35], [0, 5, 10, 15, 20], [0, 45, 100, 150], [-100, -60, 0, 20]
+SAMPLED = [(b, c, _BACKSETS[k % 4], _HEIGHTS[(k // 4 + k) % 4])
+           for k, (b, c) in enumerate(itertools.product(_BACKS, _CUSHIONS)) if (b, c) != (10, 20)]
+FULL = list(itertools.product(_BACKS, _CUSHIONS, _BACKSETS, _HEIGHTS))
 
 
 def _overrides(back, cushion, backset, height):
