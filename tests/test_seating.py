@@ -186,11 +186,14 @@ def _full_grid(model):
 
 #: measured contact gaps of the full grid (points whose seated balance leaves a contact
 #: unloaded): the grid test of these occupants is a strict xfail until they are closed
-CONTACT_GAPS = {"bmh50m": "16 of 480 points: back 10 x cushion 20, pelvis clear of the back",
-                "bmh05f": "48 of 480 points: cushion 15 with back 10, 15 (pelvis clear of the back) and 25 (thighs clear)",
-                "bmh50f": "48 of 480 points: cushion 15 with back 10 (pelvis clear of the back) and 25 (thighs clear), "
-                          "cushion 10 with back 35",
-                "bmh95m": "16 of 480 points: back 10 x cushion 20, pelvis clear of the back"}
+CONTACT_GAPS = {
+    "bmh50m": "16 of 480 points: back 10 x cushion 20, pelvis clear of the back",
+    "bmh05f": "64 of 480 points: back 10 x cushion 20 and back 10, 15 x cushion 15 (pelvis clear of the back; "
+              "thighs too at cushion 15), back 25 x cushion 15 (thighs carried by the feet)",
+    "bmh50f": "48 of 480 points: back 10 x cushion 20 and back 10 x cushion 15 (pelvis clear of the back; "
+              "thighs too at cushion 15), back 25 x cushion 15 (thighs carried by the feet)",
+    "bmh95m": "16 of 480 points: back 10 x cushion 20, pelvis clear of the back",
+}
 
 
 @pytest.mark.slow

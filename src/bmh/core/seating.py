@@ -120,7 +120,7 @@ def knee_for_heel_height(knee: np.ndarray, heel: np.ndarray, turn: float) -> flo
 #: the environment's meta.relaxed_joints): the thighs rest on the cushion under gravity
 RELAXED = ("hip",)
 #: the recline rules with the hips relaxed or not, tried in this order until a balance
-#: seats the occupant (:func:`contacts`; module docstring)
+#: seats the occupant (:func:`contacts_from`; module docstring)
 RULES = (("mixed", True), ("mixed", False), ("spine", True), ("spine", False), ("pelvis", True),
          ("pelvis", False))
 #: share of the recline taken by the pelvis turning about the H-point, per rule (the spine
