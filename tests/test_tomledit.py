@@ -7,6 +7,8 @@ import json
 import tomllib
 from importlib import resources
 
+import pytest
+
 from bmh.calibration.calibrate import set_values_in_toml
 from bmh.tomledit import literal, set_entries
 
@@ -57,5 +59,12 @@ def test_shipped_model_is_the_first_estimate_with_the_recorded_values():
         values = {k: values[k] for k in missing}
         a, b = tomllib.loads(out), tomllib.loads(data.joinpath(shipped).read_text())
         a.pop("meta"), b.pop("meta")
+        if "seating" in b and "seating" not in a:
+            # the seat's set-up angles (docs/model.md, "Seating"), written at install from the
+            # calibrated planes (tools/install_calibration.py): they are those angles exactly
+            seating, planes = b.pop("seating"), b["seat"]["planes"]
+            assert seating["back_angle"]["value"] == planes["seat_back"]["normal_angle"]["value"]
+            assert seating["cushion_angle"]["value"] == pytest.approx(planes["seat_pan"]["normal_angle"]["value"] - 90.0,
+                                                                      abs=1e-9)
         assert a == b, first
     assert not values

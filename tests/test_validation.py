@@ -387,11 +387,15 @@ def test_morris_process_pool_gives_the_serial_result():
 
 
 def test_morris_follows_a_missed_seated_balance_from_the_shipped_case():
-    """The seat back at 25 deg (within its file bounds 15-30 deg): the equilibrium solver's
-    fixed starts miss the seated balance there (issue 22 item 11: 74 of the 390 runs of the
-    default screen failed so), the screen follows it from the shipped 20.25 deg instead. The
-    runs at 15, 20 and 30 deg solve directly and are not retried."""
-    d = ParamDef(("seat.planes.seat_back.normal_angle",), 15.0, 30.0, False, 20.2533, "deg", "test")
+    """The seat back at 25 deg (within its file bounds 15-30 deg) with the posture of the
+    shipped seat kept (the factor moves the seat's set-up angle `seating.back_angle` with the
+    back, so the occupant is not re-seated: docs/model.md, "Seating" -- re-seated, the 25 deg
+    back balances directly): the equilibrium solver's fixed starts miss the seated balance
+    there (issue 22 item 11: 74 of the 390 runs of the default screen failed so), the screen
+    follows it from the shipped 20.25 deg instead. The runs at 15, 20 and 30 deg solve
+    directly and are not retried."""
+    d = ParamDef(("seat.planes.seat_back.normal_angle", "seating.back_angle"), 15.0, 30.0, False, 20.2533, "deg",
+                 "test")
     outputs = ["seat_contact.seat_back.initial_force_n", "torso_max_rotation_deg.TS1"]
     with make_executor("serial") as ex:
         res = morris_screening([d], outputs, trajectories=3, levels=4, seed=1, executor=ex)
@@ -404,3 +408,13 @@ def test_morris_follows_a_missed_seated_balance_from_the_shipped_case():
     # load lies between the neighbouring angles' (a more reclined back carries more)
     f = {round(a): row[0] for a, row in zip(angles, res["values"])}
     assert f[20] < f[25] < f[30], f
+
+
+def test_morris_over_the_seat_back_angle_needs_no_continuation_with_seating():
+    """The same screen with the occupant re-seated at each angle (the seating procedure):
+    every angle balances directly, none is followed from the shipped case."""
+    d = ParamDef(("seat.planes.seat_back.normal_angle",), 15.0, 30.0, False, 20.2533, "deg", "test")
+    with make_executor("serial") as ex:
+        res = morris_screening([d], ["seat_contact.seat_back.initial_force_n"], trajectories=3, levels=4, seed=1,
+                               executor=ex)
+    assert res["failed"]["count"] == 0 and res["continued"] == []

@@ -73,6 +73,8 @@ def main(argv: list[str] | None = None) -> int:
         if first.startswith("#") and "first estimate" in first.lower() and not dst.name.startswith("jari"):
             text = rest
         text = header + text
+        if dst.name == "jari_rigid_seat.toml" and "\n[seating]\n" not in text:
+            text = _with_seating(text)
         print(f"{src} -> {dst} ({name})")
         if not a.dry_run:
             dst.write_text(text)
@@ -80,6 +82,25 @@ def main(argv: list[str] | None = None) -> int:
     if not a.dry_run:
         shutil.copyfile(a.cal_dir / "calibration.json", DATA / "models" / f"{stem}_calibration.json")
     return 0
+
+
+def _with_seating(text: str) -> str:
+    """The JARI seat with its ``[seating]`` table (docs/model.md, "Seating"): the posture was
+    calibrated at the calibrated seat-back and seat-pan angles, so those are the set-up angles
+    (DERIVED from the file's own planes); inserted before ``[posture]``."""
+    import tomllib
+
+    planes = tomllib.loads(text)["seat"]["planes"]
+    back = planes["seat_back"]["normal_angle"]["value"]
+    cushion = round(planes["seat_pan"]["normal_angle"]["value"] - 90.0, 9)
+    table = ("[seating]\n"
+             f'back_angle = {{ value = {back}, unit = "deg", source = "DERIVED: this file\'s seat.planes.seat_back.normal_angle '
+             '(the adjustment the posture and the calibration were set up at)" }\n'
+             f'cushion_angle = {{ value = {cushion}, unit = "deg", source = "DERIVED: this file\'s seat.planes.seat_pan.normal_angle '
+             '- 90 deg (cushion from horizontal, + front up)" }\n\n')
+    if "\n[posture]\n" not in text:
+        sys.exit("install_calibration: the environment has no [posture] table to put [seating] before")
+    return text.replace("\n[posture]\n", "\n" + table + "[posture]\n", 1)
 
 
 if __name__ == "__main__":

@@ -37,6 +37,7 @@ shipped cases are bit-identical to the posture-only balance).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -239,8 +240,7 @@ def _legs(cm, st: Seating) -> None:
                               "to keep the foot on the floor")
     # hip, knee and heel at the environment's posture (root at the reference placement)
     q = _posture_q(cm)
-    ws = cm.workspace()
-    dyn.kinematics(q, np.zeros_like(q), q, cm.tree, ws, False)
+    ws = _frames(cm, q)
     hb = names.index(heel_pt.body)
     loc = np.asarray(heel_pt.at, dtype=float) - cm.origin_ref[hb]
     c, s_ = np.cos(ws.th[hb]), np.sin(ws.th[hb])
@@ -280,8 +280,7 @@ def placement(cm, st: Seating) -> np.ndarray:
         return root0
     q = _posture_q(cm)
     q[2] = st.pelvis_turn
-    ws = cm.workspace()
-    dyn.kinematics(q, np.zeros_like(q), q, cm.tree, ws, False)
+    ws = _frames(cm, q)
     c = cm.contacts
     gaps, nx = [], 0.0
     for k in range(c.body.size):
@@ -334,9 +333,26 @@ def torso_line(cm, q: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         return None
     hip = jn.index("hip") + 1
     low = min(neck, key=lambda r: len(_chain(cm, r)))  # the neck joint nearest the root
-    ws = cm.workspace()
-    dyn.kinematics(q, np.zeros_like(q), q, cm.tree, ws, False)
+    ws = _frames(cm, q)
     return ws.o[hip].copy(), ws.o[low].copy()
+
+
+class _Frames(NamedTuple):
+    o: np.ndarray  # [nb, 2] body-frame origins [m]
+    th: np.ndarray  # [nb] body angles [rad]
+
+
+def _frames(cm, q: np.ndarray) -> _Frames:
+    """Body-frame origins and angles at ``q`` from :func:`bmh.core.dynamics.postprocess` on a
+    one-sample record: the kernel a run compiles anyway for its responses (calling
+    ``dyn.kinematics`` from Python would compile a kernel of its own on a first run)."""
+    nb = cm.parent.size
+    out = dyn.make_output(1, q.size, nb, cm.pr_body.size)
+    out.q[0] = q
+    pos, ang = np.zeros((1, nb, 2)), np.zeros((1, nb))
+    dyn.postprocess(out, cm.tree, cm.workspace(), np.arange(nb, dtype=np.int64), np.zeros((nb, 2)),
+                    np.zeros(0, dtype=np.int64), pos, np.zeros((1, nb, 2)), ang, np.zeros((1, 0, 3)))
+    return _Frames(pos[0], ang[0])
 
 
 def torso_angle(cm, q: np.ndarray) -> float | None:
