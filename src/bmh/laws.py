@@ -26,8 +26,12 @@ Registry
     its parameter schema, nothing else: the loader, the core assembly, the scaler and the
     case pipeline read the registry, and the core calls the law through a function pointer
     (:func:`plugin_call`) in a case that uses it. The built-in laws keep direct calls in
-    their dispatchers (:func:`joint_torque`), the fast path of every shipped model. Contact
-    laws have one built-in law; their plug-in form is not written yet.
+    their dispatchers (:func:`joint_torque`), the fast path of every shipped model. A contact
+    (tissue or foam) law is added the same way by :func:`register_contact_law` (a pressure
+    function of the deflection and the law's memory); the built-in contact laws are the
+    Fig. 7 hysteresis law and ``measured_curve`` (a measured force-deflection curve pair,
+    :func:`curve_pressure_and_slope`). A case whose contact laws are all the Fig. 7 law
+    compiles the original dispatch with no law code at all (bmh.core.dynamics).
 """
 
 from __future__ import annotations
@@ -134,12 +138,21 @@ JL_K, JL_LO, JL_HI, JL_KEND, JL_KHARD, JL_CA, JL_CB, JL_CC, JL_T1, JL_T2, JL_T3,
 #: in the order of its schema (:func:`register_joint_law`)
 JL_X0 = 14
 N_JOINT_X = 8
-N_JL = JL_X0 + N_JOINT_X
+#: a measured recliner curve (the ``recliner_curve`` hinge law): its loading and unloading
+#: tables in columns JL_TAB0 .. of the row -- loading rotations, loading moments,
+#: unloading rotations, unloading moments, N_RECLINER_PTS columns each (the numbers of
+#: points in the columns RC_NL, RC_NU)
+JL_TAB0 = JL_X0 + N_JOINT_X
+N_RECLINER_PTS = 12
+N_JL = JL_TAB0 + 4 * N_RECLINER_PTS
 
 JOINT_BMH = 0  # code of the BMH joint law in the compiled core
 JOINT_RECLINER = 1  # code of the recliner law
+JOINT_RECLINER_CURVE = 2  # code of the measured moment-rotation recliner law
 # recliner columns of a joint-law row (the damping columns JL_CA.. and JL_QREF are shared)
 RL_K, RL_MY, RL_K2 = JL_K, JL_LO, JL_HI
+# measured-curve recliner: numbers of points of its loading and unloading tables
+RC_NL, RC_NU = JL_KEND, JL_KHARD
 
 
 @njit(cache=True)
@@ -201,6 +214,69 @@ def recliner_potential(e, ep, k):
 
 
 @njit(cache=True)
+def recliner_curve_moment(e, em, row):
+    """Resisting moment [N m] of a recliner given by a measured moment-rotation curve
+    (the ``recliner_curve`` law) at rotation e [rad] (+ = rearward) from the unloaded back,
+    with em the largest rotation reached so far (the law's memory, >= 0); ``row`` the
+    joint-law row holding the tables (columns JL_TAB0.., counts RC_NL, RC_NU).
+
+    Rule (docs/model.md, "Measured curves"): beyond the largest rotation reached the back
+    follows the loading branch L; below it, the measured unloading branch moved along the
+    rotation axis to pass through (em, L(em)) -- so the permanent set after a test to a
+    smaller maximum is the measured set moved by the same shift -- and never above L;
+    forward of the current zero-moment rotation (the set) the loading branch mirrored (a
+    back pushed forward resists as it does rearward, as the elastic-plastic recliner law).
+    """
+    nl = int(row[RC_NL])
+    nu = int(row[RC_NU])
+    ol = JL_TAB0
+    ou = JL_TAB0 + 2 * N_RECLINER_PTS
+    # the tables are laid out as x[0..N-1], y[0..N-1]: table_value_and_slope reads
+    # (x at o, y at o + n) with n the column count, so the padded layout uses n = N
+    if e >= em:
+        return _rc_table(row, ol, nl, e)
+    ml = _rc_table(row, ol, nl, em)
+    shift = em - _rc_inverse(row, ou, nu, ml)
+    eset = shift + row[ou]
+    if e >= eset:
+        mu = _rc_table(row, ou, nu, e - shift)
+        lv = _rc_table(row, ol, nl, e) if e >= 0.0 else -_rc_table(row, ol, nl, -e)
+        return mu if mu < lv else lv
+    return -_rc_table(row, ol, nl, eset - e)
+
+
+@njit(cache=True)
+def _rc_table(row, o, n, x):
+    """y(x) of a padded recliner table (x at o.., y at o + N_RECLINER_PTS..), the last
+    segment extended beyond its end, 0 below a first point at zero moment."""
+    if x <= row[o]:
+        return 0.0 if row[o + N_RECLINER_PTS] == 0.0 else row[o + N_RECLINER_PTS]
+    j = n - 2
+    for m in range(1, n):
+        if x < row[o + m]:
+            j = m - 1
+            break
+    x0 = row[o + j]
+    y0 = row[o + N_RECLINER_PTS + j]
+    return y0 + (row[o + N_RECLINER_PTS + j + 1] - y0) * (x - x0) / (row[o + j + 1] - x0)
+
+
+@njit(cache=True)
+def _rc_inverse(row, o, n, y):
+    """x with y(x) = y of a strictly increasing padded recliner table (see :func:`_rc_table`)."""
+    if y <= row[o + N_RECLINER_PTS]:
+        return row[o]
+    j = n - 2
+    for m in range(1, n):
+        if y < row[o + N_RECLINER_PTS + m]:
+            j = m - 1
+            break
+    x0 = row[o + j]
+    y0 = row[o + N_RECLINER_PTS + j]
+    return x0 + (y - y0) * (row[o + j + 1] - x0) / (row[o + N_RECLINER_PTS + j + 1] - y0)
+
+
+@njit(cache=True)
 def joint_torque(code, e, p, i, ep):
     """Static torque [N m] of the joint law ``code`` at deflection e [rad] with the
     parameter row p[i] (columns JL_* / RL_*) and the law's memory ep (unused by laws
@@ -209,6 +285,8 @@ def joint_torque(code, e, p, i, ep):
         return joint_static_torque(e, p[i, JL_K], p[i, JL_LO], p[i, JL_HI], p[i, JL_KEND], p[i, JL_KHARD])
     if code == JOINT_RECLINER:
         return recliner_moment(e, ep, p[i, RL_K], p[i, RL_MY], p[i, RL_K2])
+    if code == JOINT_RECLINER_CURVE:
+        return recliner_curve_moment(e, ep, p[i])
     return 0.0
 
 
@@ -217,6 +295,8 @@ def joint_memory(code, e, p, i, ep):
     """Memory of the joint law after an accepted step (see :func:`joint_torque`)."""
     if code == JOINT_RECLINER:
         return recliner_set(e, ep, p[i, RL_K], p[i, RL_MY], p[i, RL_K2])
+    if code == JOINT_RECLINER_CURVE:
+        return e if e > ep else ep  # the largest rotation reached
     return ep
 
 
@@ -455,6 +535,146 @@ def friction_anchor(u, ua, ds):
 
 
 CONTACT_HYSTERESIS = 0  # code of the Fig. 7 pressure law in the compiled core
+CONTACT_CURVE = 1  # code of the measured-curve (piecewise-linear table) pressure law
+#: codes below this are the built-in contact laws; a registered law has N_BUILTIN_CONTACT + slot
+N_BUILTIN_CONTACT = 2
+#: columns of a contact law's own parameters (bmh.core.dynamics.ContactsWithLaws.lx): a
+#: registered law's in the order of its schema; the curve law's table offsets (CV_*)
+N_CONTACT_X = 8
+#: the curve law's columns of lx: offset and number of points of its loading and unloading
+#: tables in ContactsWithLaws.ltab (deflections first, then pressures)
+CV_OL, CV_NL, CV_OU, CV_NU = range(4)
+
+
+# --------------------------------------------------------------------------- measured curves
+@njit(cache=True)
+def table_value_and_slope(tab, o, n, x):
+    """Piecewise-linear table y(x) and its slope: abscissae ``tab[o:o+n]`` (strictly
+    increasing), ordinates ``tab[o+n:o+2n]``. Below the first point: 0 when the first
+    ordinate is 0 (an unloading branch below its residual deflection), else the first
+    segment extended; beyond the last point: the last segment extended (a stated rule:
+    the measurement does not say what happens beyond its range)."""
+    xs0 = tab[o]
+    if x <= xs0:
+        if tab[o + n] == 0.0:
+            return 0.0, 0.0
+        s = (tab[o + n + 1] - tab[o + n]) / (tab[o + 1] - tab[o])
+        return tab[o + n] + s * (x - xs0), s
+    lo = 0
+    hi = n - 1
+    if x >= tab[o + hi]:
+        lo = hi - 1
+    else:
+        while hi - lo > 1:  # bisection: tab[o+lo] <= x < tab[o+hi]
+            mid = (lo + hi) // 2
+            if tab[o + mid] <= x:
+                lo = mid
+            else:
+                hi = mid
+        hi = lo + 1
+    x0 = tab[o + lo]
+    y0 = tab[o + n + lo]
+    s = (tab[o + n + lo + 1] - y0) / (tab[o + lo + 1] - x0)
+    return y0 + s * (x - x0), s
+
+
+@njit(cache=True)
+def table_inverse(tab, o, n, y):
+    """x with y(x) = y of a strictly increasing table (see :func:`table_value_and_slope`):
+    the first abscissa for y <= the first ordinate, the last segment extended above it."""
+    if y <= tab[o + n]:
+        return tab[o]
+    lo = 0
+    hi = n - 1
+    if y >= tab[o + n + hi]:
+        lo = hi - 1
+    else:
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if tab[o + n + mid] <= y:
+                lo = mid
+            else:
+                hi = mid
+    x0 = tab[o + lo]
+    y0 = tab[o + n + lo]
+    return x0 + (y - y0) * (tab[o + lo + 1] - x0) / (tab[o + n + lo + 1] - y0)
+
+
+@njit(cache=True)
+def curve_pressure_and_slope(d, p_prev, d_prev, tab, ol, nl, ou, nu):
+    """Pressure [Pa] and slope [Pa/m] of a measured loading/unloading curve pair (the
+    ``measured_curve`` law) at deflection d [m], with the memory of the last accepted step
+    (pressure p_prev [Pa], deflection d_prev [m]; p_prev >= 1e299 or d_prev <= 0: fresh).
+
+    Loading branch L(d) (table at ``ol``, ``nl`` points) and unloading branch U(d) (table
+    at ``ou``, ``nu`` points, from its residual deflection at zero pressure up to the
+    maximum of the measurement). Rule (stated in docs/model.md, "Measured curves"):
+
+    * on the loading branch and moving deeper: p = L(d);
+    * otherwise the state follows the measured unloading branch moved along the
+      deflection axis so that it passes through the last state -- the shift is
+      ``d_prev - U^-1(p_prev)``, so unloading from a maximum d_m starts at L(d_m) and runs
+      down the unloading branch's shape, leaving the branch's residual deflection moved by
+      the same shift; reloading climbs the same curve back -- and never above L(d).
+      A foam unloaded to zero pressure keeps the shift of its last state (the residual
+      region recovers as the deflection falls).
+
+    The result is continuous and non-decreasing in d for a given memory (the series
+    solver :func:`series_pressure_general` needs both).
+    """
+    if d <= 0.0:
+        return 0.0, (tab[ol + nl + 1] - tab[ol + nl]) / (tab[ol + 1] - tab[ol])
+    pl, sl = table_value_and_slope(tab, ol, nl, d)
+    if p_prev >= 1e299 or d_prev <= 0.0 or p_prev < 0.0:
+        return pl, sl
+    if d >= d_prev:
+        plp = table_value_and_slope(tab, ol, nl, d_prev)[0]
+        if p_prev >= plp * (1.0 - 1e-6):  # on the loading branch, going deeper
+            return pl, sl
+    shift = d_prev - table_inverse(tab, ou, nu, p_prev)
+    pu, su = table_value_and_slope(tab, ou, nu, d - shift)
+    if pu < pl:
+        return pu, su
+    return pl, sl
+
+
+@njit(cache=True)
+def series_pressure_general(d, pt_prev, dt_prev, pf_prev, df_prev, c, it, jf):
+    """:func:`series_pressure` for any contact laws of the table ``c``
+    (bmh.core.dynamics.ContactsWithLaws; :func:`law_pressure_and_slope` per row): the same
+    combination rule and root finding (Newton kept inside the bracket [0, d])."""
+    if d <= 0.0:
+        return 0.0, d
+    if dt_prev > 0.0 and df_prev > 0.0:
+        x = d * dt_prev / (dt_prev + df_prev)
+    else:  # split of the loading slopes at a fresh contact
+        st = law_pressure_and_slope(c, it, 0.5 * d, 1e300, 0.0)[1]
+        sf = law_pressure_and_slope(c, jf, 0.5 * d, 1e300, 0.0)[1]
+        x = 0.5 * d
+        if st + sf > 0.0:
+            x = d * sf / (st + sf)
+    lo = 0.0
+    hi = d
+    p = 0.0
+    for _ in range(60):
+        pt, st = law_pressure_and_slope(c, it, x, pt_prev, dt_prev)
+        pf, sf = law_pressure_and_slope(c, jf, d - x, pf_prev, df_prev)
+        g = pt - pf
+        p = 0.5 * (pt + pf)
+        if np.abs(g) <= 1e-7 * (pt + pf) + 1e-12:
+            break
+        if g < 0.0:
+            lo = x
+        else:
+            hi = x
+        xn = x - g / (st + sf) if st + sf > 0.0 else 0.5 * (lo + hi)
+        if not (lo < xn < hi):
+            xn = 0.5 * (lo + hi)
+        if np.abs(xn - x) < 1e-15:
+            x = xn
+            break
+        x = xn
+    return p, x
 
 
 # --------------------------------------------------------------------------- plug-in joint laws
@@ -472,7 +692,7 @@ JOINT_FN_SIG = types.float64(types.float64, types.float64[:], types.float64)
 #: plug-in slots (a fixed number, so that registering a law recompiles nothing but the law)
 N_JOINT_SLOTS = 8
 #: codes below this are the built-in laws, dispatched without a function pointer
-N_BUILTIN_JOINT = 2
+N_BUILTIN_JOINT = 3
 
 
 @njit(JOINT_FN_SIG, cache=True)
@@ -508,6 +728,72 @@ def plugin_call(fns, slot, e, x, m):
     """``fns[slot](e, x, m)``: a plug-in joint law's function (not inlined, so that the
     built-in laws' path never touches the function tuple)."""
     return fns[slot](e, x, m)
+
+
+@njit(cache=True)
+def law_pressure_and_slope(contacts, i, d, p_prev, d_prev):
+    """(pressure [Pa], slope [Pa/m]) of contact-law row i of a bmh.core.dynamics.ContactsWithLaws at
+    deflection d [m] with the memory (p_prev, d_prev): the dispatcher of the contact-law
+    registry (built-in codes directly, registered laws through their function pointers)."""
+    code = contacts.lcode[i]
+    law = contacts.claw
+    if code == CONTACT_HYSTERESIS:
+        return contact_pressure_and_slope(d, p_prev, d_prev, law[i, CL_KL], law[i, CL_KQ], law[i, CL_UR],
+                                          law[i, CL_UO], law[i, CL_KH])
+    x = contacts.lx[i, 0:N_CONTACT_X]
+    if code == CONTACT_CURVE:
+        return curve_pressure_and_slope(d, p_prev, d_prev, contacts.ltab, int(x[CV_OL]), int(x[CV_NL]),
+                                        int(x[CV_OU]), int(x[CV_NU]))
+    if d <= 0.0:
+        return 0.0, contact_plugin_call(contacts.plug.slope, code - N_BUILTIN_CONTACT, 0.0, p_prev, d_prev, x)
+    slot = code - N_BUILTIN_CONTACT
+    return (contact_plugin_call(contacts.plug.pressure, slot, d, p_prev, d_prev, x),
+            contact_plugin_call(contacts.plug.slope, slot, d, p_prev, d_prev, x))
+
+
+# --------------------------------------------------------------------------- plug-in contact laws
+#: signature of a plug-in contact law's functions: (deflection d [m], pressure p_prev [Pa]
+#: and deflection d_prev [m] of the last accepted step, its parameter columns x (SI,
+#: schema order)) -> pressure [Pa] / slope dp/dd [Pa/m]
+CONTACT_FN_SIG = types.float64(types.float64, types.float64, types.float64, types.float64[:])
+#: plug-in contact-law slots
+N_CONTACT_SLOTS = 8
+
+
+@njit(CONTACT_FN_SIG, cache=True)
+def _no_pressure(d, p_prev, d_prev, x):  # an empty slot (never called: no code maps to it)
+    return 0.0
+
+
+class ContactPlugins(NamedTuple):
+    """The plug-in contact laws' functions by slot (code - N_BUILTIN_CONTACT)."""
+
+    pressure: tuple[Any, ...]
+    slope: tuple[Any, ...]
+
+
+_CONTACT_FNS: dict[str, list[Any]] = {"pressure": [_no_pressure] * N_CONTACT_SLOTS,
+                                      "slope": [_no_pressure] * N_CONTACT_SLOTS}
+
+
+def contact_plugins() -> ContactPlugins:
+    """The current plug-in contact-law slots (passed to the core with the contact table)."""
+    return ContactPlugins(tuple(_CONTACT_FNS["pressure"]), tuple(_CONTACT_FNS["slope"]))
+
+
+@njit(cache=True)
+def contact_plugin_call(fns, slot, d, p_prev, d_prev, x):
+    """``fns[slot](d, p_prev, d_prev, x)``: a plug-in contact law's function."""
+    return fns[slot](d, p_prev, d_prev, x)
+
+
+def _numerical_slope(pressure: Any) -> Any:
+    """The slope of a compiled pressure function by a forward difference (the series
+    solver only needs it to converge faster: its bracket holds without it)."""
+    def slope(d, p_prev, d_prev, x):
+        h = 1e-9 + 1e-6 * abs(d)
+        return (pressure(d + h, p_prev, d_prev, x) - pressure(d, p_prev, d_prev, x)) / h
+    return njit(CONTACT_FN_SIG)(slope)
 
 
 # --------------------------------------------------------------------------- registry
@@ -617,6 +903,23 @@ HINGE_LAWS: dict[str, LawEntry] = {
         },
         "elastic-plastic recliner with linear hardening and permanent set",
     ),
+    "recliner_curve": LawEntry(
+        "recliner_curve", JOINT_RECLINER_CURVE, recliner_curve_moment, None,
+        {
+            "curve": ("moment_rotation", "curve", "loading_unloading"),
+            "damping": ("rot_damping", "scalar", ">=0"),
+        },
+        "a measured quasi-static moment-rotation curve of the seat back (loading and unloading branches, CSV)",
+    ),
+}
+
+#: the keys every contact law has (pressure-rate damping and the cover's friction; the
+#: columns CL_C, CL_MU, CL_V0, CL_DS of the law row)
+CONTACT_COMMON_SCHEMA: dict[str, tuple[str, str, str]] = {
+    "damping": ("pressure_damping", "scalar", ">=0"),
+    "friction": ("1", "scalar", ">=0"),
+    "friction_velocity": ("velocity", "scalar", ">0"),
+    "friction_stick_length": ("length", "scalar", ">0"),
 }
 
 CONTACT_LAWS: dict[str, LawEntry] = {
@@ -636,4 +939,73 @@ CONTACT_LAWS: dict[str, LawEntry] = {
         "pressure-penetration with hysteresis (Fig. 7), pressure damping, elastic-plastic friction",
     ),
 }
+CONTACT_LAWS["measured_curve"] = LawEntry(
+    "measured_curve", CONTACT_CURVE, curve_pressure_and_slope, None,
+    {
+        "curve": ("force_deflection", "curve", "loading_unloading"),
+        "indenter_area": ("area", "scalar", ">0"),
+        **CONTACT_COMMON_SCHEMA,
+    },
+    "a measured force-deflection curve (loading and unloading branches, CSV) of a foam block under an "
+    "indenter of the stated area: pressure = force / indenter_area at deflection = penetration",
+)
 DEFAULT_CONTACT_LAW = "bmh_hysteresis"
+
+
+def register_contact_law(name: str, schema: dict[str, tuple[str, str, str]], pressure: Any, *,
+                         slope: Any = None, description: str = "") -> LawEntry:
+    """Add a contact (tissue or foam) law to :data:`CONTACT_LAWS`: a model file's
+    ``[contact_laws.NAME]`` or a seat file's ``[seat.foams.NAME]`` then writes ``law =
+    "name"`` with the keys of ``schema`` (key -> (dimension, "scalar", check) as the
+    built-in laws' schemas; at most :data:`N_CONTACT_X`) plus the keys every contact law
+    has (:data:`CONTACT_COMMON_SCHEMA`: pressure damping and friction).
+
+    ``pressure(d, p_prev, d_prev, x)``: the rate-independent pressure [Pa] at deflection d
+    [m] (> 0 in contact) given the pressure and deflection of the last accepted step (the
+    law's memory, as the built-in laws; p_prev >= 1e299 marks a fresh contact) and ``x``
+    the law's parameters (SI, schema order). It must be non-decreasing in d (the series
+    solver for tissue on foam relies on it). ``slope(d, p_prev, d_prev, x)``: dp/dd [Pa/m]
+    (default: a forward difference of ``pressure``). Plain Python functions of floats and
+    a 1-D array; they are compiled with :data:`CONTACT_FN_SIG`. A case whose laws are all
+    built-in does not carry the plug-ins (bmh.core.dynamics.ContactsWithLaws).
+    """
+    if name in CONTACT_LAWS:
+        raise ValueError(f"contact law {name!r} is registered already")
+    own = dict(schema)
+    if set(own) & set(CONTACT_COMMON_SCHEMA):
+        raise ValueError(f"contact law {name!r}: the keys {sorted(CONTACT_COMMON_SCHEMA)} belong to every "
+                         "contact law; leave them out of the law's schema")
+    if len(own) > N_CONTACT_X or any(v[1] != "scalar" for v in own.values()):
+        raise ValueError(f"contact law {name!r}: at most {N_CONTACT_X} scalar parameters")
+    if not callable(pressure):
+        raise ValueError(f"contact law {name!r}: pressure {pressure!r}, expected a function (d, p_prev, d_prev, x)")
+    used = {e.code for e in CONTACT_LAWS.values()}
+    slot = next((k for k in range(N_CONTACT_SLOTS) if N_BUILTIN_CONTACT + k not in used), None)
+    if slot is None:
+        raise ValueError(f"contact law {name!r}: all {N_CONTACT_SLOTS} plug-in slots are taken")
+    pfn = njit(CONTACT_FN_SIG)(pressure)
+    sfn = njit(CONTACT_FN_SIG)(slope) if slope is not None else _numerical_slope(pfn)
+    _CONTACT_FNS["pressure"][slot] = pfn
+    _CONTACT_FNS["slope"][slot] = sfn
+    entry = LawEntry(name, N_BUILTIN_CONTACT + slot, pfn, None, {**own, **CONTACT_COMMON_SCHEMA}, description)
+    CONTACT_LAWS[name] = entry
+    return entry
+
+
+def unregister_contact_law(name: str) -> None:
+    """Remove a law :func:`register_contact_law` added (its slot becomes free)."""
+    entry = CONTACT_LAWS.get(name)
+    if entry is None or entry.code < N_BUILTIN_CONTACT:
+        raise ValueError(f"contact law {name!r}: not a registered plug-in law")
+    slot = entry.code - N_BUILTIN_CONTACT
+    _CONTACT_FNS["pressure"][slot] = _CONTACT_FNS["slope"][slot] = _no_pressure
+    del CONTACT_LAWS[name]
+
+
+def contact_plugin_columns(law: str) -> tuple[str, ...]:
+    """A registered contact law's own parameter keys, in the order of its columns of
+    ContactsWithLaws.lx (empty for a built-in law)."""
+    entry = CONTACT_LAWS[law]
+    if entry.code < N_BUILTIN_CONTACT:
+        return ()
+    return tuple(k for k in entry.schema if k not in CONTACT_COMMON_SCHEMA)

@@ -34,6 +34,7 @@ UNITS: dict[str, dict[str, float]] = {
     "pressure_per_length": {"Pa/m": 1.0, "kPa/mm": 1e6, "kPa/m": 1e3},
     "pressure_per_length2": {"Pa/m^2": 1.0, "kPa/mm^2": 1e9},
     "pressure_damping": {"Pa*s/m": 1.0},
+    "area": {"m^2": 1.0, "cm^2": 1e-4, "mm^2": 1e-6},
 }
 
 SI_UNIT: dict[str, str] = {
@@ -55,6 +56,7 @@ SI_UNIT: dict[str, str] = {
     "pressure_per_length": "Pa/m",
     "pressure_per_length2": "Pa/m^2",
     "pressure_damping": "Pa*s/m",
+    "area": "m^2",
 }
 
 

@@ -22,13 +22,27 @@ from bmh.core import dynamics as dyn
 from bmh.env.pulse import pulse_onset
 from bmh.errors import SimulationError
 from bmh.laws import (
+    CONTACT_LAWS,
+    CV_NL,
+    CV_NU,
+    CV_OL,
+    CV_OU,
+    DEFAULT_CONTACT_LAW,
     HINGE_LAWS,
+    JL_TAB0,
     JL_X0,
     JOINT_LAWS,
     JOINT_RECLINER,
+    JOINT_RECLINER_CURVE,
+    N_CONTACT_X,
+    N_RECLINER_PTS,
+    RC_NL,
+    RC_NU,
     RL_K,
     RL_K2,
     RL_MY,
+    contact_plugin_columns,
+    contact_plugins,
     joint_plugins,
     plugin_columns,
 )
@@ -218,6 +232,9 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
             jl[i, RL_MY] = lp["yield_moment"]
             jl[i, RL_K2] = lp["post_yield_stiffness"]
             jl[i, dyn.JL_CA] = jl[i, dyn.JL_CB] = jl[i, dyn.JL_CC] = lp["damping"]
+        elif bs.law == "recliner_curve" and bs.curve is not None:
+            jl[i, dyn.JL_CA] = jl[i, dyn.JL_CB] = jl[i, dyn.JL_CC] = lp["damping"]
+            _put_recliner_curve(jl[i], bs.curve)
 
     surf = {s.name: s for s in model.surfaces}
     law_names = [lw.name for lw in model.laws] + [f.name for f in env.foams]
@@ -260,6 +277,7 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
     law = np.array([[lw.loading_linear, lw.loading_quadratic, lw.unloading_ratio, lw.unloading_offset,
                      lw.hysteresis_slope, lw.damping, lw.friction, lw.friction_velocity,
                      lw.friction_stick_length] for lw in (*model.laws, *env.foams)]).reshape(-1, dyn.N_CL)
+    law_ext = _contact_law_tables((*model.laws, *env.foams))
     tab_a = pulse_table(env, pulse_scale)
     tree = dyn.Tree(parent, jpos, cgl, mass, inertia, root_of, int(env.root_fixed))
     uses_plugins = any(plugin_columns(j.law) for j in model.joints)
@@ -269,8 +287,47 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
         np.array(pl_pt, dtype=float).reshape(-1, 2), np.array(pl_n, dtype=float).reshape(-1, 2), law,
         np.array(pl_body, dtype=np.int64), np.array(pl_ext, dtype=float).reshape(-1, 2),
         np.array(pl_bounded, dtype=np.bool_), np.array(pl_foam, dtype=np.int64), np.array(pl_depth, dtype=float))
+    if law_ext is not None:  # a law other than the Fig. 7 law: the dispatching table type
+        contacts = dyn.ContactsWithLaws(*contacts, *law_ext, contact_plugins())
     return CoreModel(model, env, names, tree, joints, contacts, origin, pr, PULSE_TABLE_DT, tab_a,
                      nocc=nocc, plane_names=plane_names, plane_roles=plane_roles, pulse_onset_s=onset)
+
+
+def _put_recliner_curve(row: np.ndarray, curve: Any) -> None:
+    """A measured moment-rotation curve into its joint-law row (bmh.laws.recliner_curve_moment:
+    counts in RC_NL, RC_NU, tables padded to N_RECLINER_PTS from JL_TAB0)."""
+    n = N_RECLINER_PTS
+    for k, (xs, ys) in enumerate((curve.loading, curve.unloading)):
+        o = JL_TAB0 + 2 * n * k
+        row[o:o + len(xs)] = xs
+        row[o + n:o + n + len(ys)] = ys
+    row[RC_NL] = len(curve.loading[0])
+    row[RC_NU] = len(curve.unloading[0])
+
+
+def _contact_law_tables(laws: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(codes, own-parameter rows, curve tables) of the contact laws (bmh.laws.CONTACT_LAWS;
+    dyn.ContactsWithLaws), or None when every law is the Fig. 7 law (a plain dyn.Contacts).
+    A measured foam curve enters as pressure = force / indenter_area at deflection =
+    penetration (docs/model.md, "Measured curves")."""
+    if all(lw.law == DEFAULT_CONTACT_LAW for lw in laws):
+        return None
+    code = np.array([CONTACT_LAWS[lw.law].code for lw in laws], dtype=np.int64)
+    lx = np.zeros((len(laws), N_CONTACT_X))
+    tab: list[float] = []
+    for i, lw in enumerate(laws):
+        own = dict(lw.params)
+        if lw.curve is not None:
+            area = own["indenter_area"]
+            for col_o, col_n, (xs, ys) in ((CV_OL, CV_NL, lw.curve.loading), (CV_OU, CV_NU, lw.curve.unloading)):
+                lx[i, col_o] = len(tab)
+                lx[i, col_n] = len(xs)
+                tab.extend(xs)
+                tab.extend(y / area for y in ys)
+        else:
+            for c, key in enumerate(contact_plugin_columns(lw.law)):
+                lx[i, c] = own[key]
+    return code, lx, np.array(tab if tab else [0.0], dtype=float)
 
 
 def fresh_memory(cm: CoreModel) -> dyn.Memory:
@@ -424,6 +481,8 @@ def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:  # no
                     f"seat body {cm.body_names[i]!r}: its static load {load:.4g} N m at rest reaches the "
                     f"recliner's yield moment {my:.4g} N m; expected a back that holds the occupant at rest")
             cm.jl[i, dyn.JL_QREF] = -load / k
+        elif cm.joints.code[i] == JOINT_RECLINER_CURVE:
+            cm.jl[i, dyn.JL_QREF] = -_recliner_curve_preload(cm, i, load)
     cm.q0 = q
     cm.mem0 = mem
     cm.seat = {}
@@ -431,6 +490,21 @@ def equilibrate(cm: CoreModel, x0: np.ndarray | None = None) -> CoreModel:  # no
         place_head_restraint(cm)
     _seat_summary(cm)
     return cm
+
+
+def _recliner_curve_preload(cm: CoreModel, i: int, load: float) -> float:
+    """The rotation [rad] of a measured-curve recliner that carries the static load [N m]
+    at rest: on its loading branch (mirrored for a forward load)."""
+    row = cm.jl[i]
+    nl = int(row[RC_NL])
+    xs = row[JL_TAB0:JL_TAB0 + nl]
+    ys = row[JL_TAB0 + N_RECLINER_PTS:JL_TAB0 + N_RECLINER_PTS + nl]
+    if abs(load) >= ys[-1]:
+        raise SimulationError(
+            f"seat body {cm.body_names[i]!r}: its static load {load:.4g} N m at rest reaches the largest "
+            f"moment of its measured recliner curve ({ys[-1]:.4g} N m); expected a back that holds the "
+            "occupant at rest within the measured range")
+    return float(np.sign(load) * np.interp(abs(load), ys, xs))
 
 
 def _equilibrate_fixed_root(cm: CoreModel, q: np.ndarray, v: np.ndarray) -> CoreModel:

@@ -68,6 +68,7 @@ from bmh.laws import (
     N_CL,
     N_JL,
     N_JOINT_X,
+    ContactPlugins,
     JointPlugins,
     contact_pressure_damped,
     contact_pressure_static,
@@ -79,15 +80,17 @@ from bmh.laws import (
     joint_memory,
     joint_static_torque,
     joint_torque,
+    law_pressure_and_slope,
     plugin_call,
     series_pressure,
+    series_pressure_general,
 )
 
 __all__ = [
     "CL_C", "CL_DS", "CL_KH", "CL_KL", "CL_KQ", "CL_MU", "CL_UO", "CL_UR", "CL_V0",
     "JL_CA", "JL_CB", "JL_CC", "JL_HI", "JL_K", "JL_KEND", "JL_KHARD", "JL_LO", "JL_QREF",
     "JL_T1", "JL_T2", "JL_T3", "JL_T4", "JL_TONE", "N_CL", "N_JL",
-    "Base", "Contacts", "Joints", "JointsWithPlugins", "Memory", "Output", "Steps", "System", "Tree", "Workspace",
+    "Base", "Contacts", "ContactsWithLaws", "Joints", "JointsWithPlugins", "Memory", "Output", "Steps", "System", "Tree", "Workspace",
     "assemble", "damping_coefficient", "joint_static_torque", "kinematics",
     "mechanical_energy", "postprocess", "pulse_accel", "pulse_accel_many", "simulate",
 ]
@@ -166,6 +169,35 @@ class Contacts(NamedTuple):
     pl_bounded: np.ndarray
     pl_foam: np.ndarray
     pl_depth: np.ndarray
+
+
+class ContactsWithLaws(NamedTuple):
+    """:class:`Contacts` of a case with a contact law other than the Fig. 7 law (a measured
+    curve or a registered law): the same fields, plus per law row its registry code
+    ``lcode`` (bmh.laws.CONTACT_LAWS), its own parameters ``lx`` [nlaw, N_CONTACT_X] (a
+    registered law's, SI, schema order; the curve law's table offsets CV_*), the curve
+    tables ``ltab`` (SI: deflections [m], then pressures [Pa]) and the plug-in functions
+    ``plug`` (bmh.laws.contact_plugins). A case with the Fig. 7 law only is a plain
+    :class:`Contacts` and compiles no law dispatch (see :func:`_law_pressure`)."""
+
+    body: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    w: np.ndarray
+    law: np.ndarray
+    plane: np.ndarray
+    pl_pt: np.ndarray
+    pl_n: np.ndarray
+    claw: np.ndarray
+    pl_body: np.ndarray
+    pl_ext: np.ndarray
+    pl_bounded: np.ndarray
+    pl_foam: np.ndarray
+    pl_depth: np.ndarray
+    lcode: np.ndarray
+    lx: np.ndarray
+    ltab: np.ndarray
+    plug: ContactPlugins
 
 
 class Memory(NamedTuple):
@@ -251,7 +283,7 @@ class System(NamedTuple):
 
     tree: Tree
     joints: Joints | JointsWithPlugins
-    contacts: Contacts
+    contacts: Contacts | ContactsWithLaws
 
 
 class Steps(NamedTuple):
@@ -554,14 +586,9 @@ def contact_forces(contacts, mem, commit, ws):  # noqa: C901 - one compiled pass
         ddA = -(vAx * nx + vAh * nh)
         ddB = -(vBx * nx + vBh * nh)
         if fi < 0:
-            kl = law[li, CL_KL]
-            kq = law[li, CL_KQ]
-            ur = law[li, CL_UR]
-            uo = law[li, CL_UO]
-            kh = law[li, CL_KH]
             cd = law[li, CL_C]
-            pA = contact_pressure_static(dA, mem_p[k, 0], mem_d[k, 0], kl, kq, ur, uo, kh)
-            pB = contact_pressure_static(dB, mem_p[k, 1], mem_d[k, 1], kl, kq, ur, uo, kh)
+            pA = _law_pressure(contacts, li, dA, mem_p[k, 0], mem_d[k, 0])
+            pB = _law_pressure(contacts, li, dB, mem_p[k, 1], mem_d[k, 1])
             if commit:
                 mem_p[k, 0] = pA
                 mem_p[k, 1] = pB
@@ -569,8 +596,8 @@ def contact_forces(contacts, mem, commit, ws):  # noqa: C901 - one compiled pass
                 mem_d[k, 1] = dB
             lfr = li
         else:
-            pA, xA = series_pressure(dA, mem_p[k, 0], mem_d[k, 0], mem.pf[k, 0], mem.df[k, 0], law, li, fi)
-            pB, xB = series_pressure(dB, mem_p[k, 1], mem_d[k, 1], mem.pf[k, 1], mem.df[k, 1], law, li, fi)
+            pA, xA = _series_law_pressure(contacts, dA, mem_p[k, 0], mem_d[k, 0], mem.pf[k, 0], mem.df[k, 0], li, fi)
+            pB, xB = _series_law_pressure(contacts, dB, mem_p[k, 1], mem_d[k, 1], mem.pf[k, 1], mem.df[k, 1], li, fi)
             if commit:
                 mem_p[k, 0] = pA
                 mem_p[k, 1] = pB
@@ -643,6 +670,46 @@ def contact_forces(contacts, mem, commit, ws):  # noqa: C901 - one compiled pass
         out_f[k] = Ff
         out_v[k, 0] = fx
         out_v[k, 1] = fh
+
+
+# ----------------------------------------------------------------- contact-law dispatch
+def _law_pressure(contacts, i, d, p_prev, d_prev):  # pragma: no cover - compiled by its overload
+    """Static pressure [Pa] of contact-law row i on a rigid plane (see :func:`_law_pressure_impl`)."""
+    raise NotImplementedError
+
+
+@overload(_law_pressure, jit_options={"cache": True})
+def _law_pressure_impl(contacts, i, d, p_prev, d_prev):
+    """Compiled per contact-table type: a plain :class:`Contacts` (every law the Fig. 7 law,
+    every shipped case) calls that law directly, exactly as before the registry; a
+    :class:`ContactsWithLaws` goes through :func:`bmh.laws.law_pressure_and_slope`."""
+    if "lcode" not in getattr(contacts, "fields", ()):
+        def fig7(contacts, i, d, p_prev, d_prev):
+            law = contacts.claw
+            return contact_pressure_static(d, p_prev, d_prev, law[i, CL_KL], law[i, CL_KQ], law[i, CL_UR],
+                                           law[i, CL_UO], law[i, CL_KH])
+        return fig7
+
+    def general(contacts, i, d, p_prev, d_prev):
+        return law_pressure_and_slope(contacts, i, d, p_prev, d_prev)[0]
+    return general
+
+
+def _series_law_pressure(contacts, d, pt_prev, dt_prev, pf_prev, df_prev, it, jf):  # pragma: no cover
+    """Tissue law row ``it`` on foam law row ``jf`` in series (see :func:`_law_pressure_impl`)."""
+    raise NotImplementedError
+
+
+@overload(_series_law_pressure, jit_options={"cache": True})
+def _series_law_pressure_impl(contacts, d, pt_prev, dt_prev, pf_prev, df_prev, it, jf):
+    if "lcode" not in getattr(contacts, "fields", ()):
+        def fig7(contacts, d, pt_prev, dt_prev, pf_prev, df_prev, it, jf):
+            return series_pressure(d, pt_prev, dt_prev, pf_prev, df_prev, contacts.claw, it, jf)
+        return fig7
+
+    def general(contacts, d, pt_prev, dt_prev, pf_prev, df_prev, it, jf):
+        return series_pressure_general(d, pt_prev, dt_prev, pf_prev, df_prev, contacts, it, jf)
+    return general
 
 
 def _plugin_joint(joints, b, e, jm, commit):  # pragma: no cover - compiled by its overload

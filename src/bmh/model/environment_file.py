@@ -13,7 +13,9 @@ from bmh.env import pulse as pulse_mod
 from bmh.errors import BmhError, InputError, ModelDefinitionError
 from bmh.laws import (
     HINGE_LAWS,
+    N_RECLINER_PTS,
 )
+from bmh.model.curves import parse_curve_entry
 from bmh.model.quantities import (
     _check_keys,
     _contact_law,
@@ -67,7 +69,7 @@ def parse_environment(  # noqa: C901 - an environment file: one check per table 
     # foam laws of the seat (same law registry as the occupant's contact laws)
     foams = []
     for fname, fl in seat.get("foams", {}).items():
-        foams.append(_contact_law(fname, fl, f"seat.foams.{fname}", params))
+        foams.append(_contact_law(fname, fl, f"seat.foams.{fname}", params, src))
     foam_names = {f.name for f in foams}
 
     # environment bodies on hinges fixed to the sled
@@ -92,13 +94,21 @@ def parse_environment(  # noqa: C901 - an environment file: one check per table 
         cg = _xz_to_xh(_quantity(bd, "cg", p, ("length", "vec2", "any"), params))
         inertia = _quantity(bd, "inertia", p, ("inertia", "scalar", ">0"), params)
         top = _xz_to_xh(_quantity(bd, "top", p, ("length", "vec2", "any"), params)) if "top" in bd else None
-        lp = {k: _quantity(bd, k, p, sc, params) for k, sc in schema.items()}
+        lp = {k: _quantity(bd, k, p, sc, params) for k, sc in schema.items() if sc[1] != "curve"}
+        curve = None
+        for k, sc in schema.items():
+            if sc[1] == "curve":
+                curve = parse_curve_entry(bd, k, p, sc[0], params, src)
+                if max(len(curve.loading[0]), len(curve.unloading[0])) > N_RECLINER_PTS:
+                    raise _err(f"{p}.{k}", f"{Path(curve.file).name}: {len(curve.loading[0])} loading and "
+                               f"{len(curve.unloading[0])} unloading points, expected at most {N_RECLINER_PTS} per "
+                               "branch (resample the curve: the compiled joint row holds that many)")
         if lawname == "recliner" and not lp["post_yield_stiffness"] < lp["stiffness"]:
             raise _err(f"{p}.post_yield_stiffness",
                        f"{bd['post_yield_stiffness']['value']!r} {bd['post_yield_stiffness']['unit']}, "
                        "expected less than the elastic stiffness (a yielding back softens)")
         bodies.append(EnvBodySpec(bname, role, hinge, mass, cg, inertia, lawname, tuple(lp.items()), top,
-                                  None if parent == "sled" else parent))
+                                  None if parent == "sled" else parent, curve))
     body_names = {b.name for b in bodies}
 
     planes = []

@@ -63,7 +63,7 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
     joints_by_child = _parse_joints(raw, bodies, root, params)
     order = _tree_order(raw, bodies, joints_by_child, root)
     points = _parse_points(raw, bodies, params)
-    laws, surfaces = _parse_surfaces(raw, bodies, params)
+    laws, surfaces = _parse_surfaces(raw, bodies, params, src)
     contours = _parse_contours(raw, bodies, {law.name for law in laws}, surfaces, params)
     body_tuple = tuple(bodies[b] for b in order)
     joint_tuple = tuple(joints_by_child[b] for b in order[1:])
@@ -236,11 +236,11 @@ def _parse_points(raw: Mapping[str, Any], bodies: Mapping[str, BodySpec], params
 
 
 def _parse_surfaces(raw: Mapping[str, Any], bodies: Mapping[str, BodySpec],
-                    params: list[Parameter]) -> tuple[list[Any], list[SurfaceSpec]]:
+                    params: list[Parameter], src: str = "") -> tuple[list[Any], list[SurfaceSpec]]:
     """[contact_laws] and [contact_surfaces]."""
     laws = []
     for lname, law in raw["contact_laws"].items():
-        laws.append(_contact_law(lname, law, f"contact_laws.{lname}", params))
+        laws.append(_contact_law(lname, law, f"contact_laws.{lname}", params, src))
     law_names = {law.name for law in laws}
     surfaces = []
     for sname, s in raw["contact_surfaces"].items():

@@ -9,6 +9,7 @@ from typing import Any
 
 from bmh.errors import ModelDefinitionError
 from bmh.laws import (
+    CONTACT_COMMON_SCHEMA,
     CONTACT_LAWS,
     DEFAULT_CONTACT_LAW,
     DEFAULT_JOINT_LAW,
@@ -163,17 +164,29 @@ def _law_name(d: Mapping[str, Any], path: str, registry: Mapping[str, Any], defa
     return name
 
 
-def _contact_law(name: str, d: Any, path: str, params: list[Parameter]) -> ContactLawSpec:
+def _contact_law(name: str, d: Any, path: str, params: list[Parameter], src: str = "") -> ContactLawSpec:
     """One contact (pressure) law table -- an occupant's ``[contact_laws.NAME]`` or a seat's
     ``[seat.foams.NAME]``: its ``law`` from the registry of bmh.laws and the parameters of
-    that law's schema."""
+    that law's schema (a ``"curve"`` entry: a measured-curve CSV, :mod:`bmh.model.curves`,
+    relative to the file ``src``)."""
     if not isinstance(d, Mapping):
         raise _err(path, f"{d!r}, expected a table")
     kind = _law_name(d, path, CONTACT_LAWS, DEFAULT_CONTACT_LAW)
     schema = CONTACT_LAWS[kind].schema
     _check_keys(d, path, set(schema) | {"law"}, set(schema))
-    vals = {k: _quantity(d, k, path, sc, params) for k, sc in schema.items()}
-    return ContactLawSpec(name, **vals, law=kind)
+    curve = None
+    vals: dict[str, Any] = {}
+    for k, sc in schema.items():
+        if sc[1] == "curve":
+            from bmh.model.curves import parse_curve_entry
+
+            curve = parse_curve_entry(d, k, path, sc[0], params, src)
+        else:
+            vals[k] = _quantity(d, k, path, sc, params)
+    if kind == DEFAULT_CONTACT_LAW:
+        return ContactLawSpec(name, **vals, law=kind)
+    common = {k: vals.pop(k) for k in CONTACT_COMMON_SCHEMA}
+    return ContactLawSpec(name, **common, law=kind, params=tuple(vals.items()), curve=curve)
 
 
 def _xz_to_xh(v: tuple[float, float]) -> tuple[float, float]:

@@ -116,18 +116,37 @@ class ContourSpec:
 
 
 @dataclass(frozen=True, slots=True)
+class MeasuredCurve:
+    """A measured loading/unloading curve pair, SI: abscissa (deflection [m] or rotation
+    [rad]) and ordinate (force [N] or moment [N m]) of each branch, both in increasing
+    abscissa; ``file`` the CSV it was read from, ``source`` its source entry."""
+
+    loading: tuple[tuple[float, ...], tuple[float, ...]]
+    unloading: tuple[tuple[float, ...], tuple[float, ...]]
+    file: str = ""
+    source: str = ""
+
+
+@dataclass(frozen=True, slots=True)
 class ContactLawSpec:
+    """A contact law table. The Fig. 7 law's keys are fields (0 for another law); the
+    common keys (damping, friction) every law has; a registered law's own parameters in
+    ``params`` (key, SI value; bmh.laws.register_contact_law); a measured-curve law's
+    curve in ``curve`` and its indenter area in ``params``."""
+
     name: str
-    loading_linear: float  # [Pa/m]
-    loading_quadratic: float  # [Pa/m^2]
-    unloading_ratio: float  # [1]
-    unloading_offset: float  # [m]
-    hysteresis_slope: float  # [Pa/m]
-    damping: float  # [Pa s/m]
-    friction: float  # [1]
-    friction_velocity: float  # [m/s]
-    friction_stick_length: float  # [m]
+    loading_linear: float = 0.0  # [Pa/m]
+    loading_quadratic: float = 0.0  # [Pa/m^2]
+    unloading_ratio: float = 0.0  # [1]
+    unloading_offset: float = 0.0  # [m]
+    hysteresis_slope: float = 0.0  # [Pa/m]
+    damping: float = 0.0  # [Pa s/m]
+    friction: float = 0.0  # [1]
+    friction_velocity: float = 0.0  # [m/s]
+    friction_stick_length: float = 0.0  # [m]
     law: str = "bmh_hysteresis"  # name in bmh.laws.CONTACT_LAWS
+    params: tuple[tuple[str, float], ...] = ()
+    curve: MeasuredCurve | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -221,6 +240,7 @@ class EnvBodySpec:
     law_params: tuple[tuple[str, float], ...]
     top: Vec2 | None = None  # [m] top of the seat-back frame (head-restraint reach)
     parent: str | None = None  # seat body it is hinged to (None = the sled)
+    curve: MeasuredCurve | None = None  # a measured moment-rotation curve (law recliner_curve)
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,0 +1,195 @@
+"""Measured curves of a seat: a foam's force-deflection curve and a recliner's
+moment-rotation curve, each with a loading and an unloading branch, read from a CSV file
+whose header names the units, checked and converted to SI (:class:`MeasuredCurve`).
+
+File form (docs/model.md, "Measured curves")::
+
+    # comment lines: what was measured, by whom, or how the curve was estimated
+    branch,deflection_mm,force_N
+    loading,0,0
+    loading,10,62
+    ...
+    unloading,5,0
+    ...
+
+A moment-rotation curve has the columns ``branch,rotation_deg,moment_N*m``. Each branch
+lists its points in order of deflection (increasing or decreasing: a lab's unloading
+record runs from the maximum down); the loading branch starts at zero deflection and
+zero force; the unloading branch ends where the loading branch ends (the maximum of the
+test) and starts at its residual deflection, where the force is zero.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from bmh.model.quantities import SOURCE_CLASSES, _err
+from bmh.model.spec import MeasuredCurve, Parameter
+from bmh.units import UNITS
+
+#: curve kind -> (abscissa name, its dimension, ordinate name, its dimension)
+CURVE_KINDS = {
+    "force_deflection": ("deflection", "length", "force", "force"),
+    "moment_rotation": ("rotation", "angle", "moment", "torque"),
+}
+#: fewest points of a branch (a straight line and one more: a curve)
+MIN_POINTS = 3
+
+
+def data_file(name: Any, src: str) -> Path:
+    """A file named in a data file: relative to that file (a built-in's to the bmh.data
+    folder it lives in)."""
+    f = Path(str(name))
+    if f.is_absolute():
+        return f
+    if src.startswith("bmh:"):
+        return Path(str(resources.files("bmh.data").joinpath(src[4:]))).parent / f
+    return Path(src).parent / f if src and not src.startswith("<") else f
+
+
+def parse_curve_entry(d: Mapping[str, Any], key: str, path: str, kind: str, params: list[Parameter],
+                      src: str) -> MeasuredCurve:
+    """The ``key = { file = "...", source = "..." }`` entry of a law table: the curve file
+    read and checked (:func:`read_curve`)."""
+    p = f"{path}.{key}"
+    if key not in d:
+        raise _err(p, "missing, expected { file = \"<curve>.csv\", source }")
+    q = d[key]
+    if not isinstance(q, Mapping):
+        raise _err(p, f"{q!r}, expected a table {{ file, source }}")
+    unknown = sorted(set(q) - {"file", "source"})
+    if unknown:
+        raise _err(f"{p}.{unknown[0]}", "unknown key, expected file and source")
+    for k in ("file", "source"):
+        if k not in q:
+            raise _err(f"{p}.{k}", "missing")
+    fname, source = q["file"], q["source"]
+    if not isinstance(fname, str) or not fname.strip():
+        raise _err(f"{p}.file", f"{fname!r}, expected the name of a CSV file")
+    cls = source.split(":", 1)[0].strip().lower() if isinstance(source, str) else ""
+    detail = source.split(":", 1)[1].strip() if isinstance(source, str) and ":" in source else ""
+    if cls not in SOURCE_CLASSES or (cls in ("estimate", "src", "derived", "seed") and not detail):
+        raise _err(f"{p}.source", f"{source!r}, expected 'SRC: <reference>', 'estimate: <reasoning>', "
+                   "'DERIVED: ...', 'user: ...' (what the curve was measured on, or how it was estimated)")
+    curve = read_curve(data_file(fname, src), kind, p, source)
+    xname, xdim, yname, ydim = CURVE_KINDS[kind]
+    params.append(Parameter(p, fname, f"{xname} [{SI_OF[xdim]}], {yname} [{SI_OF[ydim]}]", source, None, ""))
+    return curve
+
+
+SI_OF = {"length": "m", "angle": "rad", "force": "N", "torque": "N*m"}
+
+
+def read_curve(file: Path, kind: str, where: str, source: str = "") -> MeasuredCurve:  # noqa: C901 - one check per rule, each with its message
+    """Read and check a loading/unloading curve CSV (module docstring); ``where`` names the
+    entry in messages. Refused, with the item named: a missing file, a header without
+    units or with a unit of the wrong kind, an unknown branch, a non-number, a negative
+    value, fewer than :data:`MIN_POINTS` points in a branch, a deflection that does not
+    run one way along a branch, a loading branch not starting at (0, 0) or not rising, an
+    unloading branch not ending at the loading maximum, not starting at zero force or not
+    rising, and an unloading branch above the loading branch."""
+    xname, xdim, yname, ydim = CURVE_KINDS[kind]
+    name = file.name
+    try:
+        text = file.read_text(encoding="utf-8")
+    except OSError as e:
+        raise _err(f"{where}.file", f"{str(file)!r}: cannot be read ({e.strerror or e})") from None
+    rows = [(i + 1, r) for i, r in enumerate(csv.reader(text.splitlines()))
+            if r and not r[0].lstrip().startswith("#") and any(c.strip() for c in r)]
+    if not rows:
+        raise _err(where, f"{name}: no header, expected 'branch,{xname}_<unit>,{yname}_<unit>'")
+    hline, header = rows[0]
+    header = [h.strip() for h in header]
+    want = f"'branch,{xname}_<unit>,{yname}_<unit>' with <unit> one of {sorted(UNITS[xdim])} and " \
+           f"{sorted(UNITS[ydim])}"
+    if len(header) != 3 or header[0] != "branch":
+        raise _err(where, f"{name} line {hline}: header {','.join(header)!r}, expected {want}")
+    factors = []
+    for col, qname, dim in ((header[1], xname, xdim), (header[2], yname, ydim)):
+        if not col.startswith(qname + "_") or col[len(qname) + 1:] not in UNITS[dim] or not col[len(qname) + 1:]:
+            unit = col[len(qname) + 1:] if col.startswith(qname + "_") else "(none)"
+            raise _err(where, f"{name} line {hline}: column {col!r} (unit {unit}), expected "
+                       f"'{qname}_<unit>' with a unit of {dim}: {sorted(u for u in UNITS[dim] if u)}")
+        factors.append(UNITS[dim][col[len(qname) + 1:]])
+    units = (header[1][len(xname) + 1:], header[2][len(yname) + 1:])
+    pts: dict[str, list[tuple[int, float, float]]] = {"loading": [], "unloading": []}
+    for line, r in rows[1:]:
+        if len(r) != 3:
+            raise _err(where, f"{name} line {line}: {','.join(r)!r}, expected three values "
+                       f"(branch, {xname}, {yname})")
+        br = r[0].strip()
+        if br not in pts:
+            raise _err(where, f"{name} line {line}: branch {br!r}, expected 'loading' or 'unloading'")
+        vals = []
+        for txt, qn, u in ((r[1], xname, units[0]), (r[2], yname, units[1])):
+            try:
+                v = float(txt)
+            except ValueError:
+                v = math.nan
+            if not math.isfinite(v):
+                raise _err(where, f"{name} line {line}: {qn} {txt.strip()!r}, expected a finite number")
+            if v < 0.0:
+                raise _err(where, f"{name} line {line}: {qn} {v:g} {u}, expected >= 0 (a compression and its "
+                           "resisting force are counted positive)")
+            vals.append(v)
+        pts[br].append((line, vals[0], vals[1]))
+    out = {}
+    for br, ps in pts.items():
+        if len(ps) < MIN_POINTS:
+            raise _err(where, f"{name}: {br} branch with {len(ps)} point(s), expected at least {MIN_POINTS}")
+        inc = ps[1][1] > ps[0][1]
+        for (l0, x0, _), (l1, x1, _) in itertools.pairwise(ps):
+            if not ((x1 > x0) if inc else (x1 < x0)):
+                raise _err(where, f"{name} line {l1}: {br} {xname} {x1:g} {units[0]} after {x0:g} {units[0]} "
+                           f"(line {l0}), expected the {xname} to run one way along a branch (non-monotonic)")
+        if not inc:
+            ps = ps[::-1]
+        for (l0, _, y0), (l1, _, y1) in itertools.pairwise(ps):
+            if not y1 > y0:
+                raise _err(where, f"{name} line {l1}: {br} {yname} {y1:g} {units[1]} at a larger {xname} than "
+                           f"{y0:g} {units[1]} (line {l0}), expected the {yname} to rise with the {xname} "
+                           "along each branch")
+        out[br] = ps
+    ld, ul = out["loading"], out["unloading"]
+    if ld[0][1] != 0.0 or ld[0][2] != 0.0:
+        raise _err(where, f"{name} line {ld[0][0]}: loading starts at ({ld[0][1]:g} {units[0]}, {ld[0][2]:g} "
+                   f"{units[1]}), expected (0, 0): the unloaded {'foam' if kind == 'force_deflection' else 'back'}")
+    if ul[0][2] != 0.0:
+        raise _err(where, f"{name} line {ul[0][0]}: unloading ends at {ul[0][2]:g} {units[1]}, expected 0 at its "
+                   f"residual {xname} (the last point of the unloading record)")
+    if not math.isclose(ul[-1][1], ld[-1][1], rel_tol=1e-9, abs_tol=0.0):
+        raise _err(where, f"{name} line {ul[-1][0]}: unloading starts at {ul[-1][1]:g} {units[0]}, expected the "
+                   f"maximum {xname} of the loading branch, {ld[-1][1]:g} {units[0]}")
+
+    def interp(ps: list[tuple[int, float, float]], x: float) -> float:
+        for (_, x0, y0), (_, x1, y1) in itertools.pairwise(ps):
+            if x0 <= x <= x1:
+                return y0 + (y1 - y0) * (x - x0) / (x1 - x0)
+        return math.nan
+
+    tol = 1e-9 * ld[-1][2]
+    for line, x, y in ul:
+        lv = interp(ld, x)
+        if y > lv + tol:
+            raise _err(where, f"{name} line {line}: unloading {yname} {y:g} {units[1]} at {x:g} {units[0]} above "
+                       f"the loading branch there ({lv:.6g} {units[1]}), expected unloading at or below loading "
+                       "(a foam or a recliner gives back less than it took)")
+    for line, x, y in ld:
+        if x >= ul[0][1]:
+            uv = interp(ul, x)
+            if uv > y + tol:
+                raise _err(where, f"{name} line {line}: loading {yname} {y:g} {units[1]} at {x:g} {units[0]} below "
+                           f"the unloading branch there ({uv:.6g} {units[1]}), expected unloading at or below "
+                           "loading")
+    fx, fy = factors
+
+    def si(ps: list[tuple[int, float, float]]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        return tuple(x * fx for _, x, _ in ps), tuple(y * fy for _, _, y in ps)
+
+    return MeasuredCurve(si(ld), si(ul), str(file), source)
