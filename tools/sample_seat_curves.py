@@ -10,8 +10,8 @@ The curves are ESTIMATES (the generic seat's laws are estimates; docs/model.md,
   law, so force = pressure x indenter area (``INDENTER_AREA_M2``, the same number the seat
   file gives as ``indenter_area``). Loading: the Fig. 7 loading curve
   pL(d) = kl d + kq d^2 up to the test maximum; unloading: the path the Fig. 7 law takes
-  back from that maximum -- down the hysteresis slope kh until it meets the unloading
-  curve ur pL(d - uo), then along it to zero at the offset uo.
+  back from that maximum -- down the hysteresis slope kh (never above pL) until it meets
+  the unloading curve ur pL(d - uo), then along it to zero at the offset uo.
 * Recliner: a quasi-static moment-rotation test of the seat back (Viano-type seat-back
   strength test): the elastic-plastic recliner law loaded to ``RECLINER_MAX_DEG`` and
   unloaded elastically.
@@ -27,8 +27,9 @@ import tomllib
 from importlib import resources
 from pathlib import Path
 
-#: flat circular indenter of 200 mm diameter (the ISO 2439 indenter size; estimate of the
-#: test set-up the curves stand for)
+#: flat circular indenter of 200 mm diameter (estimate of the test set-up the curves stand
+#: for: an indentation test of the ISO 2439 kind; the indenter size is not checked against
+#: the standard's text)
 INDENTER_AREA_M2 = math.pi * 0.1**2
 #: test maxima [m]: deeper than the foams go in the Euro NCAP pulses (so the
 #: straight-line extension beyond the last point is not used in the comparison)
@@ -60,8 +61,8 @@ def foam_tables(name: str, f: dict) -> tuple[list[tuple[float, float]], list[tup
     loading = [(i * step, pl(i * step) * INDENTER_AREA_M2) for i in range(n + 1)]
     pmax = pl(dmax)
 
-    def unload(d: float) -> float:
-        return max(pu(d), pmax - kh * (dmax - d))
+    def unload(d: float) -> float:  # the Fig. 7 law holds the pressure between pU and pL
+        return min(pl(d), max(pu(d), pmax - kh * (dmax - d)))
 
     # the kink where the hysteresis line meets the unloading curve (bisection)
     lo, hi = uo, dmax
@@ -122,7 +123,7 @@ def main() -> None:
         loading, unloading = foam_tables(name, f)
         hdr = HEADER.format(what="Force-deflection curve", part=name.replace("_", " "),
                             law=f"Fig. 7 foam law [seat.foams.{name}]",
-                            test="flat-indenter (200 mm diameter, ISO 2439 type) indentation test of the foam")
+                            test="flat-indenter (200 mm diameter) indentation test of the foam (ISO 2439 kind)")
         _write(out / f"{name}.csv", hdr, "branch,deflection_mm,force_N", loading, unloading, 1e3, ".6g")
     loading, unloading = recliner_tables(env["seat"]["bodies"]["seat_back"])
     hdr = HEADER.format(what="Moment-rotation curve", part="seat-back recliner",

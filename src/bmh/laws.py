@@ -31,7 +31,9 @@ Registry
     function of the deflection and the law's memory); the built-in contact laws are the
     Fig. 7 hysteresis law and ``measured_curve`` (a measured force-deflection curve pair,
     :func:`curve_pressure_and_slope`). A case whose contact laws are all the Fig. 7 law
-    compiles the original dispatch with no law code at all (bmh.core.dynamics).
+    compiles the original dispatch with no law code at all (bmh.core.dynamics). Hinge laws
+    (:data:`HINGE_LAWS`): ``recliner`` and ``recliner_curve`` (a measured moment-rotation
+    curve, :func:`recliner_curve_moment`).
 """
 
 from __future__ import annotations
@@ -543,7 +545,7 @@ N_BUILTIN_CONTACT = 2
 N_CONTACT_X = 8
 #: the curve law's columns of lx: offset and number of points of its loading and unloading
 #: tables in ContactsWithLaws.ltab (deflections first, then pressures)
-CV_OL, CV_NL, CV_OU, CV_NU = range(4)
+CV_OL, CV_NL, CV_OU, CV_NU, CV_SR = range(5)  # CV_SR: the unloading branch's steepest slope [Pa/m]
 
 
 # --------------------------------------------------------------------------- measured curves
@@ -579,63 +581,50 @@ def table_value_and_slope(tab, o, n, x):
 
 
 @njit(cache=True)
-def table_inverse(tab, o, n, y):
-    """x with y(x) = y of a strictly increasing table (see :func:`table_value_and_slope`):
-    the first abscissa for y <= the first ordinate, the last segment extended above it."""
-    if y <= tab[o + n]:
-        return tab[o]
-    lo = 0
-    hi = n - 1
-    if y >= tab[o + n + hi]:
-        lo = hi - 1
-    else:
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if tab[o + n + mid] <= y:
-                lo = mid
-            else:
-                hi = mid
-    x0 = tab[o + lo]
-    y0 = tab[o + n + lo]
-    return x0 + (y - y0) * (tab[o + lo + 1] - x0) / (tab[o + n + lo + 1] - y0)
-
-
-@njit(cache=True)
-def curve_pressure_and_slope(d, p_prev, d_prev, tab, ol, nl, ou, nu):
+def curve_pressure_and_slope(d, p_prev, d_prev, tab, x):
     """Pressure [Pa] and slope [Pa/m] of a measured loading/unloading curve pair (the
     ``measured_curve`` law) at deflection d [m], with the memory of the last accepted step
-    (pressure p_prev [Pa], deflection d_prev [m]; p_prev >= 1e299 or d_prev <= 0: fresh).
+    (pressure p_prev [Pa], deflection d_prev [m]; p_prev >= 1e299: a fresh contact).
 
-    Loading branch L(d) (table at ``ol``, ``nl`` points) and unloading branch U(d) (table
-    at ``ou``, ``nu`` points, from its residual deflection at zero pressure up to the
-    maximum of the measurement). Rule (stated in docs/model.md, "Measured curves"):
+    ``x`` (columns CV_*): the loading branch L(d) (table ``tab`` at ``x[CV_OL]``,
+    ``x[CV_NL]`` points) and the unloading branch U(d) (at ``x[CV_OU]``, ``x[CV_NU]``
+    points, from its residual deflection at zero pressure up to the maximum of the
+    measurement); ``sr = x[CV_SR]`` the steepest slope of U [Pa/m]. Rule (the Fig. 7
+    law's, with the measured branches as its bounds; docs/model.md, "Measured curves"):
 
     * on the loading branch and moving deeper: p = L(d);
-    * otherwise the state follows the measured unloading branch moved along the
-      deflection axis so that it passes through the last state -- the shift is
-      ``d_prev - U^-1(p_prev)``, so unloading from a maximum d_m starts at L(d_m) and runs
-      down the unloading branch's shape, leaving the branch's residual deflection moved by
-      the same shift; reloading climbs the same curve back -- and never above L(d).
-      A foam unloaded to zero pressure keeps the shift of its last state (the residual
-      region recovers as the deflection falls).
+    * otherwise the pressure moves from the last state along the slope sr and is held
+      between U(d) and L(d): unloading from a maximum drops along the unloading branch's
+      steepest slope until it meets the measured unloading branch, then follows it down to
+      its residual deflection; reloading climbs along sr until it meets L. From the test's
+      own maximum this is the measured unloading branch itself (no part of it is steeper
+      than sr).
 
     The result is continuous and non-decreasing in d for a given memory (the series
     solver :func:`series_pressure_general` needs both).
     """
+    ol = int(x[CV_OL])
+    nl = int(x[CV_NL])
+    sr = x[CV_SR]
     if d <= 0.0:
         return 0.0, (tab[ol + nl + 1] - tab[ol + nl]) / (tab[ol + 1] - tab[ol])
     pl, sl = table_value_and_slope(tab, ol, nl, d)
-    if p_prev >= 1e299 or d_prev <= 0.0 or p_prev < 0.0:
-        return pl, sl
-    if d >= d_prev:
-        plp = table_value_and_slope(tab, ol, nl, d_prev)[0]
-        if p_prev >= plp * (1.0 - 1e-6):  # on the loading branch, going deeper
+    dp = d_prev
+    if dp < 0.0:
+        dp = 0.0
+    if d >= dp:
+        if p_prev >= 1e299:
             return pl, sl
-    shift = d_prev - table_inverse(tab, ou, nu, p_prev)
-    pu, su = table_value_and_slope(tab, ou, nu, d - shift)
-    if pu < pl:
+        plp = table_value_and_slope(tab, ol, nl, dp)[0]
+        if p_prev >= plp * (1.0 - 1e-9):  # on the loading branch, going deeper
+            return pl, sl
+    p = p_prev + sr * (d - dp)
+    if p >= pl:
+        return pl, sl
+    pu, su = table_value_and_slope(tab, int(x[CV_OU]), int(x[CV_NU]), d)
+    if p <= pu:
         return pu, su
-    return pl, sl
+    return p, sr
 
 
 @njit(cache=True)
@@ -742,8 +731,7 @@ def law_pressure_and_slope(contacts, i, d, p_prev, d_prev):
                                           law[i, CL_UO], law[i, CL_KH])
     x = contacts.lx[i, 0:N_CONTACT_X]
     if code == CONTACT_CURVE:
-        return curve_pressure_and_slope(d, p_prev, d_prev, contacts.ltab, int(x[CV_OL]), int(x[CV_NL]),
-                                        int(x[CV_OU]), int(x[CV_NU]))
+        return curve_pressure_and_slope(d, p_prev, d_prev, contacts.ltab, x)
     if d <= 0.0:
         return 0.0, contact_plugin_call(contacts.plug.slope, code - N_BUILTIN_CONTACT, 0.0, p_prev, d_prev, x)
     slot = code - N_BUILTIN_CONTACT

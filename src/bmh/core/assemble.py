@@ -27,6 +27,7 @@ from bmh.laws import (
     CV_NU,
     CV_OL,
     CV_OU,
+    CV_SR,
     DEFAULT_CONTACT_LAW,
     HINGE_LAWS,
     JL_TAB0,
@@ -303,6 +304,10 @@ def _put_recliner_curve(row: np.ndarray, curve: Any) -> None:
         row[o + n:o + n + len(ys)] = ys
     row[RC_NL] = len(curve.loading[0])
     row[RC_NU] = len(curve.unloading[0])
+    # the initial (elastic) slope in the recliner's stiffness column: not read by the curve
+    # law, but by what reads a hinge's stiffness (the MJCF export, bmh.io.mjcf)
+    (x0, x1), (y0, y1) = curve.loading[0][:2], curve.loading[1][:2]
+    row[RL_K] = (y1 - y0) / (x1 - x0)
 
 
 def _contact_law_tables(laws: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -324,6 +329,8 @@ def _contact_law_tables(laws: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] 
                 lx[i, col_n] = len(xs)
                 tab.extend(xs)
                 tab.extend(y / area for y in ys)
+            ux, uy = np.asarray(lw.curve.unloading[0]), np.asarray(lw.curve.unloading[1]) / area
+            lx[i, CV_SR] = float(np.max(np.diff(uy) / np.diff(ux)))
         else:
             for c, key in enumerate(contact_plugin_columns(lw.law)):
                 lx[i, c] = own[key]

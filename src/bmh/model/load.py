@@ -53,6 +53,7 @@ BUILTIN_MODELS = {"bmh50m": "models/bmh50m.toml", "bmh50m_first_estimate": "mode
 BUILTIN_ENVIRONMENTS = {"jari": "environments/jari_rigid_seat.toml",
                         "jari_first_estimate": "environments/jari_rigid_seat_first_estimate.toml",
                         "generic_seat": "environments/generic_seat.toml",
+                        "generic_seat_curves": "environments/generic_seat_curves.toml",
                         "head_neck": "environments/head_neck_stemper2004.toml"}
 
 
