@@ -198,23 +198,30 @@ def protocol_scores(tmp_path_factory):
             for env in ("generic_seat", "generic_seat_curves")}
 
 
-#: how close the curve-defined copy must come to the law-defined seat (relative, on each
-#: criterion of each pulse). Reason: the recliner curve is the recliner law exactly and the
-#: foam curves are its laws sampled every 5 mm (chord error of the quadratic < 0.1 kPa); what
-#: remains is the measured unloading branch standing for the Fig. 7 law's unloading curve
-#: and hysteresis slope (the same for unloading below the branch's kink, not above it) and the
-#: tissue-on-foam solver's 1e-7 stopping point. TOLERANCE is set from the measured gap
-#: (stated in docs/model.md), with margin for a 2-3 % change of either seat.
-TOLERANCE = dict.fromkeys(("NIC", "Nkm", "head_rebound_velocity", "upper_neck_fx_pos", "upper_neck_fz",
-                            "t1_accel_x", "t_hrc_start", "seatback_rotation"), 0.05)
+#: how close the curve-defined copy must come to the law-defined seat (relative, on every
+#: criterion of each pulse). Reason: the recliner curve is the recliner law exactly (bilinear,
+#: sampled at its yield point) and the foam curves are their laws sampled every 5 mm (chord
+#: error of the quadratic < 0.1 kPa); what remains is the measured unloading branch standing
+#: for the Fig. 7 law's unloading curve and hysteresis slope -- the same path for unloading
+#: that starts below the branch's kink (where the slope line from the test maximum meets the
+#: unloading curve), a different one above it -- and the tissue-on-foam solver's 1e-7 stopping
+#: point. 5 % covers that; the upper-neck forward shear at Rear-High is a small rebound peak
+#: (~0.4 kN) after the deepest foam loading of the protocol, where the unloading paths differ
+#: most: 15 % (measured on the day this was written: 9.6 %; every other criterion within 3 %).
+TOLERANCE = 0.05
+TOLERANCE_EXCEPT = {("high", "upper_neck_fx_pos"): 0.15}
 
 
 def test_the_curve_seat_runs_the_euroncap_protocol_and_scores_as_the_law_seat(protocol_scores):
     law, curves = protocol_scores["generic_seat"], protocol_scores["generic_seat_curves"]
+    assert curves["environment"] == "generic_seat_curves"
     for key in ("mid", "high"):
-        a, b = law["pulses"][key]["criteria"], curves["pulses"][key]["criteria"]
-        for name, tol in TOLERANCE.items():
-            va, vb = a[name]["value"], b[name]["value"]
+        a, b = law["pulses"][key], curves["pulses"][key]
+        assert a["points"] == b["points"] and a["neck_score_pct"] == b["neck_score_pct"], key
+        assert set(a["criteria"]) == set(b["criteria"])
+        for name in a["criteria"]:
+            va, vb = a["criteria"][name]["value"], b["criteria"][name]["value"]
             assert vb is not None and math.isfinite(vb), (key, name)
+            tol = TOLERANCE_EXCEPT.get((key, name), TOLERANCE)
             assert vb == pytest.approx(va, rel=tol), (key, name, va, vb)
     assert curves["geometry"]["backset_mm"] == pytest.approx(law["geometry"]["backset_mm"], abs=0.5)

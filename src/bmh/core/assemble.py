@@ -78,7 +78,7 @@ class CoreModel:
     body_names: list[str]
     tree: dyn.Tree
     joints: dyn.Joints | dyn.JointsWithPlugins
-    contacts: dyn.Contacts
+    contacts: dyn.Contacts | dyn.ContactsWithLaws
     origin_ref: np.ndarray  # reference-posture origin of each body frame (world)
     pair_names: list[tuple[str, str]]
     tab_dt: float
@@ -283,13 +283,14 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
     tree = dyn.Tree(parent, jpos, cgl, mass, inertia, root_of, int(env.root_fixed))
     uses_plugins = any(plugin_columns(j.law) for j in model.joints)
     joints = dyn.JointsWithPlugins(jcode, jl, joint_plugins()) if uses_plugins else dyn.Joints(jcode, jl)
-    contacts = dyn.Contacts(
+    plain = dyn.Contacts(
         pr_body, pr_a, pr_b, pr_w, pr_law, np.array(pr_plane, dtype=np.int64),
         np.array(pl_pt, dtype=float).reshape(-1, 2), np.array(pl_n, dtype=float).reshape(-1, 2), law,
         np.array(pl_body, dtype=np.int64), np.array(pl_ext, dtype=float).reshape(-1, 2),
         np.array(pl_bounded, dtype=np.bool_), np.array(pl_foam, dtype=np.int64), np.array(pl_depth, dtype=float))
+    contacts: dyn.Contacts | dyn.ContactsWithLaws = plain
     if law_ext is not None:  # a law other than the Fig. 7 law: the dispatching table type
-        contacts = dyn.ContactsWithLaws(*contacts, *law_ext, contact_plugins())
+        contacts = dyn.ContactsWithLaws(*plain, *law_ext, contact_plugins())
     return CoreModel(model, env, names, tree, joints, contacts, origin, pr, PULSE_TABLE_DT, tab_a,
                      nocc=nocc, plane_names=plane_names, plane_roles=plane_roles, pulse_onset_s=onset)
 
