@@ -121,3 +121,57 @@ def test_registry_refusals(tmp_path, linear_foam):
 
     with pytest.raises(ModelDefinitionError, match=r"seat\.foams\.back_foam\.law: 'no_such_law', expected one of"):
         load_environment(_seat(tmp_path, "unknown", unknown_law))
+
+
+def test_a_registered_law_on_the_occupant_side_runs_on_rigid_planes(tmp_path, linear_foam):
+    """The same registered law named by an occupant model's [contact_laws.torso] (rigid JARI
+    planes: no series solver, the law alone) gives the motion of the built-in torso law
+    made linear: the same p = k d, evaluated by the same arithmetic, so equal to round-off."""
+    from bmh.model import load_model
+
+    def model(name, edit):
+        doc = tomlkit.parse(resources.files("bmh.data").joinpath("models/bmh50m.toml").read_text(encoding="utf-8"))
+        for law in ("torso", "buttock"):
+            for entry in doc["contact_laws"][law].values():  # a linear law leaves the calibration bounds
+                if isinstance(entry, dict):
+                    entry.pop("bounds", None)
+                    entry.pop("bounds_source", None)
+            edit(law, doc["contact_laws"][law])
+        path = tmp_path / f"{name}.toml"
+        path.write_text(tomlkit.dumps(doc), encoding="utf-8")
+        return path
+
+    def both(n, f):
+        _as_linear_builtin(n, f)
+        _as_plugin()(n, f)
+
+    a = simulate(model("plugin", both), "jari", duration_s=0.2)
+    b = simulate(model("builtin", _as_linear_builtin), "jari", duration_s=0.2)
+    for ch in ("head_rel_t1_rot_deg", "t1_x_m", "seatback_force_n", "ts1_rot_deg"):
+        va, vb = a.responses[ch].values, b.responses[ch].values
+        np.testing.assert_allclose(va, vb, rtol=0, atol=1e-9 * np.abs(vb).max(), err_msg=ch)
+    assert dict(load_model(model("plugin2", both)).laws[0].params)["stiffness"] > 0
+
+
+def test_a_registered_laws_parameters_are_checked_by_its_schema(tmp_path, linear_foam):
+    def wrong_unit(foam, f):
+        _as_plugin()(foam, f)
+        f["stiffness"]["unit"] = "N"
+
+    with pytest.raises(ModelDefinitionError, match=r"seat\.foams\.back_foam\.stiffness\.unit: 'N', expected a unit "
+                                                   r"of pressure_per_length"):
+        load_environment(_seat(tmp_path, "unit", wrong_unit))
+
+    def negative(foam, f):
+        _as_plugin()(foam, f)
+        f["stiffness"]["value"] = -1.0
+
+    with pytest.raises(ModelDefinitionError, match=r"seat\.foams\.back_foam\.stiffness\.value: -1\.0 Pa/m, expected > 0"):
+        load_environment(_seat(tmp_path, "neg", negative))
+
+    def no_source(foam, f):
+        _as_plugin()(foam, f)
+        f["stiffness"]["source"] = "estimate:"
+
+    with pytest.raises(ModelDefinitionError, match=r"seat\.foams\.back_foam\.stiffness\.source"):
+        load_environment(_seat(tmp_path, "src", no_source))

@@ -678,7 +678,7 @@ def _law_pressure(contacts, i, d, p_prev, d_prev):  # pragma: no cover - compile
     raise NotImplementedError
 
 
-@overload(_law_pressure, jit_options={"cache": True})
+@overload(_law_pressure, jit_options={"cache": True}, inline="always")
 def _law_pressure_impl(contacts, i, d, p_prev, d_prev):
     """Compiled per contact-table type: a plain :class:`Contacts` (every law the Fig. 7 law,
     every shipped case) calls that law directly, exactly as before the registry; a
@@ -700,7 +700,7 @@ def _series_law_pressure(contacts, d, pt_prev, dt_prev, pf_prev, df_prev, it, jf
     raise NotImplementedError
 
 
-@overload(_series_law_pressure, jit_options={"cache": True})
+@overload(_series_law_pressure, jit_options={"cache": True}, inline="always")
 def _series_law_pressure_impl(contacts, d, pt_prev, dt_prev, pf_prev, df_prev, it, jf):
     if "lcode" not in getattr(contacts, "fields", ()):
         def fig7(contacts, d, pt_prev, dt_prev, pf_prev, df_prev, it, jf):
