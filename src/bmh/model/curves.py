@@ -24,14 +24,17 @@ from __future__ import annotations
 import csv
 import itertools
 import math
-from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from bmh.model.quantities import SOURCE_CLASSES, _err
-from bmh.model.spec import MeasuredCurve, Parameter
+from bmh.errors import ModelDefinitionError
+from bmh.model.spec import MeasuredCurve
 from bmh.units import UNITS
+
+
+def _err(path: str, msg: str) -> ModelDefinitionError:
+    return ModelDefinitionError(f"{path}: {msg}")
 
 #: curve kind -> (abscissa name, its dimension, ordinate name, its dimension)
 CURVE_KINDS = {
@@ -51,36 +54,6 @@ def data_file(name: Any, src: str) -> Path:
     if src.startswith("bmh:"):
         return Path(str(resources.files("bmh.data").joinpath(src[4:]))).parent / f
     return Path(src).parent / f if src and not src.startswith("<") else f
-
-
-def parse_curve_entry(d: Mapping[str, Any], key: str, path: str, kind: str, params: list[Parameter],
-                      src: str) -> MeasuredCurve:
-    """The ``key = { file = "...", source = "..." }`` entry of a law table: the curve file
-    read and checked (:func:`read_curve`)."""
-    p = f"{path}.{key}"
-    if key not in d:
-        raise _err(p, "missing, expected { file = \"<curve>.csv\", source }")
-    q = d[key]
-    if not isinstance(q, Mapping):
-        raise _err(p, f"{q!r}, expected a table {{ file, source }}")
-    unknown = sorted(set(q) - {"file", "source"})
-    if unknown:
-        raise _err(f"{p}.{unknown[0]}", "unknown key, expected file and source")
-    for k in ("file", "source"):
-        if k not in q:
-            raise _err(f"{p}.{k}", "missing")
-    fname, source = q["file"], q["source"]
-    if not isinstance(fname, str) or not fname.strip():
-        raise _err(f"{p}.file", f"{fname!r}, expected the name of a CSV file")
-    cls = source.split(":", 1)[0].strip().lower() if isinstance(source, str) else ""
-    detail = source.split(":", 1)[1].strip() if isinstance(source, str) and ":" in source else ""
-    if cls not in SOURCE_CLASSES or (cls in ("estimate", "src", "derived", "seed") and not detail):
-        raise _err(f"{p}.source", f"{source!r}, expected 'SRC: <reference>', 'estimate: <reasoning>', "
-                   "'DERIVED: ...', 'user: ...' (what the curve was measured on, or how it was estimated)")
-    curve = read_curve(data_file(fname, src), kind, p, source)
-    xname, xdim, yname, ydim = CURVE_KINDS[kind]
-    params.append(Parameter(p, fname, f"{xname} [{SI_OF[xdim]}], {yname} [{SI_OF[ydim]}]", source, None, ""))
-    return curve
 
 
 SI_OF = {"length": "m", "angle": "rad", "force": "N", "torque": "N*m"}

@@ -15,10 +15,10 @@ from bmh.laws import (
     HINGE_LAWS,
     N_RECLINER_PTS,
 )
-from bmh.model.curves import parse_curve_entry
 from bmh.model.quantities import (
     _check_keys,
     _contact_law,
+    _curve_entry,
     _err,
     _quantity,
     _role,
@@ -98,7 +98,7 @@ def parse_environment(  # noqa: C901 - an environment file: one check per table 
         curve = None
         for k, sc in schema.items():
             if sc[1] == "curve":
-                curve = parse_curve_entry(bd, k, p, sc[0], params, src)
+                curve = _curve_entry(bd, k, p, sc[0], params, src)
                 if max(len(curve.loading[0]), len(curve.unloading[0])) > N_RECLINER_PTS:
                     raise _err(f"{p}.{k}", f"{Path(curve.file).name}: {len(curve.loading[0])} loading and "
                                f"{len(curve.unloading[0])} unloading points, expected at most {N_RECLINER_PTS} per "

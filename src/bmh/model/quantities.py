@@ -15,8 +15,10 @@ from bmh.laws import (
     DEFAULT_JOINT_LAW,
     JOINT_LAWS,
 )
+from bmh.model.curves import CURVE_KINDS, SI_OF, data_file, read_curve
 from bmh.model.spec import (
     ContactLawSpec,
+    MeasuredCurve,
     Parameter,
 )
 from bmh.units import SI_UNIT, UNITS
@@ -178,9 +180,7 @@ def _contact_law(name: str, d: Any, path: str, params: list[Parameter], src: str
     vals: dict[str, Any] = {}
     for k, sc in schema.items():
         if sc[1] == "curve":
-            from bmh.model.curves import parse_curve_entry
-
-            curve = parse_curve_entry(d, k, path, sc[0], params, src)
+            curve = _curve_entry(d, k, path, sc[0], params, src)
         else:
             vals[k] = _quantity(d, k, path, sc, params)
     if kind == DEFAULT_CONTACT_LAW:
@@ -207,3 +207,31 @@ def _role(d: Mapping[str, Any], path: str, allowed: Sequence[str], default: str 
     return role
 
 
+def _curve_entry(d: Mapping[str, Any], key: str, path: str, kind: str, params: list[Parameter],
+                 src: str) -> MeasuredCurve:
+    """The ``key = { file = "...", source = "..." }`` entry of a law table: the curve file
+    read and checked (:func:`bmh.model.curves.read_curve`)."""
+    p = f"{path}.{key}"
+    if key not in d:
+        raise _err(p, "missing, expected { file = \"<curve>.csv\", source }")
+    q = d[key]
+    if not isinstance(q, Mapping):
+        raise _err(p, f"{q!r}, expected a table {{ file, source }}")
+    unknown = sorted(set(q) - {"file", "source"})
+    if unknown:
+        raise _err(f"{p}.{unknown[0]}", "unknown key, expected file and source")
+    for k in ("file", "source"):
+        if k not in q:
+            raise _err(f"{p}.{k}", "missing")
+    fname, source = q["file"], q["source"]
+    if not isinstance(fname, str) or not fname.strip():
+        raise _err(f"{p}.file", f"{fname!r}, expected the name of a CSV file")
+    cls = source.split(":", 1)[0].strip().lower() if isinstance(source, str) else ""
+    detail = source.split(":", 1)[1].strip() if isinstance(source, str) and ":" in source else ""
+    if cls not in SOURCE_CLASSES or (cls in ("estimate", "src", "derived", "seed") and not detail):
+        raise _err(f"{p}.source", f"{source!r}, expected 'SRC: <reference>', 'estimate: <reasoning>', "
+                   "'DERIVED: ...', 'user: ...' (what the curve was measured on, or how it was estimated)")
+    curve = read_curve(data_file(fname, src), kind, p, source)
+    xname, xdim, yname, ydim = CURVE_KINDS[kind]
+    params.append(Parameter(p, fname, f"{xname} [{SI_OF[xdim]}], {yname} [{SI_OF[ydim]}]", source, None, ""))
+    return curve
