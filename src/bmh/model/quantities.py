@@ -9,13 +9,16 @@ from typing import Any
 
 from bmh.errors import ModelDefinitionError
 from bmh.laws import (
+    CONTACT_COMMON_SCHEMA,
     CONTACT_LAWS,
     DEFAULT_CONTACT_LAW,
     DEFAULT_JOINT_LAW,
     JOINT_LAWS,
 )
+from bmh.model.curves import CURVE_KINDS, SI_OF, data_file, read_curve
 from bmh.model.spec import (
     ContactLawSpec,
+    MeasuredCurve,
     Parameter,
 )
 from bmh.units import SI_UNIT, UNITS
@@ -163,17 +166,27 @@ def _law_name(d: Mapping[str, Any], path: str, registry: Mapping[str, Any], defa
     return name
 
 
-def _contact_law(name: str, d: Any, path: str, params: list[Parameter]) -> ContactLawSpec:
+def _contact_law(name: str, d: Any, path: str, params: list[Parameter], src: str = "") -> ContactLawSpec:
     """One contact (pressure) law table -- an occupant's ``[contact_laws.NAME]`` or a seat's
     ``[seat.foams.NAME]``: its ``law`` from the registry of bmh.laws and the parameters of
-    that law's schema."""
+    that law's schema (a ``"curve"`` entry: a measured-curve CSV, :mod:`bmh.model.curves`,
+    relative to the file ``src``)."""
     if not isinstance(d, Mapping):
         raise _err(path, f"{d!r}, expected a table")
     kind = _law_name(d, path, CONTACT_LAWS, DEFAULT_CONTACT_LAW)
     schema = CONTACT_LAWS[kind].schema
     _check_keys(d, path, set(schema) | {"law"}, set(schema))
-    vals = {k: _quantity(d, k, path, sc, params) for k, sc in schema.items()}
-    return ContactLawSpec(name, **vals, law=kind)
+    curve = None
+    vals: dict[str, Any] = {}
+    for k, sc in schema.items():
+        if sc[1] == "curve":
+            curve = _curve_entry(d, k, path, sc[0], params, src)
+        else:
+            vals[k] = _quantity(d, k, path, sc, params)
+    if kind == DEFAULT_CONTACT_LAW:
+        return ContactLawSpec(name, **vals, law=kind)
+    common = {k: vals.pop(k) for k in CONTACT_COMMON_SCHEMA}
+    return ContactLawSpec(name, **common, law=kind, params=tuple(vals.items()), curve=curve)
 
 
 def _xz_to_xh(v: tuple[float, float]) -> tuple[float, float]:
@@ -194,3 +207,31 @@ def _role(d: Mapping[str, Any], path: str, allowed: Sequence[str], default: str 
     return role
 
 
+def _curve_entry(d: Mapping[str, Any], key: str, path: str, kind: str, params: list[Parameter],
+                 src: str) -> MeasuredCurve:
+    """The ``key = { file = "...", source = "..." }`` entry of a law table: the curve file
+    read and checked (:func:`bmh.model.curves.read_curve`)."""
+    p = f"{path}.{key}"
+    if key not in d:
+        raise _err(p, "missing, expected { file = \"<curve>.csv\", source }")
+    q = d[key]
+    if not isinstance(q, Mapping):
+        raise _err(p, f"{q!r}, expected a table {{ file, source }}")
+    unknown = sorted(set(q) - {"file", "source"})
+    if unknown:
+        raise _err(f"{p}.{unknown[0]}", "unknown key, expected file and source")
+    for k in ("file", "source"):
+        if k not in q:
+            raise _err(f"{p}.{k}", "missing")
+    fname, source = q["file"], q["source"]
+    if not isinstance(fname, str) or not fname.strip():
+        raise _err(f"{p}.file", f"{fname!r}, expected the name of a CSV file")
+    cls = source.split(":", 1)[0].strip().lower() if isinstance(source, str) else ""
+    detail = source.split(":", 1)[1].strip() if isinstance(source, str) and ":" in source else ""
+    if cls not in SOURCE_CLASSES or (cls in ("estimate", "src", "derived", "seed") and not detail):
+        raise _err(f"{p}.source", f"{source!r}, expected 'SRC: <reference>', 'estimate: <reasoning>', "
+                   "'DERIVED: ...', 'user: ...' (what the curve was measured on, or how it was estimated)")
+    curve = read_curve(data_file(fname, src), kind, p, source)
+    xname, xdim, yname, ydim = CURVE_KINDS[kind]
+    params.append(Parameter(p, fname, f"{xname} [{SI_OF[xdim]}], {yname} [{SI_OF[ydim]}]", source, None, ""))
+    return curve
