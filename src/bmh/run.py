@@ -39,6 +39,7 @@ if TYPE_CHECKING:
 
 __all__ = ["MAX_DURATION_S", "RK4_MAX_DT_S", "Result", "check_case_plausible", "check_duration",
            "check_time_options", "run_case", "simulate", "write_parameters_csv", "write_responses_csv",
+           "write_responses_netcdf",
            "write_summary_json"]
 
 
@@ -114,6 +115,32 @@ def write_responses_csv(ds: xr.Dataset, path: Path) -> None:
     path.with_name("responses_units.csv").write_text(",".join(cols) + "\n" + units + "\n", encoding="utf-8")
 
 
+def write_responses_netcdf(ds: xr.Dataset, path: Path) -> None:
+    """responses.nc (NetCDF4/HDF5 through h5netcdf), without importing Dask's distributed.
+
+    xarray's ``to_netcdf`` asks dask which scheduler is active, and dask, to tell whether a
+    distributed ``Client`` is, imports the ``distributed`` package (~0.3 s of a warm
+    ``bmh run``). When ``distributed`` was never imported in this process no ``Client`` can
+    exist, so that import is refused for the duration of the write (dask and xarray catch
+    the ImportError and take the local scheduler they would have found anyway); the file is
+    the same. When ``distributed`` is already loaded, nothing is changed.
+    """
+    import sys
+
+    names = ("distributed", "dask.distributed")
+    block = not any(n in sys.modules for n in names)
+    if block:
+        for n in names:
+            sys.modules[n] = None  # type: ignore[assignment]  # import -> ImportError
+    try:
+        ds.to_netcdf(path, engine="h5netcdf")
+    finally:
+        if block:
+            for n in names:
+                if n in sys.modules and sys.modules[n] is None:
+                    del sys.modules[n]
+
+
 def write_parameters_csv(result: Result, path: Path) -> None:
     import csv
 
@@ -173,7 +200,7 @@ def run_case(
     with od as tmp:
         t0 = time.perf_counter()
         write_responses_csv(result.responses, tmp / "responses.csv")
-        result.responses.to_netcdf(tmp / "responses.nc", engine="h5netcdf")
+        write_responses_netcdf(result.responses, tmp / "responses.nc")
         write_parameters_csv(result, tmp / "parameters.csv")
         if plots or animation:
             from bmh import plots as plotmod

@@ -66,6 +66,22 @@ def stdout_may_close() -> Iterator[None]:
             pass
 
 
+def hide_dask_from_xarray() -> bool:
+    """Make this process look to xarray as if Dask were not installed (``bmh run`` only).
+
+    A single run creates no Dask arrays, yet xarray imports dask (and dask.array on the first
+    variable it builds, dask.distributed when writing a NetCDF file) to ask whether an array
+    is one: ~0.5 s of a warm ``bmh run`` of 1-2 s. xarray supports running without Dask and
+    takes exactly the NumPy paths it takes for NumPy data with Dask installed, so the results
+    and files are the same. Done only when dask is not imported yet (returns whether it was
+    done); a ``None`` in ``sys.modules`` makes ``import dask`` raise ImportError.
+    """
+    if any(m == "dask" or m.startswith("dask.") for m in sys.modules):
+        return False
+    sys.modules["dask"] = None  # type: ignore[assignment]
+    return True
+
+
 def register(cli: click.Group) -> None:
     @cli.command("run")
     @click.argument("case", required=False, default=None)
@@ -90,6 +106,7 @@ def register(cli: click.Group) -> None:
         CASE is a built-in environment (jari, generic_seat). Without CASE, --env or --pulse is needed
         (--pulse alone runs the JARI seat with that pulse).
         """
+        hide_dask_from_xarray()
         from bmh.run import run_case
 
         if case is not None and env is not None:

@@ -1,0 +1,78 @@
+"""A warm ``bmh run`` keeps Dask out of its process, and writes the same files.
+
+Checked by invariants (which modules a process imported, and the NetCDF file read back
+equal to the in-memory responses), never by timing: the speed is measured by
+``benchmarks/startup.py``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+xr = pytest.importorskip("xarray")
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+_CHILD = r"""
+import json, sys
+from pathlib import Path
+mode, out = sys.argv[1], Path(sys.argv[2])
+if mode == "hidden":
+    from bmh.cli.commands_run import hide_dask_from_xarray
+    assert hide_dask_from_xarray() is True
+import bmh.run
+r = bmh.run.simulate("bmh50m", "jari")
+bmh.run.write_responses_netcdf(r.responses, out)
+loaded = sorted({m.split(".")[0] + ("." + m.split(".")[1] if "." in m else "")
+                 for m, v in sys.modules.items() if v is not None and (m == "dask" or m.startswith(("dask.", "distributed")))})
+print(json.dumps({"loaded": loaded, "left_none": [m for m, v in sys.modules.items() if v is None and "distributed" in m]}))
+"""
+
+
+def _child(mode: str, out: Path) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(SRC)}
+    p = subprocess.run([sys.executable, "-c", _CHILD, mode, str(out)], capture_output=True, text=True, env=env,
+                       timeout=900)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def test_netcdf_same_with_and_without_dask(tmp_path: Path) -> None:
+    plain = _child("plain", tmp_path / "plain.nc")
+    hidden = _child("hidden", tmp_path / "hidden.nc")
+    # without hiding, xarray still imports dask (it asks whether arrays are Dask arrays),
+    # but writing the NetCDF file does not pull dask.distributed, and the refusal is undone
+    assert "dask" in plain["loaded"]
+    assert not any(m.startswith("distributed") or m == "dask.distributed" for m in plain["loaded"])
+    assert plain["left_none"] == []
+    # `bmh run` hides Dask: none of it is imported
+    assert hidden["loaded"] == []
+    with xr.open_dataset(tmp_path / "plain.nc", engine="h5netcdf") as a, \
+            xr.open_dataset(tmp_path / "hidden.nc", engine="h5netcdf") as b:
+        xr.testing.assert_identical(a.load(), b.load())
+        assert a["t1_x_m"].attrs["units"] == "m" and a["time_s"].attrs["units"] == "s"
+
+
+def test_netcdf_reads_back_as_the_responses(tmp_path: Path) -> None:
+    import bmh.run
+
+    r = bmh.run.simulate("bmh50m", "jari")
+    path = tmp_path / "responses.nc"
+    bmh.run.write_responses_netcdf(r.responses, path)
+    assert sys.modules.get("dask.distributed", 0) is not None  # never left refused
+    with xr.open_dataset(path, engine="h5netcdf") as back:
+        xr.testing.assert_identical(back.load(), r.responses)
+
+
+def test_hide_dask_is_a_no_op_once_dask_is_loaded() -> None:
+    pytest.importorskip("dask")
+    from bmh.cli.commands_run import hide_dask_from_xarray
+
+    assert hide_dask_from_xarray() is False
+    assert sys.modules["dask"] is not None
