@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -121,9 +121,37 @@ def check_quantity_and_unit(quantity: Any, unit: Any, where: str, file: str = ""
                                     f"summary.json{hint}", file)
 
 
-def load_targets(name_or_path: str | Path) -> TargetSet:  # noqa: C901 - a targets file: one check per key, in file order (issue 22: to split into per-table steps)
-    """Load a targets file (built-in name or TOML path) and check it."""
-    s = str(name_or_path)
+def load_targets(name_or_path: str | Path) -> TargetSet:
+    """Load a targets file (built-in name or TOML path) and check it.
+
+    The tables are checked in file order, each by its own step: the table names, then
+    ``[scenarios]``, ``[meta]``, ``[[targets]]`` and ``[calibration]``; every message names
+    the file."""
+    raw, src = _read_targets_file(str(name_or_path))
+
+    def err(path: str, msg: str) -> InputError:
+        return _file_err(path, msg, src)
+
+    for k in raw:
+        if k not in ("meta", "targets", "calibration", "scenarios"):
+            raise err(k, "unknown table, expected meta, targets, calibration, scenarios")
+    scenarios = _parse_scenarios(raw.get("scenarios", {}), err)
+    meta = raw.get("meta")
+    if not isinstance(meta, Mapping) or not isinstance(meta.get("name"), str):
+        raise err("meta.name", "missing")
+    targets = [_parse_target(i, t, raw.get("scenarios", {}), err, src) for i, t in enumerate(raw.get("targets", []))]
+    if not targets:
+        raise err("targets", "no [[targets]] entries")
+    params, settings = _parse_calibration_table(raw.get("calibration", {}), err)
+    return TargetSet(meta["name"], meta.get("description", ""), meta.get("model", "bmh50m"),
+                     meta.get("environment", "jari"), tuple(targets), tuple(params), settings, src, scenarios)
+
+
+_Err = Callable[[str, str], InputError]
+
+
+def _read_targets_file(s: str) -> tuple[dict[str, Any], str]:
+    """The TOML table of the targets file ``s`` (built-in name or path) and its source label."""
     try:
         if s in BUILTIN_TARGETS:
             raw = tomllib.loads(resources.files("bmh.data").joinpath(BUILTIN_TARGETS[s]).read_text(encoding="utf-8"))
@@ -138,94 +166,97 @@ def load_targets(name_or_path: str | Path) -> TargetSet:  # noqa: C901 - a targe
         raise InputError(f"targets {s!r}: not valid TOML ({exc})") from None
     except UnicodeDecodeError as exc:
         raise InputError(f"targets {s!r}: not UTF-8 text (byte {exc.start}); expected a UTF-8 TOML file") from None
+    return raw, src
 
-    def _err(path: str, msg: str) -> InputError:  # every message names the file
-        return _file_err(path, msg, src)
 
-    for k in raw:
-        if k not in ("meta", "targets", "calibration", "scenarios"):
-            raise _err(k, "unknown table, expected meta, targets, calibration, scenarios")
+def _parse_scenarios(table: Mapping[str, Any], err: _Err) -> dict[str, Scenario]:
+    """``[scenarios.NAME]``: the other runs a target may be scored on."""
     scenarios: dict[str, Scenario] = {}
-    for name, sc in raw.get("scenarios", {}).items():
+    for name, sc in table.items():
         keys = {"description", "pulse_scale", "model", "environment", "neck_of_case"}
         if not isinstance(sc, Mapping) or "description" not in sc or not set(sc) <= keys:
-            raise _err(f"scenarios.{name}", f"expected a table with description and some of {sorted(keys - {'description'})}"
-                                            + (f"; unknown key(s) {sorted(set(sc) - keys)}" if isinstance(sc, Mapping) else ""))
+            raise err(f"scenarios.{name}", f"expected a table with description and some of {sorted(keys - {'description'})}"
+                                           + (f"; unknown key(s) {sorted(set(sc) - keys)}" if isinstance(sc, Mapping) else ""))
         ps = sc.get("pulse_scale", 1.0)
         if isinstance(ps, bool) or not isinstance(ps, (int, float)) or not ps > 0:
-            raise _err(f"scenarios.{name}.pulse_scale", f"{ps!r}, expected a positive number")
+            raise err(f"scenarios.{name}.pulse_scale", f"{ps!r}, expected a positive number")
         if ("model" in sc) != ("environment" in sc):
-            raise _err(f"scenarios.{name}", "expected both model and environment (another case) or neither (the case itself)")
+            raise err(f"scenarios.{name}", "expected both model and environment (another case) or neither (the case itself)")
         for k in ("model", "environment"):
             if k in sc and (not isinstance(sc[k], str) or not sc[k].strip()):
-                raise _err(f"scenarios.{name}.{k}", f"{sc[k]!r}, expected a built-in name or a file path")
+                raise err(f"scenarios.{name}.{k}", f"{sc[k]!r}, expected a built-in name or a file path")
         nk = sc.get("neck_of_case", False)
         if not isinstance(nk, bool) or (nk and "model" not in sc):
-            raise _err(f"scenarios.{name}.neck_of_case", f"{nk!r}, expected true or false (true only with a model)")
+            raise err(f"scenarios.{name}.neck_of_case", f"{nk!r}, expected true or false (true only with a model)")
         scenarios[name] = Scenario(name, str(sc["description"]), float(ps), sc.get("model"), sc.get("environment"), nk)
-    meta = raw.get("meta")
-    if not isinstance(meta, Mapping) or not isinstance(meta.get("name"), str):
-        raise _err("meta.name", "missing")
-    targets = []
-    for i, t in enumerate(raw.get("targets", [])):
-        p = f"targets[{i}]"
-        if not isinstance(t, Mapping):
-            raise _err(p, f"{t!r}, expected a table")
-        if isinstance(t.get("name"), str) and t["name"].strip():
-            p = f"targets[{i}] ({t['name']!r})"
-        kind = t.get("kind", "value")
-        if kind not in ("value", "range"):
-            raise _err(f"{p}.kind", f"{kind!r}, expected 'value' or 'range'")
-        allowed = {"name", "quantity", "kind", "unit", "source", "weight", "scenario"} | ({"value", "tolerance"} if kind == "value" else {"lower", "upper", "tolerance", "fit_lower", "fit_upper"})
-        for k in t:
-            if k not in allowed:
-                raise _err(f"{p}.{k}", f"unknown key for kind {kind!r}, expected one of {sorted(allowed)}")
-        for k in allowed - {"kind", "weight", "scenario"} - ({"tolerance", "fit_lower", "fit_upper"} if kind == "range" else set()):
-            if k not in t:
-                raise _err(f"{p}.{k}", "missing")
-        for k in ("name", "source"):
-            if not isinstance(t[k], str) or not t[k].strip():
-                raise _err(f"{p}.{k}", f"{t[k]!r}, expected a non-empty string")
-        cls, _, detail = t["source"].partition(":")
-        if cls.strip().lower() not in TARGET_SOURCE_CLASSES or not detail.strip():
-            raise _err(f"{p}.source", f"{t['source']!r}, expected 'SEED: ...', 'SRC: ...', 'DERIVED: ...' or "
-                                      "'estimate: <reasoning>' (where the target number comes from)")
+    return scenarios
 
-        def num(k: str, t: Mapping[str, Any] = t, p: str = p) -> float:
-            v = t[k]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise _err(f"{p}.{k}", f"{v!r}, expected a finite number")
-            return float(v)
 
-        weight = num("weight") if "weight" in t else 1.0
-        scen = t.get("scenario", "")
-        if scen and scen not in raw.get("scenarios", {}):
-            raise _err(f"{p}.scenario", f"{scen!r}, expected one of [scenarios] {sorted(raw.get('scenarios', {}))}")
-        if weight < 0:
-            raise _err(f"{p}.weight", f"{weight!r}, expected >= 0")
-        check_quantity_and_unit(t["quantity"], t["unit"], p, src)
-        if kind == "value":
-            val, tol = num("value"), num("tolerance")
-            if not tol > 0:
-                raise _err(f"{p}.tolerance", f"{tol!r}, expected > 0")
-            targets.append(Target(t["name"], t["quantity"], kind, val, tol, None, None, t["unit"], t["source"], weight, scen))
-        else:
-            lo, hi = num("lower"), num("upper")
-            if not lo < hi:
-                raise _err(f"{p}", f"[{lo}, {hi}], expected lower < upper")
-            tol = num("tolerance") if "tolerance" in t else 0.1 * (hi - lo)
-            if not tol > 0:
-                raise _err(f"{p}.tolerance", f"{tol!r}, expected > 0")
-            flo = num("fit_lower") if "fit_lower" in t else lo
-            fhi = num("fit_upper") if "fit_upper" in t else hi
-            if not lo <= flo < fhi <= hi:
-                raise _err(f"{p}", f"fit range [{flo:g}, {fhi:g}], expected lower <= fit_lower < fit_upper <= upper "
-                                   f"([{lo:g}, {hi:g}])")
-            targets.append(Target(t["name"], t["quantity"], kind, None, tol, lo, hi, t["unit"], t["source"], weight, scen,
-                                  flo, fhi))
-    if not targets:
-        raise _err("targets", "no [[targets]] entries")
-    cal = raw.get("calibration", {})
+def _parse_target(i: int, t: Any, scenarios: Mapping[str, Any], err: _Err, src: str) -> Target:
+    """``[[targets]]`` entry ``i``: its keys for its kind, source class, numbers, scenario, quantity and unit."""
+    p = f"targets[{i}]"
+    if not isinstance(t, Mapping):
+        raise err(p, f"{t!r}, expected a table")
+    if isinstance(t.get("name"), str) and t["name"].strip():
+        p = f"targets[{i}] ({t['name']!r})"
+    kind = _target_keys(t, p, err)
+
+    def num(k: str) -> float:
+        v = t[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise err(f"{p}.{k}", f"{v!r}, expected a finite number")
+        return float(v)
+
+    weight = num("weight") if "weight" in t else 1.0
+    scen = t.get("scenario", "")
+    if scen and scen not in scenarios:
+        raise err(f"{p}.scenario", f"{scen!r}, expected one of [scenarios] {sorted(scenarios)}")
+    if weight < 0:
+        raise err(f"{p}.weight", f"{weight!r}, expected >= 0")
+    check_quantity_and_unit(t["quantity"], t["unit"], p, src)
+    if kind == "value":
+        val, tol = num("value"), num("tolerance")
+        if not tol > 0:
+            raise err(f"{p}.tolerance", f"{tol!r}, expected > 0")
+        return Target(t["name"], t["quantity"], kind, val, tol, None, None, t["unit"], t["source"], weight, scen)
+    lo, hi = num("lower"), num("upper")
+    if not lo < hi:
+        raise err(f"{p}", f"[{lo}, {hi}], expected lower < upper")
+    tol = num("tolerance") if "tolerance" in t else 0.1 * (hi - lo)
+    if not tol > 0:
+        raise err(f"{p}.tolerance", f"{tol!r}, expected > 0")
+    flo = num("fit_lower") if "fit_lower" in t else lo
+    fhi = num("fit_upper") if "fit_upper" in t else hi
+    if not lo <= flo < fhi <= hi:
+        raise err(f"{p}", f"fit range [{flo:g}, {fhi:g}], expected lower <= fit_lower < fit_upper <= upper "
+                          f"([{lo:g}, {hi:g}])")
+    return Target(t["name"], t["quantity"], kind, None, tol, lo, hi, t["unit"], t["source"], weight, scen, flo, fhi)
+
+
+def _target_keys(t: Mapping[str, Any], p: str, err: _Err) -> str:
+    """The kind of target ``t`` (value or range), after checking its keys, name and source."""
+    kind = t.get("kind", "value")
+    if kind not in ("value", "range"):
+        raise err(f"{p}.kind", f"{kind!r}, expected 'value' or 'range'")
+    allowed = {"name", "quantity", "kind", "unit", "source", "weight", "scenario"} | ({"value", "tolerance"} if kind == "value" else {"lower", "upper", "tolerance", "fit_lower", "fit_upper"})
+    for k in t:
+        if k not in allowed:
+            raise err(f"{p}.{k}", f"unknown key for kind {kind!r}, expected one of {sorted(allowed)}")
+    for k in allowed - {"kind", "weight", "scenario"} - ({"tolerance", "fit_lower", "fit_upper"} if kind == "range" else set()):
+        if k not in t:
+            raise err(f"{p}.{k}", "missing")
+    for k in ("name", "source"):
+        if not isinstance(t[k], str) or not t[k].strip():
+            raise err(f"{p}.{k}", f"{t[k]!r}, expected a non-empty string")
+    cls, _, detail = t["source"].partition(":")
+    if cls.strip().lower() not in TARGET_SOURCE_CLASSES or not detail.strip():
+        raise err(f"{p}.source", f"{t['source']!r}, expected 'SEED: ...', 'SRC: ...', 'DERIVED: ...' or "
+                                 "'estimate: <reasoning>' (where the target number comes from)")
+    return str(kind)
+
+
+def _parse_calibration_table(cal: Mapping[str, Any], err: _Err) -> tuple[list[tuple[str, ...]], dict[str, Any]]:
+    """``[calibration]``: the parameter paths (each a path or a list of tied paths) and the settings."""
     params: list[tuple[str, ...]] = []
     for i, entry in enumerate(cal.get("parameters", [])):
         if isinstance(entry, str):
@@ -233,13 +264,12 @@ def load_targets(name_or_path: str | Path) -> TargetSet:  # noqa: C901 - a targe
         elif isinstance(entry, Sequence) and entry and all(isinstance(x, str) for x in entry):
             params.append(tuple(entry))
         else:
-            raise _err(f"calibration.parameters[{i}]", f"{entry!r}, expected a path or a list of paths")
+            raise err(f"calibration.parameters[{i}]", f"{entry!r}, expected a path or a list of paths")
     settings = {k: v for k, v in cal.items() if k != "parameters"}
     for k in settings:
         if k not in ("seed", "max_evaluations", "popsize", "sigma0", "refine"):
-            raise _err(f"calibration.{k}", "unknown key, expected seed, max_evaluations, popsize, sigma0, refine, parameters")
-    return TargetSet(meta["name"], meta.get("description", ""), meta.get("model", "bmh50m"),
-                     meta.get("environment", "jari"), tuple(targets), tuple(params), settings, src, scenarios)
+            raise err(f"calibration.{k}", "unknown key, expected seed, max_evaluations, popsize, sigma0, refine, parameters")
+    return params, settings
 
 
 MISSING_PENALTY = 100.0
