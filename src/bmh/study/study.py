@@ -127,33 +127,59 @@ def _num(x: Any, where: str) -> float:
     return float(x)
 
 
-def load_study(study: str | Path | Mapping[str, Any], *, base_dir: str | Path | None = None) -> StudySpec:  # noqa: C901 - a study file: one check per key, in file order (issue 22: to split into per-table steps)
+def load_study(study: str | Path | Mapping[str, Any], *, base_dir: str | Path | None = None) -> StudySpec:
     """Read a study file (or a dict of the same structure) into a :class:`StudySpec`.
 
     Checks the structure; :func:`validate_study` then checks it against the model (paths,
-    bounds, responses). Relative file paths are relative to the study file.
+    bounds, responses). Relative file paths are relative to the study file. The tables are
+    checked in file order, one step each: ``[study]``, ``[base]``, ``[[factors]]``,
+    ``[design]``, ``[responses]``, ``[report]``.
     """
-    if isinstance(study, Mapping):
-        raw, text, src = dict(study), "", "<dict>"
-        bdir = Path(base_dir) if base_dir is not None else Path.cwd()
-    else:
-        p = Path(study)
-        try:
-            text = p.read_text(encoding="utf-8-sig")
-        except FileNotFoundError:
-            raise InputError(f"study {str(p)!r}: file not found") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputError(f"study {str(p)!r}: cannot be read as UTF-8 text ({exc})") from None
-        try:
-            raw = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(f"study {str(p)!r}: not valid TOML ({exc})") from None
-        src = str(p)
-        bdir = Path(base_dir) if base_dir is not None else p.resolve().parent
+    raw, text, src, bdir = _read_study(study, base_dir)
     unknown = sorted(set(raw) - _TOP)
     if unknown:
         raise _err(f"{unknown[0]}: unknown table, expected one of {sorted(_TOP)}")
-    meta = raw.get("study", {})
+    meta, name, seed = _study_table(raw.get("study", {}), src)
+    base, case_args = _base_table(raw.get("base"), bdir)
+    factors = _factors_table(raw.get("factors", []))
+    names = [f.name for f in factors]
+    design = raw.get("design")
+    if not isinstance(design, Mapping):
+        raise _err("[design]: missing, expected a table with method = 'lhs' | 'sobol' | ... ")
+    try:
+        design = designs.check_design(design, len(factors))
+    except InputError as exc:
+        raise _err(str(exc)) from None
+    keep = _responses_table(raw.get("responses", {}), names)
+    best, rank_by, minimize = _report_table(raw.get("report", {}), design, keep, factors)
+    model, env, pulse, pscale, ov, dur = case_args
+    case = CaseSpec(str(model), str(env), pulse, pscale, tuple(sorted(ov.items())), tuple(keep),
+                    bool(base.get("warm_start", True)), dur)
+    return StudySpec(str(name), str(meta.get("description", "")), seed, case, tuple(factors), design,
+                     tuple(keep), best, rank_by, minimize, text, src, raw)
+
+
+def _read_study(study: str | Path | Mapping[str, Any],
+                base_dir: str | Path | None) -> tuple[dict[str, Any], str, str, Path]:
+    """(table, file text, source label, folder relative paths start from) of a study."""
+    if isinstance(study, Mapping):
+        return dict(study), "", "<dict>", Path(base_dir) if base_dir is not None else Path.cwd()
+    p = Path(study)
+    try:
+        text = p.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise InputError(f"study {str(p)!r}: file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"study {str(p)!r}: cannot be read as UTF-8 text ({exc})") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"study {str(p)!r}: not valid TOML ({exc})") from None
+    return raw, text, str(p), Path(base_dir) if base_dir is not None else p.resolve().parent
+
+
+def _study_table(meta: Any, src: str) -> tuple[Mapping[str, Any], Any, int]:
+    """``[study]``: (the table, the study's name, the seed)."""
     if not isinstance(meta, Mapping):
         raise _err("[study]: expected a table")
     bad = sorted(set(meta) - {"name", "description", "seed"})
@@ -163,8 +189,11 @@ def load_study(study: str | Path | Mapping[str, Any], *, base_dir: str | Path | 
     seed = meta.get("seed", 1)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise _err(f"study.seed: {seed!r}, expected an integer >= 0")
+    return meta, name, seed
 
-    base = raw.get("base")
+
+def _base_table(base: Any, bdir: Path) -> tuple[Mapping[str, Any], tuple[Any, ...]]:
+    """``[base]``: (the table, (model, environment, pulse, pulse_scale, overrides, duration_s))."""
     if not isinstance(base, Mapping):
         raise _err("[base]: missing, expected a table with model and environment")
     bad = sorted(set(base) - {"model", "environment", "pulse", "pulse_scale", "overrides", "duration_s", "warm_start"})
@@ -194,63 +223,64 @@ def load_study(study: str | Path | Mapping[str, Any], *, base_dir: str | Path | 
     dur = base.get("duration_s")
     if dur is not None:
         dur = _num(dur, "base.duration_s")
+    return base, (model, env, pulse, pscale, ov, dur)
 
-    facs = raw.get("factors", [])
+
+def _factors_table(facs: Any) -> list[Factor]:
+    """``[[factors]]``: each factor checked (:func:`_factor`), names unique."""
     if not isinstance(facs, list) or not facs:
         raise _err("[[factors]]: none given, expected at least one factor (path, range or levels, unit)")
-    factors = []
-    for i, f in enumerate(facs):
-        w = f"factors[{i}]"
-        if not isinstance(f, Mapping):
-            raise _err(f"{w}: expected a table")
-        bad = sorted(set(f) - {"path", "name", "range", "levels", "unit", "scale"})
-        if bad:
-            raise _err(f"{w}.{bad[0]}: unknown key, expected path, name, range or levels, unit, scale")
-        path = f.get("path")
-        if not isinstance(path, str) or not path:
-            raise _err(f"{w}.path: {path!r}, expected a parameter path like 'joints.t3.stiffness'")
-        w = f"factors[{i}] ({path})"
-        if ("range" in f) == ("levels" in f):
-            raise _err(f"{w}: expected either range = [lower, upper] or levels = [...]")
-        unit = f.get("unit", "1" if path == PULSE_SCALE else None)
-        if not isinstance(unit, str):
-            raise _err(f"{w}.unit: {unit!r}, expected the unit of the range or levels (e.g. 'N*m/rad')")
-        rng = lev = None
-        if "range" in f:
-            r = f["range"]
-            if not isinstance(r, list) or len(r) != 2:
-                raise _err(f"{w}.range: {r!r}, expected [lower, upper]")
-            rng = (_num(r[0], f"{w}.range[0]"), _num(r[1], f"{w}.range[1]"))
-            if not rng[0] < rng[1]:
-                raise _err(f"{w}.range: {list(rng)}, expected lower < upper")
-        else:
-            lv = f["levels"]
-            if not isinstance(lv, list) or not lv:
-                raise _err(f"{w}.levels: {lv!r}, expected a non-empty list of numbers (0 levels = no runs)")
-            lev = tuple(_num(x, f"{w}.levels") for x in lv)
-        scale = f.get("scale", "linear")
-        if scale not in ("linear", "log"):
-            raise _err(f"{w}.scale: {scale!r}, expected 'linear' or 'log'")
-        if scale == "log" and (rng is None or rng[0] <= 0):
-            raise _err(f"{w}.scale: 'log' needs a range with lower > 0")
-        fname = f.get("name", path)
-        if not isinstance(fname, str) or not fname:
-            raise _err(f"{w}.name: {fname!r}, expected a column name")
-        factors.append(Factor(fname, path, unit, unit, 1.0, rng, lev, scale == "log"))
+    factors = [_factor(i, f) for i, f in enumerate(facs)]
     names = [f.name for f in factors]
     if len(set(names)) != len(names):
         dup = sorted({n for n in names if names.count(n) > 1})[0]
         raise _err(f"factors: {dup!r} given twice")
+    return factors
 
-    design = raw.get("design")
-    if not isinstance(design, Mapping):
-        raise _err("[design]: missing, expected a table with method = 'lhs' | 'sobol' | ... ")
-    try:
-        design = designs.check_design(design, len(factors))
-    except InputError as exc:
-        raise _err(str(exc)) from None
 
-    rs = raw.get("responses", {})
+def _factor(i: int, f: Any) -> Factor:
+    """``[[factors]]`` entry ``i``: path, range or levels, unit, scale, name."""
+    w = f"factors[{i}]"
+    if not isinstance(f, Mapping):
+        raise _err(f"{w}: expected a table")
+    bad = sorted(set(f) - {"path", "name", "range", "levels", "unit", "scale"})
+    if bad:
+        raise _err(f"{w}.{bad[0]}: unknown key, expected path, name, range or levels, unit, scale")
+    path = f.get("path")
+    if not isinstance(path, str) or not path:
+        raise _err(f"{w}.path: {path!r}, expected a parameter path like 'joints.t3.stiffness'")
+    w = f"factors[{i}] ({path})"
+    if ("range" in f) == ("levels" in f):
+        raise _err(f"{w}: expected either range = [lower, upper] or levels = [...]")
+    unit = f.get("unit", "1" if path == PULSE_SCALE else None)
+    if not isinstance(unit, str):
+        raise _err(f"{w}.unit: {unit!r}, expected the unit of the range or levels (e.g. 'N*m/rad')")
+    rng = lev = None
+    if "range" in f:
+        r = f["range"]
+        if not isinstance(r, list) or len(r) != 2:
+            raise _err(f"{w}.range: {r!r}, expected [lower, upper]")
+        rng = (_num(r[0], f"{w}.range[0]"), _num(r[1], f"{w}.range[1]"))
+        if not rng[0] < rng[1]:
+            raise _err(f"{w}.range: {list(rng)}, expected lower < upper")
+    else:
+        lv = f["levels"]
+        if not isinstance(lv, list) or not lv:
+            raise _err(f"{w}.levels: {lv!r}, expected a non-empty list of numbers (0 levels = no runs)")
+        lev = tuple(_num(x, f"{w}.levels") for x in lv)
+    scale = f.get("scale", "linear")
+    if scale not in ("linear", "log"):
+        raise _err(f"{w}.scale: {scale!r}, expected 'linear' or 'log'")
+    if scale == "log" and (rng is None or rng[0] <= 0):
+        raise _err(f"{w}.scale: 'log' needs a range with lower > 0")
+    fname = f.get("name", path)
+    if not isinstance(fname, str) or not fname:
+        raise _err(f"{w}.name: {fname!r}, expected a column name")
+    return Factor(fname, path, unit, unit, 1.0, rng, lev, scale == "log")
+
+
+def _responses_table(rs: Any, names: list[str]) -> list[str]:
+    """``[responses] keep``: the summary paths kept per run (unique, no clash with a column)."""
     keep = rs.get("keep") if isinstance(rs, Mapping) else None
     if not isinstance(keep, list) or not keep or not all(isinstance(k, str) and k for k in keep):
         raise _err("responses.keep: expected a non-empty list of summary paths, e.g. "
@@ -260,8 +290,13 @@ def load_study(study: str | Path | Mapping[str, Any], *, base_dir: str | Path | 
     clash = sorted(set(keep) & set(names) | (set(keep) & {"run", "status", "error"}))
     if clash:
         raise _err(f"responses.keep: {clash[0]!r} is also a factor or table column name")
+    return keep
 
-    rep = raw.get("report", {})
+
+def _report_table(rep: Any, design: Mapping[str, Any], keep: list[str],
+                  factors: list[Factor]) -> tuple[int, Any, bool]:
+    """``[report]``: (best, rank_by, minimize); with ``design.method = 'cmaes'`` also the
+    objective and constraints against ``keep``."""
     if not isinstance(rep, Mapping):
         raise _err("[report]: expected a table")
     bad = sorted(set(rep) - {"best", "rank_by", "minimize"})
@@ -282,11 +317,7 @@ def load_study(study: str | Path | Mapping[str, Any], *, base_dir: str | Path | 
                 raise _err(f"design.constraints: {c[0]!r}, expected one of responses.keep {keep}")
         if any(f.levels is not None for f in factors):
             raise _err("design.method 'cmaes': every factor needs a range (levels cannot be optimised)")
-
-    case = CaseSpec(str(model), str(env), pulse, pscale, tuple(sorted(ov.items())), tuple(keep),
-                    bool(base.get("warm_start", True)), dur)
-    return StudySpec(str(name), str(meta.get("description", "")), seed, case, tuple(factors), design,
-                     tuple(keep), best, rank_by, minimize, text, src, raw)
+    return best, rank_by, minimize
 
 
 def _builtin_pulse(name: str) -> str:
