@@ -38,9 +38,15 @@ from bmh.model.spec import (
 )
 
 
-def parse_environment(  # noqa: C901 - an environment file: one check per table and key, in file order
+def parse_environment(
     raw: Mapping[str, Any], src: str = "<dict>", *, pulse: Any = None
 ) -> EnvironmentSpec:
+    """Check an environment file's table and build its :class:`EnvironmentSpec`.
+
+    One step per table, in file order (the parameters are listed in that order): the table
+    names, ``[meta]``, ``[seat]`` (foams, hinged bodies, planes, surfaces),
+    ``[head_restraint]``, ``[contacts]``, ``[posture]``, ``[frames]``, ``[simulation]``,
+    ``[pulse]``, ``[seating]``."""
     params: list[Parameter] = []
     allowed_top = {"meta", "seat", "contacts", "posture", "pulse", "frames", "simulation", "head_restraint",
                    "seating"}
@@ -50,19 +56,7 @@ def parse_environment(  # noqa: C901 - an environment file: one check per table 
                           "bmh does not support is refused, not ignored)")
     for k in ("meta", "seat", "contacts", "pulse", "simulation"):
         _table(raw, k, "")
-    meta = raw["meta"]
-    _check_keys(meta, "meta", {"name", "description", "root_fixed", "model", "relaxed_joints"}, {"name"})
-    name = _str(meta, "name", "meta")
-    root_fixed = meta.get("root_fixed", False)
-    if not isinstance(root_fixed, bool):
-        raise _err("meta.root_fixed", f"{root_fixed!r}, expected true or false")
-    relaxed = meta.get("relaxed_joints", [])
-    if (not isinstance(relaxed, list) or not all(isinstance(j, str) and j.strip() for j in relaxed)
-            or len(set(relaxed)) != len(relaxed)):
-        raise _err("meta.relaxed_joints", f"{relaxed!r}, expected a list of distinct joint names")
-    if relaxed and root_fixed:
-        raise _err("meta.relaxed_joints", f"{relaxed!r} with root_fixed = true; expected relaxed joints only "
-                   "with a seat equilibrium (a fixed root solves none)")
+    name, root_fixed, relaxed = _parse_env_meta(raw["meta"])
     seat = raw["seat"]
     _check_keys(seat, "seat", {"planes", "surfaces", "bodies", "foams"}, set())
     if not root_fixed and not seat.get("planes") and not seat.get("surfaces"):
@@ -77,84 +71,139 @@ def parse_environment(  # noqa: C901 - an environment file: one check per table 
     # environment bodies on hinges fixed to the sled
     bodies: list[EnvBodySpec] = []
     for bname, bd in seat.get("bodies", {}).items():
-        p = f"seat.bodies.{bname}"
-        if not isinstance(bd, Mapping):
-            raise _err(p, f"{bd!r}, expected a table")
-        lawname = bd.get("law")
-        if not isinstance(lawname, str) or lawname not in HINGE_LAWS:
-            raise _err(f"{p}.law", f"{lawname!r}, expected one of the hinge laws {sorted(HINGE_LAWS)}")
-        schema = HINGE_LAWS[lawname].schema
-        base = {"role", "hinge", "mass", "cg", "inertia", "law", "top", "parent"}
-        _check_keys(bd, p, base | set(schema), (base - {"top", "parent"}) | set(schema))
-        parent = bd.get("parent", "sled")
-        if parent != "sled" and (not isinstance(parent, str) or parent not in {b.name for b in bodies}):
-            raise _err(f"{p}.parent", f"{parent!r}, expected 'sled' or a seat body defined before it "
-                       f"{sorted(b.name for b in bodies)}")
-        role = _role(bd, p, PART_ROLES)
-        hinge = _xz_to_xh(_quantity(bd, "hinge", p, ("length", "vec2", "any"), params))
-        mass = _quantity(bd, "mass", p, ("mass", "scalar", ">0"), params)
-        cg = _xz_to_xh(_quantity(bd, "cg", p, ("length", "vec2", "any"), params))
-        inertia = _quantity(bd, "inertia", p, ("inertia", "scalar", ">0"), params)
-        top = _xz_to_xh(_quantity(bd, "top", p, ("length", "vec2", "any"), params)) if "top" in bd else None
-        lp = {k: _quantity(bd, k, p, sc, params) for k, sc in schema.items() if sc[1] != "curve"}
-        curve = None
-        for k, sc in schema.items():
-            if sc[1] == "curve":
-                curve = _curve_entry(bd, k, p, sc[0], params, src)
-                if max(len(curve.loading[0]), len(curve.unloading[0])) > N_RECLINER_PTS:
-                    raise _err(f"{p}.{k}", f"{Path(curve.file).name}: {len(curve.loading[0])} loading and "
-                               f"{len(curve.unloading[0])} unloading points, expected at most {N_RECLINER_PTS} per "
-                               "branch (resample the curve: the compiled joint row holds that many)")
-        if lawname == "recliner" and not lp["post_yield_stiffness"] < lp["stiffness"]:
-            raise _err(f"{p}.post_yield_stiffness",
-                       f"{bd['post_yield_stiffness']['value']!r} {bd['post_yield_stiffness']['unit']}, "
-                       "expected less than the elastic stiffness (a yielding back softens)")
-        bodies.append(EnvBodySpec(bname, role, hinge, mass, cg, inertia, lawname, tuple(lp.items()), top,
-                                  None if parent == "sled" else parent, curve))
+        bodies.append(_parse_env_body(bname, bd, bodies, params, src))
     body_names = {b.name for b in bodies}
 
-    planes = []
-    for pname, pl in seat.get("planes", {}).items():
-        p = f"seat.planes.{pname}"
-        if not isinstance(pl, Mapping):
-            raise _err(p, f"{pl!r}, expected a table")
-        _check_keys(pl, p, {"point", "normal_angle", "extent", "role"}, {"point", "normal_angle"})
-        pt = _xz_to_xh(_quantity(pl, "point", p, ("length", "vec2", "any"), params))
-        ang = _quantity(pl, "normal_angle", p, ("angle", "scalar", "any"), params)
-        ext = None
-        if "extent" in pl:
-            ext = _quantity(pl, "extent", p, ("length", "vec2", "any"), params)
-            if not ext[0] < ext[1]:
-                raise _err(f"{p}.extent.value", f"{list(pl['extent']['value'])}, expected [lower, upper] with lower < upper")
-        role = _role(pl, p, PART_ROLES, default=pname if pname in PART_ROLES else "")
-        planes.append(PlaneSpec(pname, pt, ang, ext, role))
+    planes = [_parse_plane(pname, pl, params) for pname, pl in seat.get("planes", {}).items()]
     for sname, sf in seat.get("surfaces", {}).items():
-        p = f"seat.surfaces.{sname}"
-        if not isinstance(sf, Mapping):
-            raise _err(p, f"{sf!r}, expected a table")
-        _check_keys(sf, p, {"point", "normal_angle", "extent", "role", "body", "foam"},
-                    {"point", "normal_angle", "extent", "role", "body"})
-        if sname in {x.name for x in planes}:
-            raise _err(p, "has the name of a seat plane; names must be unique")
-        role = _role(sf, p, PART_ROLES)
-        body = _str(sf, "body", p)
-        if body != "sled" and body not in body_names:
-            raise _err(f"{p}.body", f"{body!r}, expected 'sled' or one of the seat bodies {sorted(body_names)}")
-        pt = _xz_to_xh(_quantity(sf, "point", p, ("length", "vec2", "any"), params))
-        ang = _quantity(sf, "normal_angle", p, ("angle", "scalar", "any"), params)
-        ext = _quantity(sf, "extent", p, ("length", "vec2", "any"), params)
-        if not ext[0] < ext[1]:
-            raise _err(f"{p}.extent.value", f"{list(sf['extent']['value'])}, expected [lower, upper] with lower < upper")
-        foam = sf.get("foam")
-        if foam is not None and (not isinstance(foam, str) or foam not in foam_names):
-            raise _err(f"{p}.foam", f"{foam!r}, expected one of the seat foams {sorted(foam_names)}")
-        planes.append(PlaneSpec(sname, pt, ang, ext, role, None if body == "sled" else body, True, foam))
+        planes.append(_parse_surface(sname, sf, planes, body_names, foam_names, params))
 
     hr = None
     if "head_restraint" in raw:
         hr = _parse_head_restraint(raw["head_restraint"], params, body_names, foam_names)
-    plane_names = {pl.name for pl in planes} | ({hr.name} if hr else set())
-    contacts = raw["contacts"]
+    pairs = _parse_contact_pairs(raw["contacts"], {pl.name for pl in planes} | ({hr.name} if hr else set()), hr)
+    posture = []
+    for jname in raw.get("posture", {}):
+        posture.append((jname, _quantity(raw["posture"], jname, "posture", ("angle", "scalar", "any"), params)))
+    frames = []
+    for fname in raw.get("frames", {}):
+        if fname not in ("t1_accelerometer", "t1_anatomical", "head"):
+            raise _err(f"frames.{fname}", "unknown frame, expected t1_accelerometer, t1_anatomical or head")
+        frames.append((fname, _quantity(raw["frames"], fname, "frames", ("angle", "scalar", "any"), params)))
+    duration, dt, out_dt, integrator = _parse_simulation(raw["simulation"], params)
+
+    pulse_spec = _parse_pulse(raw["pulse"], params, pulse, src)
+    seating = None
+    if "seating" in raw:
+        seating = _parse_seating(raw["seating"], params, planes, root_fixed)
+    return EnvironmentSpec(
+        name, tuple(planes), tuple(pairs), tuple(posture), pulse_spec, tuple(frames),
+        duration, dt, out_dt, integrator, tuple(params), src, tuple(bodies), tuple(foams), hr,
+        root_fixed, tuple(relaxed), seating,
+    )
+
+
+def _parse_env_meta(meta: Mapping[str, Any]) -> tuple[str, bool, list[str]]:
+    """``[meta]``: (name, root_fixed, relaxed_joints)."""
+    _check_keys(meta, "meta", {"name", "description", "root_fixed", "model", "relaxed_joints"}, {"name"})
+    name = _str(meta, "name", "meta")
+    root_fixed = meta.get("root_fixed", False)
+    if not isinstance(root_fixed, bool):
+        raise _err("meta.root_fixed", f"{root_fixed!r}, expected true or false")
+    relaxed = meta.get("relaxed_joints", [])
+    if (not isinstance(relaxed, list) or not all(isinstance(j, str) and j.strip() for j in relaxed)
+            or len(set(relaxed)) != len(relaxed)):
+        raise _err("meta.relaxed_joints", f"{relaxed!r}, expected a list of distinct joint names")
+    if relaxed and root_fixed:
+        raise _err("meta.relaxed_joints", f"{relaxed!r} with root_fixed = true; expected relaxed joints only "
+                   "with a seat equilibrium (a fixed root solves none)")
+    return name, root_fixed, relaxed
+
+
+def _parse_env_body(bname: str, bd: Any, bodies: Sequence[EnvBodySpec], params: list[Parameter],
+                    src: str) -> EnvBodySpec:
+    """``[seat.bodies.NAME]``: a seat body on a hinge (to the sled or to a body defined before it)."""
+    p = f"seat.bodies.{bname}"
+    if not isinstance(bd, Mapping):
+        raise _err(p, f"{bd!r}, expected a table")
+    lawname = bd.get("law")
+    if not isinstance(lawname, str) or lawname not in HINGE_LAWS:
+        raise _err(f"{p}.law", f"{lawname!r}, expected one of the hinge laws {sorted(HINGE_LAWS)}")
+    schema = HINGE_LAWS[lawname].schema
+    base = {"role", "hinge", "mass", "cg", "inertia", "law", "top", "parent"}
+    _check_keys(bd, p, base | set(schema), (base - {"top", "parent"}) | set(schema))
+    parent = bd.get("parent", "sled")
+    if parent != "sled" and (not isinstance(parent, str) or parent not in {b.name for b in bodies}):
+        raise _err(f"{p}.parent", f"{parent!r}, expected 'sled' or a seat body defined before it "
+                   f"{sorted(b.name for b in bodies)}")
+    role = _role(bd, p, PART_ROLES)
+    hinge = _xz_to_xh(_quantity(bd, "hinge", p, ("length", "vec2", "any"), params))
+    mass = _quantity(bd, "mass", p, ("mass", "scalar", ">0"), params)
+    cg = _xz_to_xh(_quantity(bd, "cg", p, ("length", "vec2", "any"), params))
+    inertia = _quantity(bd, "inertia", p, ("inertia", "scalar", ">0"), params)
+    top = _xz_to_xh(_quantity(bd, "top", p, ("length", "vec2", "any"), params)) if "top" in bd else None
+    lp = {k: _quantity(bd, k, p, sc, params) for k, sc in schema.items() if sc[1] != "curve"}
+    curve = None
+    for k, sc in schema.items():
+        if sc[1] == "curve":
+            curve = _curve_entry(bd, k, p, sc[0], params, src)
+            if max(len(curve.loading[0]), len(curve.unloading[0])) > N_RECLINER_PTS:
+                raise _err(f"{p}.{k}", f"{Path(curve.file).name}: {len(curve.loading[0])} loading and "
+                           f"{len(curve.unloading[0])} unloading points, expected at most {N_RECLINER_PTS} per "
+                           "branch (resample the curve: the compiled joint row holds that many)")
+    if lawname == "recliner" and not lp["post_yield_stiffness"] < lp["stiffness"]:
+        raise _err(f"{p}.post_yield_stiffness",
+                   f"{bd['post_yield_stiffness']['value']!r} {bd['post_yield_stiffness']['unit']}, "
+                   "expected less than the elastic stiffness (a yielding back softens)")
+    return EnvBodySpec(bname, role, hinge, mass, cg, inertia, lawname, tuple(lp.items()), top,
+                       None if parent == "sled" else parent, curve)
+
+
+def _parse_plane(pname: str, pl: Any, params: list[Parameter]) -> PlaneSpec:
+    """``[seat.planes.NAME]``: a rigid plane fixed to the sled (optionally bounded by ``extent``)."""
+    p = f"seat.planes.{pname}"
+    if not isinstance(pl, Mapping):
+        raise _err(p, f"{pl!r}, expected a table")
+    _check_keys(pl, p, {"point", "normal_angle", "extent", "role"}, {"point", "normal_angle"})
+    pt = _xz_to_xh(_quantity(pl, "point", p, ("length", "vec2", "any"), params))
+    ang = _quantity(pl, "normal_angle", p, ("angle", "scalar", "any"), params)
+    ext = None
+    if "extent" in pl:
+        ext = _quantity(pl, "extent", p, ("length", "vec2", "any"), params)
+        if not ext[0] < ext[1]:
+            raise _err(f"{p}.extent.value", f"{list(pl['extent']['value'])}, expected [lower, upper] with lower < upper")
+    role = _role(pl, p, PART_ROLES, default=pname if pname in PART_ROLES else "")
+    return PlaneSpec(pname, pt, ang, ext, role)
+
+
+def _parse_surface(sname: str, sf: Any, planes: Sequence[PlaneSpec], body_names: set[str], foam_names: set[str],
+                   params: list[Parameter]) -> PlaneSpec:
+    """``[seat.surfaces.NAME]``: a bounded face on the sled or on a seat body, with an optional foam."""
+    p = f"seat.surfaces.{sname}"
+    if not isinstance(sf, Mapping):
+        raise _err(p, f"{sf!r}, expected a table")
+    _check_keys(sf, p, {"point", "normal_angle", "extent", "role", "body", "foam"},
+                {"point", "normal_angle", "extent", "role", "body"})
+    if sname in {x.name for x in planes}:
+        raise _err(p, "has the name of a seat plane; names must be unique")
+    role = _role(sf, p, PART_ROLES)
+    body = _str(sf, "body", p)
+    if body != "sled" and body not in body_names:
+        raise _err(f"{p}.body", f"{body!r}, expected 'sled' or one of the seat bodies {sorted(body_names)}")
+    pt = _xz_to_xh(_quantity(sf, "point", p, ("length", "vec2", "any"), params))
+    ang = _quantity(sf, "normal_angle", p, ("angle", "scalar", "any"), params)
+    ext = _quantity(sf, "extent", p, ("length", "vec2", "any"), params)
+    if not ext[0] < ext[1]:
+        raise _err(f"{p}.extent.value", f"{list(sf['extent']['value'])}, expected [lower, upper] with lower < upper")
+    foam = sf.get("foam")
+    if foam is not None and (not isinstance(foam, str) or foam not in foam_names):
+        raise _err(f"{p}.foam", f"{foam!r}, expected one of the seat foams {sorted(foam_names)}")
+    return PlaneSpec(sname, pt, ang, ext, role, None if body == "sled" else body, True, foam)
+
+
+def _parse_contact_pairs(contacts: Mapping[str, Any], plane_names: set[str],
+                         hr: HeadRestraintSpec | None) -> list[tuple[str, str]]:
+    """``[contacts] pairs``: [occupant surface, seat plane] pairs (the head restraint's excepted)."""
     _check_keys(contacts, "contacts", {"pairs"}, {"pairs"})
     pairs = []
     for i, pair in enumerate(contacts["pairs"]):
@@ -166,31 +215,18 @@ def parse_environment(  # noqa: C901 - an environment file: one check per table 
         if hr is not None and pair[1] == hr.name:
             raise _err(f"contacts.pairs[{i}]", f"{pair!r}: the head restraint's pairs are set by head_restraint.surfaces")
         pairs.append((pair[0], pair[1]))
-    posture = []
-    for jname in raw.get("posture", {}):
-        posture.append((jname, _quantity(raw["posture"], jname, "posture", ("angle", "scalar", "any"), params)))
-    frames = []
-    for fname in raw.get("frames", {}):
-        if fname not in ("t1_accelerometer", "t1_anatomical", "head"):
-            raise _err(f"frames.{fname}", "unknown frame, expected t1_accelerometer, t1_anatomical or head")
-        frames.append((fname, _quantity(raw["frames"], fname, "frames", ("angle", "scalar", "any"), params)))
-    sim = raw["simulation"]
+    return pairs
+
+
+def _parse_simulation(sim: Mapping[str, Any], params: list[Parameter]) -> tuple[float, float, float, Any]:
+    """``[simulation]``: (duration, dt, output_interval [s], integrator), checked together."""
     _check_keys(sim, "simulation", {"duration", "dt", "output_interval", "integrator"}, {"duration", "dt", "output_interval", "integrator"})
     duration = _quantity(sim, "duration", "simulation", ("time", "scalar", ">0"), params)
     dt = _quantity(sim, "dt", "simulation", ("time", "scalar", ">0"), params)
     out_dt = _quantity(sim, "output_interval", "simulation", ("time", "scalar", ">0"), params)
     integrator = sim["integrator"]
     check_sim_settings(duration, dt, out_dt, integrator)
-
-    pulse_spec = _parse_pulse(raw["pulse"], params, pulse, src)
-    seating = None
-    if "seating" in raw:
-        seating = _parse_seating(raw["seating"], params, planes, root_fixed)
-    return EnvironmentSpec(
-        name, tuple(planes), tuple(pairs), tuple(posture), pulse_spec, tuple(frames),
-        duration, dt, out_dt, integrator, tuple(params), src, tuple(bodies), tuple(foams), hr,
-        root_fixed, tuple(relaxed), seating,
-    )
+    return duration, dt, out_dt, integrator
 
 
 def _parse_seating(st: Any, params: list[Parameter], planes: list[PlaneSpec], root_fixed: bool) -> SeatingSpec:
