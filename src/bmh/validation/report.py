@@ -178,61 +178,99 @@ def validate(
         If the model cannot be loaded or the run in the environment itself fails
         (a failure of the high-severity run is reported, not raised).
     """
-    from bmh.model import load_case
+    t0 = time.perf_counter()
+    plan = _plan(model, environment, targets, high_severity_kmh=high_severity_kmh,
+                 end_stop_margin_deg=end_stop_margin_deg, end_stop_joints=end_stop_joints, sensitivity=sensitivity,
+                 sensitivity_parameters=sensitivity_parameters, sensitivity_outputs=sensitivity_outputs,
+                 overrides=overrides)
+    od = output_directory(out_dir, overwrite=overwrite, kind="validate")  # checked before the runs
     from bmh.run import simulate
 
-    t0 = time.perf_counter()
-    sets = _resolve_targets(targets)
-    hs_kmh = _finite("high_severity_kmh", high_severity_kmh, positive=True)
-    margin = _finite("end_stop_margin_deg", end_stop_margin_deg)
-    overrides = dict(overrides or {})
-    mspec, _ = load_case(model, environment, overrides=overrides)
-    joint_names = [j.name for j in mspec.joints]
-    if end_stop_joints is not None:
-        end_stop_joints = [str(j) for j in end_stop_joints]
-        for j in end_stop_joints:
-            if j not in joint_names:
-                raise InputError(f"end_stop_joints: {j!r} is not a joint of the model, expected one of {joint_names}")
-    sens_defs, sens_outputs = (_sensitivity_inputs(sets[0], model, environment, sensitivity_parameters,
-                                                   sensitivity_outputs) if sensitivity else (None, None))
-
     # 1. the run in the environment, scored against every target set
-    od = output_directory(out_dir, overwrite=overwrite, kind="validate")  # checked before the runs
-    res = simulate(model, environment, overrides=overrides)
-    objectives, rows = _score_target_sets(sets, res, model, environment, overrides)
-
+    res = simulate(model, environment, overrides=plan.overrides)
+    objectives, rows = _score_target_sets(plan.sets, res, model, environment, plan.overrides)
     # 2. the high-severity run
-    dv = float(res.summary["pulse"]["delta_v_kmh"])
-    if not dv > 0:
-        raise InputError(f"high-severity check: the environment's pulse has delta-V {dv!r} km/h, cannot scale it")
-    hs, hs_ds = high_severity(model, environment, overrides, hs_kmh / dv, hs_kmh, margin, end_stop_joints)
-
+    hs, hs_ds = _high_severity_step(plan, res)
     # 3. parameters
-    listed, counts = parameter_listing(model, environment, overrides)
-
+    listed, counts = parameter_listing(model, environment, plan.overrides)
     # 4. sensitivity
-    sens = None
-    if sensitivity:
-        from bmh.study.sensitivity import morris_screening
-
-        if sens_defs is None or sens_outputs is None:  # both set above whenever sensitivity is on
-            raise RuntimeError("validate: the sensitivity parameters or outputs were not prepared")
-        sens = morris_screening(sens_defs, sens_outputs, model=model, environment=environment,
-                                trajectories=sensitivity_trajectories, levels=sensitivity_levels, seed=seed,
-                                executor=executor, overrides=overrides)
+    sens = _sensitivity_step(plan, trajectories=sensitivity_trajectories, levels=sensitivity_levels, seed=seed,
+                             executor=executor)
     sens_public = None if sens is None else {k: v for k, v in sens.items() if k not in ("samples_u", "values", "failures")}
 
-    first_pass = all(r["pass"] for r in rows[sets[0].name])
+    first_pass = all(r["pass"] for r in rows[plan.sets[0].name])
     all_pass = bool(first_pass and hs["pass"])
     elapsed = time.perf_counter() - t0
     report = ValidationReport(Path(out_dir), all_pass, rows, objectives, hs, sens_public, listed, counts,
                               res.summary, elapsed)
 
     with od as tmp:
-        _write_report_folder(tmp, report, sets, res, hs_ds=hs_ds, sens=sens, model=model, environment=environment,
-                             overrides=overrides, first_pass=first_pass)
+        _write_report_folder(tmp, report, plan.sets, res, hs_ds=hs_ds, sens=sens, model=model,
+                             environment=environment, overrides=plan.overrides, first_pass=first_pass)
     report.elapsed_s = time.perf_counter() - t0
     return report
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """The checked inputs of one :func:`validate` call (all checked before any run)."""
+
+    model: str | Path
+    environment: str | Path
+    sets: list[TargetSet]
+    high_severity_kmh: float
+    end_stop_margin_deg: float
+    end_stop_joints: list[str] | None
+    overrides: dict[str, Any]
+    sensitivity_parameters: list[Any] | None  # None: no screening
+    sensitivity_outputs: list[str] | None
+
+
+def _plan(model: str | Path, environment: str | Path, targets: Any, *, high_severity_kmh: float,
+          end_stop_margin_deg: float, end_stop_joints: Sequence[str] | None, sensitivity: bool,
+          sensitivity_parameters: list[Any] | None, sensitivity_outputs: Sequence[str] | None,
+          overrides: Mapping[str, Any] | None) -> _Plan:
+    """Check :func:`validate`'s arguments (target sets, numbers, joint names, the screening's
+    parameters and outputs) against the model, before the output folder or any run."""
+    from bmh.model import load_case
+
+    sets = _resolve_targets(targets)
+    hs_kmh = _finite("high_severity_kmh", high_severity_kmh, positive=True)
+    margin = _finite("end_stop_margin_deg", end_stop_margin_deg)
+    ov = dict(overrides or {})
+    mspec, _ = load_case(model, environment, overrides=ov)
+    joint_names = [j.name for j in mspec.joints]
+    joints = None
+    if end_stop_joints is not None:
+        joints = [str(j) for j in end_stop_joints]
+        for j in joints:
+            if j not in joint_names:
+                raise InputError(f"end_stop_joints: {j!r} is not a joint of the model, expected one of {joint_names}")
+    sens_defs, sens_outputs = (_sensitivity_inputs(sets[0], model, environment, sensitivity_parameters,
+                                                   sensitivity_outputs) if sensitivity else (None, None))
+    return _Plan(model, environment, sets, hs_kmh, margin, joints, ov, sens_defs, sens_outputs)
+
+
+def _high_severity_step(plan: _Plan, res: Any) -> tuple[dict[str, Any], Any]:
+    """The high-severity check: the environment's pulse scaled from the run's delta-V to
+    ``plan.high_severity_kmh`` (its result and the run's responses, None if it failed)."""
+    dv = float(res.summary["pulse"]["delta_v_kmh"])
+    if not dv > 0:
+        raise InputError(f"high-severity check: the environment's pulse has delta-V {dv!r} km/h, cannot scale it")
+    return high_severity(plan.model, plan.environment, plan.overrides, plan.high_severity_kmh / dv,
+                         plan.high_severity_kmh, plan.end_stop_margin_deg, plan.end_stop_joints)
+
+
+def _sensitivity_step(plan: _Plan, *, trajectories: int, levels: int, seed: int,
+                      executor: Executor | None) -> dict[str, Any] | None:
+    """The Morris screening of the plan's parameters and outputs (None when switched off)."""
+    if plan.sensitivity_parameters is None or plan.sensitivity_outputs is None:
+        return None
+    from bmh.study.sensitivity import morris_screening
+
+    return morris_screening(plan.sensitivity_parameters, plan.sensitivity_outputs, model=plan.model,
+                            environment=plan.environment, trajectories=trajectories, levels=levels, seed=seed,
+                            executor=executor, overrides=plan.overrides)
 
 
 def _sensitivity_inputs(first: TargetSet, model: str | Path, environment: str | Path,
