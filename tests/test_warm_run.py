@@ -76,3 +76,65 @@ def test_hide_dask_is_a_no_op_once_dask_is_loaded() -> None:
 
     assert hide_dask_from_xarray() is False
     assert sys.modules["dask"] is not None
+
+
+# --------------------------------------------------------------------------- drawing in a child process
+@pytest.fixture(scope="module")
+def jari_result():
+    import bmh.run
+
+    return bmh.run.simulate("bmh50m", "jari")
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_forked_drawing_writes_the_serial_files(jari_result, tmp_path, monkeypatch) -> None:
+    import bmh.run
+
+    if not bmh.run._fork_available():
+        pytest.skip("no fork here (not Linux, one CPU, or other threads running): write_drawings is serial")
+    forked, serial = tmp_path / "forked", tmp_path / "serial"
+    forked.mkdir()
+    serial.mkdir()
+    bmh.run.write_drawings(jari_result, forked, plots=True, animation=True, viewer=True)
+    monkeypatch.setenv("BMH_SERIAL_DRAWING", "1")
+    assert not bmh.run._fork_available()
+    bmh.run.write_drawings(jari_result, serial, plots=True, animation=True, viewer=True)
+    a, b = _files(forked), _files(serial)
+    assert sorted(a) == sorted(b) == ["animation.gif", "motion.png", "plots/fig11_t1.png", "plots/fig12_head.png",
+                                      "plots/fig13_ic_spine.png", "plots/fig15_torso.png", "plots/pulse.png",
+                                      "viewer.html"]
+    for name in a:
+        assert a[name] == b[name], name
+
+
+def test_an_error_in_the_forked_plots_is_raised_here(jari_result, tmp_path, monkeypatch) -> None:
+    import bmh.run
+    import bmh.viz
+    from bmh.errors import InputError
+
+    if not bmh.run._fork_available():
+        pytest.skip("no fork here: the serial path raises directly")
+
+    def broken(*args, **kwargs):
+        raise InputError("responses dataset lacks channel 'x' needed for the response plots")
+
+    monkeypatch.setattr(bmh.viz, "write_plots", broken)
+    monkeypatch.setattr("bmh.plots.write_plots", broken)
+    with pytest.raises(InputError, match="lacks channel 'x'"):
+        bmh.run.write_drawings(jari_result, tmp_path, plots=True, animation=False, viewer=True)
+    assert (tmp_path / "viewer.html").is_file()  # the parent's part was drawn meanwhile
+
+
+def test_hide_dask_is_a_no_op_once_xarray_is_loaded() -> None:
+    from bmh.cli.commands_run import hide_dask_from_xarray
+
+    assert "xarray" in sys.modules  # imported at the top of this file
+    saved = {m: sys.modules.pop(m) for m in [m for m in sys.modules if m == "dask" or m.startswith("dask.")]}
+    try:
+        assert hide_dask_from_xarray() is False
+        assert "dask" not in sys.modules
+    finally:
+        sys.modules.update(saved)

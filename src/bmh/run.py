@@ -14,8 +14,9 @@ the duration against :data:`MAX_DURATION_S`, the step of ``rk4`` against
 from __future__ import annotations
 
 import json
+import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -202,22 +203,130 @@ def run_case(
         write_responses_csv(result.responses, tmp / "responses.csv")
         write_responses_netcdf(result.responses, tmp / "responses.nc")
         write_parameters_csv(result, tmp / "parameters.csv")
-        if plots or animation:
-            from bmh import plots as plotmod
-
-            if plots:
-                plotmod.write_plots(result.responses, tmp / "plots", summary=result.summary)
-            if animation:
-                plotmod.write_animation(result.responses, tmp / "animation.gif")
-                plotmod.write_motion_strip(result.responses, tmp / "motion.png")
-        if animation if viewer is None else viewer:  # the viewer follows `animation` by default
-            from bmh.viz.viewer import write_viewer
-
-            write_viewer(result.responses, tmp / "viewer.html", summary=result.summary)
+        write_drawings(result, tmp, plots=plots, animation=animation,
+                       viewer=animation if viewer is None else viewer)  # the viewer follows `animation` by default
         result.timings_s["write"] = time.perf_counter() - t0
         write_summary_json(result.summary, tmp / "summary.json")
     result.output_notes = od.notes()
     return result
+
+
+def write_drawings(result: Result, folder: Path, *, plots: bool, animation: bool, viewer: bool) -> None:
+    """The drawn files of a run in ``folder``: ``plots/*.png`` (``plots``), ``animation.gif``
+    and ``motion.png`` (``animation``), ``viewer.html`` (``viewer``).
+
+    The response plots are the largest part (about half of a warm ``bmh run``); when there is
+    other drawing to do and a second core, they are drawn in a forked child process while this
+    one draws the rest (:func:`_fork_available` says when). The files are the same either way;
+    an error in the child is raised here, as it would have been raised serially.
+    """
+    ds, summary = result.responses, result.summary
+    jobs: list[Callable[[], Any]] = []
+    if animation or plots:
+        from bmh import plots as plotmod  # matplotlib: imported before a fork, shared with the child
+
+        if animation:
+            jobs.append(lambda: plotmod.write_animation(ds, folder / "animation.gif"))
+            jobs.append(lambda: plotmod.write_motion_strip(ds, folder / "motion.png"))
+    if viewer:
+        from bmh.viz.viewer import write_viewer
+
+        jobs.append(lambda: write_viewer(ds, folder / "viewer.html", summary=summary))
+    if not plots:
+        for job in jobs:
+            job()
+        return
+    draw_plots = lambda: plotmod.write_plots(ds, folder / "plots", summary=summary)  # noqa: E731
+    if not jobs or not _fork_available():
+        draw_plots()
+        for job in jobs:
+            job()
+        return
+    child = _ForkedJob(draw_plots)
+    try:
+        for job in jobs:
+            job()
+    finally:
+        child.wait()
+
+
+def _fork_available() -> bool:
+    """Whether :func:`write_drawings` may fork: Linux (fork is the platform's process model;
+    macOS system libraries are not fork-safe), at least two CPUs for this process, no other
+    thread running (a fork copies only the calling thread: a lock held by another would stay
+    held in the child), and not switched off by ``BMH_SERIAL_DRAWING=1``."""
+    import os
+    import threading
+
+    if not sys.platform.startswith("linux") or os.environ.get("BMH_SERIAL_DRAWING", "") not in ("", "0"):
+        return False
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not on Linux
+        cpus = os.cpu_count() or 1
+    return cpus >= 2 and threading.active_count() == 1
+
+
+class _ForkedJob:
+    """``fn()`` run in a forked child process; :meth:`wait` joins it and raises its error.
+
+    The child runs only ``fn`` and leaves with ``os._exit`` (no atexit handlers, no flush of
+    the parent's buffers, the folder lock untouched); an exception is sent back pickled
+    through a pipe (as text when it does not pickle)."""
+
+    def __init__(self, fn: Callable[[], Any]) -> None:
+        import os
+
+        self._r, w = os.pipe()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        self._pid = os.fork()
+        if self._pid == 0:  # the child
+            code = 0
+            try:
+                os.close(self._r)
+                fn()
+            except BaseException as exc:
+                code = 1
+                _send_exception(w, exc)
+            finally:
+                os._exit(code)
+        os.close(w)
+
+    def wait(self) -> None:
+        import os
+        import pickle
+
+        with os.fdopen(self._r, "rb") as fh:
+            payload = fh.read()
+        _, status = os.waitpid(self._pid, 0)
+        code = os.waitstatus_to_exitcode(status)
+        if code == 0:
+            return
+        if payload:
+            try:
+                exc = pickle.loads(payload)
+            except Exception:  # the text the child sent instead
+                exc = None
+            if isinstance(exc, BaseException):
+                raise exc
+            raise BmhError(f"drawing the response plots failed: {payload.decode('utf-8', 'replace')}")
+        raise BmhError(f"drawing the response plots failed: the drawing process ended with code {code}")
+
+
+def _send_exception(fd: int, exc: BaseException) -> None:
+    import os
+    import pickle
+
+    try:
+        data = pickle.dumps(exc)
+        pickle.loads(data)  # it must come back whole, else send the text
+    except Exception:
+        data = f"{type(exc).__name__}: {exc}".encode()
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
+    os.close(fd)
 
 
 #: significant digits of the numbers in summary.json (float64 noise beyond them)

@@ -73,10 +73,12 @@ def hide_dask_from_xarray() -> bool:
     variable it builds, dask.distributed when writing a NetCDF file) to ask whether an array
     is one: ~0.5 s of a warm ``bmh run`` of 1-2 s. xarray supports running without Dask and
     takes exactly the NumPy paths it takes for NumPy data with Dask installed, so the results
-    and files are the same. Done only when dask is not imported yet (returns whether it was
-    done); a ``None`` in ``sys.modules`` makes ``import dask`` raise ImportError.
+    and files are the same. Done only when neither dask nor xarray is imported yet (xarray
+    remembers whether dask is installed; ``main([...])`` called in a process that already
+    uses them changes nothing); returns whether it was done. A ``None`` in ``sys.modules``
+    makes ``import dask`` raise ImportError.
     """
-    if any(m == "dask" or m.startswith("dask.") for m in sys.modules):
+    if any(m in ("dask", "xarray") or m.startswith(("dask.", "xarray.")) for m in sys.modules):
         return False
     sys.modules["dask"] = None  # type: ignore[assignment]
     return True
