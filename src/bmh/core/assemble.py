@@ -16,7 +16,6 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-# scipy.optimize (~0.15-0.3 s to import) is imported by the equilibrium solve that uses it
 
 from bmh.core import dynamics as dyn
 from bmh.core import seating
@@ -521,7 +520,7 @@ def _balance(cm: CoreModel, x0: np.ndarray | None, max_settle: tuple[float, floa
     if x0 is not None:  # a root pose (3) or a full solution of a nearby case
         x0 = np.asarray(x0, dtype=float)
         starts.insert(0, x0 if x0.size == dofs.size else np.concatenate([x0[:3], q_posture]))
-    from scipy import optimize
+    from scipy import optimize  # here, not at the top: ~0.15-0.3 s to import, only a seated balance needs it
 
     for start in starts:
         sol = optimize.root(residual, start, method="hybr", options={"xtol": 1e-13})
