@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -200,24 +200,27 @@ def run_case(
         result.summary["environment"]["note"] = environment_note
     with od as tmp:
         t0 = time.perf_counter()
-        write_responses_csv(result.responses, tmp / "responses.csv")
-        write_responses_netcdf(result.responses, tmp / "responses.nc")
-        write_parameters_csv(result, tmp / "parameters.csv")
+        data_files = (lambda: write_responses_csv(result.responses, tmp / "responses.csv"),
+                      lambda: write_responses_netcdf(result.responses, tmp / "responses.nc"),
+                      lambda: write_parameters_csv(result, tmp / "parameters.csv"))
         write_drawings(result, tmp, plots=plots, animation=animation,
-                       viewer=animation if viewer is None else viewer)  # the viewer follows `animation` by default
+                       viewer=animation if viewer is None else viewer,  # the viewer follows `animation` by default
+                       before=data_files)
         result.timings_s["write"] = time.perf_counter() - t0
         write_summary_json(result.summary, tmp / "summary.json")
     result.output_notes = od.notes()
     return result
 
 
-def write_drawings(result: Result, folder: Path, *, plots: bool, animation: bool, viewer: bool) -> None:
+def write_drawings(result: Result, folder: Path, *, plots: bool, animation: bool, viewer: bool,
+                   before: Sequence[Callable[[], Any]] = ()) -> None:
     """The drawn files of a run in ``folder``: ``plots/*.png`` (``plots``), ``animation.gif``
-    and ``motion.png`` (``animation``), ``viewer.html`` (``viewer``).
+    and ``motion.png`` (``animation``), ``viewer.html`` (``viewer``); ``before``: other
+    writers (the data files) called first.
 
     The response plots are the largest part (about half of a warm ``bmh run``); when there is
-    other drawing to do and a second core, they are drawn in a forked child process while this
-    one draws the rest (:func:`_fork_available` says when). The files are the same either way;
+    other work to do and a second core, they are drawn in a forked child process while this
+    one does the rest (:func:`_fork_available` says when). The files are the same either way;
     an error in the child is raised here, as it would have been raised serially.
     """
     ds, summary = result.responses, result.summary
@@ -232,22 +235,19 @@ def write_drawings(result: Result, folder: Path, *, plots: bool, animation: bool
         from bmh.viz.viewer import write_viewer
 
         jobs.append(lambda: write_viewer(ds, folder / "viewer.html", summary=summary))
-    if not plots:
-        for job in jobs:
-            job()
-        return
-    draw_plots = lambda: plotmod.write_plots(ds, folder / "plots", summary=summary)  # noqa: E731
-    if not jobs or not _fork_available():
-        draw_plots()
-        for job in jobs:
-            job()
-        return
-    child = _ForkedJob(draw_plots)
-    try:
-        for job in jobs:
-            job()
-    finally:
-        child.wait()
+    if plots:
+        draw_plots = lambda: plotmod.write_plots(ds, folder / "plots", summary=summary)  # noqa: E731
+        if (before or jobs) and _fork_available():
+            child = _ForkedJob(draw_plots)
+            try:
+                for job in (*before, *jobs):
+                    job()
+            finally:
+                child.wait()
+            return
+        jobs.insert(0, draw_plots)
+    for job in (*before, *jobs):  # serially, in the order of the files' list
+        job()
 
 
 def _fork_available() -> bool:
