@@ -86,6 +86,21 @@ def jari_result():
     return bmh.run.simulate("bmh50m", "jari")
 
 
+def _count_forks(monkeypatch) -> list[int]:
+    """Count the os.fork calls (the child's own count stays in the child)."""
+    if not hasattr(os, "fork"):
+        pytest.skip("os.fork is not available on this platform (write_drawings is serial there)")
+    calls = [0]
+    real = os.fork
+
+    def counting() -> int:
+        calls[0] += 1
+        return real()
+
+    monkeypatch.setattr(os, "fork", counting)
+    return calls
+
+
 def _files(folder: Path) -> dict[str, bytes]:
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
@@ -93,15 +108,16 @@ def _files(folder: Path) -> dict[str, bytes]:
 def test_forked_drawing_writes_the_serial_files(jari_result, tmp_path, monkeypatch) -> None:
     import bmh.run
 
-    if not bmh.run._fork_available():
-        pytest.skip("no fork here (not Linux, one CPU, or other threads running): write_drawings is serial")
     forked, serial = tmp_path / "forked", tmp_path / "serial"
     forked.mkdir()
     serial.mkdir()
+    forks = _count_forks(monkeypatch)
+    monkeypatch.setattr(bmh.run, "_fork_available", lambda: True)  # whatever the machine's load
     bmh.run.write_drawings(jari_result, forked, plots=True, animation=True, viewer=True)
-    monkeypatch.setenv("BMH_SERIAL_DRAWING", "1")
-    assert not bmh.run._fork_available()
+    assert forks == [1]
+    monkeypatch.setattr(bmh.run, "_fork_available", lambda: False)
     bmh.run.write_drawings(jari_result, serial, plots=True, animation=True, viewer=True)
+    assert forks == [1]
     a, b = _files(forked), _files(serial)
     assert sorted(a) == sorted(b) == ["animation.gif", "motion.png", "plots/fig11_t1.png", "plots/fig12_head.png",
                                       "plots/fig13_ic_spine.png", "plots/fig15_torso.png", "plots/pulse.png",
@@ -115,8 +131,8 @@ def test_an_error_in_the_forked_plots_is_raised_here(jari_result, tmp_path, monk
     import bmh.viz
     from bmh.errors import InputError
 
-    if not bmh.run._fork_available():
-        pytest.skip("no fork here: the serial path raises directly")
+    monkeypatch.setattr(bmh.run, "_fork_available", lambda: True)
+    forks = _count_forks(monkeypatch)
 
     def broken(*args, **kwargs):
         raise InputError("responses dataset lacks channel 'x' needed for the response plots")
@@ -125,7 +141,15 @@ def test_an_error_in_the_forked_plots_is_raised_here(jari_result, tmp_path, monk
     monkeypatch.setattr("bmh.plots.write_plots", broken)
     with pytest.raises(InputError, match="lacks channel 'x'"):
         bmh.run.write_drawings(jari_result, tmp_path, plots=True, animation=False, viewer=True)
+    assert forks == [1]
     assert (tmp_path / "viewer.html").is_file()  # the parent's part was drawn meanwhile
+
+
+def test_serial_drawing_switch(monkeypatch) -> None:
+    import bmh.run
+
+    monkeypatch.setenv("BMH_SERIAL_DRAWING", "1")
+    assert bmh.run._fork_available() is False
 
 
 def test_hide_dask_is_a_no_op_once_xarray_is_loaded() -> None:

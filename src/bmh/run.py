@@ -252,9 +252,10 @@ def write_drawings(result: Result, folder: Path, *, plots: bool, animation: bool
 
 def _fork_available() -> bool:
     """Whether :func:`write_drawings` may fork: Linux (fork is the platform's process model;
-    macOS system libraries are not fork-safe), at least two CPUs for this process, no other
-    thread running (a fork copies only the calling thread: a lock held by another would stay
-    held in the child), and not switched off by ``BMH_SERIAL_DRAWING=1``."""
+    macOS system libraries are not fork-safe), at least two CPUs for this process and a core
+    to spare (1-minute load average <= CPUs - 1), no other thread running (a fork copies only
+    the calling thread: a lock held by another would stay held in the child), and not
+    switched off by ``BMH_SERIAL_DRAWING=1``."""
     import os
     import threading
 
@@ -264,7 +265,13 @@ def _fork_available() -> bool:
         cpus = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):  # pragma: no cover - not on Linux
         cpus = os.cpu_count() or 1
-    return cpus >= 2 and threading.active_count() == 1
+    try:
+        busy = os.getloadavg()[0]
+    except OSError:  # pragma: no cover - no load average
+        busy = 0.0
+    # a second process pays off only with a core to spare: on a busy machine the copied
+    # memory and the child's own font caches cost more CPU (measured ~0.3 s) than it saves
+    return cpus >= 2 and busy <= cpus - 1 and threading.active_count() == 1
 
 
 class _ForkedJob:
