@@ -10,6 +10,9 @@ Prints one ``key=value`` per line (seconds, median of ``--repeat`` processes):
   (NumPy, Numba, SciPy, xarray, the model loader: what any run pays first);
 - ``run_jari_warm_s=``: ``bmh run jari --out TMP`` with plots, GIF and viewer, with a warm
   Numba cache; ``run_jari_warm_noplots_s=``: the same with ``--no-plots --no-animation``;
+  ``run_jari_warm_cpu_s=`` and ``run_jari_warm_noplots_cpu_s=``: their CPU time (user +
+  system of the process and the child drawing the plots when a core is free), which a busy
+  machine inflates much less than the wall time;
 - ``first_run_compile_s=``: one ``bmh run jari --no-plots --no-animation`` with an empty
   ``NUMBA_CACHE_DIR`` (what a fresh clone's first run compiles) minus the warm one;
   skipped with ``--no-compile``. ``first_run_compile_cpu_s=``: the same difference in CPU
@@ -95,13 +98,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"help_s={_median(lambda i: [*bmh, '--help'], n):.3f}")
         print(f"import_bmh_s={_median(lambda i: [py, '-c', 'import bmh'], n):.3f}")
         print(f"import_bmh_run_s={_median(lambda i: [py, '-c', 'import bmh.run'], n):.3f}")
-        warm = _median(lambda i: [*bmh, "run", "jari", "--out", str(d / f"p{i}")], n)
-        print(f"run_jari_warm_s={warm:.3f}")
+        plotted = [_timed_cpu([*bmh, "run", "jari", "--out", str(d / f"p{i}")]) for i in range(n)]
+        print(f"run_jari_warm_s={statistics.median(w for w, _ in plotted):.3f}")
+        print(f"run_jari_warm_cpu_s={statistics.median(c for _, c in plotted):.3f}")
         noplots = [_timed_cpu([*bmh, "run", "jari", "--out", str(d / f"n{i}"), "--no-plots", "--no-animation"])
                    for i in range(n)]
         warm_np = statistics.median(w for w, _ in noplots)
         warm_np_cpu = statistics.median(c for _, c in noplots)
         print(f"run_jari_warm_noplots_s={warm_np:.3f}")
+        print(f"run_jari_warm_noplots_cpu_s={warm_np_cpu:.3f}")
         if not args.no_compile:
             cache = d / "numba-cache"
             cache.mkdir()
