@@ -71,14 +71,18 @@ def _str(d: Mapping[str, Any], key: str, path: str) -> str:
     return v
 
 
-def _quantity(  # noqa: C901 - every parameter entry: value, unit, source, bounds and their checks
+def _quantity(
     d: Mapping[str, Any],
     key: str,
     path: str,
     spec: tuple[str, str, str],
     params: list[Parameter],
 ) -> Any:
-    """Validate one ``{value, unit, source}`` entry; return its SI value."""
+    """Validate one ``{value, unit, source}`` entry; return its SI value.
+
+    In order: the table and its keys, the unit (of the dimension ``spec[0]``), the source
+    (:func:`_check_source`), the value (:func:`_si_value`: shape and check ``spec[1:]``)
+    and the optional bounds (:func:`_bounds`); the entry is appended to ``params``."""
     dim, shape, check = spec
     p = f"{path}.{key}"
     if key not in d:
@@ -92,6 +96,15 @@ def _quantity(  # noqa: C901 - every parameter entry: value, unit, source, bound
         raise _err(
             f"{p}.unit", f"{unit!r}, expected a unit of {dim}: {sorted(u for u in UNITS[dim] if u)}"
         )
+    _check_source(p, source)
+    si = _si_value(p, key, value, unit, UNITS[dim][unit], shape, check)
+    bounds = _bounds(p, q, shape, value, unit)
+    params.append(Parameter(p, value, unit, source, bounds, q.get("bounds_source", "")))
+    return si
+
+
+def _check_source(p: str, source: Any) -> None:
+    """A source string of one of :data:`SOURCE_CLASSES`, with its detail where the class needs one."""
     if not isinstance(source, str) or not source.strip():
         raise _err(f"{p}.source", f"{source!r}, expected a non-empty source string")
     cls = source.split(":", 1)[0].strip().lower()
@@ -107,16 +120,19 @@ def _quantity(  # noqa: C901 - every parameter entry: value, unit, source, bound
             f"{p}.source",
             f"{source!r}, expected '{source.split(':', 1)[0].strip()}: <reasoning, table or reference>'",
         )
-    factor = UNITS[dim][unit]
 
-    def num(x: Any, where: str) -> float:
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-            raise _err(where, f"{x!r}, expected a finite number")
-        return float(x)
 
+def _finite_num(x: Any, where: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+        raise _err(where, f"{x!r}, expected a finite number")
+    return float(x)
+
+
+def _si_value(p: str, key: str, value: Any, unit: str, factor: float, shape: str, check: str) -> Any:
+    """The value in SI: a scalar (checked ``>0``, ``>=0`` or ``ratio``) or a pair (``range``:
+    lower <= 0 <= upper)."""
     if shape == "scalar":
-        v = num(value, f"{p}.value")
-        si: Any = v * factor
+        v = _finite_num(value, f"{p}.value")
         if check == ">0" and not v > 0:
             raise _err(f"{p}.value", f"{v!r} {unit}, expected > 0")
         if check == ">=0" and not v >= 0:
@@ -124,37 +140,39 @@ def _quantity(  # noqa: C901 - every parameter entry: value, unit, source, bound
         if check == "ratio" and not 0 < v <= 1:
             hint = " (above 1 puts the unloading curve above the loading curve)" if key == "unloading_ratio" else ""
             raise _err(f"{p}.value", f"{v!r}, expected 0 < value <= 1{hint}")
-    else:
-        if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 2:
-            raise _err(f"{p}.value", f"{value!r}, expected a pair [a, b]")
-        a, b = num(value[0], f"{p}.value[0]"), num(value[1], f"{p}.value[1]")
-        if check == "range" and not (a < b and a <= 0 <= b):
-            raise _err(
-                f"{p}.value",
-                f"[{a!r}, {b!r}] {unit}, expected [lower, upper] with lower <= 0 <= upper "
-                "and lower < upper (lower = flexion side)",
-            )
-        si = (a * factor, b * factor)
-    bounds = None
-    if "bounds" in q or "bounds_source" in q:
-        if "bounds" not in q or "bounds_source" not in q:
-            raise _err(p, "bounds and bounds_source go together (physiological bounds need a source or reasoning)")
-        bd = q["bounds"]
-        if shape != "scalar":
-            raise _err(f"{p}.bounds", "bounds are only supported for scalar parameters")
-        if not isinstance(bd, Sequence) or isinstance(bd, str) or len(bd) != 2:
-            raise _err(f"{p}.bounds", f"{bd!r}, expected [lower, upper]")
-        lo, hi = num(bd[0], f"{p}.bounds[0]"), num(bd[1], f"{p}.bounds[1]")
-        if not lo < hi:
-            raise _err(f"{p}.bounds", f"[{lo!r}, {hi!r}], expected lower < upper")
-        if not lo <= float(value) <= hi:
-            raise _err(f"{p}.value", f"{value!r} {unit}, outside its bounds [{lo!r}, {hi!r}]")
-        bs = q["bounds_source"]
-        if not isinstance(bs, str) or not bs.strip():
-            raise _err(f"{p}.bounds_source", f"{bs!r}, expected a non-empty reason or source")
-        bounds = (lo, hi)
-    params.append(Parameter(p, value, unit, source, bounds, q.get("bounds_source", "")))
-    return si
+        return v * factor
+    if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 2:
+        raise _err(f"{p}.value", f"{value!r}, expected a pair [a, b]")
+    a, b = _finite_num(value[0], f"{p}.value[0]"), _finite_num(value[1], f"{p}.value[1]")
+    if check == "range" and not (a < b and a <= 0 <= b):
+        raise _err(
+            f"{p}.value",
+            f"[{a!r}, {b!r}] {unit}, expected [lower, upper] with lower <= 0 <= upper "
+            "and lower < upper (lower = flexion side)",
+        )
+    return (a * factor, b * factor)
+
+
+def _bounds(p: str, q: Mapping[str, Any], shape: str, value: Any, unit: str) -> tuple[float, float] | None:
+    """The entry's ``bounds`` (with their ``bounds_source``), holding the value; None without."""
+    if "bounds" not in q and "bounds_source" not in q:
+        return None
+    if "bounds" not in q or "bounds_source" not in q:
+        raise _err(p, "bounds and bounds_source go together (physiological bounds need a source or reasoning)")
+    bd = q["bounds"]
+    if shape != "scalar":
+        raise _err(f"{p}.bounds", "bounds are only supported for scalar parameters")
+    if not isinstance(bd, Sequence) or isinstance(bd, str) or len(bd) != 2:
+        raise _err(f"{p}.bounds", f"{bd!r}, expected [lower, upper]")
+    lo, hi = _finite_num(bd[0], f"{p}.bounds[0]"), _finite_num(bd[1], f"{p}.bounds[1]")
+    if not lo < hi:
+        raise _err(f"{p}.bounds", f"[{lo!r}, {hi!r}], expected lower < upper")
+    if not lo <= float(value) <= hi:
+        raise _err(f"{p}.value", f"{value!r} {unit}, outside its bounds [{lo!r}, {hi!r}]")
+    bs = q["bounds_source"]
+    if not isinstance(bs, str) or not bs.strip():
+        raise _err(f"{p}.bounds_source", f"{bs!r}, expected a non-empty reason or source")
+    return (lo, hi)
 
 
 def _law_name(d: Mapping[str, Any], path: str, registry: Mapping[str, Any], default: str) -> str:
