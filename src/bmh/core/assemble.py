@@ -465,9 +465,13 @@ def seat_contacts(cm: CoreModel) -> dict[str, bool]:
     return seating.contacts_from(cm, w["cn"])
 
 
-def _balance(cm: CoreModel, x0: np.ndarray | None, max_settle: tuple[float, float, float],  # noqa: C901 - the seated balance: starts, relaxed joints, tone, seat preload
+def _balance(cm: CoreModel, x0: np.ndarray | None, max_settle: tuple[float, float, float],
              root0: np.ndarray, also_relaxed: tuple[str, ...] = ()) -> CoreModel:
-    """(Part of :func:`equilibrate`, on the case it is building.) The balance at the posture of ``cm``."""
+    """(Part of :func:`equilibrate`, on the case it is building.) The balance at the posture of ``cm``.
+
+    Steps: the unknowns (root pose and relaxed joints) and their residual, the solve from
+    a few starts (:func:`_solve_balance`), then the tone and the seat hinges' preload at the
+    solution (:func:`_hold_the_balance`)."""
     n = cm.ndof
     nocc = cm.nocc
     q = np.zeros(n)
@@ -507,35 +511,13 @@ def _balance(cm: CoreModel, x0: np.ndarray | None, max_settle: tuple[float, floa
     lo = np.concatenate([root0 - settle, q_posture - RELAXED_MAX_TURN])
     hi = np.concatenate([root0 + settle, q_posture + RELAXED_MAX_TURN])
 
-    def solved(x, res):  # judged by the residual (hybr may say "not converged" at 1e-15)
-        return np.max(np.abs(res)) <= 1e-9
-
-    def near(x):  # a seated balance: root near the placement, relaxed joints near the posture
-        return bool(np.all(x >= lo) and np.all(x <= hi))
-
-    x = np.concatenate([root0, q_posture])
-    res = residual(x)
-    why, far = "", None
+    residual(np.concatenate([root0, q_posture]))  # as before the solve: the relaxed joints at the posture
     starts = [np.concatenate([np.asarray(st, dtype=float) + root0, q_posture]) for st in EQUILIBRIUM_STARTS]
     if x0 is not None:  # a root pose (3) or a full solution of a nearby case
         x0 = np.asarray(x0, dtype=float)
         starts.insert(0, x0 if x0.size == dofs.size else np.concatenate([x0[:3], q_posture]))
-    from scipy import optimize  # here, not at the top: ~0.15-0.3 s to import, only a seated balance needs it
-
-    for start in starts:
-        sol = optimize.root(residual, start, method="hybr", options={"xtol": 1e-13})
-        x, res = sol.x, residual(sol.x)
-        why = " ".join(str(sol.message).split())
-        if solved(x, res):
-            if near(x):
-                break
-            far = x.copy()
-    else:
-        sol = optimize.least_squares(residual, np.concatenate([root0, q_posture]), bounds=(lo, hi),
-                                     xtol=1e-15, ftol=1e-15, gtol=1e-15)
-        x, res = sol.x, residual(sol.x)
-        why = " ".join(str(sol.message).split())
-    if not solved(x, res):
+    x, res, why, far = _solve_balance(residual, starts, np.concatenate([root0, q_posture]), lo, hi)
+    if not _balance_solved(res):
         for m, i in enumerate(relaxed):
             cm.jl[i, dyn.JL_QREF] = q_posture[m]
         extra = ""
@@ -551,6 +533,41 @@ def _balance(cm: CoreModel, x0: np.ndarray | None, max_settle: tuple[float, floa
             f"(residual {np.max(np.abs(res)):.3g} of body weight: {why}{extra}); "
             "check the seat planes and contact surfaces of the environment"
         )
+    return _hold_the_balance(cm, q, v, x, dofs, relaxed, q_posture, anchors)
+
+
+def _balance_solved(res: np.ndarray) -> bool:
+    """Judged by the residual (hybr may say "not converged" at 1e-15)."""
+    return bool(np.max(np.abs(res)) <= 1e-9)
+
+
+def _solve_balance(residual: Any, starts: list[np.ndarray], fallback: np.ndarray, lo: np.ndarray,
+                   hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, str, np.ndarray | None]:
+    """Powell's hybrid method from each start in turn until a balance within [lo, hi] (a seated
+    balance: root near the placement, relaxed joints near the posture); a bounded
+    least-squares solve from ``fallback`` as the last resort. Returns (x, residual, the
+    solver's message, a balance found outside the bounds or None)."""
+    from scipy import optimize  # here, not at the top: ~0.15-0.3 s to import, only a seated balance needs it
+
+    far = None
+    for start in starts:
+        sol = optimize.root(residual, start, method="hybr", options={"xtol": 1e-13})
+        x, res = sol.x, residual(sol.x)
+        why = " ".join(str(sol.message).split())
+        if _balance_solved(res):
+            if bool(np.all(x >= lo) and np.all(x <= hi)):
+                return x, res, why, far
+            far = x.copy()
+    sol = optimize.least_squares(residual, fallback, bounds=(lo, hi), xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    x, res = sol.x, residual(sol.x)
+    return x, res, " ".join(str(sol.message).split()), far
+
+
+def _hold_the_balance(cm: CoreModel, q: np.ndarray, v: np.ndarray, x: np.ndarray, dofs: np.ndarray,
+                      relaxed: list[int], q_posture: np.ndarray, anchors: np.ndarray) -> CoreModel:
+    """At the solved balance ``x``: the initial state, the joints' tone that holds the posture,
+    the seat hinges' preload, the head restraint's placement and the seat summary."""
+    nocc = cm.nocc
     # the relaxed joints keep their posture as the reference of their law: the tone computed
     # below then cancels the law's moment at the solved angle, so the joint still carries no
     # net moment at rest (relaxed) and the ROM stays measured from the posture
