@@ -53,6 +53,7 @@ import os
 import re
 import tempfile
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -624,9 +625,14 @@ def _strip_scale_header(text: str) -> str:
     return text.split("\n\n", 1)[1]
 
 
-def scale_occupant(source: str | Path = REFERENCE_MODEL, target: str | Target = "05f", *,  # noqa: C901 - the scaling recipe, step by step as docs/scaling.md lists it
+def scale_occupant(source: str | Path = REFERENCE_MODEL, target: str | Target = "05f", *,
                    name: str | None = None) -> tuple[str, dict[str, Any]]:
     """Scale an occupant file (built-in name or TOML path) to ``target``.
+
+    The recipe as docs/scaling.md lists it: the ratios of the source to the target (length,
+    neck, segment masses), the maps of each body's points (the lower legs re-fitted to the
+    floor), then one step per table: bodies, joints, points and surfaces, contours,
+    contact laws (:class:`_Scaling` carries the ratios between the steps), then the header.
 
     Returns (TOML text of the complete scaled occupant, report dict with the ratios and the
     target vs achieved mass and stature). The text is validated by the loader before it
@@ -690,66 +696,12 @@ def scale_occupant(source: str | Path = REFERENCE_MODEL, target: str | Target = 
     lenlaw["shank_foot"] += (f", then the lower leg turned {math.degrees(phi):+.3f} deg about the knee so the "
                              f"feet reach the {REFERENCE_SEAT} floor as in {REFERENCE_MODEL}")
 
-    def check_mm(q: Any, where: str) -> None:
-        if q["unit"] != "mm":
-            raise ModelDefinitionError(f"{where}.unit: {q['unit']!r}, family scaling expects coordinates in mm")
-
-    # bodies
-    for bname, b in doc["bodies"].items():
-        parts = b["parts"].items() if "parts" in b else [(None, b)]
-        lg = lam_n if bname in NECK_BODIES else lam_l
-        for pname, part in parts:
-            where = f"bodies.{bname}" + (f".parts.{pname}" if pname else "")
-            grp = SEGMENT_OF[bname]
-            _set(part["mass"], lam_m[bname], f"the segment mass law (lambda_m = {lam_m[bname]:.5g}: "
-                 f"{tgt.mass_kg:.4g} kg x {grp} fraction {fractions[grp]:.4g})", src_name)
-            check_mm(part["cg"], f"{where}.cg")
-            _set(part["cg"], None, lenlaw[bname], src_name, in_mm(mapper_for(bname)))
-            _set(part["inertia"], lam_m[bname] * lg**2,
-                 f"I ~ m l^2 (x {lam_m[bname]:.5g} x {lg:.5g}^2)", src_name)
-    # joints
-    child_of = {j: doc["joints"][j]["child"] for j in doc["joints"]}
-    for jname, j in doc["joints"].items():
-        child = child_of[jname]
-        neck = bool(j.get("neck", False))
-        check_mm(j["centre"], f"joints.{jname}.centre")
-        # a joint centre moves with its child's segment (neck joints with the neck; the
-        # OC-C1 joint belongs to the head and the neck alike, both maps agree there)
-        _set(j["centre"], None, lenlaw[child if child != "head" else "c1"], src_name, in_mm(mapper_for(child if child != "head" else "c1")))
-        _scale_joint_law(j, lam_n if neck else lam_l, "the neck scale " + rn if neck else rl, src_name)
-    if "neck_defaults" in doc:
-        _scale_joint_law(doc["neck_defaults"], lam_n, "the neck scale " + rn, src_name)
-    # points and surfaces
-    for pname, pt in doc["points"].items():
-        check_mm(pt["at"], f"points.{pname}.at")
-        _set(pt["at"], None, lenlaw[str(pt["body"])], src_name, in_mm(mapper_for(str(pt["body"]))))
-    for sname, s in doc["contact_surfaces"].items():
-        body = str(s["body"])
-        for k in ("top", "bottom"):
-            check_mm(s[k], f"contact_surfaces.{sname}.{k}")
-            _set(s[k], None, lenlaw[body], src_name, in_mm(mapper_for(body)))
-        lg = lam_n if body in NECK_BODIES else lam_l
-        _set(s["breadth"], math.sqrt(lam_m[body] / lg),
-             f"the cross-section rule (x sqrt(lambda_m / lambda_l) = sqrt({lam_m[body]:.5g} / {lg:.5g}))", src_name)
-    # contact contours (circles of chords, e.g. the back of the head): centre with its body,
-    # radius x the body's length scale, breadth by the cross-section rule, arc unscaled
-    for cname, cdef in doc.get("contact_contours", {}).items():
-        body = str(cdef["body"])
-        lg = lam_n if body in NECK_BODIES else lam_l
-        check_mm(cdef["centre"], f"contact_contours.{cname}.centre")
-        _set(cdef["centre"], None, lenlaw[body], src_name, in_mm(mapper_for(body)))
-        _set(cdef["radius"], lg, f"the length scale ({rn if body in NECK_BODIES else rl})", src_name)
-        _set(cdef["breadth"], math.sqrt(lam_m[body] / lg),
-             f"the cross-section rule (x sqrt(lambda_m / lambda_l) = sqrt({lam_m[body]:.5g} / {lg:.5g}))", src_name)
-    for law in doc["contact_laws"].values():
-        dims = _law_dimensions(law, "contact")
-        for k, q in law.items():
-            if k not in dims or not isinstance(q, dict):
-                continue
-            f = scale_contact_law_parameter(k, 1.0, lam_l, dimension=dims[k])
-            if k in UNSCALED_KEYS or abs(f - 1.0) < 1e-12:
-                continue
-            _set(q, f, f"the tissue pressure rule (lambda_E = 1, {rl}: x {f:.5g})", src_name)
+    sc = _Scaling(lam_l, lam_n, lam_m, fractions, tgt, src_name, rl, rn, lenlaw, mapper_for, in_mm)
+    _scale_bodies(doc, sc)
+    _scale_joints(doc, sc)
+    _scale_points_and_surfaces(doc, sc)
+    _scale_contours(doc, sc)
+    _scale_contact_laws(doc, sc)
     # meta and header
     new_name = name or f"bmh{tgt.name}"
     doc["meta"]["name"] = new_name
@@ -774,6 +726,107 @@ def scale_occupant(source: str | Path = REFERENCE_MODEL, target: str | Target = 
         "sitting_height_m": sitting_height(spec), "knee_refit_deg": math.degrees(phi),
     }
     return text, report
+
+
+@dataclass(frozen=True)
+class _Scaling:
+    """The ratios and point maps of one :func:`scale_occupant` call, shared by its steps."""
+
+    lam_l: float  # stature length scale vs the source
+    lam_n: float  # neck length scale vs the source
+    lam_m: dict[str, float]  # mass scale per body
+    fractions: dict[str, float]  # the target's segment mass fractions
+    tgt: Target
+    src_name: str
+    rl: str  # "lambda_L = ..." (for the sources)
+    rn: str  # "lambda_N = ..."
+    lenlaw: dict[str, str]  # per body: the length law its points follow (for the sources)
+    mapper_for: Callable[[str], Callable[[Any], list[float]]]  # body -> map of a point [m]
+    in_mm: Callable[[Callable[[Any], list[float]]], Callable[[Any], list[float]]]
+
+    def length_scale(self, body: str) -> float:
+        return self.lam_n if body in NECK_BODIES else self.lam_l
+
+    def move(self, q: Any, body: str, where: str) -> None:
+        """A point entry (in mm) of ``body`` moved by the body's map."""
+        _check_mm(q, where)
+        _set(q, None, self.lenlaw[body], self.src_name, self.in_mm(self.mapper_for(body)))
+
+    def breadth(self, q: Any, body: str) -> None:
+        lg = self.length_scale(body)
+        _set(q, math.sqrt(self.lam_m[body] / lg),
+             f"the cross-section rule (x sqrt(lambda_m / lambda_l) = sqrt({self.lam_m[body]:.5g} / {lg:.5g}))",
+             self.src_name)
+
+
+def _check_mm(q: Any, where: str) -> None:
+    if q["unit"] != "mm":
+        raise ModelDefinitionError(f"{where}.unit: {q['unit']!r}, family scaling expects coordinates in mm")
+
+
+def _scale_bodies(doc: Any, sc: _Scaling) -> None:
+    """Each body (or each of its parts): mass by the segment mass law, CG by the body's map,
+    inertia as m l^2."""
+    for bname, b in doc["bodies"].items():
+        parts = b["parts"].items() if "parts" in b else [(None, b)]
+        lg = sc.length_scale(bname)
+        for pname, part in parts:
+            where = f"bodies.{bname}" + (f".parts.{pname}" if pname else "")
+            grp = SEGMENT_OF[bname]
+            _set(part["mass"], sc.lam_m[bname], f"the segment mass law (lambda_m = {sc.lam_m[bname]:.5g}: "
+                 f"{sc.tgt.mass_kg:.4g} kg x {grp} fraction {sc.fractions[grp]:.4g})", sc.src_name)
+            sc.move(part["cg"], bname, f"{where}.cg")
+            _set(part["inertia"], sc.lam_m[bname] * lg**2,
+                 f"I ~ m l^2 (x {sc.lam_m[bname]:.5g} x {lg:.5g}^2)", sc.src_name)
+
+
+def _scale_joints(doc: Any, sc: _Scaling) -> None:
+    """Each joint centre with its child's segment; the joint laws by the neck or stature scale."""
+    child_of = {j: doc["joints"][j]["child"] for j in doc["joints"]}
+    for jname, j in doc["joints"].items():
+        child = child_of[jname]
+        neck = bool(j.get("neck", False))
+        # a joint centre moves with its child's segment (neck joints with the neck; the
+        # OC-C1 joint belongs to the head and the neck alike, both maps agree there)
+        sc.move(j["centre"], child if child != "head" else "c1", f"joints.{jname}.centre")
+        _scale_joint_law(j, sc.lam_n if neck else sc.lam_l, "the neck scale " + sc.rn if neck else sc.rl, sc.src_name)
+    if "neck_defaults" in doc:
+        _scale_joint_law(doc["neck_defaults"], sc.lam_n, "the neck scale " + sc.rn, sc.src_name)
+
+
+def _scale_points_and_surfaces(doc: Any, sc: _Scaling) -> None:
+    """Points and contact surfaces with their body; surface breadths by the cross-section rule."""
+    for pname, pt in doc["points"].items():
+        sc.move(pt["at"], str(pt["body"]), f"points.{pname}.at")
+    for sname, s in doc["contact_surfaces"].items():
+        body = str(s["body"])
+        for k in ("top", "bottom"):
+            sc.move(s[k], body, f"contact_surfaces.{sname}.{k}")
+        sc.breadth(s["breadth"], body)
+
+
+def _scale_contours(doc: Any, sc: _Scaling) -> None:
+    """Contact contours (circles of chords, e.g. the back of the head): centre with its body,
+    radius x the body's length scale, breadth by the cross-section rule, arc unscaled."""
+    for cname, cdef in doc.get("contact_contours", {}).items():
+        body = str(cdef["body"])
+        sc.move(cdef["centre"], body, f"contact_contours.{cname}.centre")
+        _set(cdef["radius"], sc.length_scale(body),
+             f"the length scale ({sc.rn if body in NECK_BODIES else sc.rl})", sc.src_name)
+        sc.breadth(cdef["breadth"], body)
+
+
+def _scale_contact_laws(doc: Any, sc: _Scaling) -> None:
+    """The contact laws' parameters by the tissue pressure rule (lambda_E = 1)."""
+    for law in doc["contact_laws"].values():
+        dims = _law_dimensions(law, "contact")
+        for k, q in law.items():
+            if k not in dims or not isinstance(q, dict):
+                continue
+            f = scale_contact_law_parameter(k, 1.0, sc.lam_l, dimension=dims[k])
+            if k in UNSCALED_KEYS or abs(f - 1.0) < 1e-12:
+                continue
+            _set(q, f, f"the tissue pressure rule (lambda_E = 1, {sc.rl}: x {f:.5g})", sc.src_name)
 
 
 def _wrap(s: str, width: int = 92) -> list[str]:
