@@ -83,10 +83,6 @@ def q(value, unit: str, source: str) -> dict:
     return {"value": value, "unit": unit, "source": source}
 
 
-def d(name: str) -> dict:
-    return q(*DRAWING[name])
-
-
 def along(point: list[float], angle_deg: float, s: float, n: float = 0.0) -> list[float]:
     """A point s along a face (the normal at angle_deg from +x, turned +90 deg: up the
     back) and n along its outward normal, SAE x-z (z down)."""
@@ -96,13 +92,19 @@ def along(point: list[float], angle_deg: float, s: float, n: float = 0.0) -> lis
     return [round(point[0] + s * tx + n * nx, 1), round(point[1] + s * tz + n * nz, 1)]
 
 
-def seat_file() -> dict:
-    """The seat file as a dict (TOML tables -> dicts), every number from DRAWING or CURVES."""
-    face, ang, ext = DRAWING["back_face_point"][0], DRAWING["back_face_angle"][0], DRAWING["back_face_extent"][0]
-    mass = DRAWING["back_mass"][0]
+def seat_file(drawing: dict | None = None, curves: dict | None = None) -> dict:
+    """The seat file as a dict (TOML tables -> dicts), every number from the drawing and the curves."""
+    drawing = DRAWING if drawing is None else drawing
+    curves = CURVES if curves is None else curves
+
+    def d(name: str) -> dict:
+        return q(*drawing[name])
+
+    face, ang, ext = drawing["back_face_point"][0], drawing["back_face_angle"][0], drawing["back_face_extent"][0]
+    mass = drawing["back_mass"][0]
     length_m = (ext[1] - ext[0]) / 1e3
-    k0 = CURVES["recliner"][3][1][1] / CURVES["recliner"][3][1][0] * 180 / math.pi  # initial slope [N m/rad]
-    pivot = DRAWING["recliner_pivot"][0]
+    k0 = curves["recliner"][3][1][1] / curves["recliner"][3][1][0] * 180 / math.pi  # initial slope [N m/rad]
+    pivot = drawing["recliner_pivot"][0]
     lever_m = math.dist(pivot, along(face, ang, 0.5 * (ext[0] + ext[1]), -60.0)) / 1e3
     i_pivot = mass * (length_m**2 + 0.15**2) / 12 + mass * lever_m**2
     damping = 0.15 * 2 * math.sqrt(k0 * i_pivot)
@@ -122,7 +124,7 @@ def seat_file() -> dict:
                          f"DERIVED: uniform plate of the back mass, the face length {length_m:.2f} m x 0.15 m deep, m(L^2+D^2)/12"),
             "top": q(along(face, ang, ext[1]), "mm", "DERIVED: the upper end of the back face, where the head-restraint posts come out"),
             "law": "recliner_curve",
-            "curve": {"file": "my_seat_curves/recliner.csv", "source": CURVES["recliner"][2]},
+            "curve": {"file": "my_seat_curves/recliner.csv", "source": curves["recliner"][2]},
             "damping": q(round(damping, 1), "N*m*s/rad",
                          f"DERIVED: 15 % (estimate, as generic_seat.toml) of the critical damping 2 sqrt(k I): k = the curve's "
                          f"initial slope {k0:.0f} N m/rad, I = {i_pivot:.2f} kg m^2 about the pivot (the plate above)"),
@@ -131,12 +133,12 @@ def seat_file() -> dict:
                                          "normal_angle": d("back_face_angle"), "extent": d("back_face_extent"),
                                          "foam": "back_foam"},
         "seat.surfaces.cushion": {"role": "seat_pan", "body": "sled", "point": d("cushion_point"),
-                                  "normal_angle": q(90.0 + DRAWING["cushion_angle"][0], "deg",
+                                  "normal_angle": q(90.0 + drawing["cushion_angle"][0], "deg",
                                                     "DERIVED: 90 deg + the drawing's cushion angle (the normal of a face 'front-up')"),
                                   "extent": d("cushion_extent"), "foam": "cushion_foam"},
         "seat.planes.floor": {"role": "floor", "point": d("floor_point"),
                               "normal_angle": q(90.0, "deg", "estimate: horizontal floor")},
-        **{f"seat.foams.{name}": {**foam, "curve": {"file": f"my_seat_curves/{name}.csv", "source": CURVES[name][2]}}
+        **{f"seat.foams.{name}": {**foam, "curve": {"file": f"my_seat_curves/{name}.csv", "source": curves[name][2]}}
            for name in ("back_foam", "cushion_foam", "hr_foam")},
         "head_restraint": {
             "enabled": True, "role": "head_restraint", "body": "seat_back",
@@ -184,15 +186,16 @@ def toml_value(v) -> str:
     return "{ " + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + " }"
 
 
-def write_seat(folder: Path, curves: dict | None = None) -> Path:
-    """Write my_seat.toml and my_seat_curves/*.csv into ``folder``; return the TOML path."""
+def write_seat(folder: Path, drawing: dict | None = None, curves: dict | None = None) -> Path:
+    """Write my_seat.toml and my_seat_curves/*.csv into ``folder`` (default: this page's
+    DRAWING and CURVES); return the TOML path."""
     (folder / "my_seat_curves").mkdir(parents=True, exist_ok=True)
     for name, (xcol, ycol, source, loading, unloading) in (curves or CURVES).items():
         rows = [f"# {name}: {source}", f"branch,{xcol},{ycol}"]
         rows += [f"loading,{x:g},{y:g}" for x, y in loading] + [f"unloading,{x:g},{y:g}" for x, y in unloading]
         (folder / "my_seat_curves" / f"{name}.csv").write_text("\n".join(rows) + "\n", encoding="utf-8")
     lines = ["# tutorial 1 (docs/tutorials/my_seat.md): written by docs/tutorials/my_seat.py from its DRAWING and CURVES"]
-    for table, body in seat_file().items():
+    for table, body in seat_file(drawing, curves).items():
         lines.append(f"\n[{table}]")
         lines += [f"{k} = {toml_value(v)}" for k, v in body.items()]
     path = folder / "my_seat.toml"
@@ -262,7 +265,7 @@ def main() -> None:
         bad = dict(CURVES)
         xcol, ycol, src, loading, unloading = CURVES["recliner"]
         bad["recliner"] = (xcol, ycol, src, loading, unloading[:-1])
-        write_seat(work / "bad", bad)
+        write_seat(work / "bad", curves=bad)
         try:
             bmh.load_case("bmh50m", work / "bad" / "my_seat.toml")
         except ModelDefinitionError as e:
