@@ -131,7 +131,9 @@ BLOCKS: dict[tuple[str, str], Smoke] = {
     **{(f"docs/tutorials/{name}.md", f"python docs/tutorials/{name}.py{args}"):
        Smoke(not_run="run in its smoke size by tests/test_tutorials.py (which checks the output too)")
        for name, run_args in (("paper", " --out paper_figures"), ("python_api", " --out api_figures"),
-                              ("design_study", " --out study_figures --keep my_study"))
+                              ("design_study", " --out study_figures --keep my_study"),
+                              ("my_seat", " --out my_seat_figures --keep my_seat"),
+                              ("two_seats", " --out two_seats_figures --keep my_comparison"))
        for args in (run_args, "")},
     ("docs/validation.md", "bmh validate --out validation/report                 # BMH 50th male, JARI rigid seat"):
         Smoke(append=(("bmh validate", "--suite paper --trajectories 2 --executor serial"),), verdict=("bmh validate",),

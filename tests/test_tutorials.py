@@ -28,6 +28,24 @@ EXPECT = {
                r"^sled delta-V +paper 9\.3 +9\.3 +km/h$"]),
     "python_api": (["overrides.png", "study.png"],
                    [r"^study: 4 runs, 4 ok$", r"^as a pandas table: 3001 rows x 2 columns$"]),
+    "my_seat": (["curves.png", "motion_mid.png", "time_histories_high.png", "time_histories_mid.png"],
+                [r"^seat loads: \d+ parameters \(derived \d+, estimate \d+, seed \d+, src \d+\)$",
+                 r"^a malformed curve is refused: seat\.bodies\.seat_back\.curve: recliner\.csv line 17: unloading "
+                 r"ends at 180 N\*m, expected 0 ",
+                 r"^seated \(mixed rule, hips relaxed: True\): recline -2\.0 deg ",
+                 r"^seat at t = 0: H-point .* back 23\.0 deg, cushion 10\.0 deg, torso [0-9.]+ deg$",
+                 r"^head restraint at t = 0: backset 35\.0 mm, height -25\.0 mm$",
+                 r"^loaded contacts: pelvis_on_pan, pelvis_on_back, thighs_on_pan, feet_on_floor$",
+                 r"^mid: [0-9.]+ / 1\.5 points, capped by: ", r"^high: [0-9.]+ / 1\.5 points, capped by: ",
+                 r"^  NIC \[m\^2/s\^2\]: [0-9.]+ \((green|yellow|orange|brown|red)",
+                 r"^static geometry: [0-9.]+ / 1 points \(backset 35\.0 mm, effective height [0-9.]+ mm\)$",
+                 r"^total: [0-9.]+ / 4 points ", r"^report notice: "]),
+    "two_seats": (["curves_high.png", "curves_mid.png"],
+                  [r"^compared 3 seats on euroncap-whiplash, occupant bmh50m ",
+                   r"^my_seat: mid [0-9.]+.*; geometry [0-9.]+ \(backset 35\.0 mm, effective height [0-9.]+ mm\); total ",
+                   r"^seat_high_retention_1997: mid .*\(backset 50\.0 mm, ",
+                   r"^my_seat_hr_up: mid .*\(backset 35\.0 mm, ",
+                   r"^mid: NIC +m\^2/s\^2 .* 11 / 24 / 27$", r"^high: NIC +m\^2/s\^2 .* 13 / 23 / 25\.5$"]),
     "design_study": (["main_effects.png", "scatter_matrix.png"],
                      [r"^6 runs, 6 ok, 0 failed$", r"^best run \(report\.html\):$",
                       r"^  criteria\.T_HRC \[ms\]: [0-9.]+$", r"^  backset \[mm\]: [0-9.]+$"]),
@@ -76,3 +94,28 @@ def test_index_lists_every_tutorial() -> None:
     assert scripts == sorted(EXPECT)
     for s in scripts:
         assert f"({s}.md)" in index and f"`{s}.py`" in index
+
+
+def test_my_seat_file_holds_the_drawing(tmp_path: Path, monkeypatch) -> None:
+    """Tutorial 1's seat file, loaded, carries every number of its drawing with its unit and
+    source as the drawing states them (the parameter table keeps the file's values), the
+    cushion normal is 90 deg + the drawing's cushion angle, the indenter a 200 mm circle."""
+    monkeypatch.setattr(sys, "path", [str(TUT), *sys.path])
+    import my_seat
+
+    import bmh
+
+    params = {p.path: p for p in bmh.load_case("bmh50m", my_seat.write_seat(tmp_path))[1].parameters}
+    where = {"recliner_pivot": "seat.bodies.seat_back.hinge", "back_mass": "seat.bodies.seat_back.mass",
+             "back_face_point": "seat.surfaces.seat_back_face.point",
+             "back_face_angle": "seat.surfaces.seat_back_face.normal_angle",
+             "back_face_extent": "seat.surfaces.seat_back_face.extent", "cushion_point": "seat.surfaces.cushion.point",
+             "cushion_extent": "seat.surfaces.cushion.extent", "hr_backset": "head_restraint.backset",
+             "hr_height": "head_restraint.height", "hr_face_angle": "head_restraint.normal_angle",
+             "hr_pad_height": "head_restraint.pad_height", "hr_thickness": "head_restraint.thickness"}
+    for name, path in where.items():
+        value, unit, source = my_seat.DRAWING[name]
+        p = params[path]
+        assert (p.value, p.unit, p.source) == (value, unit, source), (name, p)
+    assert params["seat.surfaces.cushion.normal_angle"].value == 90.0 + my_seat.DRAWING["cushion_angle"][0]
+    assert params["seat.foams.back_foam.indenter_area"].value == pytest.approx(np.pi * 100.0**2, abs=1e-3)

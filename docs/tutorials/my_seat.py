@@ -247,6 +247,13 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         # 1-2. the seat file and its curve files, from the dictionaries above
+        print("the drawing (SAE x forward, z down; mm from the H-point):")
+        for name, (value, unit, _src) in DRAWING.items():
+            print(f"  {name:<17} {value!s:>16} {unit}")
+        print("the lab curves (loading branch, its last point; unloading to its residual deflection):")
+        for name, (xcol, ycol, _src, loading, unloading) in CURVES.items():
+            print(f"  {name:<13} {len(loading):>2} + {len(unloading)} points, {ycol} {loading[-1][1]:g} at {xcol} "
+                  f"{loading[-1][0]:g}, residual {unloading[-1][0]:g}")
         seat = write_seat(work / "seat")
         print(f"wrote {seat.name} ({len(seat_file())} tables) and {len(CURVES)} curve files")
         draw_curves(args.out / "curves.png")
@@ -259,8 +266,7 @@ def main() -> None:
         print(f"seat loads: {len(env.parameters)} parameters (" + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) + ")")
         for p in env.parameters:
             if p.path.startswith(("seat.bodies.seat_back.damping", "seat.bodies.seat_back.inertia", "seat.surfaces.cushion.normal")):
-                v = p.value if not isinstance(p.value, list) else p.value
-                print(f"  {p.path} = {v:g} {p.unit}  ({p.source[:60]}...)")
+                print(f"  {p.path} = {p.value:g} {p.unit}  ({p.source[:60]}...)")
         #    once on purpose: a lab file whose unloading record stops before the force is back to 0
         bad = dict(CURVES)
         xcol, ycol, src, loading, unloading = CURVES["recliner"]
@@ -293,7 +299,9 @@ def main() -> None:
                          "lower_neck_my_ext"):
                 if name in c:
                     e = c[name]
-                    print(f"  {name} [{e['unit']}]: {e['value']:g} ({e['colour']}{', at its capping limit' if e['capped'] else ''})")
+                    lim = " / ".join("-" if e.get(k) is None else f"{e[k]:g}" for k in ("hpl", "lpl", "capping_limit"))
+                    print(f"  {name} [{e['unit']}]: {e['value']:g} ({e['colour']}{', at its capping limit' if e['capped'] else ''}; "
+                          f"HPL / LPL / capping {lim})")
             print(f"  head-restraint contact {win['start_s'] * 1e3:.1f}-{win['end_s'] * 1e3:.1f} ms, "
                   f"seat back peak {p['seatback_rotation_max_deg']:.1f} deg")
             for a in p["end_stop_artefacts"]:
@@ -314,6 +322,8 @@ def main() -> None:
         g = sc["geometry"]
         print(f"static geometry: {g['points']:.2f} / {g['max_points']:g} points (backset {g['backset_mm']:.1f} mm, "
               f"effective height {g['effective_height_mm']:.1f} mm)")
+        for name, e in g["seats"]["driver"]["criteria"].items():
+            print(f"  driver {name} [{e['unit']}]: {e['value']:g} ({e['colour']}, {e['score_pct']:g} %; HPL {e['hpl']:g}, LPL {e['lpl']:g})")
         print(f"total: {sc['total']['points']:.2f} / {sc['total']['max_points']:g} points "
               f"(not assessed: {', '.join(sc['total']['not_assessed'])})")
 
