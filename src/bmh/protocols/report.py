@@ -336,7 +336,8 @@ def write_report(path: Path, score: Mapping[str, Any], responses: Mapping[str, A
                         + ", ".join(f'{_esc(a["criterion"])} peaks at {a["t_s"] * 1e3:.1f} ms, {a["dt_ms"]:+.1f} ms from '
                                     f'the {_esc(a["joint"])} reaching its {_esc(a["side"])} end stop' for a in arts)
                         + ". A limb's stop impact, not the seat, may set these peaks (the occupant model's limbs "
-                        "have hard stops); read their points with care.</p>")
+                        "have end stops: stiff at the elbow and knee, soft tissue at the shoulder); read their points "
+                        "with care.</p>")
         ds = responses[key]
         win = windows[key]
         body += resolve(proto.report_pulse)(key, p, ds, win)
