@@ -75,9 +75,12 @@ def test_criteria_table(bmh_main, run_dir, capsys):
     assert bmh_main(["criteria", str(run_dir)]) == 0
     out = capsys.readouterr().out
     lines = out.splitlines()
-    assert lines[0].split()[:4] == ["criterion", "value", "unit", "t_s"]
+    # the console shows the edge units (ms, g, mm, deg; issue 23), the JSON stays SI
+    assert lines[0].split()[:4] == ["criterion", "value", "unit", "t_ms"]
     nic_line = next(line for line in lines if line.startswith("NIC "))
-    assert nic_line.split()[1:4] == ["110", "m^2/s^2", "0.2"]
+    assert nic_line.split()[1:4] == ["110", "m^2/s^2", "200"]
+    t1_line = next(line for line in lines if line.startswith("t1_accel_x "))
+    assert t1_line.split()[1:3] == [f"{50.0 / 9.80665:.6g}", "g"]  # 50 m/s^2
     assert any(line.startswith("NDC ") and "n/a" in line for line in lines)
 
 

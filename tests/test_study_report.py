@@ -19,7 +19,8 @@ import pytest
 
 from bmh.study import run_study
 from bmh.study.report import _num as num
-from bmh.study.report import modes, shown_unit
+from bmh.study.report import modes
+from bmh.units import shown_unit
 
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
                   "--disable-component-update", "--disable-sync", "--no-first-run"]

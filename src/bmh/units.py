@@ -73,3 +73,18 @@ def dimensions_of(unit: str) -> list[str]:
     """The dimensions of the unit table that spell ``unit`` (empty: not a known unit;
     "g" is both a mass and an acceleration)."""
     return [dim for dim, spellings in UNITS.items() if unit in spellings]
+
+
+#: the units reports and console tables show (the convention at the edges: ms, mm, g, deg,
+#: N, N m): SI unit -> (factor, shown unit). Files (summary.json, responses.nc, CSV) stay SI.
+SHOWN_UNITS: dict[str, tuple[float, str]] = {
+    "s": (1e3, "ms"), "m": (1e3, "mm"), "m/s^2": (1.0 / G0, "g"), "rad": (1.0 / DEG, "deg"),
+}
+
+
+def shown_unit(unit: str) -> tuple[float, str]:
+    """``(factor, unit)`` a report or a console table shows a value of SI ``unit`` in (s -> ms,
+    m -> mm, m/s^2 -> g, rad -> deg; ``N*m`` written ``N m``); "" (a count or a ratio) ->
+    ``(1, "1")``."""
+    factor, shown = SHOWN_UNITS.get(unit, (1.0, unit))
+    return factor, (shown.replace("*", " ") if shown else "1")

@@ -74,9 +74,19 @@ def format_criteria_table(crit: dict[str, Any]) -> str:
     Returns
     -------
     str
-        The table (columns: criterion, value, unit, t_s, note).
+        The table (columns: criterion, value, unit, t_ms, note), in the units shown at the
+        edges (:func:`bmh.units.shown_unit`: ms, mm, g, deg; the JSON stays SI).
     """
-    rows = [("criterion", "value", "unit", "t_s", "note")]
+    from bmh.units import shown_unit
+
+    def peak(ch: str, v: Any) -> str:  # a channel peak in the unit its name ends with, shown
+        unit = next((u for end, u in (("_m_s2", "m/s^2"), ("_m", "m"), ("_rad", "rad"), ("_s", "s"))
+                     if ch.endswith(end)), "")
+        factor, shown = shown_unit(unit)
+        text = _fmt(v * factor if isinstance(v, (int, float)) else v)
+        return text if shown == "1" else f"{text} {shown}"
+
+    rows = [("criterion", "value", "unit", "t_ms", "note")]
     for key, item in crit.items():
         notes = []
         if key == "Nkm" and item.get("mode"):
@@ -88,13 +98,16 @@ def format_criteria_table(crit: dict[str, Any]) -> str:
         if item.get("value") is None and item.get("reason"):
             notes.append(item["reason"])
         for ch, pk in item.get("channels", {}).items():
-            notes.append(f"{ch} max {_fmt(pk['max'])} at {_fmt(pk['t_max_s'])} s, "
-                         f"min {_fmt(pk['min'])} at {_fmt(pk['t_min_s'])} s")
+            notes.append(f"{ch} max {peak(ch, pk['max'])} at {peak('_s', pk['t_max_s'])}, "
+                         f"min {peak(ch, pk['min'])} at {peak('_s', pk['t_min_s'])}")
         cfc = ", ".join(f"{k} {v}" for k, v in item.get("cfc", {}).items() if v is not None)
         if cfc:
             notes.append(f"CFC {cfc}")
-        rows.append((key, _fmt(item.get("value")), item.get("unit") or "",
-                     _fmt(item.get("t_s")), "; ".join(notes)))
+        factor, unit = shown_unit(item.get("unit") or "")
+        value, t = item.get("value"), item.get("t_s")
+        rows.append((key, _fmt(value * factor if isinstance(value, (int, float)) else value),
+                     unit if item.get("unit") else "", _fmt(t * 1e3 if isinstance(t, (int, float)) else t),
+                     "; ".join(notes)))
     widths = [max(len(r[i]) for r in rows) for i in range(4)]
     lines = ["  ".join(r[i].ljust(widths[i]) for i in range(4)) + "  " + r[4] for r in rows]
     return "\n".join(line.rstrip() for line in lines)

@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from bmh.units import shown_unit
+
 
 def output_folder(out: Path, *, overwrite: bool = False) -> Any:
     """The study's output folder (:func:`bmh.fsutil.output_directory`, kind ``study``),
@@ -276,21 +278,9 @@ def sensitivity(spec: Any, table: Any) -> dict[str, Any] | None:
     return out
 
 
-#: the units a study report shows (the convention at the edges: ms, mm, g, deg, N, N m):
-#: summary unit -> (factor, shown unit)
-_SHOWN_UNITS: dict[str, tuple[float, str]] = {
-    "s": (1e3, "ms"), "m": (1e3, "mm"), "m/s^2": (1.0 / 9.80665, "g"), "rad": (180.0 / math.pi, "deg"),
-}
 #: values smaller than this fraction of the largest magnitude of their row or column are
 #: float noise (e.g. a Morris index of 5e-15 deg for a factor without effect) and shown as 0
 _NOISE = 1e-9
-
-
-def shown_unit(unit: str) -> tuple[float, str]:
-    """``(factor, unit)`` a report shows a value of ``unit`` in (s -> ms, m -> mm, m/s^2 -> g,
-    rad -> deg; ``N*m`` written ``N m``); "" (a count or a ratio) -> ``(1, "1")``."""
-    factor, shown = _SHOWN_UNITS.get(unit, (1.0, unit))
-    return factor, (shown.replace("*", " ") if shown else "1")
 
 
 def _header(name: str, unit: str) -> str:

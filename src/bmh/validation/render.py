@@ -63,13 +63,25 @@ def _targets_md(ts: TargetSet, rows: list[dict[str, Any]], objective: float, cou
            f"(sum of squared normalised errors) {_num(objective)}. File: `{ts.source_path}`.", "",
            "| target | quantity | model | target value | error | tolerance / range | unit | result | source |",
            "|---|---|---:|---:|---:|---|---|---|---|"]
+    from bmh.units import shown_unit
+
     for r in rows:
+        # shown in the units of the edges (ms, mm, g, deg: bmh.units.shown_unit); an error
+        # below 1e-6 of its tolerance is float noise, shown as 0
+        f, unit = shown_unit(r["unit"] or "")
+
+        def n(v: Any, f: float = f) -> str:
+            return _num(v * f if isinstance(v, (int, float)) and not isinstance(v, bool) else v)
+
         if r["kind"] == "value":
-            tv, err, tol = _num(r["target"]), _num(r["error"]), f"± {_num(r['tolerance'])}"
+            e = r["error"]
+            if isinstance(e, (int, float)) and r["tolerance"] and abs(e) < 1e-6 * r["tolerance"]:
+                e = 0.0
+            tv, err, tol = n(r["target"]), n(e), f"± {n(r['tolerance'])}"
         else:
-            tv, err, tol = "—", _num(_range_error(r)), f"[{_num(r['lower'])}, {_num(r['upper'])}]"
-        out.append(f"| {_md(r['name'])} | `{r['quantity']}` | {_num(r['model'])} | {tv} | {err} | {tol} | "
-                   f"{_md(r['unit'])} | {_pf(r['pass'])} | {_md(r['source'])} |")
+            tv, err, tol = "—", n(_range_error(r)), f"[{n(r['lower'])}, {n(r['upper'])}]"
+        out.append(f"| {_md(r['name'])} | `{r['quantity']}` | {n(r['model'])} | {tv} | {err} | {tol} | "
+                   f"{_md(unit if r['unit'] else '')} | {_pf(r['pass'])} | {_md(r['source'])} |")
     out.append("")
     return out
 
