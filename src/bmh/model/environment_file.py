@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -305,13 +304,10 @@ def check_sim_settings(duration: float, dt: float, out_dt: float, integrator: An
 
 def _pulse_file(name: Any, src: str) -> Path:
     """A pulse CSV named in an environment file: relative to that file (a built-in's to
-    the bmh.data folder it lives in)."""
-    f = Path(str(name))
-    if f.is_absolute():
-        return f
-    if src.startswith("bmh:"):
-        return Path(str(resources.files("bmh.data").joinpath(src[4:]))).parent / f
-    return Path(src).parent / f if src and not src.startswith("<") else f
+    the bmh.data folder it lives in), as every data file a data file names."""
+    from bmh.model.curves import data_file
+
+    return data_file(name, src)
 
 
 def _parse_pulse(p: Mapping[str, Any], params: list[Parameter], override: Any, src: str = "") -> PulseSpec:
