@@ -151,10 +151,31 @@ N_JL = JL_TAB0 + 4 * N_RECLINER_PTS
 JOINT_BMH = 0  # code of the BMH joint law in the compiled core
 JOINT_RECLINER = 1  # code of the recliner law
 JOINT_RECLINER_CURVE = 2  # code of the measured moment-rotation recliner law
+JOINT_AHR = 3  # code of the active head restraint's hinge (prescribed deployment, bmh.core.dynamics)
 # recliner columns of a joint-law row (the damping columns JL_CA.. and JL_QREF are shared)
 RL_K, RL_MY, RL_K2 = JL_K, JL_LO, JL_HI
 # measured-curve recliner: numbers of points of its loading and unloading tables
 RC_NL, RC_NU = JL_KEND, JL_KHARD
+#: active head restraint (hinge law JOINT_AHR, on the seat back): the servo that enforces the
+#: prescribed angle has its stiffness in JL_K [N m/rad] and its damping in JL_CA..JL_CC; its
+#: own columns: the angle at full travel AH_PHI [rad], the deployment time AH_TDEP [s], the
+#: trigger load AH_LOAD [N] (the occupant's normal force on the planes of the body AH_BODY),
+#: the trigger time AH_TFIRE [s] of a pyrotechnic unit (< 0: the reactive trigger)
+AH_PHI, AH_TDEP, AH_LOAD, AH_TFIRE, AH_BODY = JL_X0, JL_X0 + 1, JL_X0 + 2, JL_X0 + 3, JL_X0 + 4
+
+
+@njit(cache=True)
+def ahr_target(t, t_trig, phi, tdep):
+    """Prescribed hinge angle [rad] and its rate [rad/s] of an active head restraint at t [s]
+    triggered at ``t_trig`` (<= 0: not triggered): 0 before the trigger, then the smooth
+    step phi (3 u^2 - 2 u^3), u = (t - t_trig) / tdep, reaching phi at t_trig + tdep with zero
+    rate at both ends, then held at phi (the lock: no return once deployed)."""
+    if t_trig <= 0.0 or t <= t_trig:
+        return 0.0, 0.0
+    u = (t - t_trig) / tdep
+    if u >= 1.0:
+        return phi, 0.0
+    return phi * u * u * (3.0 - 2.0 * u), phi * 6.0 * u * (1.0 - u) / tdep
 
 
 @njit(cache=True)
@@ -681,7 +702,7 @@ JOINT_FN_SIG = types.float64(types.float64, types.float64[:], types.float64)
 #: plug-in slots (a fixed number, so that registering a law recompiles nothing but the law)
 N_JOINT_SLOTS = 8
 #: codes below this are the built-in laws, dispatched without a function pointer
-N_BUILTIN_JOINT = 3
+N_BUILTIN_JOINT = 4
 
 
 @njit(JOINT_FN_SIG, cache=True)
@@ -898,6 +919,12 @@ HINGE_LAWS: dict[str, LawEntry] = {
             "damping": ("rot_damping", "scalar", ">=0"),
         },
         "a measured quasi-static moment-rotation curve of the seat back (loading and unloading branches, CSV)",
+    ),
+    # made only from [head_restraint.active] (bmh.model.environment_file), not written on a seat body
+    "active_head_restraint": LawEntry(
+        "active_head_restraint", JOINT_AHR, None, None, {},
+        "the hinge of an active head restraint on the seat back: its angle is prescribed (a stiff "
+        "servo tracks 0 until the trigger, then the deployment ramp, then holds the deployed angle)",
     ),
 }
 

@@ -379,7 +379,7 @@ def summarize(ds: xr.Dataset | Any, raw: RawResult) -> dict:
     return {
         "model": {"name": cm.model.name, "total_mass_kg": round(float(cm.mass[:cm.nocc or cm.mass.size].sum()), 6)},
         "environment": {"name": cm.env.name},
-        "seat": seat_summary(cm, ds),
+        "seat": seat_summary(cm, ds, raw.ahr),
         "pulse": {"delta_v_kmh": pm["delta_v"] * 3.6, "peak_accel_g": pm["peak"] / G0,
                   "mean_accel_g": pm["mean"] / G0, "duration_s": pm["duration"],
                   "definition": "delta_v = integral of a; mean = delta_v / duration; duration = time a >= 0.1 % of peak"},
@@ -593,11 +593,14 @@ def end_stop_artefacts(peaks: dict[str, float | None], engagements: list[dict[st
                           "from the limb's stop impact (a model artefact), not from the seat"}
 
 
-def seat_summary(cm, ds: xr.Dataset) -> dict:
+def seat_summary(cm, ds: xr.Dataset, ahr: dict | None = None) -> dict:
     """summary.json ``seat``: realised placement (backset_mm, height_mm of the head
-    restraint, back_angle_deg, H-point) and the peak seat-back rotation."""
+    restraint, back_angle_deg, H-point), the peak seat-back rotation and an active head
+    restraint's set-up and deployment (``ahr``: bmh.core.assemble.active_deployment)."""
     out: dict[str, Any] = {"backset_mm": None, "height_mm": None, "back_angle_deg": None}
-    out.update({k: v for k, v in cm.seat.items()})
+    out.update({k: (dict(v) if isinstance(v, dict) else v) for k, v in cm.seat.items()})
+    if ahr is not None:
+        out["active_head_restraint"] = {**out.get("active_head_restraint", {}), **ahr}
     rot = ds["seatback_rot_deg"].values
     out["seatback_rot_max_deg"] = float(rot.max())
     out["seatback_rot_final_deg"] = float(rot[-1])

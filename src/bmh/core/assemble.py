@@ -21,8 +21,13 @@ from scipy import optimize
 from bmh.core import dynamics as dyn
 from bmh.core import seating
 from bmh.env.pulse import pulse_onset
-from bmh.errors import SimulationError
+from bmh.errors import ModelDefinitionError, SimulationError
 from bmh.laws import (
+    AH_BODY,
+    AH_LOAD,
+    AH_PHI,
+    AH_TDEP,
+    AH_TFIRE,
     CONTACT_LAWS,
     CV_NL,
     CV_NU,
@@ -33,6 +38,7 @@ from bmh.laws import (
     HINGE_LAWS,
     JL_TAB0,
     JL_X0,
+    JOINT_AHR,
     JOINT_LAWS,
     JOINT_RECLINER,
     JOINT_RECLINER_CURVE,
@@ -243,6 +249,16 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
         elif bs.law == "recliner_curve" and bs.curve is not None:
             jl[i, dyn.JL_CA] = jl[i, dyn.JL_CB] = jl[i, dyn.JL_CC] = lp["damping"]
             _put_recliner_curve(jl[i], bs.curve)
+        elif bs.law == "active_head_restraint":
+            ah = env.head_restraint.active if env.head_restraint is not None else None
+            assert ah is not None and ah.body == bs.name
+            # the servo's stiffness and damping (JL_K, JL_CA..) are set with the pivot, when
+            # the pad is placed (place_head_restraint); until then the hinge is free
+            jl[i, AH_PHI] = -ah.forward_tilt  # forward tilt = flexion = - SAE y rotation
+            jl[i, AH_TDEP] = ah.deployment_time
+            jl[i, AH_LOAD] = ah.trigger_load if ah.trigger_load is not None else np.inf
+            jl[i, AH_TFIRE] = ah.trigger_time if ah.trigger_time is not None else -1.0
+            jl[i, AH_BODY] = names.index(ah.parent)
 
     surf = {s.name: s for s in model.surfaces}
     law_names = [lw.name for lw in model.laws] + [f.name for f in env.foams]
@@ -637,8 +653,6 @@ def place_head_restraint(cm: CoreModel) -> None:
     edge ends there) relative to the top of the head (landmark role ``head_top``), + up.
     The rounded edges (radius round_radius) are chamfer faces at +-45 deg to the front.
     """
-    from bmh.errors import ModelDefinitionError
-
     hr = cm.env.head_restraint
     if hr is None or cm.mem0 is None:
         raise RuntimeError("place_head_restraint: needs a head restraint and the equilibrium's memory")
@@ -695,6 +709,10 @@ def place_head_restraint(cm: CoreModel) -> None:
                 f"head_restraint.height: {hr.height * 1e3:.4g} mm puts the head-restraint top "
                 f"{(h_top - bs.top[1]) * 1e3:.0f} mm above the top of {bs.name!r}, beyond its reach "
                 f"of {hr.max_reach * 1e3:.4g} mm (head_restraint.max_reach)")
+    front_top = f0 + (s_top - rr) * t
+    if hr.active is not None:  # the pad's own body: its pivot from the stated travel
+        assert body is not None
+        _place_active_pivot(cm, body, front_top, f0 + (s_top - 0.5 * hr.pad_height) * t - 0.5 * hr.thickness * n)
     origin = np.zeros(2) if body is None else cm.origin_ref[body]  # design position: angle 0
     base = len(cm.plane_names) - len(HR_FACES)
     for i, face in enumerate(HR_FACES):
@@ -710,7 +728,6 @@ def place_head_restraint(cm: CoreModel) -> None:
             f"head_restraint.backset: {hr.backset * 1e3:.4g} mm (height {hr.height * 1e3:.4g} mm, face angle "
             f"{np.degrees(al):.4g} deg) puts the head restraint inside the head at the initial posture; "
             "expected a placement clear of the head contour")
-    front_top = f0 + (s_top - rr) * t
     cm.seat.update({
         "backset_mm": float(hr.backset * 1e3),
         "height_mm": float((h_top - head_top[1]) * 1e3),
@@ -724,6 +741,81 @@ def place_head_restraint(cm: CoreModel) -> None:
     # realised backset measured back on the placed face (independent of the construction)
     d = (cm.contacts.pl_pt[base] + origin - rear) @ n
     cm.seat["backset_mm"] = float(-d / n[0] * 1e3)
+    if hr.active is not None:
+        _active_preloads(cm, body)
+
+
+#: natural frequency [Hz] of the servo that holds an active head restraint on its prescribed
+#: angle (critically damped): estimate -- fast against the 15-30 ms deployment (its lag,
+#: 2 / omega ~ 1 ms on a ramp, vanishes at the end of the smooth ramp, whose rate is 0 there),
+#: slow against the step (omega dt = 0.19 at the built-in seats' 0.1 ms); its stiffness is also
+#: the lock's (a 600 N head load 0.25 m from the pivot turns it ~0.4 mrad)
+AHR_SERVO_HZ = 300.0
+
+
+def _place_active_pivot(cm: CoreModel, b: int, top: np.ndarray, pad_centre: np.ndarray) -> None:
+    """(Part of :func:`place_head_restraint`.) The pivot of an active head restraint (body
+    ``b``): the point about which turning the pad by -forward_tilt moves the top of its front
+    face ``top`` [m] by (travel_forward, travel_up); the body's hinge moves there, its CG to
+    the pad centre, and the servo gets its stiffness and damping (:data:`AHR_SERVO_HZ`)."""
+    ah = cm.env.head_restraint.active  # type: ignore[union-attr]
+    phi = cm.jl[b, AH_PHI]
+    c, s_ = np.cos(phi), np.sin(phi)
+    r = np.linalg.solve(np.array([[c - 1.0, -s_], [s_, c - 1.0]]), np.array([ah.travel_forward, ah.travel_up]))
+    pivot = top - r  # r: from the pivot to the top of the front face
+    p = cm.parent[b]
+    cm.tree.jpos[b] = pivot - cm.origin_ref[p]  # the parent at its design angle 0
+    cm.origin_ref[b] = pivot
+    cm.tree.cgl[b] = pad_centre - pivot
+    i_pivot = cm.inertia[b] + cm.mass[b] * float((pad_centre - pivot) @ (pad_centre - pivot))
+    om = 2.0 * np.pi * AHR_SERVO_HZ
+    cm.jl[b, dyn.JL_K] = i_pivot * om * om
+    cm.jl[b, dyn.JL_CA] = cm.jl[b, dyn.JL_CB] = cm.jl[b, dyn.JL_CC] = 2.0 * i_pivot * om
+    cm.jl[b, dyn.JL_T1:dyn.JL_T4 + 1] = 0.0
+    cm.seat["active_head_restraint"] = {
+        "mode": ah.mode,
+        "pivot_xz_mm": [float(pivot[0] * 1e3), float(-pivot[1] * 1e3)],
+        "radius_mm": float(np.hypot(*r) * 1e3),
+        "travel_forward_mm": float(ah.travel_forward * 1e3),
+        "travel_up_mm": float(ah.travel_up * 1e3),
+        "forward_tilt_deg": float(np.degrees(ah.forward_tilt)),
+        "deployment_time_ms": float(ah.deployment_time * 1e3),
+        "trigger_load_n": None if ah.trigger_load is None else float(ah.trigger_load),
+        "trigger_time_set_ms": None if ah.trigger_time is None else float(ah.trigger_time * 1e3),
+    }
+
+
+def _active_preloads(cm: CoreModel, b: int) -> None:
+    """(Part of :func:`place_head_restraint`.) With the active head restraint's body in place:
+    the seat hinges' preloads again (the pad's weight now acts at its centre, not at the
+    placeholder), the servo's preload (it holds the pad at its design angle at rest), and the
+    trigger checked against the static load on the seat back (a reactive unit must not fire at
+    rest); the memory starts untriggered."""
+    assert cm.mem0 is not None
+    for i in range(cm.nocc, cm.parent.size):
+        if cm.joints.code[i] in (JOINT_RECLINER, JOINT_RECLINER_CURVE, JOINT_AHR):
+            cm.jl[i, dyn.JL_QREF] = 0.0
+    mem = _copy_mem(cm.mem0)
+    w = generalized_forces(cm, cm.q0, np.zeros(cm.ndof), mem=mem)
+    for i in range(cm.nocc, cm.parent.size):
+        load = w["Q"][i + 2]
+        if cm.joints.code[i] == JOINT_RECLINER:
+            cm.jl[i, dyn.JL_QREF] = -load / cm.jl[i, RL_K]
+        elif cm.joints.code[i] == JOINT_RECLINER_CURVE:
+            cm.jl[i, dyn.JL_QREF] = -_recliner_curve_preload(cm, i, load)
+        elif cm.joints.code[i] == JOINT_AHR:
+            cm.jl[i, dyn.JL_QREF] = -load / cm.jl[i, dyn.JL_K]
+    cm.mem0.jm[b] = 0.0
+    trig = int(cm.jl[b, AH_BODY])
+    on_back = np.array([cm.contacts.pl_body[pl] == trig for pl in cm.contacts.plane], dtype=bool)
+    static = float(np.sum(w["cn"][on_back]))
+    cm.seat["active_head_restraint"]["static_back_load_n"] = static
+    if static >= cm.jl[b, AH_LOAD]:
+        ah = cm.env.head_restraint.active  # type: ignore[union-attr]
+        raise ModelDefinitionError(
+            f"head_restraint.active.trigger_load: {ah.trigger_load:.4g} N, at most the occupant's static normal "
+            f"force on the seat back at rest ({static:.4g} N); expected a trigger load above it (the "
+            "restraint would fire before the impact)")
 
 
 def _copy_mem(m: dyn.Memory) -> dyn.Memory:
@@ -758,6 +850,8 @@ class RawResult:
     cx: np.ndarray
     a_sled: np.ndarray
     cv: np.ndarray | None = None  # [ns, npairs, 2] contact force on the occupant (world)
+    #: the active head restraint's deployment (:func:`active_deployment`), None without one
+    ahr: dict | None = None
 
 
 INTEGRATOR_CODES = {"euler": 0, "rk4": 1}
@@ -799,4 +893,47 @@ def run(cm: CoreModel, *, duration: float | None = None, dt: float | None = None
             f"integrator {integrator}); try a smaller --dt or check the parameters"
         )
     a_sled = dyn.pulse_accel_many(out.t, cm.tab_dt, cm.tab_a)
-    return RawResult(cm, out.t, out.q, out.v, out.a, out.F, out.T, out.cn, out.cf, out.cx, a_sled, out.cv)
+    ahr = active_deployment(cm, out.t, out.q, mem.jm) if cm.env.head_restraint is not None and cm.env.head_restraint.active is not None else None
+    return RawResult(cm, out.t, out.q, out.v, out.a, out.F, out.T, out.cn, out.cf, out.cx, a_sled, out.cv, ahr)
+
+
+#: fraction of the stated travel at which the deployment counts as complete (summary
+#: ``full_travel_time_ms``): the servo reaches the end of the smooth ramp within a fraction
+#: of a per cent (its rate is 0 there)
+AHR_FULL_FRACTION = 0.99
+
+
+def active_deployment(cm: CoreModel, t: np.ndarray, q: np.ndarray, jm: np.ndarray) -> dict:
+    """summary ``seat.active_head_restraint`` of a run: the trigger time (the law's memory at the
+    end; null: never triggered), the first sample at which the pad's travel (the top of its
+    front face relative to the seat back) reaches AHR_FULL_FRACTION of the stated travel, and
+    the travel forward / up at the end and the largest [mm], measured from the recorded
+    hinge angle about the placed pivot."""
+    hr = cm.env.head_restraint
+    assert hr is not None and hr.active is not None
+    b = cm.body_names.index(hr.active.body)
+    # the top of the pad's front face at t = 0 in the pad's frame (from the pivot)
+    base = len(cm.plane_names) - len(HR_FACES)
+    n = cm.contacts.pl_n[base]
+    tt = np.array([-n[1], n[0]])
+    r = cm.contacts.pl_pt[base] + cm.contacts.pl_ext[base, 1] * tt
+    ang = q[:, b + 2] - cm.q0[b + 2]
+    c, s_ = np.cos(ang), np.sin(ang)
+    dx = (c - 1.0) * r[0] - s_ * r[1]
+    dh = s_ * r[0] + (c - 1.0) * r[1]
+    want = np.hypot(hr.active.travel_forward, hr.active.travel_up)
+    done = np.flatnonzero(np.hypot(dx, dh) >= AHR_FULL_FRACTION * want)
+    trig = float(jm[b]) if jm[b] > 0.0 else None
+    return {
+        "triggered": trig is not None,
+        "trigger_time_ms": None if trig is None else trig * 1e3,
+        "full_travel_time_ms": float(t[done[0]] * 1e3) if done.size else None,
+        "deployment_duration_ms": float(t[done[0]] * 1e3 - trig * 1e3) if done.size and trig is not None else None,
+        "travel_forward_end_mm": float(dx[-1] * 1e3),
+        "travel_up_end_mm": float(dh[-1] * 1e3),
+        "travel_max_mm": float(np.max(np.hypot(dx, dh)) * 1e3),
+        "definition": "trigger: first accepted step at which the occupant's normal force on the seat back "
+                      "reaches trigger_load (reactive) or trigger_time (pyrotechnic); travel: displacement of "
+                      f"the top of the pad's front face relative to the seat back; full travel: first sample at "
+                      f"{AHR_FULL_FRACTION:g} of the stated travel; the pad then stays locked",
+    }

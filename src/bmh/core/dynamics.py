@@ -40,6 +40,11 @@ from numba import njit
 from numba.extending import overload
 
 from bmh.laws import (
+    AH_BODY,
+    AH_LOAD,
+    AH_PHI,
+    AH_TDEP,
+    AH_TFIRE,
     CL_C,
     CL_DS,
     CL_KH,
@@ -64,12 +69,14 @@ from bmh.laws import (
     JL_T4,
     JL_TONE,
     JL_X0,
+    JOINT_AHR,
     N_BUILTIN_JOINT,
     N_CL,
     N_JL,
     N_JOINT_X,
     ContactPlugins,
     JointPlugins,
+    ahr_target,
     contact_pressure_damped,
     contact_pressure_static,
     damping_coefficient,
@@ -756,6 +763,34 @@ def _plugin_energy_impl(joints, b, e, jm):
     return call
 
 
+@njit(cache=True)
+def _ahr_torque(t, e, w, jl, b, jm, commit, contacts, ws):
+    """Hinge moment [N m] (on the child, + = extension, the sign of a joint law's torque) of an
+    active head restraint (law code JOINT_AHR, columns bmh.laws.AH_*): a stiff critically damped
+    servo that holds the prescribed angle :func:`bmh.laws.ahr_target` -- a kinematic
+    prescription enforced by a stiff spring, so the reaction on the seat back is that of the
+    moment that drives the linkage. Its memory ``jm[b]`` is the trigger time [s] (0: not yet
+    triggered). Reactive (AH_TFIRE < 0): triggered at the first accepted step (commit) at
+    which the occupant's normal force on the planes of body AH_BODY (the seat back), the sum of
+    ``ws.cn`` of their pairs from this evaluation, reaches AH_LOAD; pyrotechnic: at AH_TFIRE.
+    The spring part is in ``e`` (deflection from the preload reference), its damping part is
+    the hinge's implicit damping (``D``); the prescribed rate enters here as c * rate."""
+    if commit and jm[b] <= 0.0:
+        if jl[b, AH_TFIRE] >= 0.0:
+            if t >= jl[b, AH_TFIRE]:
+                jm[b] = jl[b, AH_TFIRE] if jl[b, AH_TFIRE] > 0.0 else 1e-300
+        else:
+            body = int(jl[b, AH_BODY])
+            load = 0.0
+            for k in range(contacts.body.size):
+                if contacts.pl_body[contacts.plane[k]] == body:
+                    load += ws.cn[k]
+            if load >= jl[b, AH_LOAD]:
+                jm[b] = t if t > 0.0 else 1e-300
+    target, rate = ahr_target(t, jm[b], jl[b, AH_PHI], jl[b, AH_TDEP])
+    return jl[b, JL_K] * (e - target) - jl[b, JL_CA] * rate
+
+
 @njit(cache=True, inline="always")
 def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact):
     """Fill ws.M, ws.Q (without joint damping) and ws.D (diagonal joint damping) at
@@ -839,7 +874,9 @@ def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_c
         oh = ws_o[b, 1]
         e = q[i] - jl[b, JL_QREF]
         code = joints.code[b]
-        if code < N_BUILTIN_JOINT:
+        if code == JOINT_AHR:  # the active head restraint: its prescribed angle (see _ahr_torque)
+            tau = -_ahr_torque(t, e, v[i], jl, b, mem.jm, commit, contacts, ws)
+        elif code < N_BUILTIN_JOINT:
             tau = -joint_torque(code, e, jl, b, mem.jm[b])
             if commit:
                 mem.jm[b] = joint_memory(code, e, jl, b, mem.jm[b])

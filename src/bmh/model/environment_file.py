@@ -81,6 +81,9 @@ def parse_environment(  # noqa: C901 - an environment file: one check per table 
         if not isinstance(bd, Mapping):
             raise _err(p, f"{bd!r}, expected a table")
         lawname = bd.get("law")
+        if lawname == "active_head_restraint":
+            raise _err(f"{p}.law", f"{lawname!r}: an active head restraint is given as [head_restraint.active], "
+                       "expected a seat-back law (recliner, recliner_curve)")
         if not isinstance(lawname, str) or lawname not in HINGE_LAWS:
             raise _err(f"{p}.law", f"{lawname!r}, expected one of the hinge laws {sorted(HINGE_LAWS)}")
         schema = HINGE_LAWS[lawname].schema
@@ -153,6 +156,13 @@ def parse_environment(  # noqa: C901 - an environment file: one check per table 
     hr = None
     if "head_restraint" in raw:
         hr = _parse_head_restraint(raw["head_restraint"], params, body_names, foam_names)
+    if hr is not None and hr.active is not None:  # the active head restraint's own body
+        ah = hr.active
+        par = next(b for b in bodies if b.name == ah.parent)
+        # hinge and CG are placeholders: the pivot and the pad centre are known only when the
+        # pad is placed for the seated occupant (bmh.core.assemble.place_head_restraint)
+        bodies.append(EnvBodySpec(ah.body, "head_restraint", par.hinge, ah.mass, par.hinge, ah.inertia,
+                                  "active_head_restraint", (), None, ah.parent))
     plane_names = {pl.name for pl in planes} | ({hr.name} if hr else set())
     contacts = raw["contacts"]
     _check_keys(contacts, "contacts", {"pairs"}, {"pairs"})
@@ -223,8 +233,8 @@ def _parse_head_restraint(h: Any, params: list[Parameter], body_names: set[str],
     if not isinstance(h, Mapping):
         raise _err(p, f"{h!r}, expected a table")
     keys = {"enabled", "role", "body", "backset", "height", "normal_angle", "pad_height", "thickness",
-            "round_radius", "max_reach", "foam", "surfaces"}
-    _check_keys(h, p, keys, keys - {"enabled", "foam", "role"})
+            "round_radius", "max_reach", "foam", "surfaces", "active"}
+    _check_keys(h, p, keys, keys - {"enabled", "foam", "role", "active"})
     enabled = h.get("enabled", True)
     if not isinstance(enabled, bool):
         raise _err(f"{p}.enabled", f"{enabled!r}, expected true or false")
@@ -255,8 +265,59 @@ def _parse_head_restraint(h: Any, params: list[Parameter], body_names: set[str],
         raise _err(f"{p}.surfaces", f"{surfs!r}, expected a list of occupant surface or contour names")
     if not enabled:
         return None
-    return HeadRestraintSpec("head_restraint", None if body == "sled" else body, backset, height, ang, pad,
-                             thick, rr, reach, foam, tuple(surfs))
+    active = None
+    if "active" in h:
+        active = _parse_active_head_restraint(h["active"], params, body)
+    return HeadRestraintSpec("head_restraint", None if body == "sled" else (active.body if active else body),
+                             backset, height, ang, pad, thick, rr, reach, foam, tuple(surfs), active)
+
+
+#: name of the body an active head restraint becomes (hinged to head_restraint.body)
+ACTIVE_HR_BODY = "head_restraint_active"
+#: largest travel [m] and tilt [rad] of an active head restraint that is accepted: estimate --
+#: twice the ~30-60 mm of published reactive designs, a tilt well short of a quarter turn
+ACTIVE_HR_MAX_TRAVEL = 0.15
+ACTIVE_HR_MAX_TILT = math.radians(45.0)
+
+
+def _parse_active_head_restraint(a: Any, params: list[Parameter], body: str):  # noqa: C901 - one check per key
+    from bmh.model.spec import ActiveHeadRestraintSpec
+
+    p = "head_restraint.active"
+    if not isinstance(a, Mapping):
+        raise _err(p, f"{a!r}, expected a table")
+    keys = {"mode", "trigger_load", "trigger_time", "travel_forward", "travel_up", "forward_tilt",
+            "deployment_time", "mass", "inertia"}
+    _check_keys(a, p, keys, {"mode", "travel_forward", "travel_up", "forward_tilt", "deployment_time",
+                             "mass", "inertia"})
+    if body == "sled":
+        raise _err("head_restraint.body", "'sled' with [head_restraint.active]; expected the seat body the "
+                   "active head restraint's linkage is mounted on (the seat back)")
+    mode = a["mode"]
+    if mode not in ("reactive", "pyrotechnic"):
+        raise _err(f"{p}.mode", f"{mode!r}, expected 'reactive' (triggered by the occupant's load on the seat "
+                   "back) or 'pyrotechnic' (triggered at trigger_time)")
+    need, other = ("trigger_load", "trigger_time") if mode == "reactive" else ("trigger_time", "trigger_load")
+    if need not in a:
+        raise _err(f"{p}.{need}", f"missing, expected it with mode = {mode!r}")
+    if other in a:
+        raise _err(f"{p}.{other}", f"given with mode = {mode!r}; expected only {need}")
+    load = _quantity(a, "trigger_load", p, ("force", "scalar", ">0"), params) if mode == "reactive" else None
+    tfire = _quantity(a, "trigger_time", p, ("time", "scalar", ">0"), params) if mode == "pyrotechnic" else None
+    dx = _quantity(a, "travel_forward", p, ("length", "scalar", ">=0"), params)
+    dz = _quantity(a, "travel_up", p, ("length", "scalar", ">=0"), params)
+    tilt = _quantity(a, "forward_tilt", p, ("angle", "scalar", ">0"), params)
+    tdep = _quantity(a, "deployment_time", p, ("time", "scalar", ">0"), params)
+    mass = _quantity(a, "mass", p, ("mass", "scalar", ">0"), params)
+    inertia = _quantity(a, "inertia", p, ("inertia", "scalar", ">0"), params)
+    if not 0.0 < math.hypot(dx, dz) <= ACTIVE_HR_MAX_TRAVEL:
+        raise _err(f"{p}.travel_forward", f"{a['travel_forward']['value']!r} {a['travel_forward']['unit']} with "
+                   f"travel_up {a['travel_up']['value']!r} {a['travel_up']['unit']}, expected a travel of "
+                   f"0 < sqrt(forward^2 + up^2) <= {ACTIVE_HR_MAX_TRAVEL * 1e3:g} mm")
+    if not tilt <= ACTIVE_HR_MAX_TILT:
+        raise _err(f"{p}.forward_tilt.value", f"{a['forward_tilt']['value']!r} {a['forward_tilt']['unit']}, "
+                   f"expected at most {math.degrees(ACTIVE_HR_MAX_TILT):g} deg")
+    return ActiveHeadRestraintSpec(ACTIVE_HR_BODY, body, mode, load, tfire, dx, dz, tilt, tdep, mass, inertia)
 
 
 INTEGRATORS = ("euler", "rk4")

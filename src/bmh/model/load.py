@@ -54,6 +54,7 @@ BUILTIN_ENVIRONMENTS = {"jari": "environments/jari_rigid_seat.toml",
                         "jari_first_estimate": "environments/jari_rigid_seat_first_estimate.toml",
                         "generic_seat": "environments/generic_seat.toml",
                         "generic_seat_curves": "environments/generic_seat_curves.toml",
+                        "generic_seat_active_hr": "environments/generic_seat_active_hr.toml",
                         "head_neck": "environments/head_neck_stemper2004.toml",
                         # the seat-back strength classes (docs/seats.md): generic_seat's geometry
                         # and foams on a recliner of each sourced strength

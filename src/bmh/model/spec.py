@@ -253,6 +253,32 @@ class SeatingSpec:
 
 
 @dataclass(frozen=True, slots=True)
+class ActiveHeadRestraintSpec:
+    """``[head_restraint.active]``: the head restraint is a body of its own (``body``, made by the
+    loader) on a hinge of the seat back (``parent``), a linkage stated as one pivot: at full
+    travel the top of its front face has moved ``travel_forward`` [m] forward and ``travel_up``
+    [m] up and the pad has tilted ``forward_tilt`` [rad] forward; the pivot that gives these is
+    found when the pad is placed (bmh.core.assemble.place_head_restraint). The travel follows
+    a smooth ramp over ``deployment_time`` [s] from the trigger and then locks (no return).
+    Trigger: ``mode`` "reactive" -- the occupant's normal force on the seat back reaches
+    ``trigger_load`` [N] -- or "pyrotechnic" -- at ``trigger_time`` [s] (a pre-crash or crash
+    sensor firing an actuator). ``mass`` [kg], ``inertia`` [kg m^2] about its CG (the pad
+    centre)."""
+
+    body: str
+    parent: str
+    mode: str
+    trigger_load: float | None
+    trigger_time: float | None
+    travel_forward: float
+    travel_up: float
+    forward_tilt: float
+    deployment_time: float
+    mass: float
+    inertia: float
+
+
+@dataclass(frozen=True, slots=True)
 class HeadRestraintSpec:
     """A head restraint placed as labs specify it, after the occupant's equilibrium is
     known: ``backset`` [m] horizontal distance from the back of the head (rearmost point
@@ -274,6 +300,9 @@ class HeadRestraintSpec:
     max_reach: float
     foam: str | None
     surfaces: tuple[str, ...]
+    #: an active head restraint (None: the pad is fixed on ``body``); when given, ``body`` is
+    #: its own body (``active.body``), hinged to the seat back
+    active: ActiveHeadRestraintSpec | None = None
 
 
 @dataclass(frozen=True, slots=True)
