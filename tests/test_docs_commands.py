@@ -128,6 +128,8 @@ BLOCKS: dict[tuple[str, str], Smoke] = {
     ("docs/seats.md", "bmh compare generic_seat seat_high_retention_1997 --pulse euroncap-mid --out DIR"):
         Smoke(append=(("bmh compare", "--duration 150ms"),)),  # and bmh export of one seat's run
     ("docs/seats.md", "from bmh.compare import compare"): Smoke(),
+    ("docs/seats.md", "bmh compare generic_seat generic_seat_active_hr --pulse euroncap-mid --out DIR"):
+        Smoke(append=(("bmh compare", "--duration 120ms"),)),  # fixed against active head restraint
     **{(f"docs/tutorials/{name}.md", f"python docs/tutorials/{name}.py{args}"):
        Smoke(not_run="run in its smoke size by tests/test_tutorials.py (which checks the output too)")
        for name, run_args in (("paper", " --out paper_figures"), ("python_api", " --out api_figures"),

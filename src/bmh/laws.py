@@ -33,7 +33,8 @@ Registry
     :func:`curve_pressure_and_slope`). A case whose contact laws are all the Fig. 7 law
     compiles the original dispatch with no law code at all (bmh.core.dynamics). Hinge laws
     (:data:`HINGE_LAWS`): ``recliner`` and ``recliner_curve`` (a measured moment-rotation
-    curve, :func:`recliner_curve_moment`).
+    curve, :func:`recliner_curve_moment`), and ``active_head_restraint`` (a prescribed angle,
+    :func:`ahr_target`, made from ``[head_restraint.active]`` only).
 """
 
 from __future__ import annotations

@@ -741,7 +741,7 @@ def place_head_restraint(cm: CoreModel) -> None:
     # realised backset measured back on the placed face (independent of the construction)
     d = (cm.contacts.pl_pt[base] + origin - rear) @ n
     cm.seat["backset_mm"] = float(-d / n[0] * 1e3)
-    if hr.active is not None:
+    if hr.active is not None and body is not None:
         _active_preloads(cm, body)
 
 
@@ -759,6 +759,7 @@ def _place_active_pivot(cm: CoreModel, b: int, top: np.ndarray, pad_centre: np.n
     face ``top`` [m] by (travel_forward, travel_up); the body's hinge moves there, its CG to
     the pad centre, and the servo gets its stiffness and damping (:data:`AHR_SERVO_HZ`)."""
     ah = cm.env.head_restraint.active  # type: ignore[union-attr]
+    assert ah is not None
     phi = cm.jl[b, AH_PHI]
     c, s_ = np.cos(phi), np.sin(phi)
     r = np.linalg.solve(np.array([[c - 1.0, -s_], [s_, c - 1.0]]), np.array([ah.travel_forward, ah.travel_up]))
@@ -812,6 +813,7 @@ def _active_preloads(cm: CoreModel, b: int) -> None:
     cm.seat["active_head_restraint"]["static_back_load_n"] = static
     if static >= cm.jl[b, AH_LOAD]:
         ah = cm.env.head_restraint.active  # type: ignore[union-attr]
+        assert ah is not None
         raise ModelDefinitionError(
             f"head_restraint.active.trigger_load: {ah.trigger_load:.4g} N, at most the occupant's static normal "
             f"force on the seat back at rest ({static:.4g} N); expected a trigger load above it (the "

@@ -280,7 +280,7 @@ ACTIVE_HR_MAX_TRAVEL = 0.15
 ACTIVE_HR_MAX_TILT = math.radians(45.0)
 
 
-def _parse_active_head_restraint(a: Any, params: list[Parameter], body: str):  # noqa: C901 - one check per key
+def _parse_active_head_restraint(a: Any, params: list[Parameter], body: str) -> Any:
     from bmh.model.spec import ActiveHeadRestraintSpec
 
     p = "head_restraint.active"
