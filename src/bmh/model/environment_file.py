@@ -85,7 +85,8 @@ def parse_environment(  # noqa: C901 - an environment file: one check per table 
             raise _err(f"{p}.law", f"{lawname!r}: an active head restraint is given as [head_restraint.active], "
                        "expected a seat-back law (recliner, recliner_curve)")
         if not isinstance(lawname, str) or lawname not in HINGE_LAWS:
-            raise _err(f"{p}.law", f"{lawname!r}, expected one of the hinge laws {sorted(HINGE_LAWS)}")
+            raise _err(f"{p}.law", f"{lawname!r}, expected one of the hinge laws "
+                       f"{sorted(k for k in HINGE_LAWS if k != 'active_head_restraint')}")
         schema = HINGE_LAWS[lawname].schema
         base = {"role", "hinge", "mass", "cg", "inertia", "law", "top", "parent"}
         _check_keys(bd, p, base | set(schema), (base - {"top", "parent"}) | set(schema))
