@@ -19,7 +19,7 @@ import pytest
 from bmh.compare import compare
 from bmh.core import assemble
 from bmh.core import dynamics as dyn
-from bmh.errors import ModelDefinitionError
+from bmh.errors import ModelDefinitionError, SimulationError
 from bmh.laws import AH_LOAD, JOINT_AHR
 from bmh.model.environment_file import parse_environment
 from bmh.model.load import BUILTIN_ENVIRONMENTS, load_case
@@ -117,6 +117,12 @@ def test_a_trigger_below_the_static_back_load_is_refused():
     model, env = load_case("bmh50m", SEAT, overrides={"head_restraint.active.trigger_load": 50.0})
     with pytest.raises(ModelDefinitionError, match=r"^head_restraint\.active\.trigger_load: 50 N, at most"):
         assemble.equilibrate(assemble.build(model, env))
+
+
+def test_a_step_too_long_for_the_servo_is_refused():
+    # 300 Hz servo, omega dt <= 0.5: dt at most 0.5 / (2 pi 300) s = 0.265 ms
+    with pytest.raises(SimulationError, match=r"^simulation\.dt: 0\.5 ms with an active head restraint, expected at most 0\.265 ms"):
+        simulate("bmh50m", SEAT, dt_s=5e-4, duration_s=0.01, output_interval_s=5e-4, at_rest=True)
 
 
 # ---------------------------------------------------------------- trigger, travel, lock

@@ -749,8 +749,13 @@ def place_head_restraint(cm: CoreModel) -> None:
 #: angle (critically damped): estimate -- fast against the 15-30 ms deployment (its lag,
 #: 2 / omega ~ 1 ms on a ramp, vanishes at the end of the smooth ramp, whose rate is 0 there),
 #: slow against the step (omega dt = 0.19 at the built-in seats' 0.1 ms); its stiffness is also
-#: the lock's (a 600 N head load 0.25 m from the pivot turns it ~0.4 mrad)
+#: the lock's (a 600 N head load 0.25 m from the pivot turns it ~0.5 mrad: k = 2.8e5 N m/rad for
+#: generic_seat_active_hr)
 AHR_SERVO_HZ = 300.0
+#: largest omega dt of that servo a run accepts: estimate -- the explicit spring of the
+#: semi-implicit Euler step is stable to omega dt < 2; a quarter of that keeps the tracking
+#: error of the step itself small (0.27 ms steps at most)
+AHR_MAX_OMEGA_DT = 0.5
 
 
 def _place_active_pivot(cm: CoreModel, b: int, top: np.ndarray, pad_centre: np.ndarray) -> None:
@@ -872,6 +877,12 @@ def run(cm: CoreModel, *, duration: float | None = None, dt: float | None = None
     from bmh.model.load import check_sim_settings
 
     check_sim_settings(duration, dt, output_interval, integrator)
+    if env.head_restraint is not None and env.head_restraint.active is not None:
+        dt_max = AHR_MAX_OMEGA_DT / (2.0 * np.pi * AHR_SERVO_HZ)
+        if dt > dt_max * (1.0 + 1e-12):
+            raise SimulationError(
+                f"simulation.dt: {dt * 1e3:.4g} ms with an active head restraint, expected at most "
+                f"{dt_max * 1e3:.3g} ms (its {AHR_SERVO_HZ:g} Hz servo needs omega dt <= {AHR_MAX_OMEGA_DT:g})")
     nsteps = int(round(duration / dt))
     out_every = int(round(output_interval / dt))
     nout = nsteps // out_every + 1
