@@ -260,3 +260,15 @@ def test_active_restraint_contacts_the_head_earlier_and_lowers_nic_on_rear_mid(r
     # it deployed before the head reached the pad
     assert ahr["trigger_time_ms"] < thrc[SEAT]
     assert "active_head_restraint" not in summ["generic_seat"]["seat"]
+
+
+def test_the_summary_block_is_the_schema_s(reactive):
+    from bmh import summary_schema
+
+    block = reactive.summary["seat"]["active_head_restraint"]
+    for key in block:
+        if key == "definition":
+            continue
+        assert summary_schema.find(f"seat.active_head_restraint.{key}") is not None, key
+    paths = [p.path for p in summary_schema.summary_paths() if p.path.startswith("seat.active_head_restraint.")]
+    assert sorted(p.rsplit(".", 1)[1] for p in paths) == sorted(k for k in block if k != "definition")
