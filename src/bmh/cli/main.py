@@ -44,6 +44,8 @@ _COMMANDS: dict[str, tuple[str, str]] = {
                  "Validate a model: targets, paper plots, the 35 km/h end-stop check, parameter sources and a "
                  "Morris sensitivity screening (OUT/report.md), the component cases (OUT/components/) and the "
                  "severity sweep (OUT/severity/)."),
+    "workbench": ("bmh.cli.commands_workbench",
+                  "Serve the live seat workbench: sliders, curves, criteria and the occupant outline of a case."),
 }
 
 

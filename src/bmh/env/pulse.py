@@ -136,6 +136,12 @@ def read_pulse_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return hit[0].copy(), hit[1].copy()
 
 
+def parse_pulse_csv_bytes(data: bytes, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """The pulse CSV ``data`` (the bytes of a file called ``name``, e.g. an upload), parsed
+    and checked in memory exactly as :func:`read_pulse_csv` parses and checks a file."""
+    return _parse_pulse_csv(Path(name), data)
+
+
 def _parse_pulse_csv(path: Path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
     try:
         # UTF-8 whatever the locale; a BOM (Excel's "CSV UTF-8") is tolerated

@@ -1,0 +1,270 @@
+"""bmh workbench (issue 24): the server's API and the page in a real headless Chromium.
+
+One warm case (generic_seat) and one server for the module; the browser drives the page as a
+user does (slider input events, a file dropped on the file field, the pin button).
+``BMH_WORKBENCH_SCREENSHOTS=docs/images`` writes the screenshots docs/workbench.md shows.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import time
+import urllib.error
+import urllib.request
+from typing import Any
+
+import pytest
+
+from bmh.errors import InputError
+from bmh.workbench.server import MAX_UPLOAD_BYTES, Running, Workbench, is_loopback, serve
+from test_viz import _chromium_driver
+
+BACKSET = "head_restraint.backset"
+
+
+def _post(url: str, body: Any, headers: dict[str, str] | None = None, raw: bytes | None = None) -> tuple[int, Any]:
+    data = raw if raw is not None else json.dumps(body).encode()
+    h = {"Content-Type": "application/json", **(headers or {})}
+    req = urllib.request.Request(url, data=data, headers=h, method="POST")
+    try:
+        with urllib.request.urlopen(req, timeout=60) as r:
+            return r.status, json.loads(r.read())
+    except urllib.error.HTTPError as exc:
+        return exc.code, json.loads(exc.read() or b"null")
+
+
+def _get(url: str, headers: dict[str, str] | None = None) -> int:
+    req = urllib.request.Request(url, headers=headers or {})
+    try:
+        with urllib.request.urlopen(req, timeout=60) as r:
+            return int(r.status)
+    except urllib.error.HTTPError as exc:
+        return int(exc.code)
+
+
+@pytest.fixture(scope="module")
+def bench(tmp_path_factory: pytest.TempPathFactory) -> Workbench:
+    b = Workbench("bmh50m", "generic_seat", out_dir=tmp_path_factory.mktemp("wb_out"))
+    b.run({}, "env")  # compiled and warm before the page asks
+    return b
+
+
+@pytest.fixture(scope="module")
+def server(bench: Workbench):
+    srv = Running(bench)
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture(scope="module")
+def page(server: Running, tmp_path_factory: pytest.TempPathFactory):
+    driver = _chromium_driver(tmp_path_factory.mktemp("chromium"))
+    driver.get(server.url)
+    _wait(driver, lambda: driver.execute_script("return window.bmhWorkbench.drawn") >= 1)
+    yield driver
+    driver.quit()
+
+
+def _wait(driver: Any, cond: Any, timeout: float = 60.0) -> None:
+    t_end = time.monotonic() + timeout
+    while not cond():
+        if time.monotonic() > t_end:
+            raise AssertionError("the page did not get there within the time: "
+                                 + driver.find_element("id", "status").text)
+        time.sleep(0.02)
+
+
+def _move(driver: Any, slider: str, value: float) -> None:
+    """Move a slider and wait until the page drew the answer to it."""
+    driver.execute_script("window.bmhWorkbench.setSlider(arguments[0], arguments[1])", slider, value)
+    time.sleep(0.05)  # past the debounce: lastSeq is the request of this move
+    _wait(driver, lambda: driver.execute_script(
+        "const w = window.bmhWorkbench; return w.drawnSeq === w.lastSeq && !document.getElementById('error').textContent"))
+
+
+def _cell(driver: Any, name: str, col: str = "live") -> str:
+    return str(driver.execute_script(
+        "const r = document.querySelector('#criteria tr[data-name=\"' + arguments[0] + '\"]');"
+        "return r ? r.querySelector('td.' + arguments[1]).textContent : null", name, col))
+
+
+def _severe(driver: Any) -> list[dict]:
+    return [e for e in driver.get_log("browser") if e.get("level") == "SEVERE"]
+
+
+# ---------------------------------------------------------------- the page in Chromium
+def test_page_loads_without_console_errors(page: Any) -> None:
+    assert _severe(page) == []
+    assert page.find_element("id", "case").text == "bmh50m in generic_seat"
+    # the start values of the sliders are the environment file's (generic_seat.toml: 50 mm, -40 mm)
+    assert page.find_element("id", "backset").get_attribute("value") == "50"
+    assert page.find_element("id", "hr_height").get_attribute("value") == "-40"
+    assert _cell(page, "NIC") not in ("", "-", "None")
+    n_charts = page.execute_script("return document.querySelectorAll('#charts .chart canvas').length")
+    assert n_charts >= 8
+
+
+def test_backset_slider_changes_nic(page: Any, bench: Workbench) -> None:
+    _move(page, "backset", 20)
+    nic_near = float(_cell(page, "NIC"))
+    _move(page, "backset", 100)
+    nic_far = float(_cell(page, "NIC"))
+    # a larger gap to the head restraint: the head lags the torso longer before it is
+    # caught, so the relative head-T1 motion and NIC grow (the reason protocols rate backset)
+    assert nic_far > nic_near
+    # the page shows what the API gives for this variant (3 significant digits)
+    api = bench.run({**_page_overrides(page), BACKSET: 100.0}, "env", seq=0, client="test-api")
+    nic_api = next(r["value"] for r in api["criteria"] if r["name"] == "NIC")
+    assert nic_far == pytest.approx(nic_api, rel=5e-3)
+    assert _severe(page) == []
+
+
+def _page_overrides(driver: Any) -> dict[str, float]:
+    return {k: float(v) for k, v in driver.execute_script(
+        "const o = {}; for (const s of document.querySelectorAll('input[type=range]')) o[s.dataset.path] = s.value;"
+        "return o;").items()}
+
+
+def test_bad_csv_shows_its_error_and_keeps_the_last_result(page: Any, tmp_path: pathlib.Path) -> None:
+    _move(page, "backset", 60)
+    before = _cell(page, "NIC")
+    bad = tmp_path / "bad_pulse.csv"
+    bad.write_text("time_s,speed\n0,1\n0.1,2\n", encoding="utf-8")
+    page.find_element("id", "csv").send_keys(str(bad))
+    _wait(page, lambda: page.find_element("id", "error").text != "")
+    err = page.find_element("id", "error").text
+    # the message of bmh's pulse reader (as `bmh run --pulse bad_pulse.csv` prints it)
+    with pytest.raises(InputError) as exc:
+        from bmh.env.pulse import read_pulse_csv
+
+        read_pulse_csv(bad)
+    assert err == str(exc.value).replace(str(bad), "bad_pulse.csv")
+    assert "no acceleration column" in err
+    assert _cell(page, "NIC") == before  # the last good result stays on screen
+    # the browser logs the refused upload (HTTP 422) itself; nothing else went wrong
+    assert all(e["source"] == "network" and "api/pulse" in e["message"] and "422" in e["message"]
+               for e in _severe(page))
+    page.execute_script("document.getElementById('error').textContent = ''")
+
+
+def test_good_csv_becomes_the_pulse(page: Any, tmp_path: pathlib.Path) -> None:
+    good = tmp_path / "tri.csv"
+    # a 10 g triangle over 100 ms: delta-V = 0.5 * 100 ms * 10 g = 4.903 m/s = 17.65 km/h
+    rows = ["time_s,accel_x_g"] + [f"{i * 1e-3:.4f},{10.0 * (1 - abs(i - 50) / 50):.6f}" for i in range(101)]
+    good.write_text("\n".join(rows) + "\n", encoding="utf-8")
+    page.find_element("id", "csv").send_keys(str(good))
+    _wait(page, lambda: page.find_element("id", "pulse").get_attribute("value").startswith("upload:"))
+    label = page.execute_script("const s = document.getElementById('pulse'); return s.options[s.selectedIndex].text")
+    assert label == "tri.csv (17.7 km/h)"
+    _wait(page, lambda: page.execute_script("const w = window.bmhWorkbench; return w.drawnSeq === w.lastSeq"))
+    assert page.find_element("id", "error").text == ""
+    page.execute_script("const s = document.getElementById('pulse'); s.value = 'env'; s.dispatchEvent(new Event('change'))")
+    time.sleep(0.05)
+    _wait(page, lambda: page.execute_script("const w = window.bmhWorkbench; return w.drawnSeq === w.lastSeq"))
+
+
+def test_pin_stays_beside_the_live_variant(page: Any) -> None:
+    _move(page, "backset", 30)
+    pinned_nic = _cell(page, "NIC")
+    page.find_element("id", "pin").click()
+    _wait(page, lambda: _cell(page, "NIC", "pinned") == pinned_nic)
+    _move(page, "backset", 90)
+    live = _cell(page, "NIC")
+    assert _cell(page, "NIC", "pinned") == pinned_nic  # still the pinned variant's
+    assert live != pinned_nic
+    # the pinned curve is drawn as the second series of each chart
+    assert page.execute_script("return document.getElementById('message').textContent").startswith("pinned #")
+    shots = os.environ.get("BMH_WORKBENCH_SCREENSHOTS")
+    if shots:
+        pathlib.Path(shots).mkdir(parents=True, exist_ok=True)
+        page.set_window_size(1400, 1000)
+        page.save_screenshot(str(pathlib.Path(shots) / "workbench_pinned.png"))
+    assert _severe(page) == []
+
+
+# ---------------------------------------------------------------- the API and its guards
+def test_api_refuses_unknown_fields(server: Running) -> None:
+    code, body = _post(server.url + "api/run", {"overrides": {}, "seq": 1, "debug": True})
+    assert code == 422
+    assert any(d["loc"][-1] == "debug" and d["type"] == "extra_forbidden" for d in body["detail"])
+
+
+def test_api_bad_value_gets_the_cli_message(server: Running) -> None:
+    code, body = _post(server.url + "api/run", {"overrides": {BACKSET: 5000.0}, "seq": 1, "client": "t-bad"})
+    assert code == 422
+    from bmh.run import simulate
+
+    with pytest.raises(InputError) as exc:  # the same case pipeline `bmh run --set` goes through
+        simulate("bmh50m", "generic_seat", overrides={BACKSET: 5000.0})
+    assert body["error"] == str(exc.value)
+    assert "backset" in body["error"]
+
+
+def test_api_unknown_path_is_named(server: Running) -> None:
+    code, body = _post(server.url + "api/run", {"overrides": {"head_restraint.bakset": 40.0}, "client": "t-path"})
+    assert code == 422
+    assert "head_restraint.bakset" in body["error"]
+
+
+def test_upload_is_size_limited(server: Running) -> None:
+    raw = b"time_s,accel_x_g\n" + b"0.0,0.0\n" * (MAX_UPLOAD_BYTES // 8 + 1)
+    assert len(raw) > MAX_UPLOAD_BYTES
+    code, body = _post(server.url + "api/pulse?name=big.csv", None, {"Content-Type": "text/csv"}, raw=raw)
+    assert code == 422
+    assert "expected at most 1000000" in body["error"]
+
+
+def test_superseded_request_is_not_run(bench: Workbench) -> None:
+    bench.note_seq("t-seq", 7)
+    out = bench.run({BACKSET: 40.0}, "env", seq=3, client="t-seq")
+    assert out == {"seq": 3, "superseded": True}
+    out = bench.run({BACKSET: 40.0}, "env", seq=8, client="t-seq")
+    assert out["superseded"] is False
+    assert out["criteria"]
+
+
+def test_token_is_required_when_set(bench: Workbench) -> None:
+    srv = Running(bench, token="s3cret-token")
+    try:
+        assert _get(srv.url + "api/info") == 401
+        assert _get(srv.url + "api/info", {"X-Bmh-Token": "wrong"}) == 401
+        assert _get(srv.url + "api/info", {"X-Bmh-Token": "s3cret-token"}) == 200
+        assert _get(srv.url + "?token=s3cret-token") == 200
+        code, _ = _post(srv.url + "api/run", {"overrides": {}})
+        assert code == 401
+    finally:
+        srv.stop()
+
+
+def test_network_host_needs_a_token(bench: Workbench) -> None:
+    assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("localhost")
+    assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.20") and not is_loopback("example.org")
+    with pytest.raises(InputError, match=r"--host 0\.0\.0\.0: not a loopback address, expected --token"):
+        serve(bench, host="0.0.0.0", port=0, token=None)
+
+
+def test_cli_network_host_without_token_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
+    from bmh.cli.main import main
+
+    assert main(["workbench", "--host", "0.0.0.0", "--no-browser"]) == 1
+    assert "bmh: error: --host 0.0.0.0: not a loopback address, expected --token TOKEN" in capsys.readouterr().err
+
+
+def test_save_writes_into_out_only(bench: Workbench) -> None:
+    from bmh.model.load import load_environment
+
+    assert bench.out_dir is not None
+    before = set(bench.out_dir.iterdir())
+    out = bench.save({BACKSET: 70.0}, "env", "v70")
+    run_dir = pathlib.Path(out["run_dir"])
+    assert run_dir.parent == bench.out_dir / "v70"
+    assert (run_dir / "summary.json").is_file() and (run_dir / "viewer.html").is_file()
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["run"]["overrides"] == {BACKSET: 70.0}
+    env = load_environment(out["environment_file"])
+    assert next(p.value for p in env.parameters if p.path == BACKSET) == 70.0
+    assert set(bench.out_dir.iterdir()) - before == {bench.out_dir / "v70"}
+    with pytest.raises(InputError, match="save name"):
+        bench.save({}, "env", "../escape")
