@@ -137,6 +137,13 @@ BLOCKS: dict[tuple[str, str], Smoke] = {
                               ("my_seat", " --out my_seat_figures --keep my_seat"),
                               ("two_seats", " --out two_seats_figures --keep my_comparison"))
        for args in (run_args, "")},
+    ("docs/workbench.md", "bmh workbench --env generic_seat --port 8786 --out saved     # serves http://127.0.0.1:8786/"):
+        Smoke(append=(("bmh workbench", "--no-browser"),), background=("bmh workbench",)),  # it starts and listens
+    ("docs/workbench.md", "from bmh.workbench.server import Running, Workbench"): Smoke(),
+    ("docs/workbench.md", "BMH_WORKBENCH_SCREENSHOTS=docs/img python -m pytest -q tests/test_workbench.py -k pin"):
+        Smoke(not_run="writes the screenshots into the repository; the test itself runs in the default suite"),
+    ("docs/workbench.md", "python benchmarks/workbench_latency.py            # 40 slider moves; --smoke: 5"):
+        Smoke(not_run="every benchmark runs with --smoke in test_benchmark_smoke_runs"),
     ("docs/validation.md", "bmh validate --out validation/report                 # BMH 50th male, JARI rigid seat"):
         Smoke(append=(("bmh validate", "--suite paper --trajectories 2 --executor serial"),), verdict=("bmh validate",),
               slow=True),
@@ -299,8 +306,8 @@ def run_shell_block(block: Block, smoke: Smoke, wd: Workdir) -> None:
                 procs.append(subprocess.Popen(["bash", "-c", line], cwd=wd.path, env=_env(),
                                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                               start_new_session=True))
-                if line.startswith("dask scheduler"):
-                    _wait_for_port(wd.port, procs)
+                if line.startswith(("dask scheduler", "bmh workbench")):
+                    _wait_for_port(wd.port, procs)  # the server answers before the block goes on
                 continue
             _run(line, wd.path, f"{block.file} block {block.key[1]!r}", verdict=line.startswith(smoke.verdict)
                  if smoke.verdict else False)

@@ -232,7 +232,7 @@ def _criteria_rows(result: Any, score: dict[str, Any]) -> list[dict[str, Any]]:
                      "higher_limit": _finite(c.get("hpl")), "lower_limit": _finite(c.get("lpl"))})
     crit = result.summary.get("criteria", {})
     for k in ("NIC", "Nkm", "NDC"):
-        if k in crit and not any(r["name"] == k for r in rows):
+        if k in crit and _finite(crit[k].get("value")) is not None and not any(r["name"] == k for r in rows):
             rows.append({"name": k, "value": _finite(crit[k].get("value")), "unit": crit[k].get("unit", ""),
                          "colour": None, "score_pct": None, "higher_limit": None, "lower_limit": None})
     return rows
