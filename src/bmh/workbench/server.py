@@ -159,7 +159,9 @@ class Workbench:
                 return {"seq": seq, "superseded": True}
             t0 = time.perf_counter()
             case = self.case(pulse)
-            result = case.result(overrides)
+            # the summary's own criteria are not computed (~7 ms): the table shows the protocol's
+            # measures, which read only the responses and the summary's contact events
+            result = case.result(overrides, criteria=False)
             t1 = time.perf_counter()
             out = _payload(result, pulse)
             t2 = time.perf_counter()
@@ -333,8 +335,10 @@ def create_app(bench: Workbench, token: str | None = None) -> Any:
                 "can_save": bench.out_dir is not None, "max_upload_bytes": MAX_UPLOAD_BYTES}
 
     @app.post("/api/run")
-    def run(req: RunRequest) -> dict[str, Any]:
-        return bench.run(dict(req.overrides), req.pulse, req.seq, req.client)
+    def run(req: RunRequest) -> JSONResponse:
+        # encoded by json.dumps directly: FastAPI's generic encoder of the returned dict costs
+        # ~6 ms more for the ~80 kB answer (measured), a twentieth of a run
+        return JSONResponse(bench.run(dict(req.overrides), req.pulse, req.seq, req.client))
 
     @app.post("/api/pulse")
     async def upload(request: Request) -> dict[str, Any]:

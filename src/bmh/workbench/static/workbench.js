@@ -7,7 +7,7 @@
   const token = params.get("token");
   const headers = { "Content-Type": "application/json" };
   if (token) headers["X-Bmh-Token"] = token;
-  const DEBOUNCE_MS = 15;
+  const DEBOUNCE_MS = 2;
   const sliders = Array.from(document.querySelectorAll("input[type=range]"));
   let seq = 0, drawnSeq = -1, timer = null, pulse = "env";
   let live = null, pinned = null, charts = [], frame = 0;
@@ -30,14 +30,28 @@
     return j;
   }
 
+  // at most one request of this page in flight: a move while one runs only marks the newest
+  // values as wanted (sent when the answer comes), so quick moves never queue up; an idle page
+  // sends at once (a short debounce only merges the events of one drag step)
+  let inFlight = false, pending = false;
   function schedule() {
     showOutputs();
+    if (inFlight) { pending = true; return; }
     if (timer) clearTimeout(timer);
     timer = setTimeout(run, DEBOUNCE_MS);
   }
 
   async function run() {
     timer = null;
+    inFlight = true;
+    pending = false;
+    try { await runOnce(); } finally {
+      inFlight = false;
+      if (pending) schedule();
+    }
+  }
+
+  async function runOnce() {
     const my = ++seq;
     window.bmhWorkbench.lastSeq = my;
     $("status").textContent = "running #" + my;
