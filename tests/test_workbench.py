@@ -208,12 +208,26 @@ def test_api_unknown_path_is_named(server: Running) -> None:
     assert "head_restraint.bakset" in body["error"]
 
 
-def test_upload_is_size_limited(server: Running) -> None:
+def test_upload_is_size_limited(server: Running, bench: Workbench) -> None:
+    import http.client
+    from urllib.parse import urlsplit
+
+    # refused from its Content-Length, before the body is read
+    u = urlsplit(server.url)
+    conn = http.client.HTTPConnection(u.hostname, u.port, timeout=60)
+    try:
+        conn.request("POST", "/api/pulse?name=big.csv", body=b"time_s,accel_x_g\n",
+                     headers={"Content-Type": "text/csv", "Content-Length": str(MAX_UPLOAD_BYTES + 1)})
+        r = conn.getresponse()
+        assert r.status == 422
+        assert json.loads(r.read())["error"] == (f"pulse file 'big.csv': {MAX_UPLOAD_BYTES + 1} bytes, expected at "
+                                                 f"most {MAX_UPLOAD_BYTES}")
+    finally:
+        conn.close()
+    # and by the bytes themselves
     raw = b"time_s,accel_x_g\n" + b"0.0,0.0\n" * (MAX_UPLOAD_BYTES // 8 + 1)
-    assert len(raw) > MAX_UPLOAD_BYTES
-    code, body = _post(server.url + "api/pulse?name=big.csv", None, {"Content-Type": "text/csv"}, raw=raw)
-    assert code == 422
-    assert "expected at most 1000000" in body["error"]
+    with pytest.raises(InputError, match=f"expected at most {MAX_UPLOAD_BYTES}"):
+        bench.add_upload(raw, "big.csv")
 
 
 def test_superseded_request_is_not_run(bench: Workbench) -> None:
@@ -236,6 +250,14 @@ def test_token_is_required_when_set(bench: Workbench) -> None:
         assert code == 401
     finally:
         srv.stop()
+
+
+def test_foreign_origin_and_host_are_refused(server: Running) -> None:
+    port = server.url.rsplit(":", 1)[1].strip("/")
+    assert _get(server.url + "api/info", {"Origin": "http://evil.example"}) == 403
+    assert _get(server.url + "api/info", {"Origin": f"http://127.0.0.1:{port}"}) == 200
+    assert _get(server.url + "api/info", {"Host": f"evil.example:{port}"}) == 403
+    assert _get(server.url + "api/info", {"Host": f"localhost:{port}"}) == 200
 
 
 def test_network_host_needs_a_token(bench: Workbench) -> None:

@@ -299,7 +299,16 @@ def create_app(bench: Workbench, token: str | None = None) -> Any:
     static = Path(__file__).with_name("static")
 
     def check_token(request: Request) -> None:
+        host = request.headers.get("host", "")
+        origin = request.headers.get("origin")
+        if origin is not None and origin.split("://", 1)[-1] != host:
+            # a page of another site posting to the workbench from the user's browser
+            raise HTTPException(status_code=403, detail=f"origin {origin!r}: expected this server's own page")
         if token is None:
+            name = host.rsplit(":", 1)[0] if not host.endswith("]") else host
+            if not is_loopback(name.strip("[]")):
+                # loopback served under another name: a DNS-rebinding page, not the user's tab
+                raise HTTPException(status_code=403, detail=f"host {host!r}: expected a loopback address")
             return
         given = (request.headers.get("x-bmh-token") or request.query_params.get("token")
                  or request.cookies.get("bmh_token") or "")
@@ -375,7 +384,8 @@ def serve(bench: Workbench, host: str = "127.0.0.1", port: int = 0, token: str |
     sock.bind((host, port))
     real_port = sock.getsockname()[1]
     app = create_app(bench, token)
-    config = uvicorn.Config(app, log_level="warning", access_log=False)
+    # ws="none": the page uses plain HTTP; uvicorn would otherwise import a websockets module
+    config = uvicorn.Config(app, log_level="warning", access_log=False, ws="none")
     server = uvicorn.Server(config)
     shown = f"[{host}]" if ":" in host else host
     url = f"http://{shown}:{real_port}/" + (f"?token={token}" if token else "")
@@ -396,7 +406,8 @@ class Running:
         self._sock.bind((host, 0))
         port = self._sock.getsockname()[1]
         self.url = f"http://{host}:{port}/"
-        self._server = uvicorn.Server(uvicorn.Config(create_app(bench, token), log_level="warning", access_log=False))
+        self._server = uvicorn.Server(uvicorn.Config(create_app(bench, token), log_level="warning", access_log=False,
+                                                   ws="none"))
         self._thread = threading.Thread(target=self._server.run, kwargs={"sockets": [self._sock]}, daemon=True)
         self._thread.start()
         t_end = time.monotonic() + 30.0
