@@ -107,10 +107,14 @@ def test_page_loads_without_console_errors(page: Any) -> None:
 
 
 def test_backset_slider_changes_nic(page: Any, bench: Workbench) -> None:
+    head_x = "const a = window.bmhWorkbench.live.animation; return a.x[a.x.length - 1]"
     _move(page, "backset", 20)
     nic_near = float(_cell(page, "NIC"))
+    x_near = page.execute_script(head_x)
     _move(page, "backset", 100)
     nic_far = float(_cell(page, "NIC"))
+    # the outline animation moved too: the nodes of the last frame are elsewhere
+    assert page.execute_script(head_x) != x_near
     # a larger gap to the head restraint: the head lags the torso longer before it is
     # caught, so the relative head-T1 motion and NIC grow (the reason protocols rate backset)
     assert nic_far > nic_near
@@ -237,6 +241,8 @@ def test_superseded_request_is_not_run(bench: Workbench) -> None:
     out = bench.run({BACKSET: 40.0}, "env", seq=8, client="t-seq")
     assert out["superseded"] is False
     assert out["criteria"]
+    # another tab (client) has its own sequence: its seq 1 is not stale
+    assert bench.run({BACKSET: 40.0}, "env", seq=1, client="t-other-tab")["superseded"] is False
 
 
 def test_token_is_required_when_set(bench: Workbench) -> None:

@@ -61,6 +61,7 @@
       drawnSeq = res.seq;
       setError("");
       live = res;
+      window.bmhWorkbench.live = res;
       draw();
       window.bmhWorkbench.serverMs.push(res.timing_ms.server);
       $("status").textContent = "#" + res.seq + " server " + res.timing_ms.server.toFixed(0) + " ms";
