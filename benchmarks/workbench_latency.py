@@ -82,6 +82,8 @@ def main(argv: list[str] | None = None) -> int:
                 if time.monotonic() > t_end:
                     raise SystemExit("workbench_latency: the page drew nothing within 60 s")
                 time.sleep(0.05)
+            if driver.execute_script("return document.getElementById('backset').disabled"):
+                raise SystemExit(f"workbench_latency: {args.env} has no head_restraint.backset (the slider moved here)")
             driver.execute_script("const s = document.getElementById('pulse'); s.value = arguments[0];"
                                   "s.dispatchEvent(new Event('change'))", args.pulse)
             time.sleep(0.5)

@@ -245,6 +245,15 @@ def test_superseded_request_is_not_run(bench: Workbench) -> None:
     assert bench.run({BACKSET: 40.0}, "env", seq=1, client="t-other-tab")["superseded"] is False
 
 
+def test_a_seat_without_the_slider_parameters_runs() -> None:
+    # the JARI rigid seat has no head restraint and no recliner: the page shows none of the
+    # four sliders (it sends only the parameters the environment has) and the case still runs
+    b = Workbench("bmh50m", "jari")
+    assert b.slider_values() == {}
+    out = b.run({}, "env")
+    assert out["superseded"] is False and out["criteria"]
+
+
 def test_token_is_required_when_set(bench: Workbench) -> None:
     srv = Running(bench, token="s3cret-token")
     try:

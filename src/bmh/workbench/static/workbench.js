@@ -8,7 +8,8 @@
   const headers = { "Content-Type": "application/json" };
   if (token) headers["X-Bmh-Token"] = token;
   const DEBOUNCE_MS = 2;
-  const sliders = Array.from(document.querySelectorAll("input[type=range]"));
+  // the sliders whose parameter the environment has (set in init: a rigid seat has no recliner)
+  let sliders = Array.from(document.querySelectorAll("input[type=range]"));
   let seq = 0, drawnSeq = -1, timer = null, pulse = "env";
   let live = null, pinned = null, charts = [], frame = 0;
   // state a test or the latency benchmark reads; setSlider moves a slider as a user's drag does
@@ -211,7 +212,12 @@
       o.value = p; o.textContent = p === "env" ? "environment's own pulse" : p;
       $("pulse").appendChild(o);
     }
-    for (const s of sliders) if (info.values && s.dataset.path in info.values) s.value = info.values[s.dataset.path];
+    for (const s of sliders) {
+      if (s.dataset.path in info.values) { s.value = info.values[s.dataset.path]; continue; }
+      s.disabled = true;
+      s.closest("label").hidden = true;
+    }
+    sliders = sliders.filter((s) => !s.disabled);
     $("save").disabled = !info.can_save;
     for (const s of sliders) s.addEventListener("input", schedule);
     $("pulse").addEventListener("change", () => { pulse = $("pulse").value; schedule(); });
