@@ -169,6 +169,23 @@ def test_good_csv_becomes_the_pulse(page: Any, tmp_path: pathlib.Path) -> None:
     _wait(page, lambda: page.execute_script("const w = window.bmhWorkbench; return w.drawnSeq === w.lastSeq"))
 
 
+def test_pulse_choice_reruns_with_that_pulse_and_its_limits(page: Any) -> None:
+    def choose(value: str) -> None:
+        page.execute_script("const s = document.getElementById('pulse'); s.value = arguments[0];"
+                            "s.dispatchEvent(new Event('change'))", value)
+        time.sleep(0.05)
+        _wait(page, lambda: page.execute_script("const w = window.bmhWorkbench; return w.drawnSeq === w.lastSeq"))
+
+    choose("euroncap-high")
+    assert page.find_element("id", "protocol").text.startswith("Euro NCAP 2026 limits of Rear-High")
+    # the Rear-High pulse (24 km/h, data/pulses/euroncap_high.toml) pushes T1 harder than the
+    # seat's own 16 km/h pulse (generic_seat.toml)
+    t1_high = float(_cell(page, "t1_accel_x"))
+    choose("env")
+    assert page.find_element("id", "protocol").text.startswith("Euro NCAP 2026 limits of Rear-Mid")
+    assert float(_cell(page, "t1_accel_x")) < t1_high
+
+
 def test_pin_stays_beside_the_live_variant(page: Any) -> None:
     _move(page, "backset", 30)
     pinned_nic = _cell(page, "NIC")
