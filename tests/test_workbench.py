@@ -212,6 +212,17 @@ def test_api_refuses_unknown_fields(server: Running) -> None:
     assert any(d["loc"][-1] == "debug" and d["type"] == "extra_forbidden" for d in body["detail"])
 
 
+def test_api_takes_finite_numbers_only(server: Running) -> None:
+    for bad in ("50", True, None):
+        code, body = _post(server.url + "api/run", {"overrides": {BACKSET: bad}, "client": "t-num"})
+        assert code == 422, bad
+        assert body["detail"][0]["loc"][-2:] == ["overrides", BACKSET]
+    # Python's JSON reader takes NaN and Infinity literals: refused as not finite
+    code, body = _post(server.url + "api/run", None, raw=b'{"overrides": {"head_restraint.backset": NaN}}')
+    assert code == 422
+    assert body["detail"][0]["type"] == "finite_number"
+
+
 def test_api_bad_value_gets_the_cli_message(server: Running) -> None:
     code, body = _post(server.url + "api/run", {"overrides": {BACKSET: 5000.0}, "seq": 1, "client": "t-bad"})
     assert code == 422

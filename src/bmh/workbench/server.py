@@ -22,10 +22,11 @@ import threading
 import time
 from collections import OrderedDict
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from fastapi import Depends, FastAPI, HTTPException, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -102,10 +103,11 @@ class Workbench:
             raise InputError(f"pulse file {name!r}: {len(data)} bytes, expected at most {MAX_UPLOAD_BYTES}")
         t, a = parse_pulse_csv_bytes(data, name)
         key = "upload:" + hashlib.blake2b(data, digest_size=8).hexdigest()
-        self._uploads[key] = (name, t, a)
-        self._uploads.move_to_end(key)
-        while len(self._uploads) > MAX_UPLOADS:
-            self._uploads.popitem(last=False)
+        with self._lock:  # the runs read this table
+            self._uploads[key] = (name, t, a)
+            self._uploads.move_to_end(key)
+            while len(self._uploads) > MAX_UPLOADS:
+                self._uploads.popitem(last=False)
         dv = float(np.trapezoid(a, t)) if t.size > 1 else 0.0
         return {"pulse": key, "name": name, "samples": int(t.size), "delta_v_kmh": dv * 3.6}
 
@@ -269,17 +271,22 @@ def _payload(result: Any, pulse: str) -> dict[str, Any]:
             "protocol": {"limits_of": score["limits_of"], "points": _finite(score.get("points")),
                          "max_points": _finite(score.get("max_points")),
                          "no_head_restraint_contact": score.get("no_head_restraint_contact")},
-            "seat": {k: v for k, v in seat.items() if isinstance(v, (int, float, str)) or v is None},
+            "seat": {k: (_finite(v) if isinstance(v, (int, float)) else v) for k, v in seat.items()
+                     if isinstance(v, (int, float, str)) or v is None},
             "warnings": list(result.summary.get("warnings", []))}
 
 
 # ---------------------------------------------------------------------- the web app
+#: a parameter value of a request: a finite JSON number (no string, no boolean, no NaN/Infinity)
+Number = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+
+
 class RunRequest(BaseModel):
     """POST /api/run: the variant (overrides in the file units, by --set path), its pulse, the
     client's sequence number (a newer one supersedes it) and the client's id."""
 
     model_config = ConfigDict(extra="forbid")
-    overrides: dict[str, float] = Field(default_factory=dict)
+    overrides: dict[str, Number] = Field(default_factory=dict)
     pulse: str = "env"
     seq: int = 0
     client: str = Field(default="", max_length=64)
@@ -288,7 +295,7 @@ class SaveRequest(BaseModel):
     """POST /api/save: the variant and the name of its folder in --out."""
 
     model_config = ConfigDict(extra="forbid")
-    overrides: dict[str, float] = Field(default_factory=dict)
+    overrides: dict[str, Number] = Field(default_factory=dict)
     pulse: str = "env"
     name: str = Field(max_length=64)
 
@@ -322,6 +329,13 @@ def create_app(bench: Workbench, token: str | None = None) -> Any:
     @app.exception_handler(BmhError)
     async def _bmh_error(request: Request, exc: BmhError) -> JSONResponse:
         return JSONResponse({"error": str(exc)}, status_code=422)
+
+    @app.exception_handler(RequestValidationError)
+    async def _bad_body(request: Request, exc: RequestValidationError) -> JSONResponse:
+        # the type, place and message of each problem; not the input echoed back (a NaN
+        # input could not even be written as JSON)
+        return JSONResponse({"detail": [{"type": e.get("type"), "loc": list(e.get("loc", ())), "msg": e.get("msg")}
+                                        for e in exc.errors()]}, status_code=422)
 
     @app.get("/", response_class=HTMLResponse)
     def index(request: Request) -> Any:
