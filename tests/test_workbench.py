@@ -333,3 +333,65 @@ def test_save_writes_into_out_only(bench: Workbench) -> None:
     assert set(bench.out_dir.iterdir()) - before == {bench.out_dir / "v70"}
     with pytest.raises(InputError, match="save name"):
         bench.save({}, "env", "../escape")
+
+
+# ---------------------------------------------------------------- the inputs of the seating and the occupant
+BACK_ANGLE = "seat.surfaces.seat_back_face.normal_angle"
+
+
+def _torso_deg(driver: Any) -> float:
+    return float(driver.execute_script("return window.bmhWorkbench.live.seat.torso_angle_deg"))
+
+
+def test_seat_back_angle_slider_reseats_the_occupant(page: Any) -> None:
+    # generic_seat.toml: the back at 25 deg; the page starts there
+    assert page.find_element("id", "back_angle").get_attribute("value") == "25"
+    _move(page, "back_angle", 20)
+    torso_upright, nic_upright = _torso_deg(page), float(_cell(page, "NIC"))
+    assert "torso angle" in page.find_element("id", "seating").text
+    _move(page, "back_angle", 32)
+    torso_reclined, nic_reclined = _torso_deg(page), float(_cell(page, "NIC"))
+    # the seating procedure re-seats the occupant against the moved back (docs/model.md
+    # "Seating"): a back reclined by 12 deg reclines the torso (by the same sign, not
+    # necessarily the same amount: the occupant's posture settles on the foams)
+    assert torso_reclined > torso_upright + 3.0
+    assert nic_reclined != nic_upright
+    assert f"{torso_reclined:.1f}" in page.find_element("id", "seating").text
+    _move(page, "back_angle", 25)
+    assert _severe(page) == []
+
+
+def test_back_foam_and_cushion_sliders_are_shown_for_generic_seat(page: Any) -> None:
+    assert page.find_element("id", "cushion_angle").get_attribute("value") == "97"
+    assert page.find_element("id", "back_foam_k").get_attribute("value") == "300000"
+    _move(page, "back_foam_k", 900000)
+    _move(page, "back_foam_k", 300000)
+
+
+def test_occupant_switch_reruns_with_that_occupant(page: Any) -> None:
+    def choose(value: str) -> None:
+        page.execute_script("const s = document.getElementById('model'); s.value = arguments[0];"
+                            "s.dispatchEvent(new Event('change'))", value)
+        time.sleep(0.05)
+        _wait(page, lambda: page.execute_script("const w = window.bmhWorkbench; return w.drawnSeq === w.lastSeq"),
+              timeout=240.0)
+
+    options = page.execute_script("return Array.from(document.querySelectorAll('#model option')).map(o => o.value)")
+    assert options == ["bmh50m", "bmh05f", "bmh50f", "bmh95m"]
+    choose("bmh05f")
+    assert page.execute_script("return window.bmhWorkbench.live.model") == "bmh05f"
+    assert page.find_element("id", "seating").text.startswith("bmh05f")
+    choose("bmh50m")
+    assert page.execute_script("return window.bmhWorkbench.live.model") == "bmh50m"
+    assert _severe(page) == []
+
+
+def test_api_unknown_occupant_is_named(server: Running) -> None:
+    code, body = _post(server.url + "api/run", {"model": "bmh99x"})
+    assert code == 422
+    assert "bmh99x" in body["error"] and "bmh05f" in body["error"]
+
+
+def test_api_out_of_range_back_angle_gets_the_bmh_message(bench: Workbench) -> None:
+    with pytest.raises(InputError, match="normal_angle"):
+        bench.run({BACK_ANGLE: 400.0}, "env", client="t-range")

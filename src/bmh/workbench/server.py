@@ -33,12 +33,12 @@ from pydantic import BaseModel, ConfigDict, Field
 from bmh.case import Case, CaseSpec
 from bmh.errors import BmhError, InputError
 
-__all__ = ["MAX_UPLOAD_BYTES", "Workbench", "create_app", "is_loopback"]
+__all__ = ["MAX_UPLOAD_BYTES", "MODEL_CHOICES", "Workbench", "create_app", "is_loopback"]
 
 #: largest pulse CSV the page may upload [bytes]: a 1 ms-sampled 1 s pulse is ~30 kB, a
 #: 0.1 ms-sampled one ~300 kB (estimate: 40 bytes a row); 1 MB leaves room and bounds memory
 MAX_UPLOAD_BYTES = 1_000_000
-#: warm cases kept (one per pulse: each holds its compiled arrays, a few MB)
+#: warm cases kept (one per (occupant, pulse): each holds its compiled arrays, a few MB)
 MAX_CASES = 8
 #: uploaded pulses kept in memory
 MAX_UPLOADS = 8
@@ -46,7 +46,10 @@ MAX_UPLOADS = 8
 PULSE_CHOICES = ("env", "euroncap-mid", "euroncap-high", "iiwpg-16", "fmvss202a")
 #: the paths of the page's sliders (their start values come from the environment)
 SLIDER_PATHS = ("head_restraint.backset", "head_restraint.height", "seat.bodies.seat_back.stiffness",
-                "seat.bodies.seat_back.yield_moment")
+                "seat.bodies.seat_back.yield_moment", "seat.surfaces.seat_back_face.normal_angle",
+                "seat.surfaces.cushion.normal_angle", "seat.foams.back_foam.loading_linear")
+#: the occupants the page offers (one warm case per (occupant, pulse))
+MODEL_CHOICES = ("bmh05f", "bmh50f", "bmh50m", "bmh95m")
 #: curves drawn (channel, label, factor from SI to the unit shown, unit)
 CURVES = (
     ("head_rel_t1_rot_deg", "head-T1 angle", 1.0, "deg"),
@@ -125,15 +128,25 @@ class Workbench:
             return str(load_pulse(pulse).csv_path)
         raise InputError(f"pulse: {pulse!r}, expected one of {', '.join(PULSE_CHOICES)} or an uploaded pulse")
 
-    def case(self, pulse: str) -> Case:
-        """The warm case of ``pulse`` (built, checked and equilibrated once)."""
-        hit = self._cases.get(pulse)
+    def _model_arg(self, model: str | None) -> str:
+        if model is None or model == self.model:
+            return self.model
+        if model not in MODEL_CHOICES:
+            raise InputError(f"model: {model!r}, expected one of {', '.join(MODEL_CHOICES)}")
+        return model
+
+    def case(self, pulse: str, model: str | None = None) -> Case:
+        """The warm case of (``model``, ``pulse``) (built, checked and equilibrated once);
+        ``model`` None is the workbench's own occupant."""
+        m = self._model_arg(model)
+        key = f"{m}|{pulse}"
+        hit = self._cases.get(key)
         if hit is None:
-            hit = Case(CaseSpec(self.model, self.environment, pulse=self._pulse_arg(pulse)))
-            self._cases[pulse] = hit
+            hit = Case(CaseSpec(m, self.environment, pulse=self._pulse_arg(pulse)))
+            self._cases[key] = hit
             while len(self._cases) > MAX_CASES:
                 self._cases.popitem(last=False)
-        self._cases.move_to_end(pulse)
+        self._cases.move_to_end(key)
         return hit
 
     def slider_values(self) -> dict[str, Any]:
@@ -151,7 +164,8 @@ class Workbench:
         with self._seq_lock:
             return seq < self._latest.get(client, -1)
 
-    def run(self, overrides: dict[str, float], pulse: str, seq: int = 0, client: str = "") -> dict[str, Any]:
+    def run(self, overrides: dict[str, float], pulse: str, seq: int = 0, client: str = "",
+            model: str | None = None) -> dict[str, Any]:
         """One variant: criteria (with the Euro NCAP colours), curves, outline frames and
         timing, or ``{"superseded": true}`` when the client has sent a newer request."""
         self.note_seq(client, seq)
@@ -160,7 +174,7 @@ class Workbench:
             if self.superseded(client, seq):
                 return {"seq": seq, "superseded": True}
             t0 = time.perf_counter()
-            case = self.case(pulse)
+            case = self.case(pulse, model)
             # the summary's own criteria are not computed (~7 ms): the table shows the protocol's
             # measures, which read only the responses and the summary's contact events
             result = case.result(overrides, criteria=False)
@@ -169,12 +183,13 @@ class Workbench:
             t2 = time.perf_counter()
         out["seq"] = seq
         out["superseded"] = False
+        out["model"] = case.spec.model
         out["timing_ms"] = {"wait": 1e3 * (t0 - t_wait), "simulate": 1e3 * (t1 - t0), "payload": 1e3 * (t2 - t1),
                             "server": 1e3 * (t2 - t0),
                             **{f"case_{k}": 1e3 * v for k, v in result.timings_s.items()}}
         return out
 
-    def save(self, overrides: dict[str, float], pulse: str, name: str) -> dict[str, Any]:
+    def save(self, overrides: dict[str, float], pulse: str, name: str, model: str | None = None) -> dict[str, Any]:
         """Write the variant's run folder (as ``bmh run`` writes it) and its environment file
         with the overrides set into ``--out``/``name``; nothing is written elsewhere."""
         from bmh.run import run_case
@@ -184,8 +199,9 @@ class Workbench:
         if not name or not all(c.isalnum() or c in "-_" for c in name) or len(name) > 64:
             raise InputError(f"save name: {name!r}, expected 1-64 letters, digits, '-' or '_'")
         target = self.out_dir / name
+        m = self._model_arg(model)
         with self._lock:
-            run_case(target / "run", self.model, self.environment, overrides=dict(overrides),
+            run_case(target / "run", m, self.environment, overrides=dict(overrides),
                      pulse=self._pulse_arg(pulse), plots=False, animation=False, viewer=True)
         env_file = _write_env_file(self.environment, overrides, target / "environment.toml")
         return {"run_dir": str(target / "run"), "environment_file": str(env_file) if env_file else None}
@@ -288,6 +304,7 @@ class RunRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     overrides: dict[str, Number] = Field(default_factory=dict)
     pulse: str = "env"
+    model: str | None = Field(default=None, max_length=64)
     seq: int = 0
     client: str = Field(default="", max_length=64)
 
@@ -297,6 +314,7 @@ class SaveRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     overrides: dict[str, Number] = Field(default_factory=dict)
     pulse: str = "env"
+    model: str | None = Field(default=None, max_length=64)
     name: str = Field(max_length=64)
 
 
@@ -354,6 +372,7 @@ def create_app(bench: Workbench, token: str | None = None) -> Any:
     @app.get("/api/info")
     def info() -> dict[str, Any]:
         return {"model": bench.model, "environment": bench.environment, "pulses": list(PULSE_CHOICES),
+                "models": list(dict.fromkeys((bench.model, *MODEL_CHOICES))),
                 "values": bench.slider_values(),
                 "can_save": bench.out_dir is not None, "max_upload_bytes": MAX_UPLOAD_BYTES}
 
@@ -361,7 +380,7 @@ def create_app(bench: Workbench, token: str | None = None) -> Any:
     def run(req: RunRequest) -> JSONResponse:
         # encoded by json.dumps directly: FastAPI's generic encoder of the returned dict costs
         # ~6 ms more for the ~80 kB answer (measured), a twentieth of a run
-        return JSONResponse(bench.run(dict(req.overrides), req.pulse, req.seq, req.client))
+        return JSONResponse(bench.run(dict(req.overrides), req.pulse, req.seq, req.client, req.model))
 
     @app.post("/api/pulse")
     async def upload(request: Request) -> dict[str, Any]:
@@ -379,7 +398,7 @@ def create_app(bench: Workbench, token: str | None = None) -> Any:
 
     @app.post("/api/save")
     def save(req: SaveRequest) -> dict[str, Any]:
-        return bench.save(dict(req.overrides), req.pulse, req.name)
+        return bench.save(dict(req.overrides), req.pulse, req.name, req.model)
 
     return app
 

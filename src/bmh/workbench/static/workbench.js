@@ -10,7 +10,7 @@
   const DEBOUNCE_MS = 2;
   // the sliders whose parameter the environment has (set in init: a rigid seat has no recliner)
   let sliders = Array.from(document.querySelectorAll("input[type=range]"));
-  let seq = 0, drawnSeq = -1, timer = null, pulse = "env";
+  let seq = 0, drawnSeq = -1, timer = null, pulse = "env", model = null;
   let live = null, pinned = null, charts = [], frame = 0;
   // state a test or the latency benchmark reads; setSlider moves a slider as a user's drag does
   window.bmhWorkbench = { drawn: 0, lastSeq: -1, drawnSeq: -1, drawnAt: 0, serverMs: [],
@@ -57,7 +57,7 @@
     window.bmhWorkbench.lastSeq = my;
     $("status").textContent = "running #" + my;
     try {
-      const res = await post("api/run", { overrides: overrides(), pulse, seq: my, client });
+      const res = await post("api/run", { overrides: overrides(), pulse, model, seq: my, client });
       if (res.superseded || res.seq < drawnSeq || res.seq !== seq) return;  // a newer one is coming
       drawnSeq = res.seq;
       setError("");
@@ -98,6 +98,13 @@
       (pr.points !== null ? ": " + fmt(pr.points) + " of " + fmt(pr.max_points) + " points" : "") + (pinned && pinned.protocol.points !== null ?
       " (pinned " + fmt(pinned.protocol.points) + ")" : "") +
       (live.warnings.length ? " | warnings: " + live.warnings.join("; ") : "");
+  }
+
+  function drawSeating() {
+    const st = live.seat || {};
+    const ta = st.torso_angle_deg;
+    $("seating").textContent = live.model + " seated" +
+      (typeof ta === "number" ? ": torso angle " + ta.toFixed(1) + " deg" : "");
   }
 
   function drawCharts() {
@@ -173,6 +180,7 @@
 
   function draw() {
     drawTable();
+    drawSeating();
     drawCharts();
     const n = drawnSeq;
     // counted as on screen at the next animation frame (after the browser painted the update)
@@ -212,6 +220,13 @@
       o.value = p; o.textContent = p === "env" ? "environment's own pulse" : p;
       $("pulse").appendChild(o);
     }
+    model = info.model;
+    for (const m of info.models) {
+      const o = document.createElement("option");
+      o.value = m; o.textContent = m;
+      $("model").appendChild(o);
+    }
+    $("model").value = model;
     for (const s of sliders) {
       if (s.dataset.path in info.values) { s.value = info.values[s.dataset.path]; continue; }
       s.disabled = true;
@@ -220,13 +235,14 @@
     sliders = sliders.filter((s) => !s.disabled);
     $("save").disabled = !info.can_save;
     for (const s of sliders) s.addEventListener("input", schedule);
+    $("model").addEventListener("change", () => { model = $("model").value; schedule(); });
     $("pulse").addEventListener("change", () => { pulse = $("pulse").value; schedule(); });
     $("csv").addEventListener("change", (ev) => { if (ev.target.files.length) upload(ev.target.files[0]); });
     $("pin").addEventListener("click", () => { if (live) { pinned = live; $("message").textContent = "pinned #" + live.seq; draw(); } });
     $("unpin").addEventListener("click", () => { pinned = null; $("message").textContent = ""; if (live) draw(); });
     $("save").addEventListener("click", async () => {
       try {
-        const j = await post("api/save", { overrides: overrides(), pulse, name: $("save_name").value });
+        const j = await post("api/save", { overrides: overrides(), pulse, model, name: $("save_name").value });
         $("message").textContent = "saved " + j.run_dir + (j.environment_file ? " and " + j.environment_file : "");
       } catch (e) { setError(String(e.message || e)); }
     });
