@@ -392,6 +392,7 @@ def test_api_unknown_occupant_is_named(server: Running) -> None:
     assert "bmh99x" in body["error"] and "bmh05f" in body["error"]
 
 
-def test_api_out_of_range_back_angle_gets_the_bmh_message(bench: Workbench) -> None:
-    with pytest.raises(InputError, match="normal_angle"):
-        bench.run({BACK_ANGLE: 400.0}, "env", client="t-range")
+def test_api_negative_back_foam_stiffness_gets_the_bmh_message(server: Running) -> None:
+    code, body = _post(server.url + "api/run", {"overrides": {"seat.foams.back_foam.loading_linear": -1.0}})
+    assert code == 422
+    assert "loading_linear" in body["error"] and "-1" in body["error"]
