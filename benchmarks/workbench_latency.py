@@ -28,12 +28,12 @@ CHROMEDRIVER = "/usr/bin/chromedriver"
 _MOVE = """
 const [id, value, done] = arguments;
 const w = window.bmhWorkbench, before = w.lastSeq;
+function check() {
+  if (w.lastSeq > before && w.drawnSeq === w.lastSeq) { w.onDrawn = null; done([w.drawnAt - t0, w.serverMs[w.serverMs.length - 1]]); }
+  else if (document.getElementById('error').textContent) { w.onDrawn = null; done([null, document.getElementById('error').textContent]); }
+}
+w.onDrawn = check;  // woken by the page when it drew (no polling loop taking CPU from the server)
 const t0 = w.setSlider(id, value);
-(function poll() {
-  if (w.lastSeq > before && w.drawnSeq === w.lastSeq) done([w.drawnAt - t0, w.serverMs[w.serverMs.length - 1]]);
-  else if (document.getElementById('error').textContent) done([null, document.getElementById('error').textContent]);
-  else setTimeout(poll, 1);
-})();
 """
 
 

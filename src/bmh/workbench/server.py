@@ -64,7 +64,7 @@ CURVES = (
     ("head_restraint_force_n", "head-restraint force", 1.0, "N"),
 )
 #: samples of a curve sent to the page (every k-th sample of the record)
-CURVE_POINTS = 600
+CURVE_POINTS = 300
 #: animation frames sent to the page
 FRAMES = 60
 

@@ -13,7 +13,9 @@
   let seq = 0, drawnSeq = -1, timer = null, pulse = "env", model = null;
   let live = null, pinned = null, charts = [], frame = 0;
   // state a test or the latency benchmark reads; setSlider moves a slider as a user's drag does
-  window.bmhWorkbench = { drawn: 0, lastSeq: -1, drawnSeq: -1, drawnAt: 0, serverMs: [],
+  // onDrawn (when set): called after each drawn answer or shown error (the latency benchmark
+  // waits on it instead of polling the page, which would take CPU from the server's run)
+  window.bmhWorkbench = { onDrawn: null, drawn: 0, lastSeq: -1, drawnSeq: -1, drawnAt: 0, serverMs: [],
     setSlider(id, value) { const s = $(id); s.value = value; s.dispatchEvent(new Event("input")); return performance.now(); } };
 
   function overrides() {
@@ -22,7 +24,10 @@
     return o;
   }
   function showOutputs() { for (const s of sliders) $(s.id + "_out").textContent = s.value; }
-  function setError(msg) { $("error").textContent = msg || ""; }
+  function setError(msg) {
+    $("error").textContent = msg || "";
+    if (msg && window.bmhWorkbench.onDrawn) window.bmhWorkbench.onDrawn();
+  }
 
   async function post(url, body) {
     const r = await fetch(url, { method: "POST", headers, body: JSON.stringify(body) });
@@ -165,7 +170,9 @@
 
   function animate() {
     const cv = $("anim"), ctx = cv.getContext("2d");
-    if (live) {
+    // paused while a request is in flight: the page's main thread is then free to take the
+    // answer and draw it at once (the outline resumes from where it was)
+    if (live && !inFlight) {
       const a = live.animation, n = a.t_ms.length;
       frame = (frame + 1) % (n * 2);
       const k = Math.min(frame, n - 1);
@@ -188,6 +195,7 @@
       window.bmhWorkbench.drawnSeq = n;
       window.bmhWorkbench.drawnAt = performance.now();
       window.bmhWorkbench.drawn += 1;
+      if (window.bmhWorkbench.onDrawn) window.bmhWorkbench.onDrawn();
     });
   }
 
