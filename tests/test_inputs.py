@@ -211,3 +211,24 @@ def test_numpy_override_values_become_plain(tmp_path):
     with pytest.raises(ModelDefinitionError) as e:
         load_model("bmh50m", overrides={"joints.t3.stiffness": np.float64("nan")})
     assert "np.float64" not in str(e.value) and "nan" in str(e.value)
+
+
+@pytest.mark.parametrize("path, value", [
+    ("seat.surfaces.seat_back_face.normal_angle", 400.0),  # a slip for 40
+    ("seat.surfaces.cushion.normal_angle", -181.0),
+])
+def test_a_face_angle_beyond_a_half_turn_is_refused(path, value):
+    from bmh.errors import BmhError
+    from bmh.model import load_case
+
+    with pytest.raises(BmhError, match=r"normal_angle\.value: .* expected an angle in \(-180, 180\] deg"):
+        load_case("bmh50m", "generic_seat", overrides={path: value})
+    load_case("bmh50m", "generic_seat", overrides={path: 180.0 if value > 0 else -179.0})  # inside: loads
+
+
+def test_a_face_angle_in_rad_that_reads_as_deg_says_so():
+    from bmh.errors import BmhError
+    from bmh.model import load_case
+
+    with pytest.raises(BmhError, match=r"20.2533 rad, .* is the unit deg\?"):
+        load_case("bmh50m", "jari", overrides={"seat.planes.seat_back.normal_angle.unit": "rad"})

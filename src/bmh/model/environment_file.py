@@ -169,6 +169,20 @@ def _parse_env_body(bname: str, bd: Any, bodies: Sequence[EnvBodySpec], params: 
                        None if parent == "sled" else parent, curve)
 
 
+def _normal_angle(tbl: Mapping[str, Any], p: str, params: list[Parameter]) -> float:
+    """A face's ``normal_angle`` [rad], refused outside (-180, 180] deg: beyond a half turn
+    it names a direction an angle inside the range names too, so it is most likely a wrong
+    unit or a slip (e.g. 400 deg for 40)."""
+    ang = _quantity(tbl, "normal_angle", p, ("angle", "scalar", "any"), params)
+    if not -math.pi < ang <= math.pi:
+        q = tbl["normal_angle"]
+        unit = q.get("unit") if isinstance(q, Mapping) else None
+        hint = " -- is the unit deg?" if unit == "rad" else ""
+        raise _err(f"{p}.normal_angle.value", f"{q.get('value') if isinstance(q, Mapping) else q!r} {unit}, expected "
+                   f"an angle in (-180, 180] deg (from +x: 0 = facing forward, 90 = facing up){hint}")
+    return ang
+
+
 def _parse_plane(pname: str, pl: Any, params: list[Parameter]) -> PlaneSpec:
     """``[seat.planes.NAME]``: a rigid plane fixed to the sled (optionally bounded by ``extent``)."""
     p = f"seat.planes.{pname}"
@@ -176,7 +190,7 @@ def _parse_plane(pname: str, pl: Any, params: list[Parameter]) -> PlaneSpec:
         raise _err(p, f"{pl!r}, expected a table")
     _check_keys(pl, p, {"point", "normal_angle", "extent", "role"}, {"point", "normal_angle"})
     pt = _xz_to_xh(_quantity(pl, "point", p, ("length", "vec2", "any"), params))
-    ang = _quantity(pl, "normal_angle", p, ("angle", "scalar", "any"), params)
+    ang = _normal_angle(pl, p, params)
     ext = None
     if "extent" in pl:
         ext = _quantity(pl, "extent", p, ("length", "vec2", "any"), params)
@@ -201,7 +215,7 @@ def _parse_surface(sname: str, sf: Any, planes: Sequence[PlaneSpec], body_names:
     if body != "sled" and body not in body_names:
         raise _err(f"{p}.body", f"{body!r}, expected 'sled' or one of the seat bodies {sorted(body_names)}")
     pt = _xz_to_xh(_quantity(sf, "point", p, ("length", "vec2", "any"), params))
-    ang = _quantity(sf, "normal_angle", p, ("angle", "scalar", "any"), params)
+    ang = _normal_angle(sf, p, params)
     ext = _quantity(sf, "extent", p, ("length", "vec2", "any"), params)
     if not ext[0] < ext[1]:
         raise _err(f"{p}.extent.value", f"{list(sf['extent']['value'])}, expected [lower, upper] with lower < upper")
@@ -284,7 +298,7 @@ def _parse_head_restraint(h: Any, params: list[Parameter], body_names: set[str],
                    "(horizontal distance from the back of the head rearward to the head restraint; "
                    "less than 0 puts the head restraint into the head, 0 touches it)")
     height = _quantity(h, "height", p, ("length", "scalar", "any"), params)
-    ang = _quantity(h, "normal_angle", p, ("angle", "scalar", "any"), params)
+    ang = _normal_angle(h, p, params)
     pad = _quantity(h, "pad_height", p, ("length", "scalar", ">0"), params)
     thick = _quantity(h, "thickness", p, ("length", "scalar", ">0"), params)
     rr = _quantity(h, "round_radius", p, ("length", "scalar", ">=0"), params)
