@@ -296,3 +296,54 @@ def test_second_writer_is_refused_and_a_stale_lock_is_taken_over(tmp_path):
     with Journal(p, {"a": 1}, kind="bmh-study", notify=msgs.append):
         pass
     assert len(msgs) == 1 and f"left by process {pid}" in msgs[0] and "no longer running" in msgs[0]
+
+
+def _numeric_leaves(d, prefix=""):
+    """Every numeric leaf of a nested summary as {dotted path: value}."""
+    out = {}
+    items = d.items() if isinstance(d, dict) else enumerate(d) if isinstance(d, list) else ()
+    for k, v in items:
+        p = f"{prefix}.{k}" if prefix else str(k)
+        if isinstance(v, (dict, list)):
+            out.update(_numeric_leaves(v, p))
+        elif isinstance(v, (int, float)) and not isinstance(v, bool):
+            out[p] = v
+    return out
+
+
+@pytest.mark.parametrize("env,over", [
+    ("jari", {"joints.t3.damping_a": 2.0, "contact_laws.torso.friction": 0.5}),
+    ("generic_seat", {"head_restraint.backset": 35.0, "seat.bodies.seat_back.stiffness": 80.0}),
+])
+def test_study_path_summary_equals_the_full_result_in_every_numeric_leaf(env, over):
+    """The study path post-processes the landmark nodes only; every number of its summary
+    (all criteria included) must equal the full pipeline's (every node, drawings) exactly."""
+    from bmh.study.study import _builtin_pulse
+
+    pulse = _builtin_pulse("euroncap-mid") if env == "generic_seat" else None
+    case = Case(CaseSpec("bmh50m", env, pulse=pulse, responses=("criteria.NIC",), warm_start=False))
+    full = _numeric_leaves(case.result(over).summary)
+    study = _numeric_leaves(case.simulate(over, full=True)["summary"])
+    assert set(study) == set(full)
+    assert len(full) > 100  # the comparison covers the whole summary, not a stub
+    diff = {p: (study[p], full[p]) for p in full if not (study[p] == full[p] or (study[p] != study[p] and full[p] != full[p]))}
+    assert diff == {}
+
+
+def test_compute_responses_node_selection_keeps_the_landmarks_with_the_same_numbers():
+    from bmh.responses import compute_responses
+
+    case = Case(CaseSpec("bmh50m", "jari", responses=("criteria.NIC",), warm_start=False))
+    res = case.result({})
+    all_nodes = [str(n) for n in res.responses["node"].values]
+    extra = all_nodes[0]
+    sub = compute_responses(res.raw, drawing=False, nodes=[extra])
+    kept = [str(n) for n in sub["node"].values]
+    assert extra in kept and "head_cg" in kept and len(kept) < len(all_nodes)
+    for n in kept:
+        assert (sub["node_x_m"].sel(node=n).values == res.responses["node_x_m"].sel(node=n).values).all(), n
+        assert (sub["node_z_m"].sel(node=n).values == res.responses["node_z_m"].sel(node=n).values).all(), n
+    with pytest.raises(InputError, match="'nowhere'.*not stick nodes"):
+        compute_responses(res.raw, drawing=False, nodes=["nowhere"])
+    with pytest.raises(InputError, match="drawing=True"):
+        compute_responses(res.raw, drawing=True, nodes=[extra])

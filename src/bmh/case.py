@@ -457,7 +457,7 @@ class Case:
         start (instead of the warm start's base solution), e.g. the end of a continuation
         from the base case."""
         raw, scale, warnings, m = self._integrate(overrides, x0)
-        ds = resp.compute_responses(raw, drawing=False)
+        ds = resp.compute_responses(raw, drawing=False, nodes=())  # the landmark nodes only
         summary = self._summary(ds, raw, scale, warnings, overrides, None if full else self.criteria)
         end = (time.perf_counter(), time.process_time())
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -180,18 +180,36 @@ def neck_levels(model) -> tuple[list[str], list[str]]:
     return upper, [j.name for j in neck if j.name not in upper]
 
 
-def compute_responses(raw: RawResult, *, drawing: bool = True) -> xr.Dataset:
+def compute_responses(raw: RawResult, *, drawing: bool = True,
+                      nodes: Sequence[str] | None = None) -> xr.Dataset:
     """Channels of docs/conventions.md from the recorded samples.
 
     Landmarks are found by role (model points' ``role``; bmh.model.spec.LANDMARK_ROLES),
     seat parts by the ``role`` of the environment's planes, surfaces and bodies.
     ``drawing``: with the attributes the drawings read (outlines, seat parts; the
     viewer, the animation and the figures need them, a study's summary does not).
+    ``nodes``: with ``drawing=False``, the stick nodes to post-process and keep in
+    ``node_x_m``/``node_z_m`` besides the landmarks and the lower-neck joint node the
+    channels need (None: every node). Each node's samples are computed on their own, so a
+    selection gives the same numbers as the full set.
     """
     cm = raw.cm
     names, bodies, local, edges = geometry.stick_nodes(raw)
     lm = landmark_names(cm.model)
     lower_neck = _lower_neck_joint(cm.model)
+    if nodes is not None:
+        if drawing:
+            raise InputError(f"compute_responses: nodes={list(nodes)!r} with drawing=True; "
+                             "expected nodes=None (the drawings need every stick node) or drawing=False")
+        unknown = [n for n in nodes if n not in names]
+        if unknown:
+            raise InputError(f"compute_responses: nodes {unknown!r} are not stick nodes of model "
+                             f"{cm.model.name!r}; expected some of {names}")
+        keep = {*nodes, lm["t1"], lm["oc"], lm["head_cg"], lm["ic"], lower_neck}
+        sel = [i for i, n in enumerate(names) if n in keep]
+        names = [names[i] for i in sel]
+        bodies = [bodies[i] for i in sel]
+        local = np.asarray(local)[sel]
     head_body = cm.model.landmark("head_cg").body
     react_names = [head_body, cm.model.joint(lower_neck).child]
     react_body = np.array([cm.body_names.index(b) for b in react_names], dtype=np.int64)
