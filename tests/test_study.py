@@ -343,7 +343,7 @@ def test_compute_responses_node_selection_keeps_the_landmarks_with_the_same_numb
     for n in kept:
         assert (sub["node_x_m"].sel(node=n).values == res.responses["node_x_m"].sel(node=n).values).all(), n
         assert (sub["node_z_m"].sel(node=n).values == res.responses["node_z_m"].sel(node=n).values).all(), n
-    with pytest.raises(InputError, match="'nowhere'.*not stick nodes"):
+    with pytest.raises(InputError, match=r"'nowhere'.*not stick nodes"):
         compute_responses(res.raw, drawing=False, nodes=["nowhere"])
     with pytest.raises(InputError, match="drawing=True"):
         compute_responses(res.raw, drawing=True, nodes=[extra])
