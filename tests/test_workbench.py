@@ -333,6 +333,17 @@ def test_save_writes_into_out_only(bench: Workbench) -> None:
     assert set(bench.out_dir.iterdir()) - before == {bench.out_dir / "v70"}
     with pytest.raises(InputError, match="save name"):
         bench.save({}, "env", "../escape")
+    # saving the same name again replaces the workbench's own file
+    bench.save({BACKSET: 60.0}, "env", "v70")
+    assert next(p.value for p in load_environment(out["environment_file"]).parameters if p.path == BACKSET) == 60.0
+    # a file the workbench did not write is never replaced, and nothing is written then
+    mine = bench.out_dir / "theirs"
+    mine.mkdir()
+    (mine / "environment.toml").write_text("# my own seat\n")
+    with pytest.raises(InputError, match="not written by bmh workbench"):
+        bench.save({BACKSET: 60.0}, "env", "theirs")
+    assert (mine / "environment.toml").read_text() == "# my own seat\n" and sorted(mine.iterdir()) == [
+        mine / "environment.toml"]
 
 
 # ---------------------------------------------------------------- the inputs of the seating and the occupant

@@ -199,12 +199,29 @@ class Workbench:
         if not name or not all(c.isalnum() or c in "-_" for c in name) or len(name) > 64:
             raise InputError(f"save name: {name!r}, expected 1-64 letters, digits, '-' or '_'")
         target = self.out_dir / name
+        _check_env_file_is_ours(target / "environment.toml")  # before anything is written
         m = self._model_arg(model)
         with self._lock:
             run_case(target / "run", m, self.environment, overrides=dict(overrides),
                      pulse=self._pulse_arg(pulse), plots=False, animation=False, viewer=True)
         env_file = _write_env_file(self.environment, overrides, target / "environment.toml")
         return {"run_dir": str(target / "run"), "environment_file": str(env_file) if env_file else None}
+
+
+#: first line of an environment file the workbench saves: a file without it is not replaced
+ENV_FILE_MARK = "# written by bmh workbench (Save): the environment with the page's values set"
+
+
+def _check_env_file_is_ours(path: Path) -> None:
+    """Refuse to replace ``path`` if it exists and bmh workbench did not write it."""
+    if path.exists():
+        try:
+            first = path.read_text(encoding="utf-8").split("\n", 1)[0]
+        except (OSError, UnicodeDecodeError):
+            first = ""
+        if first != ENV_FILE_MARK:
+            raise InputError(f"save: {path} exists and was not written by bmh workbench; "
+                             "expected a new name (bmh never replaces a file it did not write)")
 
 
 def _write_env_file(environment: str, overrides: dict[str, float], path: Path) -> Path | None:
@@ -227,7 +244,10 @@ def _write_env_file(environment: str, overrides: dict[str, float], path: Path) -
     new, missing = set_entries(text, edits)
     if missing:
         return None
-    path.write_text(new, encoding="utf-8")
+    _check_env_file_is_ours(path)
+    tmp = path.with_name(path.name + ".tmp")  # complete or absent: written aside, then moved in
+    tmp.write_text(ENV_FILE_MARK + "\n" + new, encoding="utf-8")
+    tmp.replace(path)
     return path
 
 
