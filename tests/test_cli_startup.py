@@ -77,3 +77,17 @@ def test_help_lists_every_command_and_an_unknown_one_is_refused(capsys):
         assert f"  {name} " in out, name
     assert cli_main.main(["no-such-command"]) == 2
     assert "No such command 'no-such-command'" in capsys.readouterr().err
+
+
+def test_workbench_without_its_extra_says_what_to_install():
+    """Without fastapi (the `workbench` extra) `bmh workbench` is one line naming the package."""
+    import subprocess
+    import sys
+
+    code = ("import sys; sys.modules['fastapi'] = None\n"
+            "from bmh.cli.main import main\n"
+            "raise SystemExit(main(['workbench', '--no-browser']))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 1, p.stderr
+    assert p.stderr.strip().splitlines() == [
+        "bmh: error: bmh workbench needs fastapi, which is not installed; expected pip install 'bmh[workbench]'"]

@@ -20,7 +20,13 @@ def register(cli: click.Group) -> None:
     def workbench_cmd(env, model, port, host, token, out, no_browser):
         """Serve the live seat workbench: sliders, curves, criteria and the occupant outline of a case."""
         from bmh.errors import InputError
-        from bmh.workbench.server import Workbench, is_loopback, serve
+        try:
+            from bmh.workbench.server import Workbench, is_loopback, serve
+        except ModuleNotFoundError as exc:  # the server's packages are an extra
+            if exc.name not in ("fastapi", "uvicorn", "starlette", "pydantic"):
+                raise
+            raise InputError(f"bmh workbench needs {exc.name}, which is not installed; expected "
+                             "pip install 'bmh[workbench]'") from None
 
         if not is_loopback(host) and not token:
             raise InputError(f"--host {host}: not a loopback address, expected --token TOKEN to serve on a network")
