@@ -764,7 +764,7 @@ def place_head_restraint(cm: CoreModel) -> None:
 
 
 #: natural frequency [Hz] of the servo that holds an active head restraint on its prescribed
-#: angle (critically damped): estimate -- fast against the 15-30 ms deployment (its lag,
+#: angle (critically damped): estimate -- fast against the 15-30 ms deployment assumed for the built-in seat (its lag,
 #: 2 / omega ~ 1 ms on a ramp, vanishes at the end of the smooth ramp, whose rate is 0 there),
 #: slow against the step (omega dt = 0.19 at the built-in seats' 0.1 ms); its stiffness is also
 #: the lock's (a 600 N head load 0.25 m from the pivot turns it ~0.5 mrad: k = 2.8e5 N m/rad for

@@ -325,7 +325,7 @@ def _parse_head_restraint(h: Any, params: list[Parameter], body_names: set[str],
 #: name of the body an active head restraint becomes (hinged to head_restraint.body)
 ACTIVE_HR_BODY = "head_restraint_active"
 #: largest travel [m] and tilt [rad] of an active head restraint that is accepted: estimate --
-#: twice the ~30-60 mm of published reactive designs, a tilt well short of a quarter turn
+#: twice the ~30-60 mm assumed for reactive designs (an estimate, unsourced), a tilt well short of a quarter turn
 ACTIVE_HR_MAX_TRAVEL = 0.15
 ACTIVE_HR_MAX_TILT = math.radians(45.0)
 
