@@ -11,7 +11,10 @@
   damping onsets bounded by the EMG onsets and the active plateau never below the passive
   level.
 
-``python tools/derive_models.py`` prints what would change; ``--write`` writes both files.
+- ``bmh50m_active.toml`` from ``bmh50m.toml``: the same occupant with the reflex neck and
+  lumbar muscle groups of :data:`MUSCLES` (bmh.laws "active muscles"), not recalibrated.
+
+``python tools/derive_models.py`` prints what would change; ``--write`` writes the files.
 Rerun after a change of bmh50m.toml / bmh50m_first_estimate.toml (tests/test_components.py
 checks that head_neck.toml carries bmh50m's values).
 """
@@ -182,11 +185,73 @@ def physio_text() -> str:
     return "\n".join(hdr + out) + "\n"
 
 
+#: the [muscles] tables of bmh50m_active (values, units and sources; docs/model.md "Active muscles")
+MUSCLES = """# ---------------------------------------------------------------- active muscles
+# Reflex neck and lumbar muscle groups (bmh.laws "active muscles", docs/model.md): each group's
+# moment acts between its upper and lower body, so every joint between them carries it; the
+# flexors' excitation grows with the extension of the upper body from its angle at t = 0 (the
+# extensors' with the flexion) once the onset time (pulse onset + onset_delay) has passed.
+# Not recalibrated: the passive laws and the damping schedule are bmh50m's.
+[muscles.neck]
+upper = "head"
+lower = "ts1"
+sense = "relative"
+law = "reflex_feedback"
+onset_delay = { value = 70.0, unit = "ms", source = "estimate: mid-range of the neck EMG onsets after the sled stimulus (SCM 59 ms, trapezius 73 ms: O'Driscoll et al. 2019; 65.6 ms: Magnusson et al. 1999)", bounds = [59.0, 84.0], bounds_source = "SRC: the EMG onsets after the stimulus of the neck and upper-back muscles, 59 ms (SCM) to 84 ms (erector spinae) (O'Driscoll et al. 2019; Magnusson et al. 1999: 65.6 ms)" }
+max_flexion_moment = { value = 30.0, unit = "N*m", source = "SRC: male neck maximal voluntary flexion moment 30 +- 6 N m (Fice et al. 2014, Ann Biomed Eng)", bounds = [24.0, 36.0], bounds_source = "SRC: mean +- 1 SD of Fice et al. 2014" }
+max_extension_moment = { value = 51.0, unit = "N*m", source = "SRC: male neck maximal voluntary extension moment 51 +- 11 N m (Fice et al. 2014, Ann Biomed Eng)", bounds = [40.0, 62.0], bounds_source = "SRC: mean +- 1 SD of Fice et al. 2014" }
+full_activation_angle = { value = 30.0, unit = "deg", source = "estimate: full (maximal voluntary) activation at 30 deg of head-T1 rotation from the initial posture, under half the ~70-80 deg physiological head-neck extension range; no controller gain of a published active HBM could be read", bounds = [10.0, 60.0], bounds_source = "estimate: from a stiff (braced) to a lax reflex" }
+activation_time = { value = 10.0, unit = "ms", source = "estimate: the generic Hill-muscle activation time constant of Thelen 2003 (OpenSim Thelen2003Muscle default; not neck-specific)", bounds = [5.0, 30.0], bounds_source = "estimate: 0.5x to 3x the generic value" }
+deactivation_time = { value = 40.0, unit = "ms", source = "estimate: the generic Hill-muscle deactivation time constant of Thelen 2003 (OpenSim Thelen2003Muscle default; not neck-specific)", bounds = [20.0, 120.0], bounds_source = "estimate: 0.5x to 3x the generic value" }
+max_angular_velocity = { value = 33.0, unit = "rad/s", source = "estimate: maximal shortening velocity 10 optimal fibre lengths/s (Thelen 2003) x ~0.1 m neck-muscle fibre length / ~0.03 m moment arm about the neck joints" }
+eccentric_factor = { value = 1.4, unit = "1", source = "estimate: the maximal eccentric force multiplier of the Millard et al. 2013 muscle curves, as used in the Mortensen et al. 2018 OpenSim head-neck model (docs/references.md)" }
+force_velocity_curvature = { value = 0.25, unit = "1", source = "estimate: the classical Hill (1938) force-velocity curvature a/F0 = 0.25" }
+
+[muscles.lumbar]
+upper = "ts3"
+lower = "ts5"
+sense = "relative"
+law = "reflex_feedback"
+onset_delay = { value = 90.0, unit = "ms", source = "estimate: between the erector spinae EMG onset 84 ms after the stimulus (O'Driscoll et al. 2019) and the initial trunk muscle activity 90-120 ms after the lumbar acceleration onset (Szabo & Welcher 1996)", bounds = [84.0, 120.0], bounds_source = "SRC: erector spinae onset 84 ms (O'Driscoll et al. 2019) to 120 ms (Szabo & Welcher 1996)" }
+max_flexion_moment = { value = 0.0, unit = "N*m", source = "estimate: the trunk flexors (abdominals) are not active in this model: in a rear impact the trunk extends against the seat back, which carries it; only the lumbar extensors (erector spinae, multifidus) hold the trunk in the rebound" }
+max_extension_moment = { value = 250.0, unit = "N*m", source = "estimate: seated trunk extension force 910 +- 272 N (Kocjan & Sarabon 2014) x an assumed ~0.28 m lever of the rig's pad about L5/S1" }
+full_activation_angle = { value = 30.0, unit = "deg", source = "estimate: as the neck group (no trunk controller gain of a published active HBM could be read)" }
+activation_time = { value = 10.0, unit = "ms", source = "estimate: as the neck group (Thelen 2003 generic)" }
+deactivation_time = { value = 40.0, unit = "ms", source = "estimate: as the neck group (Thelen 2003 generic)" }
+max_angular_velocity = { value = 20.0, unit = "rad/s", source = "estimate: 10 fibre lengths/s x ~0.1 m erector-spinae fascicle / ~0.05 m moment arm" }
+eccentric_factor = { value = 1.4, unit = "1", source = "estimate: as the neck group (Millard et al. 2013)" }
+force_velocity_curvature = { value = 0.25, unit = "1", source = "estimate: as the neck group (Hill 1938)" }
+"""
+
+
+def active_text() -> str:
+    """bmh50m_active.toml: bmh50m.toml with its name and description changed and :data:`MUSCLES` appended."""
+    text = (MODELS / "bmh50m.toml").read_text()
+    head = ("# bmh50m with active (reflex) neck and lumbar muscles, derived from bmh50m.toml by\n"
+            "# tools/derive_models.py (do not edit by hand: rerun it after a change of bmh50m.toml).\n"
+            "# Everything but [meta] and the [muscles] tables at the end is bmh50m's, calibrated without\n"
+            "# muscles: this model is NOT recalibrated with them (docs/model.md \"Active muscles\").\n\n")
+    name_line = 'name = "bmh50m"\n'
+    assert text.count(name_line) == 1, "bmh50m.toml: expected one [meta] name line"
+    text = text.replace(name_line, 'name = "bmh50m_active"\n', 1)
+    desc = re.search(r'^description = "(.*)"$', text, flags=re.M)
+    assert desc is not None, "bmh50m.toml: expected a [meta] description line"
+    text = text.replace(desc.group(0), 'description = "bmh50m with reflex neck and lumbar muscles '
+                        '([muscles]; not recalibrated with them) -- ' + desc.group(1).replace("\\", "\\\\") + '"', 1)
+    return head + text.rstrip("\n") + "\n\n" + MUSCLES
+
+
+def derived() -> tuple[tuple[str, str], ...]:
+    """(file name, text) of every derived model file."""
+    return (("head_neck.toml", head_neck_text()), ("bmh50m_physio_first_estimate.toml", physio_text()),
+            ("bmh50m_active.toml", active_text()))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--write", action="store_true", help="write the files")
     args = ap.parse_args()
-    for name, text in (("head_neck.toml", head_neck_text()), ("bmh50m_physio_first_estimate.toml", physio_text())):
+    for name, text in derived():
         path = MODELS / name
         old = path.read_text() if path.exists() else ""
         print(f"{name}: {'unchanged' if old == text else 'changes'}")

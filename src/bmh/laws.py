@@ -1025,3 +1025,102 @@ def contact_plugin_columns(law: str) -> tuple[str, ...]:
     if entry.code < N_BUILTIN_CONTACT:
         return ()
     return tuple(k for k in entry.schema if k not in CONTACT_COMMON_SCHEMA)
+
+
+# --------------------------------------------------------------------------- active muscles
+# A muscle group (model file [muscles.<group>], bmh.core.dynamics.Muscles) is one pair of
+# antagonists spanning a chain of joints from a lower body (T1 for the neck, the pelvis for the
+# lumbar spine) to an upper body (the head, the thorax): its moment acts as a couple between the
+# two bodies, so every joint between them carries the same muscle moment (the long-muscle
+# idealisation of the moment distribution; docs/model.md "Active muscles"). The reflex
+# controller: from the onset time (pulse onset + a delay sourced to the EMG onsets) the
+# excitation of the group's flexors grows with the extension of the upper body from its angle
+# at t = 0 (measured relative to the lower body, or in space), that of its extensors with the
+# flexion, each reaching 1 at ``full_activation_angle``; the activation follows the excitation
+# with first-order dynamics (one time constant rising, one falling); the moment of each side is
+# activation x its maximum voluntary moment x a Hill-type force-velocity factor.
+
+#: columns of a muscle group's parameter row (bmh.core.dynamics.Muscles.p)
+(MG_UP, MG_LO, MG_REF, MG_TON, MG_MF, MG_ME, MG_THSAT, MG_TACT, MG_TDEACT, MG_WMAX, MG_FECC,
+ MG_KHILL) = range(12)
+N_MG = 12
+#: columns of a muscle group's state row (Muscles.st): the activations of the flexors and the
+#: extensors at the last accepted step, its time [s] (NaN before the first), the sensed angle
+#: at the first accepted step [rad] (NaN before it), and the values of the last accepted step
+#: (activations, moment [N m]) that the recorder copies
+MS_AF, MS_AE, MS_T, MS_TH0, MS_CAF, MS_CAE, MS_CM = range(7)
+N_MS = 7
+
+
+@njit(cache=True)
+def muscle_excitation(deviation, full_angle):
+    """Excitation [0..1] of the side a deviation [rad] of the sensed angle stretches: 0 for a
+    deviation <= 0, rising linearly to 1 at ``full_angle`` [rad] (proportional feedback,
+    saturated at the maximal voluntary contraction)."""
+    if deviation <= 0.0:
+        return 0.0
+    u = deviation / full_angle
+    return u if u < 1.0 else 1.0
+
+
+@njit(cache=True)
+def muscle_activation(a_prev, u, dt, t_act, t_deact):
+    """Activation after dt [s] from a_prev with the excitation u held: first-order dynamics
+    da/dt = (u - a) / tau, tau = t_act when u > a_prev (activating), t_deact otherwise; the
+    exact solution a = u + (a_prev - u) exp(-dt / tau) (unconditionally stable)."""
+    if dt <= 0.0:
+        return a_prev
+    tau = t_act if u > a_prev else t_deact
+    return u + (a_prev - u) * np.exp(-dt / tau)
+
+
+@njit(cache=True)
+def muscle_velocity_factor(s, f_ecc, k):
+    """Hill-type force-velocity factor at the normalised lengthening rate s (the side's
+    lengthening angular velocity / its maximum shortening angular velocity): shortening
+    (s < 0) the hyperbola (1 + s) / (1 - s / k) (0 at s = -1; curvature k, slope 1 + 1/k at
+    0); lengthening (s >= 0) rising from 1 toward the eccentric plateau f_ecc with the same
+    slope at 0 (continuous value and slope): f_ecc - (f_ecc - 1) exp(-s (1 + 1/k) / (f_ecc - 1))."""
+    if s <= -1.0:
+        return 0.0
+    if s < 0.0:
+        return (1.0 + s) / (1.0 - s / k)
+    if f_ecc <= 1.0:
+        return 1.0
+    return f_ecc - (f_ecc - 1.0) * np.exp(-s * (1.0 + 1.0 / k) / (f_ecc - 1.0))
+
+
+@njit(cache=True)
+def muscle_moment(a_flex, a_ext, omega, m_flex, m_ext, w_max, f_ecc, k):
+    """Net moment [N m] of a group on its upper body relative to its lower one (+ = extension,
+    the SAE sign): the extensors' a_ext m_ext fv(-omega / w_max) minus the flexors'
+    a_flex m_flex fv(omega / w_max), omega [rad/s] the rate of the sensed angle (+ = extending,
+    which lengthens the flexors)."""
+    return (a_ext * m_ext * muscle_velocity_factor(-omega / w_max, f_ecc, k)
+            - a_flex * m_flex * muscle_velocity_factor(omega / w_max, f_ecc, k))
+
+
+#: the muscle laws a model file's [muscles.<group>] tables name (``law = "..."``); each group
+#: table also has ``upper``, ``lower`` (body names) and ``sense``
+MUSCLE_LAWS: dict[str, LawEntry] = {
+    "reflex_feedback": LawEntry(
+        "reflex_feedback", 0, muscle_moment, None,
+        {
+            "onset_delay": ("time", "scalar", ">=0"),
+            "max_flexion_moment": ("torque", "scalar", ">=0"),
+            "max_extension_moment": ("torque", "scalar", ">=0"),
+            "full_activation_angle": ("angle", "scalar", ">0"),
+            "activation_time": ("time", "scalar", ">0"),
+            "deactivation_time": ("time", "scalar", ">0"),
+            "max_angular_velocity": ("angular_velocity", "scalar", ">0"),
+            "eccentric_factor": ("1", "scalar", ">0"),
+            "force_velocity_curvature": ("1", "scalar", ">0"),
+        },
+        "reflex (onset delay after the pulse onset), proportional feedback on the sensed angle saturated "
+        "at the maximal voluntary moment, first-order activation, Hill force-velocity factor",
+    ),
+}
+DEFAULT_MUSCLE_LAW = "reflex_feedback"
+#: how a group senses its angle: the upper body relative to the lower one (muscle length,
+#: cervico-collic type) or in space (the sled frame: vestibulo-collic type)
+MUSCLE_SENSES = ("relative", "space")

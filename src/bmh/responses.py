@@ -297,6 +297,11 @@ def compute_responses(raw: RawResult, *, drawing: bool = True,
     data_vars["joint_deflection_deg"] = xr.Variable(("time_s", "joint"), defl, {"units": "deg", "long_name": "joint angle from the initial posture (+ = child rearward)"})
     data_vars["joint_rom_lower_deg"] = xr.Variable(("joint",), np.degrees(cm.jl[1:no, dyn.JL_LO]), {"units": "deg", "long_name": "lower ROM limit (flexion side)"})
     data_vars["joint_rom_upper_deg"] = xr.Variable(("joint",), np.degrees(cm.jl[1:no, dyn.JL_HI]), {"units": "deg", "long_name": "upper ROM limit (extension side)"})
+    coords_extra = {}
+    if raw.muscles is not None:  # the active muscle groups (bmh.laws "active muscles")
+        for k, (col, unit, long) in MUSCLE_CHANNELS.items():
+            data_vars[k] = xr.Variable(("time_s", "muscle_group"), raw.muscles[:, :, col], {"units": unit, "long_name": long})
+        coords_extra["muscle_group"] = xr.Variable(("muscle_group",), np.array(cm.muscle_names, dtype=object))
     data_vars["node_x_m"] = xr.Variable(("time_s", "node"), pos[:, :, 0], {"units": "m", "long_name": "node x, sled frame"})
     data_vars["node_z_m"] = xr.Variable(("time_s", "node"), -pos[:, :, 1], {"units": "m", "long_name": "node z (down), sled frame"})
     attrs: dict[str, object] = {
@@ -321,7 +326,7 @@ def compute_responses(raw: RawResult, *, drawing: bool = True,
         data_vars,
         coords={"time_s": xr.Variable(("time_s",), raw.t, {"units": "s", "long_name": "time"}),
                 "node": xr.Variable(("node",), np.array(names, dtype=object)),
-                "joint": xr.Variable(("joint",), np.array(jn, dtype=object))},
+                "joint": xr.Variable(("joint",), np.array(jn, dtype=object)), **coords_extra},
         attrs=attrs,
     )
     for k, v in ch.items():
@@ -330,6 +335,38 @@ def compute_responses(raw: RawResult, *, drawing: bool = True,
 
             raise SimulationError(f"channel {k}: non-finite values in the responses")
     return ds
+
+
+#: the muscle groups' channels (dimension muscle_group): column of RawResult.muscles, unit, long name
+MUSCLE_CHANNELS = {
+    "muscle_flexor_activation": (0, "1", "activation of the group's flexors (0..1)"),
+    "muscle_extensor_activation": (1, "1", "activation of the group's extensors (0..1)"),
+    "muscle_moment_nm": (2, "N*m", "net muscle moment on the upper body relative to the lower (+ = extension)"),
+}
+#: activation above which a group counts as active (summary muscles.<group>.onset_s)
+MUSCLE_ACTIVE = 0.01
+
+
+def muscle_summary(ds: xr.Dataset | Any) -> dict:
+    """summary ``muscles``: per group the first time either side's activation exceeds
+    MUSCLE_ACTIVE (null: never), the largest activations and the extreme net moments with
+    their times; empty without muscle groups."""
+    if "muscle_moment_nm" not in ds:
+        return {}
+    t = ds["time_s"].values
+    out: dict[str, Any] = {}
+    groups = [str(g) for g in ds["muscle_group"].values] if hasattr(ds, "coords") else []
+    for gi, g in enumerate(groups):
+        af = ds["muscle_flexor_activation"].values[:, gi]
+        ae = ds["muscle_extensor_activation"].values[:, gi]
+        m = ds["muscle_moment_nm"].values[:, gi]
+        on = np.flatnonzero(np.maximum(af, ae) > MUSCLE_ACTIVE)
+        i_max, i_min = int(np.argmax(m)), int(np.argmin(m))
+        out[g] = {"onset_s": float(t[on[0]]) if on.size else None,
+                  "flexor_activation_max": float(af.max()), "extensor_activation_max": float(ae.max()),
+                  "moment_max_nm": float(m[i_max]), "moment_max_t_s": float(t[i_max]),
+                  "moment_min_nm": float(m[i_min]), "moment_min_t_s": float(t[i_min])}
+    return out
 
 
 def summarize(ds: xr.Dataset | Any, raw: RawResult) -> dict:
@@ -408,6 +445,7 @@ def summarize(ds: xr.Dataset | Any, raw: RawResult) -> dict:
         "torso_max_rotation_deg": torso,
         "end_stops": end_stops,
         "seat_contact": seat_contact_summary(raw, float(pm["duration"])),
+        **({"muscles": muscle_summary(ds)} if raw.muscles is not None else {}),
     }
 
 

@@ -106,10 +106,19 @@ def simulate(
 
 
 def write_responses_csv(ds: xr.Dataset, path: Path) -> None:
-    """CSV with ``time_s`` and every channel of :data:`bmh.responses.CHANNELS`."""
+    """CSV with ``time_s``, every channel of :data:`bmh.responses.CHANNELS` and, for a model
+    with muscle groups, each group's :data:`bmh.responses.MUSCLE_CHANNELS` (``<group>_<channel>``)."""
     cols = ["time_s", *resp.CHANNELS]
-    data = np.column_stack([ds[c].values for c in cols])
-    units = ",".join(["s", *(ds[c].attrs["units"] for c in resp.CHANNELS)])
+    arrays = [ds[c].values for c in cols]
+    units_l = ["s", *(ds[c].attrs["units"] for c in resp.CHANNELS)]
+    if "muscle_group" in ds.coords:
+        for gi, g in enumerate(str(x) for x in ds["muscle_group"].values):
+            for k in resp.MUSCLE_CHANNELS:
+                cols.append(f"{g}_{k}")
+                arrays.append(ds[k].values[:, gi])
+                units_l.append(ds[k].attrs["units"])
+    data = np.column_stack(arrays)
+    units = ",".join(units_l)
     with open(path, "w", encoding="utf-8") as fh:
         fh.write(",".join(cols) + "\n")
         np.savetxt(fh, data, delimiter=",", fmt="%.8g")

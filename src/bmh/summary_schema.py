@@ -34,6 +34,7 @@ class SummaryPath:
 
 
 JOINT = "<joint>"
+MUSCLE = "<muscle_group>"
 _IDENT = r"[A-Za-z0-9_]+"
 
 
@@ -138,6 +139,15 @@ def summary_paths() -> tuple[SummaryPath, ...]:
         SummaryPath("end_stops.n_engagements", "1",
                     "number of end-stop engagements (intervals of a joint beyond a ROM limit; end_stops.engagements)"),
         SummaryPath("end_stops.n_limb_engagements", "1", "of those, engagements of limb joints (arms, legs)"),
+        SummaryPath(f"muscles.{MUSCLE}.onset_s", "s",
+                    "first time the group's flexor or extensor activation exceeds 0.01 (null: never; only a model with [muscles])",
+                    optional=True),
+        SummaryPath(f"muscles.{MUSCLE}.flexor_activation_max", "1", "largest activation of the group's flexors", optional=True),
+        SummaryPath(f"muscles.{MUSCLE}.extensor_activation_max", "1", "largest activation of the group's extensors", optional=True),
+        SummaryPath(f"muscles.{MUSCLE}.moment_max_nm", "N*m", "largest net muscle moment (+ = extension)", optional=True),
+        SummaryPath(f"muscles.{MUSCLE}.moment_max_t_s", "s", "its time", optional=True),
+        SummaryPath(f"muscles.{MUSCLE}.moment_min_nm", "N*m", "smallest net muscle moment (most flexing)", optional=True),
+        SummaryPath(f"muscles.{MUSCLE}.moment_min_t_s", "s", "its time", optional=True),
         SummaryPath("artefacts.n_criteria_near_limb_end_stop", "1",
                     "criteria whose peak lies within 5 ms of a limb end-stop engagement (possible model artefacts; "
                     "with the criteria only)", optional=True),
@@ -177,7 +187,7 @@ def summary_paths() -> tuple[SummaryPath, ...]:
 
 @cache
 def _patterns() -> tuple[tuple[re.Pattern[str], SummaryPath], ...]:
-    return tuple((re.compile(re.escape(p.path).replace(re.escape(JOINT), _IDENT) + r"\Z"), p)
+    return tuple((re.compile(re.escape(p.path).replace(re.escape(JOINT), _IDENT).replace(re.escape(MUSCLE), _IDENT) + r"\Z"), p)
                  for p in summary_paths())
 
 

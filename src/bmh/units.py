@@ -35,6 +35,7 @@ UNITS: dict[str, dict[str, float]] = {
     "pressure_per_length2": {"Pa/m^2": 1.0, "kPa/mm^2": 1e9},
     "pressure_damping": {"Pa*s/m": 1.0},
     "area": {"m^2": 1.0, "cm^2": 1e-4, "mm^2": 1e-6},
+    "angular_velocity": {"rad/s": 1.0, "deg/s": DEG},
 }
 
 SI_UNIT: dict[str, str] = {
@@ -57,6 +58,7 @@ SI_UNIT: dict[str, str] = {
     "pressure_per_length2": "Pa/m^2",
     "pressure_damping": "Pa*s/m",
     "area": "m^2",
+    "angular_velocity": "rad/s",
 }
 
 

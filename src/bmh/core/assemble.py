@@ -41,6 +41,18 @@ from bmh.laws import (
     JOINT_LAWS,
     JOINT_RECLINER,
     JOINT_RECLINER_CURVE,
+    MG_FECC,
+    MG_KHILL,
+    MG_LO,
+    MG_ME,
+    MG_MF,
+    MG_REF,
+    MG_TACT,
+    MG_TDEACT,
+    MG_THSAT,
+    MG_TON,
+    MG_UP,
+    MG_WMAX,
     N_CONTACT_X,
     N_RECLINER_PTS,
     RC_NL,
@@ -108,6 +120,10 @@ class CoreModel:
     #: pulse onset [s] (:func:`bmh.env.pulse.pulse_onset`): the joints' damping times
     #: t1..t4 in ``jl`` count from it (they are stored as onset + the model's values)
     pulse_onset_s: float = 0.0
+    #: the active muscle groups' parameter rows [ng, N_MG] (bmh.laws MG_*; read only): the
+    #: model file's [muscles] tables, their onset times counted from the pulse onset
+    muscle_p: np.ndarray = field(default_factory=lambda: np.zeros((0, dyn.N_MG)))
+    muscle_names: list[str] = field(default_factory=list)
 
     @property
     def ndof(self) -> int:
@@ -139,6 +155,13 @@ class CoreModel:
 
     def workspace(self) -> dyn.Workspace:
         return dyn.make_workspace(self.tree.parent.size, self.contacts.body.size)
+
+    def muscles(self, nrec: int) -> dyn.Muscles:
+        """The muscle groups with a fresh state (no activation yet) and room for nrec samples:
+        every evaluation or run starts from its own (the case itself holds no run state)."""
+        if self.muscle_p.shape[0] == 0 and nrec == 0:
+            return dyn.NO_MUSCLES
+        return dyn.make_muscles(self.muscle_p, nrec)
 
     def env_body(self, role: str) -> int | None:
         """Index of the environment body with this role (None if there is none)."""
@@ -314,7 +337,29 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
     if law_ext is not None:  # a law other than the Fig. 7 law: the dispatching table type
         contacts = dyn.ContactsWithLaws(*plain, *law_ext, contact_plugins())
     return CoreModel(model, env, names, tree, joints, contacts, origin, pr, PULSE_TABLE_DT, tab_a,
-                     nocc=nocc, plane_names=plane_names, plane_roles=plane_roles, pulse_onset_s=onset)
+                     nocc=nocc, plane_names=plane_names, plane_roles=plane_roles, pulse_onset_s=onset,
+                     muscle_p=muscle_rows(model, names, onset), muscle_names=[m.name for m in model.muscles])
+
+
+def muscle_rows(model: ModelSpec, names: list[str], onset: float) -> np.ndarray:
+    """The parameter rows (bmh.laws MG_*) of the model's muscle groups; the onset time is the
+    pulse onset plus the group's delay."""
+    rows = np.zeros((len(model.muscles), dyn.N_MG))
+    for g, m in enumerate(model.muscles):
+        x = dict(m.params)
+        rows[g, MG_UP] = names.index(m.upper)
+        rows[g, MG_LO] = names.index(m.lower)
+        rows[g, MG_REF] = names.index(m.lower) if m.sense == "relative" else -1
+        rows[g, MG_TON] = onset + x["onset_delay"]
+        rows[g, MG_MF] = x["max_flexion_moment"]
+        rows[g, MG_ME] = x["max_extension_moment"]
+        rows[g, MG_THSAT] = x["full_activation_angle"]
+        rows[g, MG_TACT] = x["activation_time"]
+        rows[g, MG_TDEACT] = x["deactivation_time"]
+        rows[g, MG_WMAX] = x["max_angular_velocity"]
+        rows[g, MG_FECC] = x["eccentric_factor"]
+        rows[g, MG_KHILL] = x["force_velocity_curvature"]
+    return rows
 
 
 def _put_recliner_curve(row: np.ndarray, curve: Any) -> None:
@@ -393,14 +438,15 @@ def generalized_forces(cm: CoreModel, q: np.ndarray, v: np.ndarray, t: float = 0
     q = np.asarray(q, dtype=float)
     v = np.asarray(v, dtype=float)
     if mass_matrix or a_sled != 0.0:
-        dyn.assemble(t, q, v, a_sled, cm.g, cm.tree, cm.joints, cm.contacts, mem, commit, ws, with_contact)
+        dyn.assemble(t, q, v, a_sled, cm.g, cm.tree, cm.joints, cm.contacts, mem, commit, ws, with_contact,
+                     cm.muscles(0))
         return ws._asdict()
     # the kernel always commits (at the step start, after the forces are evaluated): without
     # commit it works on a copy of the memory, which leaves the forces the same
     run_mem = mem if commit else _copy_mem(mem)
     out = dyn.make_output(1, q.size, cm.parent.size, cm.pr_body.size)
     dyn.simulate(q, v, dyn.Steps(float(t), 0.0, 0, 1, 0, bool(with_contact)), dyn.Base(1.0, np.zeros(2), float(cm.g)),
-                       dyn.System(cm.tree, cm.joints, cm.contacts), run_mem, ws, out)
+                       dyn.System(cm.tree, cm.joints, cm.contacts, cm.muscles(1)), run_mem, ws, out)
     forces = ws._asdict()
     del forces["M"]  # its Cholesky factor by now
     return forces
@@ -877,6 +923,9 @@ class RawResult:
     cv: np.ndarray | None = None  # [ns, npairs, 2] contact force on the occupant (world)
     #: the active head restraint's deployment (:func:`active_deployment`), None without one
     ahr: dict | None = None
+    #: [ns, ngroups, 3] the muscle groups' flexor and extensor activations and net moment
+    #: [N m] (CoreModel.muscle_names), None without muscles
+    muscles: np.ndarray | None = None
 
 
 INTEGRATOR_CODES = {"euler": 0, "rk4": 1}
@@ -911,10 +960,11 @@ def run(cm: CoreModel, *, duration: float | None = None, dt: float | None = None
     v0 = np.zeros(n) if v0 is None else v0
     out = dyn.make_output(nout, n, nb, npr)
     mem = _copy_mem(cm.mem0) if cm.mem0 is not None else fresh_memory(cm)
+    muscles = cm.muscles(nout)
     code, step = dyn.simulate(
         np.asarray(q0, dtype=float), np.asarray(v0, dtype=float),
         dyn.Steps(0.0, float(dt), nsteps, out_every, INTEGRATOR_CODES[integrator], bool(with_contact)),
-        dyn.Base(float(cm.tab_dt), cm.tab_a, float(cm.g)), dyn.System(cm.tree, cm.joints, cm.contacts),
+        dyn.Base(float(cm.tab_dt), cm.tab_a, float(cm.g)), dyn.System(cm.tree, cm.joints, cm.contacts, muscles),
         mem, cm.workspace(), out,
     )
     if code != dyn.ERR_OK:
@@ -925,7 +975,8 @@ def run(cm: CoreModel, *, duration: float | None = None, dt: float | None = None
         )
     a_sled = dyn.pulse_accel_many(out.t, cm.tab_dt, cm.tab_a)
     ahr = active_deployment(cm, out.t, out.q, mem.jm) if cm.env.head_restraint is not None and cm.env.head_restraint.active is not None else None
-    return RawResult(cm, out.t, out.q, out.v, out.a, out.F, out.T, out.cn, out.cf, out.cx, a_sled, out.cv, ahr)
+    return RawResult(cm, out.t, out.q, out.v, out.a, out.F, out.T, out.cn, out.cf, out.cx, a_sled, out.cv, ahr,
+                     muscles.rec if cm.muscle_p.shape[0] else None)
 
 
 #: fraction of the stated travel at which the deployment counts as complete (summary

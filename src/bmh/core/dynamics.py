@@ -70,10 +70,31 @@ from bmh.laws import (
     JL_TONE,
     JL_X0,
     JOINT_AHR,
+    MG_FECC,
+    MG_KHILL,
+    MG_LO,
+    MG_ME,
+    MG_MF,
+    MG_REF,
+    MG_TACT,
+    MG_TDEACT,
+    MG_THSAT,
+    MG_TON,
+    MG_UP,
+    MG_WMAX,
+    MS_AE,
+    MS_AF,
+    MS_CAE,
+    MS_CAF,
+    MS_CM,
+    MS_T,
+    MS_TH0,
     N_BUILTIN_JOINT,
     N_CL,
     N_JL,
     N_JOINT_X,
+    N_MG,
+    N_MS,
     ContactPlugins,
     JointPlugins,
     ahr_target,
@@ -88,6 +109,9 @@ from bmh.laws import (
     joint_static_torque,
     joint_torque,
     law_pressure_and_slope,
+    muscle_activation,
+    muscle_excitation,
+    muscle_moment,
     plugin_call,
     series_pressure,
     series_pressure_general,
@@ -96,9 +120,10 @@ from bmh.laws import (
 __all__ = [
     "CL_C", "CL_DS", "CL_KH", "CL_KL", "CL_KQ", "CL_MU", "CL_UO", "CL_UR", "CL_V0",
     "JL_CA", "JL_CB", "JL_CC", "JL_HI", "JL_K", "JL_KEND", "JL_KHARD", "JL_LO", "JL_QREF",
-    "JL_T1", "JL_T2", "JL_T3", "JL_T4", "JL_TONE", "N_CL", "N_JL",
-    "Base", "Contacts", "ContactsWithLaws", "Joints", "JointsWithPlugins", "Memory", "Output", "Steps", "System", "Tree", "Workspace",
-    "assemble", "damping_coefficient", "joint_static_torque", "kinematics",
+    "JL_T1", "JL_T2", "JL_T3", "JL_T4", "JL_TONE", "NO_MUSCLES", "N_CL", "N_JL", "N_MG",
+    "Base", "Contacts", "ContactsWithLaws", "Joints", "JointsWithPlugins", "Memory", "Muscles", "Output",
+    "Steps", "System", "Tree", "Workspace",
+    "assemble", "damping_coefficient", "joint_static_torque", "kinematics", "make_muscles",
     "mechanical_energy", "postprocess", "pulse_accel", "pulse_accel_many", "simulate",
 ]
 
@@ -285,12 +310,41 @@ class Base(NamedTuple):
     g: float
 
 
+class Muscles(NamedTuple):
+    """Active muscle groups (bmh.laws "active muscles"): parameter rows p[ng, N_MG] (columns
+    bmh.laws.MG_*: upper and lower body, sensing reference (-1: space), onset time [s], maximal
+    flexion and extension moments [N m], full-activation angle [rad], activation and
+    deactivation time constants [s], maximal angular velocity [rad/s], eccentric factor,
+    force-velocity curvature), the state st[ng, N_MS] of one run (columns MS_*; fresh for every
+    run, :func:`make_muscles`) and the recorded samples rec[nrec, ng, 3] (flexor and extensor
+    activation, net moment [N m]). A case without muscles has ng = 0 (:data:`NO_MUSCLES`)."""
+
+    p: np.ndarray
+    st: np.ndarray
+    rec: np.ndarray
+
+
+def make_muscles(p: np.ndarray, nrec: int) -> Muscles:
+    """The muscle groups of rows ``p`` with a fresh state (no activation; the time and the
+    initial angle are taken at the first accepted step) and room for nrec samples."""
+    ng = p.shape[0]
+    st = np.zeros((ng, N_MS))
+    st[:, MS_T] = np.nan
+    st[:, MS_TH0] = np.nan
+    return Muscles(np.ascontiguousarray(p, dtype=float).reshape(ng, N_MG), st, np.zeros((nrec, ng, 3)))
+
+
+#: the muscles of a case that has none
+NO_MUSCLES = make_muscles(np.zeros((0, N_MG)), 0)
+
+
 class System(NamedTuple):
-    """The compiled case: tree, joint laws, contact pairs and laws."""
+    """The compiled case: tree, joint laws, contact pairs and laws, muscle groups."""
 
     tree: Tree
     joints: Joints | JointsWithPlugins
     contacts: Contacts | ContactsWithLaws
+    muscles: Muscles = NO_MUSCLES
 
 
 class Steps(NamedTuple):
@@ -791,8 +845,54 @@ def _ahr_torque(t, e, w, jl, b, jm, commit, contacts, ws):
     return jl[b, JL_K] * (e - target) - jl[b, JL_CA] * rate
 
 
+@njit(cache=True)
+def _muscle_torques(t, parent, muscles, commit, ws, Q):
+    """Add the muscle groups' moments to the generalised forces Q (every hinge between a
+    group's upper and lower body carries its net moment, bmh.laws "active muscles"); with
+    ``commit`` the group's state takes this step (activations, time, the current values the
+    recorder copies, the initial sensed angle at the first step). The sensed angle and rate come
+    from the kinematics in ``ws`` (world angles th, rates om)."""
+    p = muscles.p
+    st = muscles.st
+    for g in range(p.shape[0]):
+        up = int(p[g, MG_UP])
+        ref = int(p[g, MG_REF])
+        th = ws.th[up]
+        om = ws.om[up]
+        if ref >= 0:
+            th -= ws.th[ref]
+            om -= ws.om[ref]
+        th0 = st[g, MS_TH0]
+        if np.isnan(th0):
+            th0 = th
+        dev = th - th0
+        uf = 0.0
+        ue = 0.0
+        if t >= p[g, MG_TON]:
+            uf = muscle_excitation(dev, p[g, MG_THSAT])
+            ue = muscle_excitation(-dev, p[g, MG_THSAT])
+        t_last = st[g, MS_T]
+        dt = 0.0 if np.isnan(t_last) else t - t_last
+        af = muscle_activation(st[g, MS_AF], uf, dt, p[g, MG_TACT], p[g, MG_TDEACT])
+        ae = muscle_activation(st[g, MS_AE], ue, dt, p[g, MG_TACT], p[g, MG_TDEACT])
+        m = muscle_moment(af, ae, om, p[g, MG_MF], p[g, MG_ME], p[g, MG_WMAX], p[g, MG_FECC], p[g, MG_KHILL])
+        lo = int(p[g, MG_LO])
+        b = up
+        while b != lo:
+            Q[b + 2] += m
+            b = parent[b]
+        if commit:
+            st[g, MS_AF] = af
+            st[g, MS_AE] = ae
+            st[g, MS_T] = t
+            st[g, MS_TH0] = th0
+            st[g, MS_CAF] = af
+            st[g, MS_CAE] = ae
+            st[g, MS_CM] = m
+
+
 @njit(cache=True, inline="always")
-def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact):
+def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact, muscles):
     """Fill ws.M, ws.Q (without joint damping) and ws.D (diagonal joint damping) at
     (t, q, v).
 
@@ -910,6 +1010,8 @@ def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_c
             if a == 0:
                 break
             a = parent[a]
+    if muscles.p.shape[0] > 0:
+        _muscle_torques(t, parent, muscles, commit, ws, Q)
     if tree.root_fixed:
         # fixed root: lock the 3 root DOFs (no coupling to the hinges, identity mass rows)
         for i in range(3):
@@ -951,11 +1053,12 @@ def cholesky_solve(A, b, x, n):
 
 
 @njit(cache=True, inline="always")
-def accelerations(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact, implicit_dt):
+def accelerations(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact, implicit_dt,
+                  muscles):
     """Solve the accelerations at (t, q, v) into ws.acc; joint damping implicit over a step
     of implicit_dt when implicit_dt > 0 ((M + dt D) a = Q - D v), explicit otherwise.
     Returns False when the mass matrix is not positive definite."""
-    assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact)
+    assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact, muscles)
     n = q.size
     M = ws.M
     if implicit_dt > 0.0:
@@ -998,7 +1101,7 @@ def rk4_step(t, dt, q, v, base, system, mem, ws, with_contact):
             qs[i] = q[i] + h * kq[s - 1, i]
             vs[i] = v[i] + h * kv[s - 1, i]
         if not accelerations(ts, qs, vs, pulse_accel(ts, base.tab_dt, base.tab_a), base.g, tree, joints, contacts,
-                             mem, False, ws, with_contact, 0.0):
+                             mem, False, ws, with_contact, 0.0, system.muscles):
             return False
         for i in range(n):
             kq[s, i] = vs[i]
@@ -1021,7 +1124,7 @@ def simulate(q0, v0, steps, base, system, mem, ws, out):
     Returns (error code, step of the error). The recorded acceleration of a sample is the
     one the integrator used for the step starting there.
     """
-    tree, joints, contacts = system.tree, system.joints, system.contacts
+    tree, joints, contacts, muscles = system.tree, system.joints, system.contacts, system.muscles
     t0, dt, nsteps, out_every = steps.t0, steps.dt, steps.nsteps, steps.out_every
     integrator, with_contact = steps.integrator, steps.with_contact
     tab_dt, tab_a, g = base.tab_dt, base.tab_a, base.g
@@ -1036,7 +1139,7 @@ def simulate(q0, v0, steps, base, system, mem, ws, out):
         t = t0 + step * dt
         a_sled = pulse_accel(t, tab_dt, tab_a)
         if not accelerations(t, q, v, a_sled, g, tree, joints, contacts, mem, True, ws, with_contact,
-                             dt if integrator == 0 else 0.0):
+                             dt if integrator == 0 else 0.0, muscles):
             return ERR_NONFINITE, step
         for i in range(n):
             if not np.isfinite(a[i]) or not np.isfinite(q[i]) or not np.isfinite(v[i]):
@@ -1060,6 +1163,11 @@ def simulate(q0, v0, steps, base, system, mem, ws, out):
                 out.cx[rec, k, 1] = ws.cx[k, 1]
                 out.cv[rec, k, 0] = ws.cv[k, 0]
                 out.cv[rec, k, 1] = ws.cv[k, 1]
+            if rec < muscles.rec.shape[0]:
+                for gi in range(muscles.p.shape[0]):
+                    muscles.rec[rec, gi, 0] = muscles.st[gi, MS_CAF]
+                    muscles.rec[rec, gi, 1] = muscles.st[gi, MS_CAE]
+                    muscles.rec[rec, gi, 2] = muscles.st[gi, MS_CM]
             rec += 1
         if step == nsteps:
             break

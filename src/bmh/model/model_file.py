@@ -9,7 +9,10 @@ from typing import Any
 
 from bmh.laws import (
     DEFAULT_JOINT_LAW,
+    DEFAULT_MUSCLE_LAW,
     JOINT_LAWS,
+    MUSCLE_LAWS,
+    MUSCLE_SENSES,
     plugin_columns,
 )
 from bmh.model.quantities import (
@@ -34,6 +37,7 @@ from bmh.model.spec import (
     ContourSpec,
     JointSpec,
     ModelSpec,
+    MuscleGroupSpec,
     Parameter,
     PointSpec,
     SurfaceSpec,
@@ -47,7 +51,7 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
     points, contact laws and surfaces, contact contours (their chords become surfaces)."""
     params: list[Parameter] = []
     allowed_top = {"meta", "bodies", "neck_defaults", "joints", "points", "contact_surfaces", "contact_laws",
-                   "contact_contours"}
+                   "contact_contours", "muscles"}
     for k in raw:
         if k not in allowed_top:
             raise _err(k, f"unknown table, expected one of {sorted(allowed_top)}")
@@ -67,8 +71,9 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
     contours = _parse_contours(raw, bodies, {law.name for law in laws}, surfaces, params)
     body_tuple = tuple(bodies[b] for b in order)
     joint_tuple = tuple(joints_by_child[b] for b in order[1:])
+    muscles = _parse_muscles(raw, bodies, joints_by_child, params)
     return ModelSpec(name, root, body_tuple, joint_tuple, tuple(points), tuple(surfaces), tuple(laws), tuple(params), src,
-                     tuple(contours))
+                     tuple(contours), tuple(muscles))
 
 
 def _parse_bodies(raw: Mapping[str, Any], params: list[Parameter]) -> dict[str, BodySpec]:
@@ -306,3 +311,48 @@ def _parse_contours(raw: Mapping[str, Any], bodies: Mapping[str, BodySpec], law_
     return contours
 
 
+
+
+def _parse_muscles(raw: Mapping[str, Any], bodies: Mapping[str, BodySpec], joints_by_child: Mapping[str, JointSpec],
+                   params: list[Parameter]) -> list[MuscleGroupSpec]:
+    """[muscles.<group>]: active muscle groups (bmh.laws "active muscles"): ``upper`` and
+    ``lower`` bodies (lower an ancestor of upper: the joints between them carry the group's
+    moment), ``sense`` ("relative" or "space"), ``law`` (bmh.laws.MUSCLE_LAWS) and the law's
+    parameters."""
+    table = raw.get("muscles", {})
+    if not isinstance(table, Mapping):
+        raise _err("muscles", f"{table!r}, expected a table of muscle groups")
+    groups = []
+    for gname, g in table.items():
+        p = f"muscles.{gname}"
+        if not isinstance(g, Mapping):
+            raise _err(p, f"{g!r}, expected a table")
+        lawname = _law_name(g, p, MUSCLE_LAWS, DEFAULT_MUSCLE_LAW)
+        schema = MUSCLE_LAWS[lawname].schema
+        _check_keys(g, p, {"upper", "lower", "sense", "law"} | set(schema), {"upper", "lower"} | set(schema))
+        upper, lower = _str(g, "upper", p), _str(g, "lower", p)
+        for key, bn in (("upper", upper), ("lower", lower)):
+            if bn not in bodies:
+                raise _err(f"{p}.{key}", f"{bn!r}, expected one of the bodies {sorted(bodies)}")
+        chain = []  # the joints from upper down to lower
+        b = upper
+        while b != lower and b in joints_by_child:
+            chain.append(joints_by_child[b].name)
+            b = joints_by_child[b].parent
+        if b != lower or not chain:
+            raise _err(f"{p}.lower", f"{lower!r} is not below {upper!r} in the tree; expected a body on the chain "
+                                     f"from {upper!r} to the root, e.g. the body whose joints the muscles span")
+        sense = g.get("sense", "relative")
+        if sense not in MUSCLE_SENSES:
+            raise _err(f"{p}.sense", f"{sense!r}, expected one of {list(MUSCLE_SENSES)}")
+        vals = {key: _quantity(g, key, p, sch, params) for key, sch in schema.items()}
+        if lawname == "reflex_feedback":
+            if vals["eccentric_factor"] < 1.0:
+                raise _err(f"{p}.eccentric_factor.value", f"{vals['eccentric_factor']!r}, expected >= 1 (lengthening "
+                                                          "muscle resists at least its isometric force)")
+            if vals["deactivation_time"] < vals["activation_time"]:
+                raise _err(f"{p}.deactivation_time.value",
+                           f"{vals['deactivation_time'] * 1e3:.4g} ms, expected at least activation_time "
+                           f"({vals['activation_time'] * 1e3:.4g} ms): muscles relax more slowly than they activate")
+        groups.append(MuscleGroupSpec(gname, upper, lower, sense, lawname, tuple((k, float(v)) for k, v in vals.items())))
+    return groups

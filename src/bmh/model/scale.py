@@ -702,6 +702,7 @@ def scale_occupant(source: str | Path = REFERENCE_MODEL, target: str | Target = 
     _scale_points_and_surfaces(doc, sc)
     _scale_contours(doc, sc)
     _scale_contact_laws(doc, sc)
+    _scale_muscles(doc, sc)
     # meta and header
     new_name = name or f"bmh{tgt.name}"
     doc["meta"]["name"] = new_name
@@ -792,6 +793,26 @@ def _scale_joints(doc: Any, sc: _Scaling) -> None:
         _scale_joint_law(j, sc.lam_n if neck else sc.lam_l, "the neck scale " + sc.rn if neck else sc.rl, sc.src_name)
     if "neck_defaults" in doc:
         _scale_joint_law(doc["neck_defaults"], sc.lam_n, "the neck scale " + sc.rn, sc.src_name)
+
+
+def _scale_muscles(doc: Any, sc: _Scaling) -> None:
+    """[muscles]: a group's maximal moments as torques (Mertz: ~ lambda^3, force ~ lambda^2 x
+    lever ~ lambda) with the neck scale for a group on the neck (its upper body the head or a
+    neck body), the stature scale otherwise. Unchanged: the maximal angular velocity (fibre
+    velocity ~ fibre length ~ lambda over a lever arm ~ lambda), the angles and ratios, and the
+    times -- reflex delays and activation time constants are neural and chemical, not
+    geometric (a stated choice)."""
+    from bmh import laws as lawreg
+
+    for _gname, g in doc.get("muscles", {}).items():
+        neck = str(g.get("upper", "")) in (*NECK_BODIES, "head")
+        lam, rtext = (sc.lam_n, "the neck scale " + sc.rn) if neck else (sc.lam_l, sc.rl)
+        entry = lawreg.MUSCLE_LAWS.get(str(g.get("law", lawreg.DEFAULT_MUSCLE_LAW)))
+        dims = {k: v[0] for k, v in entry.schema.items()} if entry is not None else {}
+        for k, dim in dims.items():
+            if dim == "torque" and isinstance(g.get(k), dict):
+                _set(g[k], lam**3, f"maximal muscle moment ~ lambda^3 (force ~ cross-section ~ lambda^2, lever ~ "
+                                   f"lambda; {rtext})", sc.src_name)
 
 
 def _scale_points_and_surfaces(doc: Any, sc: _Scaling) -> None:

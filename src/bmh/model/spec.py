@@ -150,6 +150,21 @@ class ContactLawSpec:
 
 
 @dataclass(frozen=True, slots=True)
+class MuscleGroupSpec:
+    """One active muscle group ([muscles.<name>], bmh.laws "active muscles"): its moment acts
+    between the bodies ``upper`` and ``lower`` (an ancestor of upper), it senses the upper
+    body's angle relative to the lower one or in space (``sense``), its law's parameters (SI,
+    the law's schema order)."""
+
+    name: str
+    upper: str
+    lower: str
+    sense: str
+    law: str
+    params: tuple[tuple[str, float], ...]
+
+
+@dataclass(frozen=True, slots=True)
 class ModelSpec:
     name: str
     root: str
@@ -161,6 +176,7 @@ class ModelSpec:
     parameters: tuple[Parameter, ...]
     source_path: str
     contours: tuple[ContourSpec, ...] = ()
+    muscles: tuple[MuscleGroupSpec, ...] = ()
 
     @property
     def total_mass(self) -> float:
