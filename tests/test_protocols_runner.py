@@ -183,6 +183,34 @@ def test_a_folder_with_other_files_is_refused_unless_overwrite(tmp_path):
     assert any("notes.txt" in n for n in r.output_notes)
 
 
+def test_protocol_of_pulse_names_the_owner_of_each_builtin_pulse():
+    from bmh.protocols import protocol_of_pulse
+
+    got = {name: (p.name, key) for name in ("euroncap-mid", "euroncap-high", "iiwpg-16", "fmvss202a")
+           for p, key in [protocol_of_pulse(name)]}
+    assert got == {"euroncap-mid": ("euroncap-whiplash", "mid"), "euroncap-high": ("euroncap-whiplash", "high"),
+                   "iiwpg-16": ("iihs-iiwpg", "iiwpg"), "fmvss202a": ("fmvss202a", "dynamic")}
+    assert protocol_of_pulse(None) is None and protocol_of_pulse("my_sled.csv") is None
+
+
+def test_assess_run_scores_one_run_as_the_protocol_run_did(euroncap_run):
+    from bmh.protocols import assess_run
+
+    s = json.loads((euroncap_run / "score.json").read_text())
+    for key, pulse in (("mid", "euroncap-mid"), ("high", "euroncap-high")):
+        ds = xr.load_dataset(euroncap_run / key / "responses.nc")
+        summary = json.loads((euroncap_run / key / "summary.json").read_text())
+        a = assess_run(ds, summary, pulse)
+        assert (a["protocol"], a["pulse_key"], a["own_pulse"]) == ("euroncap-whiplash", key, True)
+        assert a["pulse_title"] == {"mid": "Rear-Mid", "high": "Rear-High"}[key]
+        assert a["score"]["points"] == s["pulses"][key]["points"]
+        assert {k: c["colour"] for k, c in a["score"]["criteria"].items()} == {
+            k: c["colour"] for k, c in s["pulses"][key]["criteria"].items()}
+    # a pulse no protocol owns: the Rear-Mid limits, flagged as a guide
+    a = assess_run(ds, summary, None)
+    assert (a["protocol"], a["pulse_key"], a["own_pulse"]) == ("euroncap-whiplash", "mid", False)
+
+
 def test_iiwpg_and_fmvss_report_values_and_mark_unverified(tmp_path):
     r = run_protocol("iihs-iiwpg", out_dir=tmp_path / "iihs", report=False)
     c = r.score["pulses"]["iiwpg"]["criteria"]
