@@ -31,7 +31,7 @@ import json
 import math
 import re
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -51,7 +51,7 @@ from bmh.units import UNITS
 if TYPE_CHECKING:
     import xarray as xr
 
-__all__ = ["PULSE_SCALE", "Case", "CaseSpec", "Result", "get_case", "run_chunk"]
+__all__ = ["PULSE_SCALE", "STOP_POINTS", "Case", "CaseSpec", "Result", "Stopped", "get_case", "run_chunk"]
 
 #: pseudo-path of a variant's factor on the sled pulse amplitude (``simulate(pulse_scale=...)``)
 PULSE_SCALE = "pulse_scale"
@@ -66,6 +66,19 @@ _LAW_COLS = {k: i for i, k in enumerate(loader.LAW_SCHEMA)}  # the law table's c
 # the equilibrium error of bmh.core quotes the solver's own words ("`ftol` termination
 # condition is satisfied."), which say nothing to a user: they are dropped
 _SCIPY_WORDS = re.compile(r"(?<=of body weight): [^;)]*")
+
+
+class Stopped(Exception):  # a run stopped on request, not an error of the input (no BmhError)
+    """:meth:`Case.result` stopped at a phase boundary because its ``stop`` callable said so
+    (e.g. the workbench's client has sent a newer request); ``.after``: the last phase done."""
+
+    def __init__(self, after: str) -> None:
+        super().__init__(f"run stopped on request after its {after} phase")
+        self.after = after
+
+
+#: the phase boundaries of :meth:`Case.result` at which its ``stop`` callable is asked
+STOP_POINTS = ("equilibrium", "integration", "responses")
 
 
 @dataclass
@@ -378,12 +391,14 @@ class Case:
                                   f"{[round(float(t) * 1e3, 6) for t in times]} ms, expected t1 <= t2 <= t3 <= t4")
         return cm, scale, warnings
 
-    def _integrate(self, overrides: Mapping[str, Any],
-                   x0: np.ndarray | None = None) -> tuple[assemble.RawResult, float, list[str], list[float]]:
+    def _integrate(self, overrides: Mapping[str, Any], x0: np.ndarray | None = None,
+                   stop: Callable[[str], bool] | None = None) -> tuple[assemble.RawResult, float, list[str], list[float]]:
         """Equilibrate and integrate one variant (the base case itself without overrides);
         returns the raw result, its pulse scale, warnings and the clock marks
         (perf_counter, process_time) after setup, equilibrium and integration. ``x0``: the
-        equilibrium solve's first start (default: the base solution with ``warm_start``)."""
+        equilibrium solve's first start (default: the base solution with ``warm_start``).
+        ``stop(phase)`` (optional) is asked after the equilibrium and after the integration;
+        True raises :class:`Stopped`."""
         clock = (time.perf_counter, time.process_time)
         marks = [c() for c in clock]
         cm: assemble.CoreModel | None = None
@@ -397,11 +412,15 @@ class Case:
                 cm, scale, warnings = self.base, self.scale, self.warnings
                 marks += [c() for c in clock]
             marks += [c() for c in clock]
+            if stop is not None and stop("equilibrium"):
+                raise Stopped("equilibrium")
             raw = assemble.run(cm, duration=self.spec.duration_s, dt=self.spec.dt_s,
                                output_interval=self.output_interval, integrator=self.spec.integrator)
         except SimulationError as exc:
             raise explain_failure(exc, self.integrator, cm, self.dt, self.duration) from None
         marks += [c() for c in clock]
+        if stop is not None and stop("integration"):
+            raise Stopped("integration")
         return raw, scale, warnings, marks
 
     def _summary(self, ds: Any, raw: assemble.RawResult, scale: float, warnings: list[str],
@@ -433,13 +452,18 @@ class Case:
         return summary
 
     def result(self, overrides: Mapping[str, Any] | None = None, *, criteria: bool = True,
-               drawing: bool = True) -> Result:
+               drawing: bool = True, stop: Callable[[str], bool] | None = None) -> Result:
         """Run one variant (the case itself without ``overrides``) with every response: the
         labelled channels and the whole summary (``criteria``: with the criteria;
-        ``drawing``: with the outlines the viewer and the animation draw)."""
+        ``drawing``: with the outlines the viewer and the animation draw). ``stop(phase)``
+        (optional) is asked after each phase of :data:`STOP_POINTS`; when it answers True the
+        run goes no further and raises :class:`Stopped` (the Numba integration itself is not
+        interrupted). It changes nothing in a run it does not stop."""
         overrides = dict(overrides or {})
-        raw, scale, warnings, m = self._integrate(overrides)
+        raw, scale, warnings, m = self._integrate(overrides, stop=stop)
         ds = resp.compute_responses(raw, drawing=drawing)
+        if stop is not None and stop("responses"):
+            raise Stopped("responses")
         summary = self._summary(ds, raw, scale, warnings, overrides, None if criteria else ())
         if not criteria:
             summary.pop("criteria", None)
