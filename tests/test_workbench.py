@@ -177,13 +177,64 @@ def test_pulse_choice_reruns_with_that_pulse_and_its_limits(page: Any) -> None:
         _wait(page, lambda: page.execute_script("const w = window.bmhWorkbench; return w.drawnSeq === w.lastSeq"))
 
     choose("euroncap-high")
-    assert page.find_element("id", "protocol").text.startswith("Euro NCAP 2026 limits of Rear-High")
+    assert page.find_element("id", "limits_of").text == "Limits: Euro NCAP rear impact (whiplash) 2026, Rear-High"
+    assert page.find_element("id", "protocol").text.startswith("Points: ")
     # the Rear-High pulse (24 km/h, data/pulses/euroncap_high.toml) pushes T1 harder than the
     # seat's own 16 km/h pulse (generic_seat.toml)
     t1_high = float(_cell(page, "t1_accel_x"))
+    # the Rear-High row of T1 acceleration: capping 17.80 g (data/protocols/euroncap_whiplash_2026.toml)
+    assert _cell(page, "t1_accel_x", "limits") == "capping 17.8 g"
     choose("env")
-    assert page.find_element("id", "protocol").text.startswith("Euro NCAP 2026 limits of Rear-Mid")
+    # the environment's own pulse belongs to no protocol: coloured by Rear-Mid, and said so
+    assert page.find_element("id", "limits_of").text == ("Limits: Euro NCAP rear impact (whiplash) 2026, Rear-Mid "
+                                                         "(a guide: the pulse is not this protocol's own)")
     assert float(_cell(page, "t1_accel_x")) < t1_high
+    assert _cell(page, "t1_accel_x", "limits") == "capping 15.55 g"  # the Rear-Mid row
+    assert _severe(page) == []
+
+
+def _choose_pulse(page: Any, value: str) -> None:
+    page.execute_script("const s = document.getElementById('pulse'); s.value = arguments[0];"
+                        "s.dispatchEvent(new Event('change'))", value)
+    time.sleep(0.05)
+    _wait(page, lambda: page.execute_script("const w = window.bmhWorkbench; return w.drawnSeq === w.lastSeq"))
+
+
+def _rows(page: Any) -> dict[str, dict[str, str]]:
+    """The criteria table: name -> the live cell's text and class, and the limits cell."""
+    return page.execute_script(
+        "const o = {}; for (const tr of document.querySelectorAll('#criteria tbody tr')) {"
+        "  const l = tr.querySelector('td.live'); o[tr.dataset.name] = {value: l.textContent, cls: l.className,"
+        "  limits: tr.querySelector('td.limits').textContent}; } return o;")
+
+
+def test_iiwpg_and_fmvss_pulses_show_their_protocols_limits(page: Any) -> None:
+    _choose_pulse(page, "iiwpg-16")
+    label = page.find_element("id", "limits_of").text
+    # bmh's IIWPG thresholds are unverified recollections (bmh.protocols.scoring): the page says
+    # so and colours nothing (no verdict), as `bmh protocol iihs-iiwpg` does
+    assert label.startswith("Limits: IIHS / IIWPG rear dynamic test (16 km/h) -- UNVERIFIED")
+    rows = _rows(page)
+    # the IIWPG criteria (bmh.protocols.measures.iiwpg_measures), not the Euro NCAP table
+    assert set(rows) == {"t1_accel_x", "t_hrc_start", "upper_neck_fx_pos", "upper_neck_fz", "NIC", "Nkm"}
+    assert all(r["cls"] == "live" for r in rows.values())  # no colour
+    assert rows["t1_accel_x"]["limits"] == "9.5 g (unverified)"
+    assert rows["upper_neck_fz"]["limits"] == "475 / 1130 N (unverified)"
+    assert page.find_element("id", "protocol").text.startswith("No points and no verdict (iihs-iiwpg)")
+
+    _choose_pulse(page, "fmvss202a")
+    assert page.find_element("id", "limits_of").text.startswith("Limits: FMVSS 202a dynamic option (17.3 km/h)")
+    rows = _rows(page)
+    assert set(rows) == {"head_torso_rotation", "HIC15"}
+    # 49 CFR 571.202a S4.3.1: rotation <= 12 deg, HIC15 <= 500; green within, red beyond
+    for name, limit in (("head_torso_rotation", 12.0), ("HIC15", 500.0)):
+        assert rows[name]["limits"] == f"<= {limit:g}" + (" deg" if name == "head_torso_rotation" else "")
+        expected = "c-green" if float(rows[name]["value"]) <= limit else "c-red"
+        assert rows[name]["cls"] == "live " + expected
+    assert "HIC15 within the limit" in page.find_element("id", "protocol").text or \
+        "HIC15 exceeds the limit" in page.find_element("id", "protocol").text
+    _choose_pulse(page, "env")
+    assert _severe(page) == []
 
 
 def test_pin_stays_beside_the_live_variant(page: Any) -> None:
@@ -265,12 +316,70 @@ def test_upload_is_size_limited(server: Running, bench: Workbench) -> None:
 def test_superseded_request_is_not_run(bench: Workbench) -> None:
     bench.note_seq("t-seq", 7)
     out = bench.run({BACKSET: 40.0}, "env", seq=3, client="t-seq")
-    assert out == {"seq": 3, "superseded": True}
+    assert out == {"seq": 3, "superseded": True, "stopped_after": None}
     out = bench.run({BACKSET: 40.0}, "env", seq=8, client="t-seq")
     assert out["superseded"] is False
     assert out["criteria"]
     # another tab (client) has its own sequence: its seq 1 is not stale
     assert bench.run({BACKSET: 40.0}, "env", seq=1, client="t-other-tab")["superseded"] is False
+
+
+@pytest.mark.parametrize("phase", ["equilibrium", "integration", "responses", "scoring"])
+def test_a_running_request_stops_at_the_phase_after_a_newer_one(bench: Workbench, phase: str) -> None:
+    client = f"t-stop-{phase}"
+    seen: list[str] = []
+
+    def hook(c: str, seq: int, at: str) -> None:
+        if c == client:
+            seen.append(at)
+            if at == phase:
+                bench.note_seq(client, seq + 1)  # what a newer request does first, before it waits
+
+    bench.phase_hook = hook
+    try:
+        out = bench.run({BACKSET: 42.0}, "env", seq=1, client=client)
+    finally:
+        bench.phase_hook = None
+    assert out == {"seq": 1, "superseded": True, "stopped_after": phase}
+    order = ["equilibrium", "integration", "responses", "scoring"]
+    assert seen == order[:order.index(phase) + 1]  # it went no further
+
+
+def test_a_newer_request_from_another_thread_stops_the_running_one(bench: Workbench) -> None:
+    import threading
+
+    client = "t-stop-thread"
+    seen: list[tuple[int, str]] = []
+    second: dict[str, Any] = {}
+
+    def hook(c: str, seq: int, at: str) -> None:
+        if c != client:
+            return
+        seen.append((seq, at))
+        if seq == 1 and at == "integration":
+            # the page's next request arrives while this one runs: the server notes it, then it
+            # waits for the simulation lock this run holds
+            t = threading.Thread(target=lambda: second.update(bench.run({BACKSET: 44.0}, "env", seq=2, client=client)))
+            second["thread"] = t
+            t.start()
+            t_end = time.monotonic() + 60.0
+            while not bench.superseded(client, 1):  # until the newer request has been noted
+                if time.monotonic() > t_end:
+                    raise AssertionError("the second request was not noted within 60 s")
+                time.sleep(0.001)
+
+    bench.phase_hook = hook
+    try:
+        first = bench.run({BACKSET: 43.0}, "env", seq=1, client=client)
+        second.pop("thread").join(timeout=120.0)
+    finally:
+        bench.phase_hook = None
+    assert first == {"seq": 1, "superseded": True, "stopped_after": "integration"}
+    assert second["superseded"] is False and second["seq"] == 2 and second["criteria"]
+    assert [at for s, at in seen if s == 1] == ["equilibrium", "integration"]
+    assert [at for s, at in seen if s == 2] == ["equilibrium", "integration", "responses", "scoring"]
+    # the newer request ran its own variant (the backset of its own overrides)
+    assert second["seating"]["backset_mm"] == pytest.approx(44.0, abs=1e-9)
 
 
 def test_a_seat_without_the_slider_parameters_runs() -> None:
@@ -369,6 +478,39 @@ def test_seat_back_angle_slider_reseats_the_occupant(page: Any) -> None:
     assert nic_reclined != nic_upright
     assert f"{torso_reclined:.1f}" in page.find_element("id", "seating").text
     _move(page, "back_angle", 25)
+    assert _severe(page) == []
+
+
+def _seating_cell(driver: Any, name: str, col: str = "live") -> str:
+    return str(driver.execute_script(
+        "const r = document.querySelector('#seating tr[data-name=\"' + arguments[0] + '\"]');"
+        "return r ? r.querySelector('td.' + arguments[1]).textContent : null", name, col))
+
+
+def test_geometry_sliders_update_the_seating_measures(page: Any, bench: Workbench) -> None:
+    # generic_seat.toml: backset 50 mm, head-restraint height -40 mm (top 40 mm below the head's)
+    _move(page, "backset", 50)
+    _move(page, "hr_height", -40)
+    assert _seating_cell(page, "backset_mm") == "50.0"
+    assert _seating_cell(page, "head_restraint_height_mm") == "-40.0"
+    h_point = (_seating_cell(page, "h_point_x_mm"), _seating_cell(page, "h_point_z_mm"))
+    eff_low = float(_seating_cell(page, "effective_height_mm"))
+    _move(page, "backset", 70)
+    _move(page, "hr_height", -10)
+    # the summary's backset and height are the placed head restraint's, at t = 0: the values set
+    assert _seating_cell(page, "backset_mm") == "70.0"
+    assert _seating_cell(page, "head_restraint_height_mm") == "-10.0"
+    # a head restraint raised by 30 mm reaches higher along the torso line; the occupant sits
+    # where it sat (the head restraint does not touch it at t = 0)
+    assert float(_seating_cell(page, "effective_height_mm")) > eff_low
+    assert (_seating_cell(page, "h_point_x_mm"), _seating_cell(page, "h_point_z_mm")) == h_point
+    # the API answer carries the same measures
+    api = bench.run({**_page_overrides(page)}, "env", seq=0, client="t-seating-api")["seating"]
+    assert api["backset_mm"] == pytest.approx(70.0, abs=1e-9)
+    assert api["head_restraint_height_mm"] == pytest.approx(-10.0, abs=1e-9)
+    assert f"{api['torso_angle_deg']:.1f}" == _seating_cell(page, "torso_angle_deg")
+    _move(page, "backset", 50)
+    _move(page, "hr_height", -40)
     assert _severe(page) == []
 
 

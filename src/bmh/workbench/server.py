@@ -9,7 +9,9 @@ Concurrency: one lock serialises the simulations (the Numba kernel uses one core
 shared); each request carries a per-client sequence number and a request that is older than
 the newest one its client has sent is answered ``superseded`` without being run, so quick
 slider moves never queue up behind each other (the page also debounces and draws only the
-newest answer).
+newest answer). A run that has started asks at each phase boundary (after the equilibrium,
+the integration, the responses and the scoring) whether its client has sent a newer request
+since, and stops there (answered ``superseded`` too).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import secrets
 import threading
 import time
 from collections import OrderedDict
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -30,7 +33,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from pydantic import BaseModel, ConfigDict, Field
 
-from bmh.case import Case, CaseSpec
+from bmh.case import Case, CaseSpec, Stopped
 from bmh.errors import BmhError, InputError
 
 __all__ = ["MAX_UPLOAD_BYTES", "MODEL_CHOICES", "Workbench", "create_app", "is_loopback"]
@@ -95,6 +98,9 @@ class Workbench:
         self._lock = threading.Lock()
         self._latest: dict[str, int] = {}
         self._seq_lock = threading.Lock()
+        #: called as ``phase_hook(client, seq, phase)`` at each phase boundary of a run, just
+        #: before the run asks whether it is stale (tests; None in use)
+        self.phase_hook: Callable[[str, int, str], None] | None = None
 
     # ------------------------------------------------------------------ pulses and cases
     def add_upload(self, data: bytes, name: str) -> dict[str, Any]:
@@ -166,20 +172,31 @@ class Workbench:
 
     def run(self, overrides: dict[str, float], pulse: str, seq: int = 0, client: str = "",
             model: str | None = None) -> dict[str, Any]:
-        """One variant: criteria (with the Euro NCAP colours), curves, outline frames and
-        timing, or ``{"superseded": true}`` when the client has sent a newer request."""
+        """One variant: criteria (coloured by the limits of the pulse's protocol), curves,
+        outline frames, seating measures and timing; or ``{"superseded": true}`` when the
+        client has sent a newer request, before this one started (``stopped_after`` None) or
+        while it ran (``stopped_after``: the last phase it finished)."""
         self.note_seq(client, seq)
         t_wait = time.perf_counter()
+
+        def stop(phase: str) -> bool:
+            if self.phase_hook is not None:
+                self.phase_hook(client, seq, phase)
+            return self.superseded(client, seq)
+
         with self._lock:
             if self.superseded(client, seq):
-                return {"seq": seq, "superseded": True}
+                return {"seq": seq, "superseded": True, "stopped_after": None}
             t0 = time.perf_counter()
             case = self.case(pulse, model)
-            # the summary's own criteria are not computed (~7 ms): the table shows the protocol's
-            # measures, which read only the responses and the summary's contact events
-            result = case.result(overrides, criteria=False)
-            t1 = time.perf_counter()
-            out = _payload(result, pulse)
+            try:
+                # the summary's own criteria are not computed (~7 ms): the table shows the
+                # protocol's measures, which read only the responses and the summary's contact events
+                result = case.result(overrides, criteria=False, stop=stop)
+                t1 = time.perf_counter()
+                out = _payload(result, pulse, stop)
+            except Stopped as exc:
+                return {"seq": seq, "superseded": True, "stopped_after": exc.after}
             t2 = time.perf_counter()
         out["seq"] = seq
         out["superseded"] = False
@@ -251,36 +268,100 @@ def _write_env_file(environment: str, overrides: dict[str, float], path: Path) -
     return path
 
 
-def _score(result: Any, pulse: str) -> dict[str, Any]:
-    """The Euro NCAP 2026 scoring of the run's measures (limits of the Rear-High pulse for
-    ``euroncap-high``, of Rear-Mid otherwise: the page colours every pulse by one table)."""
-    from bmh.protocols import scoring
-    from bmh.protocols.measures import euroncap_measures
+def _protocol_pulse(pulse: str) -> str | None:
+    """The built-in pulse name of a page's pulse that is a protocol's own, else None ("env",
+    an upload)."""
+    return pulse if pulse in PULSE_CHOICES and pulse != "env" else None
 
-    measures, win = euroncap_measures(result.responses, result.summary)
-    key = "high" if pulse == "euroncap-high" else "mid"
-    d = scoring.score_euroncap(key, measures, win, float(result.responses["time_s"].values[-1]))
-    d["limits_of"] = key
-    return d
+
+def _score(result: Any, pulse: str) -> dict[str, Any]:
+    """The run assessed by the protocol whose pulse was chosen (:func:`bmh.protocols.assess_run`:
+    Euro NCAP Rear-Mid / Rear-High, IIHS/IIWPG, FMVSS 202a); the environment's own pulse and
+    an uploaded one by the Euro NCAP Rear-Mid limits, as a guide."""
+    from bmh.protocols import assess_run
+
+    return assess_run(result.responses, result.summary, _protocol_pulse(pulse))
+
+
+def _limit_text(c: dict[str, Any]) -> str:
+    """The limits of one criterion of a score entry, as the protocol gives them (units of the
+    protocol); "" when the criterion has none."""
+    unit = "" if c.get("unit") in (None, "1") else " " + str(c.get("unit"))
+    if c.get("hpl") is not None and c.get("lpl") is not None:  # Euro NCAP: bands from HPL to LPL
+        return f"HPL {c['hpl']:g} / LPL {c['lpl']:g}{unit}"
+    if c.get("capping_limit") is not None:
+        return f"capping {c['capping_limit']:g}{unit}"
+    if c.get("limit") is not None:  # FMVSS 202a: one limit
+        return f"<= {c['limit']:g}{unit}"
+    if c.get("thresholds"):  # IIWPG: thresholds bmh could not verify
+        tu = c.get("threshold_unit") or ""
+        return " / ".join(f"{t:g}" for t in c["thresholds"]) + f" {tu} (unverified)"
+    return ""
+
+
+#: the colour of a criterion with a verdict (FMVSS 202a: within or beyond its limit)
+_VERDICT_COLOUR = {"within the limit": "green", "exceeds the limit": "red"}
 
 
 def _criteria_rows(result: Any, score: dict[str, Any]) -> list[dict[str, Any]]:
     rows = []
     for k, c in score.get("criteria", {}).items():
+        colour = c.get("colour") or _VERDICT_COLOUR.get(c.get("verdict") or "")
         rows.append({"name": k, "value": _finite(c.get("value")), "unit": c.get("unit", ""),
-                     "colour": c.get("colour"), "score_pct": _finite(c.get("score_pct")),
-                     "higher_limit": _finite(c.get("hpl")), "lower_limit": _finite(c.get("lpl"))})
+                     "colour": colour, "score_pct": _finite(c.get("score_pct")),
+                     "higher_limit": _finite(c.get("hpl")), "lower_limit": _finite(c.get("lpl")),
+                     "limits": _limit_text(c), "verdict": c.get("verdict")})
     crit = result.summary.get("criteria", {})
     for k in ("NIC", "Nkm", "NDC"):
         if k in crit and _finite(crit[k].get("value")) is not None and not any(r["name"] == k for r in rows):
             rows.append({"name": k, "value": _finite(crit[k].get("value")), "unit": crit[k].get("unit", ""),
-                         "colour": None, "score_pct": None, "higher_limit": None, "lower_limit": None})
+                         "colour": None, "score_pct": None, "higher_limit": None, "lower_limit": None,
+                         "limits": "", "verdict": None})
     return rows
 
 
-def _payload(result: Any, pulse: str) -> dict[str, Any]:
+def _protocol_entry(a: dict[str, Any]) -> dict[str, Any]:
+    """What the page says about the limits: which protocol and pulse, own pulse or a guide,
+    points (a scored protocol) or values against limits, and the protocol's own caveats."""
+    from bmh.protocols import get_protocol
+
+    sc = a["score"]
+    multi = len(get_protocol(a["protocol"]).pulses) > 1
+    label = a["title"] + (f", {a['pulse_title']}" if multi else "")
+    status = sorted({str(c["threshold_status"]) for c in sc.get("criteria", {}).values() if c.get("threshold_status")})
+    return {"name": a["protocol"], "title": a["title"], "pulse_key": a["pulse_key"], "limits_of": label,
+            "own_pulse": a["own_pulse"], "scored": a["scored"], "status": status, "notes": a["notes"],
+            "points": _finite(sc.get("points")), "max_points": _finite(sc.get("max_points")),
+            "no_head_restraint_contact": sc.get("no_head_restraint_contact")}
+
+
+def _xz(v: Any, i: int) -> float | None:
+    return _finite(v[i]) if isinstance(v, (list, tuple)) and len(v) == 2 else None
+
+
+def _seating(seat: dict[str, Any]) -> dict[str, Any]:
+    """The static geometry of the seated occupant at t = 0 (the run summary's ``seat``; mm,
+    deg): H-point, backset, head-restraint height, seat-back, cushion and torso angles and the
+    Euro NCAP effective height (:func:`bmh.protocols.scoring.effective_height_mm`)."""
+    from bmh.protocols.scoring import effective_height_mm
+
+    hp = seat.get("h_point_xz_mm")
+    return {"h_point_x_mm": _xz(hp, 0), "h_point_z_mm": _xz(hp, 1),
+            "backset_mm": _finite(seat.get("backset_mm")), "head_restraint_height_mm": _finite(seat.get("height_mm")),
+            "effective_height_mm": _finite(effective_height_mm(seat)),
+            "back_angle_deg": _finite(seat.get("back_angle_deg")),
+            "cushion_angle_deg": _finite(seat.get("cushion_angle_deg")),
+            "torso_angle_deg": _finite(seat.get("torso_angle_deg")),
+            "head_angle_deg": _finite(seat.get("head_angle_deg")),
+            "head_restraint": bool(seat.get("head_restraint"))}
+
+
+def _payload(result: Any, pulse: str, stop: Callable[[str], bool] | None = None) -> dict[str, Any]:
     from bmh.viz.scene import scene, scene_json
 
+    score = _score(result, pulse)
+    if stop is not None and stop("scoring"):
+        raise Stopped("scoring")
     ds = result.responses
     t = np.asarray(ds["time_s"].values, dtype=float)
     k = max(1, math.ceil(t.size / CURVE_POINTS))
@@ -301,12 +382,10 @@ def _payload(result: Any, pulse: str) -> dict[str, Any]:
             "limits": sj["limits"], "t_ms": np.round(sc.t_s[fidx] * 1e3, 2).tolist(),
             "x": np.round(sc.x_mm[fidx], 1).tolist(), "z": np.round(sc.z_mm[fidx], 1).tolist(),
             "seat_rot": None if sc.seat_rot_rad is None else np.round(sc.seat_rot_rad[fidx], 5).tolist()}
-    score = _score(result, pulse)
     seat = result.summary.get("seat", {})
-    return {"criteria": _criteria_rows(result, score), "curves": curves, "animation": anim,
-            "protocol": {"limits_of": score["limits_of"], "points": _finite(score.get("points")),
-                         "max_points": _finite(score.get("max_points")),
-                         "no_head_restraint_contact": score.get("no_head_restraint_contact")},
+    return {"criteria": _criteria_rows(result, score["score"]), "curves": curves, "animation": anim,
+            "protocol": _protocol_entry(score),
+            "seating": _seating(seat),
             "seat": {k: (_finite(v) if isinstance(v, (int, float)) else v) for k, v in seat.items()
                      if isinstance(v, (int, float, str)) or v is None},
             "warnings": list(result.summary.get("warnings", []))}

@@ -88,28 +88,60 @@
       tr.dataset.name = r.name;
       const p = ref[r.name];
       const cells = [r.name + (r.unit && r.unit !== "1" ? " [" + r.unit + "]" : ""), fmt(r.value),
-        p ? fmt(p.value) : "", p && r.value !== null && p.value !== null ? fmt(r.value - p.value) : ""];
+        p ? fmt(p.value) : "", p && r.value !== null && p.value !== null ? fmt(r.value - p.value) : "",
+        r.limits || ""];
       cells.forEach((c, i) => {
         const td = document.createElement("td");
         td.textContent = c;
         if (i === 1) { td.className = "live" + (r.colour ? " c-" + r.colour : ""); }
         if (i === 2) { td.className = "pinned" + (p && p.colour ? " c-" + p.colour : ""); }
+        if (i === 4) { td.className = "limits"; }
         tr.appendChild(td);
       });
       tb.appendChild(tr);
     }
+    // which limits the table shows: the chosen pulse's protocol, or a guide for a pulse no
+    // protocol owns (the environment's own, an uploaded CSV); never unlabelled
     const pr = live.protocol;
-    $("protocol").textContent = "Euro NCAP 2026 limits of Rear-" + (pr.limits_of === "high" ? "High" : "Mid") +
-      (pr.points !== null ? ": " + fmt(pr.points) + " of " + fmt(pr.max_points) + " points" : "") + (pinned && pinned.protocol.points !== null ?
-      " (pinned " + fmt(pinned.protocol.points) + ")" : "") +
-      (live.warnings.length ? " | warnings: " + live.warnings.join("; ") : "");
+    $("limits_of").textContent = "Limits: " + pr.limits_of + (pr.own_pulse ? "" :
+      " (a guide: the pulse is not this protocol's own)") +
+      (pr.scored ? "" : pr.status.length ? " -- " + pr.status.join("; ") : " -- values against the limits, no points");
+    let points;
+    if (pr.scored && pr.points !== null) {
+      points = "Points: " + fmt(pr.points) + " of " + fmt(pr.max_points) + " (this pulse)" +
+        (pinned && pinned.protocol.points !== null ? ", pinned " + fmt(pinned.protocol.points) : "");
+    } else {
+      const v = live.criteria.filter((r) => r.verdict);
+      points = v.length ? "No points (" + pr.name + "): " + v.map((r) => r.name + " " + r.verdict).join(", ") :
+        "No points and no verdict (" + pr.name + ")";
+    }
+    $("protocol").textContent = points + (live.warnings.length ? " | warnings: " + live.warnings.join("; ") : "");
   }
 
+  // the static geometry of the seated occupant (the run's seating, t = 0), live and pinned
+  const SEATING = [["h_point_x_mm", "H-point x [mm]"], ["h_point_z_mm", "H-point z [mm]"],
+    ["backset_mm", "backset [mm]"], ["head_restraint_height_mm", "head-restraint height [mm]"],
+    ["effective_height_mm", "effective height [mm]"], ["back_angle_deg", "seat-back angle [deg]"],
+    ["cushion_angle_deg", "cushion angle [deg]"], ["torso_angle_deg", "torso angle [deg]"]];
   function drawSeating() {
-    const st = live.seat || {};
-    const ta = st.torso_angle_deg;
-    $("seating").textContent = live.model + " seated" +
-      (typeof ta === "number" ? ": torso angle " + ta.toFixed(1) + " deg" : "");
+    const st = live.seating || {}, ps = pinned ? pinned.seating || {} : null;
+    const tb = $("seating").querySelector("tbody");
+    tb.textContent = "";
+    const one = (v) => (typeof v === "number" ? v.toFixed(1) : "-");
+    for (const [k, label] of SEATING) {
+      const tr = document.createElement("tr");
+      tr.dataset.name = k;
+      [label, one(st[k]), ps ? one(ps[k]) : ""].forEach((c, i) => {
+        const td = document.createElement("td");
+        td.textContent = c;
+        if (i === 1) td.className = "live";
+        if (i === 2) td.className = "pinned";
+        tr.appendChild(td);
+      });
+      tb.appendChild(tr);
+    }
+    $("seating").querySelector("caption").textContent = live.model + " seated, t = 0" +
+      (st.head_restraint ? "" : " (no head restraint)");
   }
 
   function drawCharts() {
