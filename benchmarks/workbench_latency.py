@@ -3,9 +3,11 @@
 Usage::
 
     python benchmarks/workbench_latency.py [--smoke] [--n 40] [--env generic_seat] [--pulse euroncap-mid]
+                                           [--slider backset]
 
 Starts ``bmh workbench``'s server in this process (one warm case), opens the page in the system
-headless Chromium (/usr/bin/chromium through /usr/bin/chromedriver) and moves the backset slider
+headless Chromium (/usr/bin/chromium through /usr/bin/chromedriver) and moves a slider (the
+backset; ``--slider back_plane`` for the JARI rigid seat, which has no head restraint)
 ``--n`` times, one move at a time (the next after the previous answer is on screen). A move's
 time runs in the page from the slider's input event to the animation frame after the new
 curves and criteria were drawn (so it includes the page's debounce, the request, the server's
@@ -62,6 +64,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n", type=int, default=40, help="slider moves (default 40)")
     ap.add_argument("--env", default="generic_seat")
     ap.add_argument("--pulse", default="euroncap-mid", help="pulse of the page's select (default euroncap-mid)")
+    ap.add_argument("--slider", default="backset",
+                    help="id of the page's slider to move (default backset; back_plane: the JARI seat-back plane)")
     args = ap.parse_args(argv)
     n = 5 if args.smoke else args.n
 
@@ -82,15 +86,21 @@ def main(argv: list[str] | None = None) -> int:
                 if time.monotonic() > t_end:
                     raise SystemExit("workbench_latency: the page drew nothing within 60 s")
                 time.sleep(0.05)
-            if driver.execute_script("return document.getElementById('backset').disabled"):
-                raise SystemExit(f"workbench_latency: {args.env} has no head_restraint.backset (the slider moved here)")
+            lo, hi, step = driver.execute_script(
+                "const s = document.getElementById(arguments[0]);"
+                "return s && !s.disabled ? [Number(s.min), Number(s.max), Number(s.step)] : [null, null, null]",
+                args.slider)
+            if lo is None:
+                raise SystemExit(f"workbench_latency: {args.env} has no parameter for the slider {args.slider!r}")
             driver.execute_script("const s = document.getElementById('pulse'); s.value = arguments[0];"
                                   "s.dispatchEvent(new Event('change'))", args.pulse)
             time.sleep(0.5)
             screen, server = [], []
+            steps = round((hi - lo) / step)
             for i in range(n + 1):
-                value = 20 + (i * 7) % 80  # backset 20-99 mm, a new value each move
-                dt, srv_ms = driver.execute_async_script(_MOVE, "backset", value)
+                # a new value each move, spread over the slider's range (backset: 20-99 mm)
+                value = 20 + (i * 7) % 80 if args.slider == "backset" else lo + ((i * 7) % steps) * step
+                dt, srv_ms = driver.execute_async_script(_MOVE, args.slider, value)
                 if dt is None:
                     raise SystemExit(f"workbench_latency: the page showed an error: {srv_ms}")
                 if i > 0:  # the first move after the pulse change is not counted (a new case warms up)
@@ -100,8 +110,10 @@ def main(argv: list[str] | None = None) -> int:
         finally:
             driver.quit()
             srv.stop()
-    last = bench.run({"head_restraint.backset": 55.0}, args.pulse, seq=10**9, client="bench")["timing_ms"]
-    print(f"env={args.env} pulse={args.pulse} moves={n}")
+    path = {"backset": "head_restraint.backset", "back_plane": "seat.planes.seat_back.normal_angle"}.get(args.slider)
+    over = {path: (55.0 if args.slider == "backset" else lo + step * (steps // 3))} if path else {}
+    last = bench.run(over, args.pulse, seq=10**9, client="bench")["timing_ms"]
+    print(f"env={args.env} pulse={args.pulse} slider={args.slider} moves={n}")
     print("server_phases_ms=" + ",".join(f"{k}:{v:.1f}" for k, v in last.items() if k != "wait"))
     print(f"slider_to_screen_median_ms={statistics.median(screen):.1f}")
     print(f"slider_to_screen_p95_ms={_pct(screen, 0.95):.1f}")

@@ -383,12 +383,18 @@ def test_a_newer_request_from_another_thread_stops_the_running_one(bench: Workbe
 
 
 def test_a_seat_without_the_slider_parameters_runs() -> None:
-    # the JARI rigid seat has no head restraint and no recliner: the page shows none of the
-    # four sliders (it sends only the parameters the environment has) and the case still runs
+    # the JARI rigid seat has no head restraint, no recliner and no foams: of the page's sliders
+    # only its seat-back plane's angle (jari_rigid_seat.toml: 20.2533 deg) is shown (the page
+    # sends only the parameters the environment has) and the case still runs
     b = Workbench("bmh50m", "jari")
-    assert b.slider_values() == {}
+    assert b.slider_values() == {"seat.planes.seat_back.normal_angle": 20.2533}
     out = b.run({}, "env")
     assert out["superseded"] is False and out["criteria"]
+    assert out["seating"]["backset_mm"] is None and out["seating"]["head_restraint"] is False
+    # a reclined plane re-seats the occupant: its torso reclines with it
+    out2 = b.run({"seat.planes.seat_back.normal_angle": 26.0}, "env")
+    assert out2["seating"]["back_angle_deg"] == pytest.approx(26.0, abs=1e-9)
+    assert out2["seating"]["torso_angle_deg"] > out["seating"]["torso_angle_deg"] + 2.0
 
 
 def test_token_is_required_when_set(bench: Workbench) -> None:
@@ -400,6 +406,23 @@ def test_token_is_required_when_set(bench: Workbench) -> None:
         assert _get(srv.url + "?token=s3cret-token") == 200
         code, _ = _post(srv.url + "api/run", {"overrides": {}})
         assert code == 401
+    finally:
+        srv.stop()
+
+
+def test_behind_a_tls_reverse_proxy_the_token_is_still_required(bench: Workbench) -> None:
+    # docs/workbench.md "Serving on a network": the proxy (nginx with `proxy_set_header Host $host`,
+    # Caddy by default) passes the public name as Host; the page's requests carry it as Origin
+    srv = Running(bench, token="proxy-token")
+    public = {"Host": "wb.example.org", "Origin": "https://wb.example.org"}
+    try:
+        assert _get(srv.url + "api/info", public) == 401  # no token: refused
+        assert _get(srv.url + "api/info", {**public, "X-Bmh-Token": "proxy-token"}) == 200
+        code, body = _post(srv.url + "api/run", {"overrides": {}, "client": "t-proxy"},
+                           {**public, "X-Bmh-Token": "proxy-token"})
+        assert code == 200 and body["criteria"]
+        # a proxy that does not pass the Host: the page's own POSTs look foreign and are refused
+        assert _get(srv.url + "api/info", {"Origin": "https://wb.example.org", "X-Bmh-Token": "proxy-token"}) == 403
     finally:
         srv.stop()
 

@@ -50,7 +50,8 @@ PULSE_CHOICES = ("env", "euroncap-mid", "euroncap-high", "iiwpg-16", "fmvss202a"
 #: the paths of the page's sliders (their start values come from the environment)
 SLIDER_PATHS = ("head_restraint.backset", "head_restraint.height", "seat.bodies.seat_back.stiffness",
                 "seat.bodies.seat_back.yield_moment", "seat.surfaces.seat_back_face.normal_angle",
-                "seat.surfaces.cushion.normal_angle", "seat.foams.back_foam.loading_linear")
+                "seat.surfaces.cushion.normal_angle", "seat.foams.back_foam.loading_linear",
+                "seat.planes.seat_back.normal_angle")
 #: the occupants the page offers (one warm case per (occupant, pulse))
 MODEL_CHOICES = ("bmh05f", "bmh50f", "bmh50m", "bmh95m")
 #: curves drawn (channel, label, factor from SI to the unit shown, unit)
