@@ -127,7 +127,7 @@ def test_backset_slider_changes_nic(page: Any, bench: Workbench) -> None:
 
 def _page_overrides(driver: Any) -> dict[str, float]:
     return {k: float(v) for k, v in driver.execute_script(
-        "const o = {}; for (const s of document.querySelectorAll('input[type=range]')) o[s.dataset.path] = s.value;"
+        "const o = {}; for (const s of document.querySelectorAll('input[type=range]:not(:disabled)')) o[s.dataset.path] = s.value;"
         "return o;").items()}
 
 
