@@ -206,9 +206,11 @@ def test_assess_run_scores_one_run_as_the_protocol_run_did(euroncap_run):
         assert a["score"]["points"] == s["pulses"][key]["points"]
         assert {k: c["colour"] for k, c in a["score"]["criteria"].items()} == {
             k: c["colour"] for k, c in s["pulses"][key]["criteria"].items()}
+        assert a["geometry"] == s["geometry"]  # not assessed (no head restraint), as the protocol run said
     # a pulse no protocol owns: the Rear-Mid limits, flagged as a guide
     a = assess_run(ds, summary, None)
     assert (a["protocol"], a["pulse_key"], a["own_pulse"]) == ("euroncap-whiplash", "mid", False)
+    assert assess_run(ds, summary, "fmvss202a")["geometry"] is None  # FMVSS 202a's dynamic option has none
 
 
 def test_iiwpg_and_fmvss_report_values_and_mark_unverified(tmp_path):
@@ -505,3 +507,17 @@ def test_reports_in_chromium_colour_no_capped_criterion_as_passing(euroncap_run,
         expect = sum(bool(c["capped"]) for p in s["pulses"].values() for c in p["criteria"].values())
         assert len(rows) == expect
     assert n_capped >= 1  # the rigid JARI seat has no head-restraint contact: T-HRC caps
+
+
+def test_assess_run_gives_the_geometry_the_protocol_run_scored(generic_seat_run):
+    from bmh.protocols import assess_run
+
+    s = json.loads((generic_seat_run / "score.json").read_text())
+    ds = xr.load_dataset(generic_seat_run / "mid" / "responses.nc")
+    summary = json.loads((generic_seat_run / "mid" / "summary.json").read_text())
+    g = assess_run(ds, summary, "euroncap-mid")["geometry"]
+    # summary.json holds the seat positions rounded (~1e-5 mm): the same score, lengths within 1e-3 mm
+    assert g["assessed"] and s["geometry"]["assessed"]
+    assert (g["points"], g["max_points"]) == (s["geometry"]["points"], s["geometry"]["max_points"])
+    for k in ("backset_mm", "effective_height_mm"):
+        assert g[k] == pytest.approx(s["geometry"][k], abs=1e-3)

@@ -102,6 +102,9 @@ def test_page_loads_without_console_errors(page: Any) -> None:
     assert page.find_element("id", "backset").get_attribute("value") == "50"
     assert page.find_element("id", "hr_height").get_attribute("value") == "-40"
     assert _cell(page, "NIC") not in ("", "-", "None")
+    # generic_seat has no rigid seat-back plane: that slider is not shown (nor sent)
+    assert not page.find_element("id", "back_plane").is_displayed()
+    assert page.find_element("id", "backset").is_displayed()
     n_charts = page.execute_script("return document.querySelectorAll('#charts .chart canvas').length")
     assert n_charts >= 8
 
@@ -532,6 +535,28 @@ def test_geometry_sliders_update_the_seating_measures(page: Any, bench: Workbenc
     assert api["backset_mm"] == pytest.approx(70.0, abs=1e-9)
     assert api["head_restraint_height_mm"] == pytest.approx(-10.0, abs=1e-9)
     assert f"{api['torso_angle_deg']:.1f}" == _seating_cell(page, "torso_angle_deg")
+    _move(page, "backset", 50)
+    _move(page, "hr_height", -40)
+    assert _severe(page) == []
+
+
+def _geometry_points(driver: Any) -> float | None:
+    return driver.execute_script(
+        "const g = window.bmhWorkbench.live.protocol.geometry; return g && g.assessed ? g.points : null")
+
+
+def test_geometry_points_follow_the_head_restraint_sliders(page: Any) -> None:
+    # Euro NCAP 2026 static front-seat geometry (data/protocols/euroncap_whiplash_2026.toml,
+    # static_front): backset full marks up to 45 mm and none beyond; effective height full
+    # marks from 825 mm, none below 790 mm; the lowest of the scores, 0.5 points a seat, both
+    # front seats taken identical: 1.0 or 0.0 in these two variants
+    _move(page, "backset", 30)
+    _move(page, "hr_height", 20)
+    assert float(_seating_cell(page, "effective_height_mm")) >= 825.0
+    assert _geometry_points(page) == 1.0
+    assert "static front-seat geometry: 1.00 of 1.00" in page.find_element("id", "protocol").text
+    _move(page, "backset", 60)
+    assert _geometry_points(page) == 0.0
     _move(page, "backset", 50)
     _move(page, "hr_height", -40)
     assert _severe(page) == []

@@ -49,6 +49,9 @@ class Protocol:
     notes: tuple[str, ...] = ()
     #: a short name of each pulse, as the protocol calls it (e.g. "Rear-Mid"), in pulse order
     pulse_titles: tuple[str, ...] = ()
+    #: ``geometry(summary) -> dict``: the protocol's static geometry score of a run's seat
+    #: (:func:`assess_run` gives it beside the pulse's score), or None
+    geometry: Hook | None = None
 
 
 PROTOCOLS: dict[str, Protocol] = {}
@@ -79,7 +82,7 @@ register_protocol(Protocol(
     notes=("limits: from the official Euro NCAP 2026 calculator template (sourced); the Rear-Mid Nkm "
            "capping 0.69 is the one value another implementation disputes",
            "head rebound velocity: bmh definition (Euro NCAP's not retrieved)"),
-    pulse_titles=("Rear-Mid", "Rear-High")))
+    pulse_titles=("Rear-Mid", "Rear-High"), geometry=f"{_S}:geometry_of_run"))
 register_protocol(Protocol(
     "iihs-iiwpg", "IIHS / IIWPG rear dynamic test (16 km/h)", ("iiwpg",), ("iiwpg-16",),
     False,
@@ -120,7 +123,8 @@ def assess_run(responses: Any, summary: dict[str, Any], pulse_file: str | None =
     Returns ``protocol``, ``title``, ``pulse_key``, ``pulse_title``, ``own_pulse``,
     ``scored`` (points, or values against limits), ``notes`` (the protocol's estimates) and
     ``score``: the pulse's entry of score.json (the ``score_pulse`` hook's answer: criteria
-    with their colours or limits, points). The same measures and scoring hooks
+    with their colours or limits, points), ``geometry``: the protocol's static geometry score
+    of the run's seat (None for a protocol without one). The same measures and scoring hooks
     :func:`bmh.protocols.run_protocol` calls for each pulse."""
     found = protocol_of_pulse(pulse_file)
     own = found is not None
@@ -130,7 +134,8 @@ def assess_run(responses: Any, summary: dict[str, Any], pulse_file: str | None =
     i = proto.pulses.index(key)
     return {"protocol": proto.name, "title": proto.title, "pulse_key": key,
             "pulse_title": proto.pulse_titles[i] if i < len(proto.pulse_titles) else key,
-            "own_pulse": own, "scored": proto.scored, "notes": list(proto.notes), "score": score}
+            "own_pulse": own, "scored": proto.scored, "notes": list(proto.notes), "score": score,
+            "geometry": None if proto.geometry is None else resolve(proto.geometry)(summary)}
 
 
 def list_protocols() -> list[Protocol]:

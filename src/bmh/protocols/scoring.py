@@ -85,6 +85,13 @@ def _geometry(summary: Mapping[str, Any]) -> dict[str, Any]:
                 "the front passenger seat is taken identical to the driver seat"]}
 
 
+def geometry_of_run(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """Euro NCAP static front-seat geometry of one run's seat (the ``geometry`` entry of
+    score.json: ``assessed``, ``points`` of ``max_points`` for both front seats, the backset
+    and effective height, or the ``reason`` it is not assessed)."""
+    return _geometry(summary)
+
+
 def score_euroncap(key: str, measures: Mapping[str, M.Measure], win: Mapping[str, Any],
                    duration_s: float) -> dict[str, Any]:
     table = ew.load_limits()["pulses"][key]["criteria"]

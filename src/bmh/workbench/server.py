@@ -333,7 +333,18 @@ def _protocol_entry(a: dict[str, Any]) -> dict[str, Any]:
     return {"name": a["protocol"], "title": a["title"], "pulse_key": a["pulse_key"], "limits_of": label,
             "own_pulse": a["own_pulse"], "scored": a["scored"], "status": status, "notes": a["notes"],
             "points": _finite(sc.get("points")), "max_points": _finite(sc.get("max_points")),
-            "no_head_restraint_contact": sc.get("no_head_restraint_contact")}
+            "no_head_restraint_contact": sc.get("no_head_restraint_contact"),
+            "geometry": _geometry_entry(a.get("geometry"))}
+
+
+def _geometry_entry(g: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The protocol's static geometry score of the seat (Euro NCAP: both front seats taken
+    identical), or None for a protocol without one."""
+    if g is None:
+        return None
+    return {"assessed": bool(g.get("assessed")), "points": _finite(g.get("points")),
+            "max_points": _finite(g.get("max_points")), "reason": g.get("reason"),
+            "backset_mm": _finite(g.get("backset_mm")), "effective_height_mm": _finite(g.get("effective_height_mm"))}
 
 
 def _xz(v: Any, i: int) -> float | None:

@@ -115,6 +115,13 @@
       points = v.length ? "No points (" + pr.name + "): " + v.map((r) => r.name + " " + r.verdict).join(", ") :
         "No points and no verdict (" + pr.name + ")";
     }
+    const g = pr.geometry;
+    if (g) {
+      const pg = pinned && pinned.protocol.geometry;
+      points += g.assessed ? "; static front-seat geometry: " + fmt(g.points) + " of " + fmt(g.max_points) +
+        " (both front seats taken identical" + (pg && pg.assessed ? ", pinned " + fmt(pg.points) : "") + ")" :
+        "; static geometry " + g.reason;
+    }
     $("protocol").textContent = points + (live.warnings.length ? " | warnings: " + live.warnings.join("; ") : "");
   }
 
