@@ -183,6 +183,36 @@ def test_a_folder_with_other_files_is_refused_unless_overwrite(tmp_path):
     assert any("notes.txt" in n for n in r.output_notes)
 
 
+def test_protocol_of_pulse_names_the_owner_of_each_builtin_pulse():
+    from bmh.protocols import protocol_of_pulse
+
+    got = {name: (p.name, key) for name in ("euroncap-mid", "euroncap-high", "iiwpg-16", "fmvss202a")
+           for p, key in [protocol_of_pulse(name)]}
+    assert got == {"euroncap-mid": ("euroncap-whiplash", "mid"), "euroncap-high": ("euroncap-whiplash", "high"),
+                   "iiwpg-16": ("iihs-iiwpg", "iiwpg"), "fmvss202a": ("fmvss202a", "dynamic")}
+    assert protocol_of_pulse(None) is None and protocol_of_pulse("my_sled.csv") is None
+
+
+def test_assess_run_scores_one_run_as_the_protocol_run_did(euroncap_run):
+    from bmh.protocols import assess_run
+
+    s = json.loads((euroncap_run / "score.json").read_text())
+    for key, pulse in (("mid", "euroncap-mid"), ("high", "euroncap-high")):
+        ds = xr.load_dataset(euroncap_run / key / "responses.nc")
+        summary = json.loads((euroncap_run / key / "summary.json").read_text())
+        a = assess_run(ds, summary, pulse)
+        assert (a["protocol"], a["pulse_key"], a["own_pulse"]) == ("euroncap-whiplash", key, True)
+        assert a["pulse_title"] == {"mid": "Rear-Mid", "high": "Rear-High"}[key]
+        assert a["score"]["points"] == s["pulses"][key]["points"]
+        assert {k: c["colour"] for k, c in a["score"]["criteria"].items()} == {
+            k: c["colour"] for k, c in s["pulses"][key]["criteria"].items()}
+        assert a["geometry"] == s["geometry"]  # not assessed (no head restraint), as the protocol run said
+    # a pulse no protocol owns: the Rear-Mid limits, flagged as a guide
+    a = assess_run(ds, summary, None)
+    assert (a["protocol"], a["pulse_key"], a["own_pulse"]) == ("euroncap-whiplash", "mid", False)
+    assert assess_run(ds, summary, "fmvss202a")["geometry"] is None  # FMVSS 202a's dynamic option has none
+
+
 def test_iiwpg_and_fmvss_report_values_and_mark_unverified(tmp_path):
     r = run_protocol("iihs-iiwpg", out_dir=tmp_path / "iihs", report=False)
     c = r.score["pulses"]["iiwpg"]["criteria"]
@@ -477,3 +507,17 @@ def test_reports_in_chromium_colour_no_capped_criterion_as_passing(euroncap_run,
         expect = sum(bool(c["capped"]) for p in s["pulses"].values() for c in p["criteria"].values())
         assert len(rows) == expect
     assert n_capped >= 1  # the rigid JARI seat has no head-restraint contact: T-HRC caps
+
+
+def test_assess_run_gives_the_geometry_the_protocol_run_scored(generic_seat_run):
+    from bmh.protocols import assess_run
+
+    s = json.loads((generic_seat_run / "score.json").read_text())
+    ds = xr.load_dataset(generic_seat_run / "mid" / "responses.nc")
+    summary = json.loads((generic_seat_run / "mid" / "summary.json").read_text())
+    g = assess_run(ds, summary, "euroncap-mid")["geometry"]
+    # summary.json holds the seat positions rounded (~1e-5 mm): the same score, lengths within 1e-3 mm
+    assert g["assessed"] and s["geometry"]["assessed"]
+    assert (g["points"], g["max_points"]) == (s["geometry"]["points"], s["geometry"]["max_points"])
+    for k in ("backset_mm", "effective_height_mm"):
+        assert g[k] == pytest.approx(s["geometry"][k], abs=1e-3)
