@@ -36,7 +36,7 @@ def test_the_zero_step_kernel_evaluates_as_assemble(jari_core):
     for commit in (False, True):
         mem_a = assemble._copy_mem(cm.mem0)
         ws = cm.workspace()
-        dyn.assemble(t, q, v, 0.0, cm.g, cm.tree, cm.joints, cm.contacts, mem_a, commit, ws, True, cm.muscles(0))
+        dyn.assemble(t, q, v, 0.0, cm.g, cm.tree, cm.joints, cm.contacts, mem_a, commit, ws, True, cm.muscles(0), cm.belts(0))
         mem_k = assemble._copy_mem(cm.mem0)
         got = assemble.generalized_forces(cm, q, v, t, mem=mem_k, commit=commit)
         assert "M" not in got  # the kernel factorises it in place: not handed out

@@ -86,10 +86,10 @@ def test_muscle_moment_acts_on_every_joint_between_its_bodies(runs):
             mus.st[g, laws.MS_T] = t - 10.0  # long ago: the activation has reached the excitation
         ws = cm.workspace()
         dyn.assemble(t, q, v, 0.0, cm.g, cm.tree, cm.joints, cm.contacts, dyn.Memory(*(a.copy() for a in cm.mem0)),
-                     False, ws, True, mus)
+                     False, ws, True, mus, dyn.NO_BELTS)
         q_m = ws.Q.copy()
         dyn.assemble(t, q, v, 0.0, cm.g, cm.tree, cm.joints, cm.contacts, dyn.Memory(*(a.copy() for a in cm.mem0)),
-                     False, ws, True, dyn.NO_MUSCLES)
+                     False, ws, True, dyn.NO_MUSCLES, dyn.NO_BELTS)
         return q_m - ws.Q
 
     q = q0.copy()

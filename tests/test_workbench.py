@@ -578,7 +578,7 @@ def test_occupant_switch_reruns_with_that_occupant(page: Any) -> None:
               timeout=240.0)
 
     options = page.execute_script("return Array.from(document.querySelectorAll('#model option')).map(o => o.value)")
-    assert options == ["bmh50m", "bmh05f", "bmh50f", "bmh95m"]
+    assert options == ["bmh50m", "bmh05f", "bmh50f", "bmh95m", "bmh50m_active"]
     choose("bmh05f")
     assert page.execute_script("return window.bmhWorkbench.live.model") == "bmh05f"
     assert page.find_element("id", "seating").text.startswith("bmh05f")

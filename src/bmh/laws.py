@@ -1124,3 +1124,57 @@ DEFAULT_MUSCLE_LAW = "reflex_feedback"
 #: how a group senses its angle: the upper body relative to the lower one (muscle length,
 #: cervico-collic type) or in space (the sled frame: vestibulo-collic type)
 MUSCLE_SENSES = ("relative", "space")
+
+
+# --------------------------------------------------------------------------- seat belt
+# A belt segment ([belt.segments.<name>] of an environment file, bmh.core.dynamics.Belts) runs
+# from an anchor (on the sled or a seat body) to a landmark of the occupant (its ``belt_lap`` /
+# ``belt_shoulder`` point) and, when it has one, on to a second anchor (the diagonal: D-ring ->
+# shoulder -> buckle): the webbing slides freely over the landmark, so both parts carry the same
+# tension and the segment's length is the sum of both. Tension only: webbing stiffness k =
+# strands x EA / webbing length [N/m] on the elongation beyond the free length, plus a damping
+# term while taut.
+# The free length starts as the initial length plus the slack; a segment with a retractor
+# reels in webbing as it shortens (the retractor's spring keeps the webbing snug) and, locked
+# for the whole event (emergency-locking retractor), pays out no more than its slack beyond the
+# shortest length (the spool's give when it locks).
+
+#: columns of a belt segment's parameter row (bmh.core.dynamics.Belts.p)
+#: (the second anchor BP_BBODY..: body -1 the sled, -2 none)
+(BP_BODY, BP_PX, BP_PH, BP_ABODY, BP_AX, BP_AH, BP_K, BP_C, BP_SLACK, BP_RETRACT, BP_BBODY, BP_BX,
+ BP_BH) = range(13)
+N_BP = 13
+#: columns of a belt segment's state row (Belts.st): free length [m] (NaN before the first
+#: accepted step), tension [N] and length [m] of the last accepted step
+BS_LF, BS_T, BS_L = range(3)
+N_BS = 3
+
+
+@njit(cache=True)
+def belt_tension(length, free_length, rate, k, c):
+    """Tension [N] of a belt segment of ``length`` [m] lengthening at ``rate`` [m/s]: zero while
+    slack (length <= free_length), else k (length - free_length) + c rate, never negative
+    (webbing pushes nothing)."""
+    if length <= free_length:
+        return 0.0
+    t = k * (length - free_length) + c * rate
+    return t if t > 0.0 else 0.0
+
+
+@njit(cache=True)
+def belt_free_length(length, free_length, retractor, slack):
+    """Free length [m] after an accepted step: a retractor reels in webbing as the segment
+    shortens (the free length follows the shortest length so far plus the slack -- for a locked
+    retractor the webbing its spool pays out before it holds, the film-spool effect), never pays
+    out more; without one the free length is fixed."""
+    if retractor and length + slack < free_length:
+        return length + slack
+    return free_length
+
+
+@njit(cache=True)
+def belt_potential(length, free_length, k):
+    """Elastic energy [J] of a taut segment (for the energy checks; damping excluded)."""
+    if length <= free_length:
+        return 0.0
+    return 0.5 * k * (length - free_length) ** 2

@@ -298,10 +298,10 @@ def compute_responses(raw: RawResult, *, drawing: bool = True,
     data_vars["joint_rom_lower_deg"] = xr.Variable(("joint",), np.degrees(cm.jl[1:no, dyn.JL_LO]), {"units": "deg", "long_name": "lower ROM limit (flexion side)"})
     data_vars["joint_rom_upper_deg"] = xr.Variable(("joint",), np.degrees(cm.jl[1:no, dyn.JL_HI]), {"units": "deg", "long_name": "upper ROM limit (extension side)"})
     coords_extra = {}
-    if raw.muscles is not None:  # the active muscle groups (bmh.laws "active muscles")
-        for k, (col, unit, long) in MUSCLE_CHANNELS.items():
-            data_vars[k] = xr.Variable(("time_s", "muscle_group"), raw.muscles[:, :, col], {"units": unit, "long_name": long})
-        coords_extra["muscle_group"] = xr.Variable(("muscle_group",), np.array(cm.muscle_names, dtype=object))
+    for dim, (samples, part_names, table) in part_channels(raw).items():  # muscle groups, belt segments
+        for k, (col, unit, long) in table.items():
+            data_vars[k] = xr.Variable(("time_s", dim), samples[:, :, col], {"units": unit, "long_name": long})
+        coords_extra[dim] = xr.Variable((dim,), np.array(part_names, dtype=object))
     data_vars["node_x_m"] = xr.Variable(("time_s", "node"), pos[:, :, 0], {"units": "m", "long_name": "node x, sled frame"})
     data_vars["node_z_m"] = xr.Variable(("time_s", "node"), -pos[:, :, 1], {"units": "m", "long_name": "node z (down), sled frame"})
     attrs: dict[str, object] = {
@@ -343,8 +343,27 @@ MUSCLE_CHANNELS = {
     "muscle_extensor_activation": (1, "1", "activation of the group's extensors (0..1)"),
     "muscle_moment_nm": (2, "N*m", "net muscle moment on the upper body relative to the lower (+ = extension)"),
 }
+#: the belt segments' channels (dimension belt_segment): column of RawResult.belts, unit, long name
+BELT_CHANNELS = {
+    "belt_tension_n": (0, "N", "belt segment tension"),
+    "belt_length_m": (1, "m", "belt segment length (anchor to the occupant's point, and on to the buckle)"),
+}
 #: activation above which a group counts as active (summary muscles.<group>.onset_s)
 MUSCLE_ACTIVE = 0.01
+#: tension above which a belt segment counts as loaded (summary belt.<segment>.first_loaded_s)
+BELT_LOADED_N = 10.0
+
+
+def part_channels(raw: RawResult) -> dict[str, tuple[np.ndarray, list[str], dict[str, tuple[int, str, str]]]]:
+    """The recorded per-part samples of a run, by dimension name: ``muscle_group`` and
+    ``belt_segment`` (samples [ns, nparts, ncols], part names, channel table); only those the
+    case has."""
+    out = {}
+    if raw.muscles is not None:
+        out["muscle_group"] = (raw.muscles, raw.cm.muscle_names, MUSCLE_CHANNELS)
+    if raw.belts is not None:
+        out["belt_segment"] = (raw.belts, raw.cm.belt_names, BELT_CHANNELS)
+    return out
 
 
 def muscle_summary(ds: xr.Dataset | Any) -> dict:
@@ -366,6 +385,20 @@ def muscle_summary(ds: xr.Dataset | Any) -> dict:
                   "flexor_activation_max": float(af.max()), "extensor_activation_max": float(ae.max()),
                   "moment_max_nm": float(m[i_max]), "moment_max_t_s": float(t[i_max]),
                   "moment_min_nm": float(m[i_min]), "moment_min_t_s": float(t[i_min])}
+    return out
+
+
+def belt_summary(ds: xr.Dataset | Any) -> dict:
+    """summary ``belt``: per segment the first time its tension exceeds BELT_LOADED_N (null:
+    never) and its largest tension with the time."""
+    t = ds["time_s"].values
+    out: dict[str, Any] = {}
+    for si, seg in enumerate(str(g) for g in ds["belt_segment"].values):
+        f = ds["belt_tension_n"].values[:, si]
+        on = np.flatnonzero(f > BELT_LOADED_N)
+        i = int(np.argmax(f))
+        out[seg] = {"first_loaded_s": float(t[on[0]]) if on.size else None,
+                    "tension_max_n": float(f[i]), "tension_max_t_s": float(t[i])}
     return out
 
 
@@ -446,6 +479,7 @@ def summarize(ds: xr.Dataset | Any, raw: RawResult) -> dict:
         "end_stops": end_stops,
         "seat_contact": seat_contact_summary(raw, float(pm["duration"])),
         **({"muscles": muscle_summary(ds)} if raw.muscles is not None else {}),
+        **({"belt": belt_summary(ds)} if raw.belts is not None else {}),
     }
 
 

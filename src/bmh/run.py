@@ -106,14 +106,17 @@ def simulate(
 
 
 def write_responses_csv(ds: xr.Dataset, path: Path) -> None:
-    """CSV with ``time_s``, every channel of :data:`bmh.responses.CHANNELS` and, for a model
-    with muscle groups, each group's :data:`bmh.responses.MUSCLE_CHANNELS` (``<group>_<channel>``)."""
+    """CSV with ``time_s``, every channel of :data:`bmh.responses.CHANNELS` and, for a case with
+    muscle groups or a belt, each group's :data:`bmh.responses.MUSCLE_CHANNELS` and each belt
+    segment's :data:`bmh.responses.BELT_CHANNELS` (columns ``<part>_<channel>``)."""
     cols = ["time_s", *resp.CHANNELS]
     arrays = [ds[c].values for c in cols]
     units_l = ["s", *(ds[c].attrs["units"] for c in resp.CHANNELS)]
-    if "muscle_group" in ds.coords:
-        for gi, g in enumerate(str(x) for x in ds["muscle_group"].values):
-            for k in resp.MUSCLE_CHANNELS:
+    for dim, table in (("muscle_group", resp.MUSCLE_CHANNELS), ("belt_segment", resp.BELT_CHANNELS)):
+        if dim not in ds.coords:
+            continue
+        for gi, g in enumerate(str(x) for x in ds[dim].values):
+            for k in table:
                 cols.append(f"{g}_{k}")
                 arrays.append(ds[k].values[:, gi])
                 units_l.append(ds[k].attrs["units"])

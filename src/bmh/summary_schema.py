@@ -35,6 +35,7 @@ class SummaryPath:
 
 JOINT = "<joint>"
 MUSCLE = "<muscle_group>"
+BELT = "<belt_segment>"
 _IDENT = r"[A-Za-z0-9_]+"
 
 
@@ -148,6 +149,11 @@ def summary_paths() -> tuple[SummaryPath, ...]:
         SummaryPath(f"muscles.{MUSCLE}.moment_max_t_s", "s", "its time", optional=True),
         SummaryPath(f"muscles.{MUSCLE}.moment_min_nm", "N*m", "smallest net muscle moment (most flexing)", optional=True),
         SummaryPath(f"muscles.{MUSCLE}.moment_min_t_s", "s", "its time", optional=True),
+        SummaryPath(f"belt.{BELT}.first_loaded_s", "s",
+                    "first time the belt segment's tension exceeds 10 N (null: never; only an environment with [belt])",
+                    optional=True),
+        SummaryPath(f"belt.{BELT}.tension_max_n", "N", "largest tension of the belt segment", optional=True),
+        SummaryPath(f"belt.{BELT}.tension_max_t_s", "s", "its time", optional=True),
         SummaryPath("artefacts.n_criteria_near_limb_end_stop", "1",
                     "criteria whose peak lies within 5 ms of a limb end-stop engagement (possible model artefacts; "
                     "with the criteria only)", optional=True),
@@ -187,7 +193,8 @@ def summary_paths() -> tuple[SummaryPath, ...]:
 
 @cache
 def _patterns() -> tuple[tuple[re.Pattern[str], SummaryPath], ...]:
-    return tuple((re.compile(re.escape(p.path).replace(re.escape(JOINT), _IDENT).replace(re.escape(MUSCLE), _IDENT) + r"\Z"), p)
+    return tuple((re.compile(re.escape(p.path).replace(re.escape(JOINT), _IDENT).replace(re.escape(MUSCLE), _IDENT)
+                        .replace(re.escape(BELT), _IDENT) + r"\Z"), p)
                  for p in summary_paths())
 
 

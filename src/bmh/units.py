@@ -36,6 +36,7 @@ UNITS: dict[str, dict[str, float]] = {
     "pressure_damping": {"Pa*s/m": 1.0},
     "area": {"m^2": 1.0, "cm^2": 1e-4, "mm^2": 1e-6},
     "angular_velocity": {"rad/s": 1.0, "deg/s": DEG},
+    "lin_damping": {"N*s/m": 1.0, "kN*s/m": 1e3},
 }
 
 SI_UNIT: dict[str, str] = {
@@ -59,6 +60,7 @@ SI_UNIT: dict[str, str] = {
     "pressure_damping": "Pa*s/m",
     "area": "m^2",
     "angular_velocity": "rad/s",
+    "lin_damping": "N*s/m",
 }
 
 

@@ -27,6 +27,19 @@ from bmh.laws import (
     AH_PHI,
     AH_TDEP,
     AH_TFIRE,
+    BP_ABODY,
+    BP_AH,
+    BP_AX,
+    BP_BBODY,
+    BP_BH,
+    BP_BODY,
+    BP_BX,
+    BP_C,
+    BP_K,
+    BP_PH,
+    BP_PX,
+    BP_RETRACT,
+    BP_SLACK,
     CONTACT_LAWS,
     CV_NL,
     CV_NU,
@@ -124,6 +137,9 @@ class CoreModel:
     #: model file's [muscles] tables, their onset times counted from the pulse onset
     muscle_p: np.ndarray = field(default_factory=lambda: np.zeros((0, dyn.N_MG)))
     muscle_names: list[str] = field(default_factory=list)
+    #: the belt segments' parameter rows [ns, N_BP] (bmh.laws BP_*; read only) and names
+    belt_p: np.ndarray = field(default_factory=lambda: np.zeros((0, dyn.N_BP)))
+    belt_names: list[str] = field(default_factory=list)
 
     @property
     def ndof(self) -> int:
@@ -162,6 +178,17 @@ class CoreModel:
         if self.muscle_p.shape[0] == 0 and nrec == 0:
             return dyn.NO_MUSCLES
         return dyn.make_muscles(self.muscle_p, nrec)
+
+    def belts(self, nrec: int) -> dyn.Belts:
+        """The belt segments with a fresh state (free lengths taken at the first accepted step)
+        and room for nrec samples."""
+        if self.belt_p.shape[0] == 0 and nrec == 0:
+            return dyn.NO_BELTS
+        return dyn.make_belts(self.belt_p, nrec)
+
+    def system(self, nrec: int) -> dyn.System:
+        """The case as the core takes it, with fresh muscle and belt states for one run."""
+        return dyn.System(self.tree, self.joints, self.contacts, self.muscles(nrec), self.belts(nrec))
 
     def env_body(self, role: str) -> int | None:
         """Index of the environment body with this role (None if there is none)."""
@@ -338,7 +365,40 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
         contacts = dyn.ContactsWithLaws(*plain, *law_ext, contact_plugins())
     return CoreModel(model, env, names, tree, joints, contacts, origin, pr, PULSE_TABLE_DT, tab_a,
                      nocc=nocc, plane_names=plane_names, plane_roles=plane_roles, pulse_onset_s=onset,
-                     muscle_p=muscle_rows(model, names, onset), muscle_names=[m.name for m in model.muscles])
+                     muscle_p=muscle_rows(model, names, onset), muscle_names=[m.name for m in model.muscles],
+                     belt_p=belt_rows(model, env, names, origin), belt_names=[b.name for b in env.belt])
+
+
+def belt_rows(model: ModelSpec, env: EnvironmentSpec, names: list[str], origin: np.ndarray) -> np.ndarray:
+    """The parameter rows (bmh.laws BP_*) of the environment's belt segments: each runs from its
+    anchor to the occupant's landmark of the segment's role (checked at load: bmh.model.load)."""
+    rows = np.zeros((len(env.belt), dyn.N_BP))
+    for k, seg in enumerate(env.belt):
+        pt = model.landmark(seg.landmark)
+        b = names.index(pt.body)
+        rows[k, BP_BODY] = b
+        rows[k, BP_PX], rows[k, BP_PH] = np.asarray(pt.at) - origin[b]
+        if seg.anchor_body is None:
+            rows[k, BP_ABODY] = -1
+            rows[k, BP_AX], rows[k, BP_AH] = seg.anchor
+        else:
+            a = names.index(seg.anchor_body)
+            rows[k, BP_ABODY] = a
+            rows[k, BP_AX], rows[k, BP_AH] = np.asarray(seg.anchor) - origin[a]
+        rows[k, BP_K] = seg.stiffness
+        rows[k, BP_C] = seg.damping
+        rows[k, BP_SLACK] = seg.slack
+        rows[k, BP_RETRACT] = 1.0 if seg.retractor else 0.0
+        if seg.buckle is None:
+            rows[k, BP_BBODY] = -2
+        elif seg.buckle_body is None:
+            rows[k, BP_BBODY] = -1
+            rows[k, BP_BX], rows[k, BP_BH] = seg.buckle
+        else:
+            a = names.index(seg.buckle_body)
+            rows[k, BP_BBODY] = a
+            rows[k, BP_BX], rows[k, BP_BH] = np.asarray(seg.buckle) - origin[a]
+    return rows
 
 
 def muscle_rows(model: ModelSpec, names: list[str], onset: float) -> np.ndarray:
@@ -439,14 +499,14 @@ def generalized_forces(cm: CoreModel, q: np.ndarray, v: np.ndarray, t: float = 0
     v = np.asarray(v, dtype=float)
     if mass_matrix or a_sled != 0.0:
         dyn.assemble(t, q, v, a_sled, cm.g, cm.tree, cm.joints, cm.contacts, mem, commit, ws, with_contact,
-                     cm.muscles(0))
+                     cm.muscles(0), cm.belts(0))
         return ws._asdict()
     # the kernel always commits (at the step start, after the forces are evaluated): without
     # commit it works on a copy of the memory, which leaves the forces the same
     run_mem = mem if commit else _copy_mem(mem)
     out = dyn.make_output(1, q.size, cm.parent.size, cm.pr_body.size)
     dyn.simulate(q, v, dyn.Steps(float(t), 0.0, 0, 1, 0, bool(with_contact)), dyn.Base(1.0, np.zeros(2), float(cm.g)),
-                       dyn.System(cm.tree, cm.joints, cm.contacts, cm.muscles(1)), run_mem, ws, out)
+                       cm.system(1), run_mem, ws, out)
     forces = ws._asdict()
     del forces["M"]  # its Cholesky factor by now
     return forces
@@ -926,6 +986,9 @@ class RawResult:
     #: [ns, ngroups, 3] the muscle groups' flexor and extensor activations and net moment
     #: [N m] (CoreModel.muscle_names), None without muscles
     muscles: np.ndarray | None = None
+    #: [ns, nsegments, 2] the belt segments' tension [N] and length [m] (CoreModel.belt_names),
+    #: None without a belt
+    belts: np.ndarray | None = None
 
 
 INTEGRATOR_CODES = {"euler": 0, "rk4": 1}
@@ -960,11 +1023,11 @@ def run(cm: CoreModel, *, duration: float | None = None, dt: float | None = None
     v0 = np.zeros(n) if v0 is None else v0
     out = dyn.make_output(nout, n, nb, npr)
     mem = _copy_mem(cm.mem0) if cm.mem0 is not None else fresh_memory(cm)
-    muscles = cm.muscles(nout)
+    system = cm.system(nout)
     code, step = dyn.simulate(
         np.asarray(q0, dtype=float), np.asarray(v0, dtype=float),
         dyn.Steps(0.0, float(dt), nsteps, out_every, INTEGRATOR_CODES[integrator], bool(with_contact)),
-        dyn.Base(float(cm.tab_dt), cm.tab_a, float(cm.g)), dyn.System(cm.tree, cm.joints, cm.contacts, muscles),
+        dyn.Base(float(cm.tab_dt), cm.tab_a, float(cm.g)), system,
         mem, cm.workspace(), out,
     )
     if code != dyn.ERR_OK:
@@ -976,7 +1039,8 @@ def run(cm: CoreModel, *, duration: float | None = None, dt: float | None = None
     a_sled = dyn.pulse_accel_many(out.t, cm.tab_dt, cm.tab_a)
     ahr = active_deployment(cm, out.t, out.q, mem.jm) if cm.env.head_restraint is not None and cm.env.head_restraint.active is not None else None
     return RawResult(cm, out.t, out.q, out.v, out.a, out.F, out.T, out.cn, out.cf, out.cx, a_sled, out.cv, ahr,
-                     muscles.rec if cm.muscle_p.shape[0] else None)
+                     system.muscles.rec if cm.muscle_p.shape[0] else None,
+                     system.belts.rec if cm.belt_p.shape[0] else None)
 
 
 #: fraction of the stated travel at which the deployment counts as complete (summary

@@ -45,6 +45,20 @@ from bmh.laws import (
     AH_PHI,
     AH_TDEP,
     AH_TFIRE,
+    BP_ABODY,
+    BP_AX,
+    BP_BBODY,
+    BP_BODY,
+    BP_BX,
+    BP_C,
+    BP_K,
+    BP_PH,
+    BP_PX,
+    BP_RETRACT,
+    BP_SLACK,
+    BS_L,
+    BS_LF,
+    BS_T,
     CL_C,
     CL_DS,
     CL_KH,
@@ -89,6 +103,8 @@ from bmh.laws import (
     MS_CM,
     MS_T,
     MS_TH0,
+    N_BP,
+    N_BS,
     N_BUILTIN_JOINT,
     N_CL,
     N_JL,
@@ -98,6 +114,8 @@ from bmh.laws import (
     ContactPlugins,
     JointPlugins,
     ahr_target,
+    belt_free_length,
+    belt_tension,
     contact_pressure_damped,
     contact_pressure_static,
     damping_coefficient,
@@ -120,10 +138,10 @@ from bmh.laws import (
 __all__ = [
     "CL_C", "CL_DS", "CL_KH", "CL_KL", "CL_KQ", "CL_MU", "CL_UO", "CL_UR", "CL_V0",
     "JL_CA", "JL_CB", "JL_CC", "JL_HI", "JL_K", "JL_KEND", "JL_KHARD", "JL_LO", "JL_QREF",
-    "JL_T1", "JL_T2", "JL_T3", "JL_T4", "JL_TONE", "NO_MUSCLES", "N_CL", "N_JL", "N_MG",
-    "Base", "Contacts", "ContactsWithLaws", "Joints", "JointsWithPlugins", "Memory", "Muscles", "Output",
+    "JL_T1", "JL_T2", "JL_T3", "JL_T4", "JL_TONE", "NO_BELTS", "NO_MUSCLES", "N_BP", "N_CL", "N_JL", "N_MG",
+    "Base", "Belts", "Contacts", "ContactsWithLaws", "Joints", "JointsWithPlugins", "Memory", "Muscles", "Output",
     "Steps", "System", "Tree", "Workspace",
-    "assemble", "damping_coefficient", "joint_static_torque", "kinematics", "make_muscles",
+    "assemble", "damping_coefficient", "joint_static_torque", "kinematics", "make_belts", "make_muscles",
     "mechanical_energy", "postprocess", "pulse_accel", "pulse_accel_many", "simulate",
 ]
 
@@ -338,13 +356,40 @@ def make_muscles(p: np.ndarray, nrec: int) -> Muscles:
 NO_MUSCLES = make_muscles(np.zeros((0, N_MG)), 0)
 
 
+class Belts(NamedTuple):
+    """Seat-belt segments (bmh.laws "seat belt"): parameter rows p[ns, N_BP] (columns
+    bmh.laws.BP_*: occupant body and its point in the body frame [m], anchor body (-1: the
+    sled) and the anchor in its frame [m], stiffness [N/m], damping [N s/m], slack [m],
+    retractor 0/1, the second anchor's body (-1 the sled, -2 none) and point), the state st[ns, N_BS] of one run (columns BS_*; fresh for every run,
+    :func:`make_belts`) and the recorded samples rec[nrec, ns, 2] (tension [N], length [m]).
+    A case without a belt has none (:data:`NO_BELTS`)."""
+
+    p: np.ndarray
+    st: np.ndarray
+    rec: np.ndarray
+
+
+def make_belts(p: np.ndarray, nrec: int) -> Belts:
+    """The belt segments of rows ``p`` with a fresh state (the free length is taken at the first
+    accepted step: the initial length plus the slack) and room for nrec samples."""
+    n = p.shape[0]
+    st = np.zeros((n, N_BS))
+    st[:, BS_LF] = np.nan
+    return Belts(np.ascontiguousarray(p, dtype=float).reshape(n, N_BP), st, np.zeros((nrec, n, 2)))
+
+
+#: the belt of a case that has none
+NO_BELTS = make_belts(np.zeros((0, N_BP)), 0)
+
+
 class System(NamedTuple):
-    """The compiled case: tree, joint laws, contact pairs and laws, muscle groups."""
+    """The compiled case: tree, joint laws, contact pairs and laws, muscle groups, belt."""
 
     tree: Tree
     joints: Joints | JointsWithPlugins
     contacts: Contacts | ContactsWithLaws
     muscles: Muscles = NO_MUSCLES
+    belts: Belts = NO_BELTS
 
 
 class Steps(NamedTuple):
@@ -892,7 +937,83 @@ def _muscle_torques(t, parent, muscles, commit, ws, Q):
 
 
 @njit(cache=True, inline="always")
-def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact, muscles):
+def _belt_anchor(p, k, col_body, col_x, ws):
+    """World position and velocity of a belt anchor (columns col_body, col_x, col_x + 1 of row k)."""
+    a = int(p[k, col_body])
+    if a < 0:  # on the sled
+        return p[k, col_x], p[k, col_x + 1], 0.0, 0.0
+    ca, sa = np.cos(ws.th[a]), np.sin(ws.th[a])
+    qx = ca * p[k, col_x] - sa * p[k, col_x + 1]
+    qh = sa * p[k, col_x] + ca * p[k, col_x + 1]
+    return ws.o[a, 0] + qx, ws.o[a, 1] + qh, ws.vo[a, 0] - ws.om[a] * qh, ws.vo[a, 1] + ws.om[a] * qx
+
+
+@njit(cache=True, inline="always")
+def _belt_pull(ax, ah, avx, avh, px, ph, pvx, pvh):
+    """Length [m] of a straight part from the occupant's point P to an anchor, its rate [m/s] and
+    the unit vector from P toward the anchor."""
+    dx, dh = ax - px, ah - ph
+    length = np.sqrt(dx * dx + dh * dh)
+    ux, uh = dx / length, dh / length
+    return length, (avx - pvx) * ux + (avh - pvh) * uh, ux, uh
+
+
+@njit(cache=True, inline="always")
+def _push(F, T, c, b, x, h, fx, fh):
+    """Add force (fx, fh) applied at (x, h) to body b (force at its CG and moment about it)."""
+    F[b, 0] += fx
+    F[b, 1] += fh
+    T[b] += (x - c[b, 0]) * fh - (h - c[b, 1]) * fx
+
+
+@njit(cache=True)
+def _belt_forces(belts, commit, ws):
+    """Add the belt segments' forces to ws.F / ws.T: the tension along each straight part, on the
+    occupant body at its point (both parts' pulls when the segment goes on to a second anchor)
+    and, opposite, on the anchors' seat bodies (none on the sled); with ``commit`` the segment's
+    state takes this step (free length -- the initial length plus the slack at the first step,
+    then reeled in by a retractor --, tension, length)."""
+    p = belts.p
+    st = belts.st
+    c = ws.c
+    F = ws.F
+    T = ws.T
+    for k in range(p.shape[0]):
+        b = int(p[k, BP_BODY])
+        cb, sb = np.cos(ws.th[b]), np.sin(ws.th[b])
+        rx = cb * p[k, BP_PX] - sb * p[k, BP_PH]
+        rh = sb * p[k, BP_PX] + cb * p[k, BP_PH]
+        px, ph = ws.o[b, 0] + rx, ws.o[b, 1] + rh
+        pvx, pvh = ws.vo[b, 0] - ws.om[b] * rh, ws.vo[b, 1] + ws.om[b] * rx
+        ax, ah, avx, avh = _belt_anchor(p, k, BP_ABODY, BP_AX, ws)
+        length, rate, ux, uh = _belt_pull(ax, ah, avx, avh, px, ph, pvx, pvh)
+        two = p[k, BP_BBODY] > -1.5
+        bx = bh = wx = wh = 0.0
+        if two:
+            bx, bh, bvx, bvh = _belt_anchor(p, k, BP_BBODY, BP_BX, ws)
+            l2, r2, wx, wh = _belt_pull(bx, bh, bvx, bvh, px, ph, pvx, pvh)
+            length += l2
+            rate += r2
+        free = st[k, BS_LF]
+        if np.isnan(free):
+            free = length + p[k, BP_SLACK]
+        tension = belt_tension(length, free, rate, p[k, BP_K], p[k, BP_C])
+        if tension > 0.0:
+            _push(F, T, c, b, px, ph, tension * (ux + wx), tension * (uh + wh))
+            a = int(p[k, BP_ABODY])
+            if a >= 0:
+                _push(F, T, c, a, ax, ah, -tension * ux, -tension * uh)
+            a = int(p[k, BP_BBODY])
+            if a >= 0:
+                _push(F, T, c, a, bx, bh, -tension * wx, -tension * wh)
+        if commit:
+            st[k, BS_LF] = belt_free_length(length, free, p[k, BP_RETRACT] > 0.5, p[k, BP_SLACK])
+            st[k, BS_T] = tension
+            st[k, BS_L] = length
+
+
+@njit(cache=True, inline="always")
+def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact, muscles, belts):
     """Fill ws.M, ws.Q (without joint damping) and ws.D (diagonal joint damping) at
     (t, q, v).
 
@@ -928,6 +1049,7 @@ def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_c
         # it through this inlined function would compile it once per literal (Numba
         # specialises calls on literal arguments), 3 times in all for what is a runtime branch
         contact_forces(contacts, mem, bool(commit), ws)
+    _belt_forces(belts, commit, ws)  # no-op without a belt
     # backward pass: subtree force (with inertial bias), moment about world origin,
     # composite mass, first moment, second moment
     for b in range(nb):
@@ -1054,11 +1176,11 @@ def cholesky_solve(A, b, x, n):
 
 @njit(cache=True, inline="always")
 def accelerations(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact, implicit_dt,
-                  muscles):
+                  muscles, belts):
     """Solve the accelerations at (t, q, v) into ws.acc; joint damping implicit over a step
     of implicit_dt when implicit_dt > 0 ((M + dt D) a = Q - D v), explicit otherwise.
     Returns False when the mass matrix is not positive definite."""
-    assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact, muscles)
+    assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact, muscles, belts)
     n = q.size
     M = ws.M
     if implicit_dt > 0.0:
@@ -1101,7 +1223,7 @@ def rk4_step(t, dt, q, v, base, system, mem, ws, with_contact):
             qs[i] = q[i] + h * kq[s - 1, i]
             vs[i] = v[i] + h * kv[s - 1, i]
         if not accelerations(ts, qs, vs, pulse_accel(ts, base.tab_dt, base.tab_a), base.g, tree, joints, contacts,
-                             mem, False, ws, with_contact, 0.0, system.muscles):
+                             mem, False, ws, with_contact, 0.0, system.muscles, system.belts):
             return False
         for i in range(n):
             kq[s, i] = vs[i]
@@ -1124,7 +1246,7 @@ def simulate(q0, v0, steps, base, system, mem, ws, out):
     Returns (error code, step of the error). The recorded acceleration of a sample is the
     one the integrator used for the step starting there.
     """
-    tree, joints, contacts, muscles = system.tree, system.joints, system.contacts, system.muscles
+    tree, joints, contacts, muscles, belts = system.tree, system.joints, system.contacts, system.muscles, system.belts
     t0, dt, nsteps, out_every = steps.t0, steps.dt, steps.nsteps, steps.out_every
     integrator, with_contact = steps.integrator, steps.with_contact
     tab_dt, tab_a, g = base.tab_dt, base.tab_a, base.g
@@ -1139,7 +1261,7 @@ def simulate(q0, v0, steps, base, system, mem, ws, out):
         t = t0 + step * dt
         a_sled = pulse_accel(t, tab_dt, tab_a)
         if not accelerations(t, q, v, a_sled, g, tree, joints, contacts, mem, True, ws, with_contact,
-                             dt if integrator == 0 else 0.0, muscles):
+                             dt if integrator == 0 else 0.0, muscles, belts):
             return ERR_NONFINITE, step
         for i in range(n):
             if not np.isfinite(a[i]) or not np.isfinite(q[i]) or not np.isfinite(v[i]):
@@ -1168,6 +1290,10 @@ def simulate(q0, v0, steps, base, system, mem, ws, out):
                     muscles.rec[rec, gi, 0] = muscles.st[gi, MS_CAF]
                     muscles.rec[rec, gi, 1] = muscles.st[gi, MS_CAE]
                     muscles.rec[rec, gi, 2] = muscles.st[gi, MS_CM]
+            if rec < belts.rec.shape[0]:
+                for bi in range(belts.p.shape[0]):
+                    belts.rec[rec, bi, 0] = belts.st[bi, BS_T]
+                    belts.rec[rec, bi, 1] = belts.st[bi, BS_L]
             rec += 1
         if step == nsteps:
             break

@@ -26,7 +26,9 @@ from bmh.model.quantities import (
     _xz_to_xh,
 )
 from bmh.model.spec import (
+    BELT_LANDMARK_ROLES,
     PART_ROLES,
+    BeltSegmentSpec,
     EnvBodySpec,
     EnvironmentSpec,
     HeadRestraintSpec,
@@ -48,7 +50,7 @@ def parse_environment(
     ``[pulse]``, ``[seating]``."""
     params: list[Parameter] = []
     allowed_top = {"meta", "seat", "contacts", "posture", "pulse", "frames", "simulation", "head_restraint",
-                   "seating"}
+                   "seating", "belt"}
     for k in raw:
         if k not in allowed_top:
             raise _err(k, f"unknown table, expected one of {sorted(allowed_top)} (an environment feature "
@@ -102,11 +104,63 @@ def parse_environment(
     seating = None
     if "seating" in raw:
         seating = _parse_seating(raw["seating"], params, planes, root_fixed)
+    belt = _parse_belt(raw["belt"], params, body_names) if "belt" in raw else []
     return EnvironmentSpec(
         name, tuple(planes), tuple(pairs), tuple(posture), pulse_spec, tuple(frames),
         duration, dt, out_dt, integrator, tuple(params), src, tuple(bodies), tuple(foams), hr,
-        root_fixed, tuple(relaxed), seating,
+        root_fixed, tuple(relaxed), seating, tuple(belt),
     )
+
+
+def _parse_belt(b: Any, params: list[Parameter], body_names: set[str]) -> list[BeltSegmentSpec]:
+    """[belt]: the webbing's EA (force per unit strain) and damping, and its straight segments
+    [belt.segments.<name>]: the occupant landmark role it runs to, the anchor (sled frame, or on
+    a seat body at its design position), optionally the buckle it runs on to over the landmark,
+    the strands in parallel, the webbing length that
+    stretches, the slack and whether a retractor takes up slack."""
+    if not isinstance(b, Mapping):
+        raise _err("belt", f"{b!r}, expected a table")
+    _check_keys(b, "belt", {"webbing_ea", "damping", "segments"}, {"webbing_ea", "damping", "segments"})
+    ea = _quantity(b, "webbing_ea", "belt", ("force", "scalar", ">0"), params)
+    c = _quantity(b, "damping", "belt", ("lin_damping", "scalar", ">=0"), params)
+    segs = b["segments"]
+    if not isinstance(segs, Mapping) or not segs:
+        raise _err("belt.segments", f"{segs!r}, expected a table of segments [belt.segments.NAME]")
+    out = []
+    for name, sg in segs.items():
+        p = f"belt.segments.{name}"
+        if not isinstance(sg, Mapping):
+            raise _err(p, f"{sg!r}, expected a table")
+        keys = {"landmark", "anchor", "anchor_body", "buckle", "buckle_body", "strands", "webbing_length", "slack",
+                "retractor"}
+        _check_keys(sg, p, keys, keys - {"anchor_body", "buckle", "buckle_body"})
+        lm = _str(sg, "landmark", p)
+        if lm not in BELT_LANDMARK_ROLES:
+            raise _err(f"{p}.landmark", f"{lm!r}, expected one of the occupant's belt landmark roles {list(BELT_LANDMARK_ROLES)}")
+        anchor = _xz_to_xh(_quantity(sg, "anchor", p, ("length", "vec2", "any"), params))
+        ab = sg.get("anchor_body", "sled")
+        if ab != "sled" and ab not in body_names:
+            raise _err(f"{p}.anchor_body", f"{ab!r}, expected 'sled' or one of the seat bodies {sorted(body_names)}")
+        buckle = _xz_to_xh(_quantity(sg, "buckle", p, ("length", "vec2", "any"), params)) if "buckle" in sg else None
+        bb = sg.get("buckle_body", "sled")
+        if "buckle_body" in sg and buckle is None:
+            raise _err(f"{p}.buckle_body", "given without a buckle, expected a buckle = { value = [x, z], ... } too")
+        if bb != "sled" and bb not in body_names:
+            raise _err(f"{p}.buckle_body", f"{bb!r}, expected 'sled' or one of the seat bodies {sorted(body_names)}")
+        strands = sg["strands"]
+        if isinstance(strands, bool) or not isinstance(strands, int) or strands not in (1, 2):
+            raise _err(f"{p}.strands", f"{strands!r}, expected 1 or 2 (webbing strands pulling in parallel)")
+        length = _quantity(sg, "webbing_length", p, ("length", "scalar", ">0"), params)
+        slack = _quantity(sg, "slack", p, ("length", "scalar", ">=0"), params)
+        if slack > 0.2:
+            raise _err(f"{p}.slack.value", f"{slack * 1e3:.4g} mm, expected at most 200 mm (a belt that loose "
+                                           "restrains nothing: a unit slip, m for mm?)")
+        retractor = sg["retractor"]
+        if not isinstance(retractor, bool):
+            raise _err(f"{p}.retractor", f"{retractor!r}, expected true or false")
+        out.append(BeltSegmentSpec(name, lm, anchor, None if ab == "sled" else ab, strands * ea / length, c,
+                                   slack, retractor, buckle, None if bb == "sled" else bb))
+    return out
 
 
 def _parse_env_meta(meta: Mapping[str, Any]) -> tuple[str, bool, list[str]]:

@@ -54,6 +54,7 @@ BUILTIN_MODELS = {"bmh50m": "models/bmh50m.toml", "bmh50m_first_estimate": "mode
 BUILTIN_ENVIRONMENTS = {"jari": "environments/jari_rigid_seat.toml",
                         "jari_first_estimate": "environments/jari_rigid_seat_first_estimate.toml",
                         "generic_seat": "environments/generic_seat.toml",
+                        "generic_seat_belted": "environments/generic_seat_belted.toml",
                         "generic_seat_curves": "environments/generic_seat_curves.toml",
                         "generic_seat_active_hr": "environments/generic_seat_active_hr.toml",
                         "head_neck": "environments/head_neck_stemper2004.toml",
@@ -190,3 +191,9 @@ def check_case(model: ModelSpec, env: EnvironmentSpec) -> None:
     for j in env.relaxed_joints:
         if j not in jnames:
             raise _err("meta.relaxed_joints", f"{j!r}, unknown joint, expected one of {sorted(jnames)}")
+    roles = {pt.role for pt in model.points}
+    for seg in env.belt:
+        if seg.landmark not in roles:
+            raise _err(f"belt.segments.{seg.name}.landmark",
+                       f"{seg.landmark!r}: occupant model {model.name!r} has no point with this role, expected a "
+                       f"[points.NAME] with role = {seg.landmark!r} (where the belt lies on the occupant)")

@@ -63,12 +63,14 @@ class JointSpec:
 
 #: landmark roles of model points (responses and criteria find landmarks by role)
 LANDMARK_ROLES = ("t1", "ic", "oc", "head_cg", "head_top", "wrist", "hand_end", "ankle",
-                  "heel", "toe", "buttock", "sacrum")
+                  "heel", "toe", "buttock", "sacrum", "belt_lap", "belt_shoulder")
 #: roles a landmark gets when its point has no ``role`` key (the shipped point names)
 DEFAULT_LANDMARK_ROLE = {"t1sp": "t1", "ic": "ic", "oc": "oc", "head_cg": "head_cg",
                          "head_top": "head_top", "wrist": "wrist", "hand_end": "hand_end",
                          "ankle": "ankle", "heel": "heel", "toe": "toe", "buttock": "buttock",
-                         "sacrum": "sacrum"}
+                         "sacrum": "sacrum", "belt_lap": "belt_lap", "belt_shoulder": "belt_shoulder"}
+#: landmark roles a belt segment may run to (the occupant's side of [belt.segments.*])
+BELT_LANDMARK_ROLES = ("belt_lap", "belt_shoulder")
 #: landmark roles the responses need
 REQUIRED_LANDMARK_ROLES = ("t1", "ic", "oc", "head_cg")
 #: roles of occupant bodies: the paper's five torso segments TS1 (upper thoracic) .. TS5
@@ -162,6 +164,26 @@ class MuscleGroupSpec:
     sense: str
     law: str
     params: tuple[tuple[str, float], ...]
+
+
+@dataclass(frozen=True, slots=True)
+class BeltSegmentSpec:
+    """One straight belt segment ([belt.segments.<name>], bmh.laws "seat belt"): from the
+    anchor [m] (in the sled frame, or at the design position of the seat body
+    ``anchor_body``) to the occupant's landmark of role ``landmark`` and on to the ``buckle``
+    (a second anchor, or None: the segment ends at the landmark); stiffness [N/m] = strands x
+    webbing EA / webbing length, damping [N s/m], slack [m], retractor."""
+
+    name: str
+    landmark: str
+    anchor: Vec2
+    anchor_body: str | None
+    stiffness: float
+    damping: float
+    slack: float
+    retractor: bool
+    buckle: Vec2 | None = None
+    buckle_body: str | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -359,6 +381,8 @@ class EnvironmentSpec:
     #: the seat adjustment the posture is set up for (None: the posture is kept at any
     #: adjustment, the occupant is not re-seated)
     seating: SeatingSpec | None = None
+    #: the seat belt's segments (empty: no belt)
+    belt: tuple[BeltSegmentSpec, ...] = ()
 
     def frame_angle(self, name: str) -> float:
         return dict(self.frames).get(name, 0.0)

@@ -53,7 +53,7 @@ SLIDER_PATHS = ("head_restraint.backset", "head_restraint.height", "seat.bodies.
                 "seat.surfaces.cushion.normal_angle", "seat.foams.back_foam.loading_linear",
                 "seat.planes.seat_back.normal_angle")
 #: the occupants the page offers (one warm case per (occupant, pulse))
-MODEL_CHOICES = ("bmh05f", "bmh50f", "bmh50m", "bmh95m")
+MODEL_CHOICES = ("bmh05f", "bmh50f", "bmh50m", "bmh95m", "bmh50m_active")
 #: curves drawn (channel, label, factor from SI to the unit shown, unit)
 CURVES = (
     ("head_rel_t1_rot_deg", "head-T1 angle", 1.0, "deg"),

@@ -1,0 +1,91 @@
+"""Derive the built-in environment files that are another built-in file plus one part.
+
+- ``generic_seat_belted.toml`` from ``generic_seat.toml``: the generic seat with the 3-point belt
+  of :data:`BELT` (bmh.laws "seat belt", docs/model.md "Seat belt"); everything else is the
+  generic seat's, so a comparison of the two isolates the belt.
+
+``python tools/derive_environments.py`` prints what would change; ``--write`` writes the files.
+Rerun after a change of generic_seat.toml (tests/test_derived_models.py checks the files are in
+step).
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+from pathlib import Path
+
+ENVIRONMENTS = Path(__file__).resolve().parent.parent / "src" / "bmh" / "data" / "environments"
+
+#: the [belt] tables of generic_seat_belted (values, units and sources)
+BELT = """# ---------------------------------------------------------------- seat belt
+# A 3-point belt (issue 20; bmh.laws "seat belt", docs/model.md
+# "Seat belt"): in the sagittal plane a lap segment (both strands of the lap belt, from the
+# anchors beside the hip to the front of the pelvis) and a diagonal segment (from the upper
+# anchorage -- the D-ring on the B-pillar -- over the clavicle down to the buckle, the webbing
+# sliding freely over the shoulder), tension-only springs along their straight parts. The
+# diagonal's retractor takes up webbing as the segment shortens and is locked for the whole event
+# (it pays out only the spool's give, its slack); the lap belt is snug with a little slack. Not
+# modelled: friction of the webbing over the torso and through the latch plate, the webbing's
+# pressure across the chest and pelvis. The anchor positions are estimates of a typical
+# front-seat belt geometry (the protocols' belt installation text was not read).
+[belt]
+webbing_ea = { value = 140.0, unit = "kN", source = "estimate: force per unit strain of polyester seat-belt webbing, ~7 % elongation at 10 kN (a recalled figure for modern webbing; FMVSS 209 S4.2(c) elongation limits not read)" }
+damping = { value = 500.0, unit = "N*s/m", source = "estimate: ~10 % of the critical damping of the lap segment with the pelvis and thighs (2 x 0.1 x sqrt(700 kN/m x 30 kg) = 920 N s/m), rounded down: webbing is nearly elastic" }
+[belt.segments.lap]
+landmark = "belt_lap"
+anchor = { value = [-110.0, 150.0], unit = "mm", source = "estimate: lap-belt anchorages ~110 mm behind and ~150 mm below the H-point, so the lap belt runs ~50 deg below the horizontal from the pelvis (typical side-view lap-belt angles 45-70 deg, recalled)" }
+anchor_body = "sled"
+strands = 2
+webbing_length = { value = 400.0, unit = "mm", source = "estimate: each lap strand, from its anchorage (or the buckle) around the hip to the front of the pelvis" }
+slack = { value = 10.0, unit = "mm", source = "estimate: a lap belt fastened snug by hand (no pretension)" }
+retractor = false
+[belt.segments.shoulder]
+landmark = "belt_shoulder"
+anchor = { value = [-260.0, -640.0], unit = "mm", source = "estimate: D-ring ~260 mm behind and ~640 mm above the H-point, above and behind the shoulder (a typical B-pillar upper anchorage)" }
+anchor_body = "sled"
+buckle = { value = [-60.0, 120.0], unit = "mm", source = "estimate: buckle beside the inboard hip, ~60 mm behind and ~120 mm below the H-point (on the seat frame, which is fixed to the sled)" }
+strands = 1
+webbing_length = { value = 1200.0, unit = "mm", source = "estimate: webbing that stretches when the retractor locks: D-ring to the buckle across the chest (~0.9 m) plus the run to the locked spool (~0.3 m)" }
+slack = { value = 25.0, unit = "mm", source = "estimate: with a retractor, the webbing pay-out before the locked retractor holds (film-spool effect, recalled as 20-40 mm) and the give of the shoulder and chest under the webbing; the retractor keeps the diagonal snug otherwise" }
+retractor = true
+"""
+
+
+def belted_text() -> str:
+    """generic_seat_belted.toml: generic_seat.toml with its name and description changed and
+    :data:`BELT` before its [contacts]."""
+    text = (ENVIRONMENTS / "generic_seat.toml").read_text()
+    head = ("# The generic seat with a 3-point belt, derived from generic_seat.toml by\n"
+            "# tools/derive_environments.py (do not edit by hand: rerun it after a change of generic_seat.toml).\n"
+            "# Everything but [meta] and [belt] is the generic seat's.\n\n")
+    name_line = 'name = "generic_seat"\n'
+    assert text.count(name_line) == 1, "generic_seat.toml: expected one [meta] name line"
+    text = text.replace(name_line, 'name = "generic_seat_belted"\n', 1)
+    desc = re.search(r'^description = "(.*)"$', text, flags=re.M)
+    assert desc is not None, "generic_seat.toml: expected a [meta] description line"
+    text = text.replace(desc.group(0), 'description = "' + desc.group(1) + ', with a 3-point belt"', 1)
+    marker = "\n# Which occupant surface meets which face"
+    assert text.count(marker) == 1, "generic_seat.toml: expected the comment before [contacts]"
+    return head + text.replace(marker, "\n" + BELT + marker, 1)
+
+
+def derived() -> tuple[tuple[str, str], ...]:
+    """(file name, text) of every derived environment file."""
+    return (("generic_seat_belted.toml", belted_text()),)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--write", action="store_true", help="write the files")
+    args = ap.parse_args()
+    for name, text in derived():
+        path = ENVIRONMENTS / name
+        old = path.read_text() if path.exists() else ""
+        print(f"{name}: {'unchanged' if old == text else 'changes'}")
+        if args.write and old != text:
+            path.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
