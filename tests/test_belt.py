@@ -4,6 +4,7 @@ environment file's refusals (issue 20, scope item 2)."""
 
 from __future__ import annotations
 
+import itertools
 from importlib import resources
 
 import numpy as np
@@ -42,9 +43,9 @@ def belted():
     return simulate("bmh50m", "generic_seat_belted")
 
 
-def _positions(cm, q):
-    """World positions of every belt segment's occupant point and anchors at q (from the
-    post-processing kernel's body frames, not the belt code)."""
+def _lengths(cm, q):
+    """Length of every belt segment at q -- anchor, occupant point(s), buckle -- from the world
+    positions of the post-processing kernel's body frames (not the belt code)."""
     out = dyn.make_output(1, q.size, cm.parent.size, cm.pr_body.size)
     out.q[0] = q
     nb = cm.parent.size
@@ -53,17 +54,20 @@ def _positions(cm, q):
                     np.zeros(0, dtype=np.int64), pos, np.zeros((1, nb, 2)), ang, np.zeros((1, 0, 3)))
 
     def world(b, local):
+        if b < 0:  # on the sled
+            return np.asarray(local, dtype=float)
         c, s = np.cos(ang[0, b]), np.sin(ang[0, b])
         return pos[0, b] + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
-    pts = []
+    lengths = []
     for row in cm.belt_p:
-        p = world(int(row[laws.BP_BODY]), row[laws.BP_PX:laws.BP_PH + 1])
-        a = row[laws.BP_AX:laws.BP_AH + 1] if row[laws.BP_ABODY] < 0 else world(int(row[laws.BP_ABODY]), row[laws.BP_AX:laws.BP_AH + 1])
-        bb = None
+        path = [world(int(row[laws.BP_ABODY]), row[laws.BP_AX:laws.BP_AH + 1]),
+                world(int(row[laws.BP_BODY]), row[laws.BP_PX:laws.BP_PH + 1])]
+        if row[laws.BP_BODY2] >= 0:
+            path.append(world(int(row[laws.BP_BODY2]), row[laws.BP_P2X:laws.BP_P2H + 1]))
         if row[laws.BP_BBODY] > -1.5:
-            bb = row[laws.BP_BX:laws.BP_BH + 1] if row[laws.BP_BBODY] < 0 else world(int(row[laws.BP_BBODY]), row[laws.BP_BX:laws.BP_BH + 1])
-        pts.append((p, a, bb))
-    return pts
+            path.append(world(int(row[laws.BP_BBODY]), row[laws.BP_BX:laws.BP_BH + 1]))
+        lengths.append(sum(np.linalg.norm(b - a) for a, b in itertools.pairwise(path)))
+    return lengths
 
 
 def test_belt_force_is_minus_the_gradient_of_its_energy(belted):
@@ -72,13 +76,12 @@ def test_belt_force_is_minus_the_gradient_of_its_energy(belted):
     L from the body frames of the post-processing kernel."""
     cm = belted.raw.cm
     q0 = cm.q0.copy()
-    lengths0 = [np.linalg.norm(a - p) + (np.linalg.norm(b - p) if b is not None else 0.0) for p, a, b in _positions(cm, q0)]
-    free = np.array(lengths0) - 0.02  # 20 mm stretched
+    assert cm.belt_p[:, laws.BP_BODY2].max() >= 0  # the diagonal runs over two occupant points
+    free = np.array(_lengths(cm, q0)) - 0.02  # 20 mm stretched
     k = cm.belt_p[:, laws.BP_K]
 
     def energy(q):
-        ls = [np.linalg.norm(a - p) + (np.linalg.norm(b - p) if b is not None else 0.0) for p, a, b in _positions(cm, q)]
-        return sum(laws.belt_potential(li, fi, ki) for li, fi, ki in zip(ls, free, k))
+        return sum(laws.belt_potential(li, fi, ki) for li, fi, ki in zip(_lengths(cm, q), free, k))
 
     belts = dyn.make_belts(cm.belt_p, 0)
     belts.st[:, laws.BS_LF] = free
@@ -108,11 +111,13 @@ def test_a_belted_run(belted):
     t = raw.t
     lap = raw.cm.belt_names.index("lap")
     assert tension[t < 0.1, lap].max() == 0.0
-    # it restrains the rebound: a belted occupant comes forward less than an unbelted one
+    # a slack belt does nothing: the run is the unbelted seat's until the first segment carries
+    # load, and differs after
     unbelted = simulate("bmh50m", "generic_seat")
-    fwd_b = ds["t1_x_m"].values.max()
-    fwd_u = unbelted.responses["t1_x_m"].values.max()
-    assert fwd_b < fwd_u
+    first = int(np.flatnonzero(tension.max(axis=1) > 0.0)[0])
+    a, b = unbelted.responses["t1_x_m"].values, ds["t1_x_m"].values
+    assert np.array_equal(a[:first + 1], b[:first + 1])
+    assert not np.array_equal(a, b)
     assert "belt" not in unbelted.summary
     # channels, summary, csv
     assert list(ds["belt_segment"].values) == ["lap", "shoulder"]

@@ -22,8 +22,8 @@ BELT = """# ---------------------------------------------------------------- sea
 # A 3-point belt (issue 20; bmh.laws "seat belt", docs/model.md
 # "Seat belt"): in the sagittal plane a lap segment (both strands of the lap belt, from the
 # anchors beside the hip to the front of the pelvis) and a diagonal segment (from the upper
-# anchorage -- the D-ring on the B-pillar -- over the clavicle down to the buckle, the webbing
-# sliding freely over the shoulder), tension-only springs along their straight parts. The
+# anchorage -- the D-ring on the B-pillar -- over the clavicle and the lower chest down to the
+# buckle, the webbing sliding freely over both), tension-only springs along their straight parts. The
 # diagonal's retractor takes up webbing as the segment shortens and is locked for the whole event
 # (it pays out only the spool's give, its slack); the lap belt is snug with a little slack. Not
 # modelled: friction of the webbing over the torso and through the latch plate, the webbing's
@@ -44,6 +44,7 @@ retractor = false
 landmark = "belt_shoulder"
 anchor = { value = [-260.0, -640.0], unit = "mm", source = "estimate: D-ring ~260 mm behind and ~640 mm above the H-point, above and behind the shoulder (a typical B-pillar upper anchorage)" }
 anchor_body = "sled"
+over = "belt_chest"
 buckle = { value = [-60.0, 120.0], unit = "mm", source = "estimate: buckle beside the inboard hip, ~60 mm behind and ~120 mm below the H-point (on the seat frame, which is fixed to the sled)" }
 strands = 1
 webbing_length = { value = 1200.0, unit = "mm", source = "estimate: webbing that stretches when the retractor locks: D-ring to the buckle across the chest (~0.9 m) plus the run to the locked spool (~0.3 m)" }

@@ -1129,9 +1129,10 @@ MUSCLE_SENSES = ("relative", "space")
 # --------------------------------------------------------------------------- seat belt
 # A belt segment ([belt.segments.<name>] of an environment file, bmh.core.dynamics.Belts) runs
 # from an anchor (on the sled or a seat body) to a landmark of the occupant (its ``belt_lap`` /
-# ``belt_shoulder`` point) and, when it has one, on to a second anchor (the diagonal: D-ring ->
-# shoulder -> buckle): the webbing slides freely over the landmark, so both parts carry the same
-# tension and the segment's length is the sum of both. Tension only: webbing stiffness k =
+# ``belt_shoulder`` point), over a second landmark when it has one (``belt_chest``) and on to a
+# second anchor (the diagonal: D-ring -> clavicle -> lower chest -> buckle): the webbing slides
+# freely over the landmarks, so every part carries the same tension and the segment's length is
+# the sum of the parts. Tension only: webbing stiffness k =
 # strands x EA / webbing length [N/m] on the elongation beyond the free length, plus a damping
 # term while taut.
 # The free length starts as the initial length plus the slack; a segment with a retractor
@@ -1140,10 +1141,11 @@ MUSCLE_SENSES = ("relative", "space")
 # shortest length (the spool's give when it locks).
 
 #: columns of a belt segment's parameter row (bmh.core.dynamics.Belts.p)
-#: (the second anchor BP_BBODY..: body -1 the sled, -2 none)
+#: (the second anchor BP_BBODY..: body -1 the sled, -2 none; a second occupant point BP_BODY2..
+#: between the first and the second anchor: body -1 none)
 (BP_BODY, BP_PX, BP_PH, BP_ABODY, BP_AX, BP_AH, BP_K, BP_C, BP_SLACK, BP_RETRACT, BP_BBODY, BP_BX,
- BP_BH) = range(13)
-N_BP = 13
+ BP_BH, BP_BODY2, BP_P2X, BP_P2H) = range(16)
+N_BP = 16
 #: columns of a belt segment's state row (Belts.st): free length [m] (NaN before the first
 #: accepted step), tension [N] and length [m] of the last accepted step
 BS_LF, BS_T, BS_L = range(3)

@@ -33,9 +33,12 @@ from bmh.laws import (
     BP_BBODY,
     BP_BH,
     BP_BODY,
+    BP_BODY2,
     BP_BX,
     BP_C,
     BP_K,
+    BP_P2H,
+    BP_P2X,
     BP_PH,
     BP_PX,
     BP_RETRACT,
@@ -389,6 +392,11 @@ def belt_rows(model: ModelSpec, env: EnvironmentSpec, names: list[str], origin: 
         rows[k, BP_C] = seg.damping
         rows[k, BP_SLACK] = seg.slack
         rows[k, BP_RETRACT] = 1.0 if seg.retractor else 0.0
+        rows[k, BP_BODY2] = -1
+        if seg.landmark2 is not None:
+            pt2 = model.landmark(seg.landmark2)
+            rows[k, BP_BODY2] = names.index(pt2.body)
+            rows[k, BP_P2X], rows[k, BP_P2H] = np.asarray(pt2.at) - origin[names.index(pt2.body)]
         if seg.buckle is None:
             rows[k, BP_BBODY] = -2
         elif seg.buckle_body is None:

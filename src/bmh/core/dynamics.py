@@ -49,10 +49,11 @@ from bmh.laws import (
     BP_AX,
     BP_BBODY,
     BP_BODY,
+    BP_BODY2,
     BP_BX,
     BP_C,
     BP_K,
-    BP_PH,
+    BP_P2X,
     BP_PX,
     BP_RETRACT,
     BP_SLACK,
@@ -360,7 +361,8 @@ class Belts(NamedTuple):
     """Seat-belt segments (bmh.laws "seat belt"): parameter rows p[ns, N_BP] (columns
     bmh.laws.BP_*: occupant body and its point in the body frame [m], anchor body (-1: the
     sled) and the anchor in its frame [m], stiffness [N/m], damping [N s/m], slack [m],
-    retractor 0/1, the second anchor's body (-1 the sled, -2 none) and point), the state st[ns, N_BS] of one run (columns BS_*; fresh for every run,
+    retractor 0/1, the second anchor's body (-1 the sled, -2 none) and point, a second occupant
+    point's body (-1 none) and point), the state st[ns, N_BS] of one run (columns BS_*; fresh for every run,
     :func:`make_belts`) and the recorded samples rec[nrec, ns, 2] (tension [N], length [m]).
     A case without a belt has none (:data:`NO_BELTS`)."""
 
@@ -966,13 +968,24 @@ def _push(F, T, c, b, x, h, fx, fh):
     T[b] += (x - c[b, 0]) * fh - (h - c[b, 1]) * fx
 
 
+@njit(cache=True, inline="always")
+def _belt_point(p, k, col_body, col_x, ws):
+    """World position and velocity of an occupant point of a belt segment (columns col_body,
+    col_x, col_x + 1 of row k)."""
+    b = int(p[k, col_body])
+    cb, sb = np.cos(ws.th[b]), np.sin(ws.th[b])
+    rx = cb * p[k, col_x] - sb * p[k, col_x + 1]
+    rh = sb * p[k, col_x] + cb * p[k, col_x + 1]
+    return ws.o[b, 0] + rx, ws.o[b, 1] + rh, ws.vo[b, 0] - ws.om[b] * rh, ws.vo[b, 1] + ws.om[b] * rx
+
+
 @njit(cache=True)
 def _belt_forces(belts, commit, ws):
-    """Add the belt segments' forces to ws.F / ws.T: the tension along each straight part, on the
-    occupant body at its point (both parts' pulls when the segment goes on to a second anchor)
-    and, opposite, on the anchors' seat bodies (none on the sled); with ``commit`` the segment's
-    state takes this step (free length -- the initial length plus the slack at the first step,
-    then reeled in by a retractor --, tension, length)."""
+    """Add the belt segments' forces to ws.F / ws.T: the same tension along each straight part
+    (anchor -> first point [-> second point] [-> buckle]), on each occupant point the pulls of its
+    two parts and, opposite, on the anchors' seat bodies (none on the sled); with ``commit`` the
+    segment's state takes this step (free length -- the initial length plus the slack at the
+    first step, then reeled in by a retractor --, tension, length)."""
     p = belts.p
     st = belts.st
     c = ws.c
@@ -980,32 +993,43 @@ def _belt_forces(belts, commit, ws):
     T = ws.T
     for k in range(p.shape[0]):
         b = int(p[k, BP_BODY])
-        cb, sb = np.cos(ws.th[b]), np.sin(ws.th[b])
-        rx = cb * p[k, BP_PX] - sb * p[k, BP_PH]
-        rh = sb * p[k, BP_PX] + cb * p[k, BP_PH]
-        px, ph = ws.o[b, 0] + rx, ws.o[b, 1] + rh
-        pvx, pvh = ws.vo[b, 0] - ws.om[b] * rh, ws.vo[b, 1] + ws.om[b] * rx
+        px, ph, pvx, pvh = _belt_point(p, k, BP_BODY, BP_PX, ws)
         ax, ah, avx, avh = _belt_anchor(p, k, BP_ABODY, BP_AX, ws)
         length, rate, ux, uh = _belt_pull(ax, ah, avx, avh, px, ph, pvx, pvh)
-        two = p[k, BP_BBODY] > -1.5
-        bx = bh = wx = wh = 0.0
-        if two:
-            bx, bh, bvx, bvh = _belt_anchor(p, k, BP_BBODY, BP_BX, ws)
-            l2, r2, wx, wh = _belt_pull(bx, bh, bvx, bvh, px, ph, pvx, pvh)
+        # the part after the first point: to the second point, else to the buckle, else none
+        b2 = int(p[k, BP_BODY2])
+        wx = wh = 0.0
+        qx = qh = qvx = qvh = zx = zh = 0.0
+        if b2 >= 0:
+            qx, qh, qvx, qvh = _belt_point(p, k, BP_BODY2, BP_P2X, ws)
+            l2, r2, wx, wh = _belt_pull(qx, qh, qvx, qvh, px, ph, pvx, pvh)
             length += l2
             rate += r2
+        bx = bh = 0.0
+        two = p[k, BP_BBODY] > -1.5
+        if two:
+            bx, bh, bvx, bvh = _belt_anchor(p, k, BP_BBODY, BP_BX, ws)
+            if b2 >= 0:  # buckle after the second point
+                l3, r3, zx, zh = _belt_pull(bx, bh, bvx, bvh, qx, qh, qvx, qvh)
+            else:
+                l3, r3, wx, wh = _belt_pull(bx, bh, bvx, bvh, px, ph, pvx, pvh)
+            length += l3
+            rate += r3
         free = st[k, BS_LF]
         if np.isnan(free):
             free = length + p[k, BP_SLACK]
         tension = belt_tension(length, free, rate, p[k, BP_K], p[k, BP_C])
         if tension > 0.0:
             _push(F, T, c, b, px, ph, tension * (ux + wx), tension * (uh + wh))
+            if b2 >= 0:  # the second point: pulled back toward the first and on toward the buckle
+                _push(F, T, c, b2, qx, qh, tension * (zx - wx), tension * (zh - wh))
             a = int(p[k, BP_ABODY])
             if a >= 0:
                 _push(F, T, c, a, ax, ah, -tension * ux, -tension * uh)
             a = int(p[k, BP_BBODY])
             if a >= 0:
-                _push(F, T, c, a, bx, bh, -tension * wx, -tension * wh)
+                ex, eh = (zx, zh) if b2 >= 0 else (wx, wh)
+                _push(F, T, c, a, bx, bh, -tension * ex, -tension * eh)
         if commit:
             st[k, BS_LF] = belt_free_length(length, free, p[k, BP_RETRACT] > 0.5, p[k, BP_SLACK])
             st[k, BS_T] = tension

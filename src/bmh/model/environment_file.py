@@ -131,12 +131,16 @@ def _parse_belt(b: Any, params: list[Parameter], body_names: set[str]) -> list[B
         p = f"belt.segments.{name}"
         if not isinstance(sg, Mapping):
             raise _err(p, f"{sg!r}, expected a table")
-        keys = {"landmark", "anchor", "anchor_body", "buckle", "buckle_body", "strands", "webbing_length", "slack",
-                "retractor"}
-        _check_keys(sg, p, keys, keys - {"anchor_body", "buckle", "buckle_body"})
+        keys = {"landmark", "over", "anchor", "anchor_body", "buckle", "buckle_body", "strands", "webbing_length",
+                "slack", "retractor"}
+        _check_keys(sg, p, keys, keys - {"anchor_body", "buckle", "buckle_body", "over"})
         lm = _str(sg, "landmark", p)
         if lm not in BELT_LANDMARK_ROLES:
             raise _err(f"{p}.landmark", f"{lm!r}, expected one of the occupant's belt landmark roles {list(BELT_LANDMARK_ROLES)}")
+        lm2 = _str(sg, "over", p) if "over" in sg else None
+        if lm2 is not None and (lm2 not in BELT_LANDMARK_ROLES or lm2 == lm):
+            raise _err(f"{p}.over", f"{lm2!r}, expected another of the belt landmark roles {list(BELT_LANDMARK_ROLES)} "
+                                    "(the second point the webbing runs over)")
         anchor = _xz_to_xh(_quantity(sg, "anchor", p, ("length", "vec2", "any"), params))
         ab = sg.get("anchor_body", "sled")
         if ab != "sled" and ab not in body_names:
@@ -159,7 +163,7 @@ def _parse_belt(b: Any, params: list[Parameter], body_names: set[str]) -> list[B
         if not isinstance(retractor, bool):
             raise _err(f"{p}.retractor", f"{retractor!r}, expected true or false")
         out.append(BeltSegmentSpec(name, lm, anchor, None if ab == "sled" else ab, strands * ea / length, c,
-                                   slack, retractor, buckle, None if bb == "sled" else bb))
+                                   slack, retractor, buckle, None if bb == "sled" else bb, lm2))
     return out
 
 

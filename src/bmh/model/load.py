@@ -193,7 +193,8 @@ def check_case(model: ModelSpec, env: EnvironmentSpec) -> None:
             raise _err("meta.relaxed_joints", f"{j!r}, unknown joint, expected one of {sorted(jnames)}")
     roles = {pt.role for pt in model.points}
     for seg in env.belt:
-        if seg.landmark not in roles:
-            raise _err(f"belt.segments.{seg.name}.landmark",
-                       f"{seg.landmark!r}: occupant model {model.name!r} has no point with this role, expected a "
-                       f"[points.NAME] with role = {seg.landmark!r} (where the belt lies on the occupant)")
+        for key, role in (("landmark", seg.landmark), ("over", seg.landmark2)):
+            if role is not None and role not in roles:
+                raise _err(f"belt.segments.{seg.name}.{key}",
+                           f"{role!r}: occupant model {model.name!r} has no point with this role, expected a "
+                           f"[points.NAME] with role = {role!r} (where the belt lies on the occupant)")

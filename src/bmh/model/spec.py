@@ -63,14 +63,15 @@ class JointSpec:
 
 #: landmark roles of model points (responses and criteria find landmarks by role)
 LANDMARK_ROLES = ("t1", "ic", "oc", "head_cg", "head_top", "wrist", "hand_end", "ankle",
-                  "heel", "toe", "buttock", "sacrum", "belt_lap", "belt_shoulder")
+                  "heel", "toe", "buttock", "sacrum", "belt_lap", "belt_shoulder", "belt_chest")
 #: roles a landmark gets when its point has no ``role`` key (the shipped point names)
 DEFAULT_LANDMARK_ROLE = {"t1sp": "t1", "ic": "ic", "oc": "oc", "head_cg": "head_cg",
                          "head_top": "head_top", "wrist": "wrist", "hand_end": "hand_end",
                          "ankle": "ankle", "heel": "heel", "toe": "toe", "buttock": "buttock",
-                         "sacrum": "sacrum", "belt_lap": "belt_lap", "belt_shoulder": "belt_shoulder"}
-#: landmark roles a belt segment may run to (the occupant's side of [belt.segments.*])
-BELT_LANDMARK_ROLES = ("belt_lap", "belt_shoulder")
+                         "sacrum": "sacrum", "belt_lap": "belt_lap", "belt_shoulder": "belt_shoulder",
+                         "belt_chest": "belt_chest"}
+#: landmark roles a belt segment may run over (the occupant's side of [belt.segments.*])
+BELT_LANDMARK_ROLES = ("belt_lap", "belt_shoulder", "belt_chest")
 #: landmark roles the responses need
 REQUIRED_LANDMARK_ROLES = ("t1", "ic", "oc", "head_cg")
 #: roles of occupant bodies: the paper's five torso segments TS1 (upper thoracic) .. TS5
@@ -184,6 +185,8 @@ class BeltSegmentSpec:
     retractor: bool
     buckle: Vec2 | None = None
     buckle_body: str | None = None
+    #: a second landmark role the webbing runs over after ``landmark`` (None: none)
+    landmark2: str | None = None
 
 
 @dataclass(frozen=True, slots=True)
