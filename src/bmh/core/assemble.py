@@ -175,17 +175,17 @@ class CoreModel:
     def workspace(self) -> dyn.Workspace:
         return dyn.make_workspace(self.tree.parent.size, self.contacts.body.size)
 
-    def muscles(self, nrec: int) -> dyn.Muscles:
+    def muscles(self, nrec: int) -> dyn.Muscles | dyn.NoMuscles:
         """The muscle groups with a fresh state (no activation yet) and room for nrec samples:
         every evaluation or run starts from its own (the case itself holds no run state)."""
-        if self.muscle_p.shape[0] == 0 and nrec == 0:
+        if self.muscle_p.shape[0] == 0:  # the type that compiles no muscle code
             return dyn.NO_MUSCLES
         return dyn.make_muscles(self.muscle_p, nrec)
 
-    def belts(self, nrec: int) -> dyn.Belts:
+    def belts(self, nrec: int) -> dyn.Belts | dyn.NoBelts:
         """The belt segments with a fresh state (free lengths taken at the first accepted step)
         and room for nrec samples."""
-        if self.belt_p.shape[0] == 0 and nrec == 0:
+        if self.belt_p.shape[0] == 0:  # the type that compiles no belt code
             return dyn.NO_BELTS
         return dyn.make_belts(self.belt_p, nrec)
 

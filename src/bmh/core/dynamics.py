@@ -140,7 +140,7 @@ __all__ = [
     "CL_C", "CL_DS", "CL_KH", "CL_KL", "CL_KQ", "CL_MU", "CL_UO", "CL_UR", "CL_V0",
     "JL_CA", "JL_CB", "JL_CC", "JL_HI", "JL_K", "JL_KEND", "JL_KHARD", "JL_LO", "JL_QREF",
     "JL_T1", "JL_T2", "JL_T3", "JL_T4", "JL_TONE", "NO_BELTS", "NO_MUSCLES", "N_BP", "N_CL", "N_JL", "N_MG",
-    "Base", "Belts", "Contacts", "ContactsWithLaws", "Joints", "JointsWithPlugins", "Memory", "Muscles", "Output",
+    "Base", "Belts", "Contacts", "ContactsWithLaws", "Joints", "JointsWithPlugins", "Memory", "Muscles", "NoBelts", "NoMuscles", "Output",
     "Steps", "System", "Tree", "Workspace",
     "assemble", "damping_coefficient", "joint_static_torque", "kinematics", "make_belts", "make_muscles",
     "mechanical_energy", "postprocess", "pulse_accel", "pulse_accel_many", "simulate",
@@ -353,8 +353,18 @@ def make_muscles(p: np.ndarray, nrec: int) -> Muscles:
     return Muscles(np.ascontiguousarray(p, dtype=float).reshape(ng, N_MG), st, np.zeros((nrec, ng, 3)))
 
 
+class NoMuscles(NamedTuple):
+    """The muscles of a case that has none (:data:`NO_MUSCLES`): the fields of :class:`Muscles`,
+    empty. A type of its own, so that a case without muscles compiles no muscle code at all
+    (see :func:`_muscles_into`)."""
+
+    p: np.ndarray
+    st: np.ndarray
+    rec: np.ndarray
+
+
 #: the muscles of a case that has none
-NO_MUSCLES = make_muscles(np.zeros((0, N_MG)), 0)
+NO_MUSCLES = NoMuscles(*make_muscles(np.zeros((0, N_MG)), 0))
 
 
 class Belts(NamedTuple):
@@ -380,8 +390,17 @@ def make_belts(p: np.ndarray, nrec: int) -> Belts:
     return Belts(np.ascontiguousarray(p, dtype=float).reshape(n, N_BP), st, np.zeros((nrec, n, 2)))
 
 
+class NoBelts(NamedTuple):
+    """The belt of a case that has none (:data:`NO_BELTS`): the fields of :class:`Belts`, empty;
+    a type of its own, so that an unbelted case compiles no belt code (see :func:`_belts_into`)."""
+
+    p: np.ndarray
+    st: np.ndarray
+    rec: np.ndarray
+
+
 #: the belt of a case that has none
-NO_BELTS = make_belts(np.zeros((0, N_BP)), 0)
+NO_BELTS = NoBelts(*make_belts(np.zeros((0, N_BP)), 0))
 
 
 class System(NamedTuple):
@@ -390,8 +409,8 @@ class System(NamedTuple):
     tree: Tree
     joints: Joints | JointsWithPlugins
     contacts: Contacts | ContactsWithLaws
-    muscles: Muscles = NO_MUSCLES
-    belts: Belts = NO_BELTS
+    muscles: Muscles | NoMuscles = NO_MUSCLES
+    belts: Belts | NoBelts = NO_BELTS
 
 
 class Steps(NamedTuple):
@@ -1036,6 +1055,43 @@ def _belt_forces(belts, commit, ws):
             st[k, BS_L] = length
 
 
+def _belts_into(belts, commit, ws):  # pragma: no cover - compiled by its overload
+    """Add the belt's forces (:func:`_belt_forces`); nothing for a case without a belt."""
+    raise NotImplementedError
+
+
+@overload(_belts_into, jit_options={"cache": True})
+def _belts_into_impl(belts, commit, ws):
+    """Compiled per belt type: :class:`NoBelts` compiles no belt code (an unbelted case -- every
+    shipped case but generic_seat_belted -- does not pay for it on a first run)."""
+    if getattr(belts, "instance_class", None) is NoBelts:
+        def none(belts, commit, ws):
+            return None
+        return none
+
+    def call(belts, commit, ws):
+        _belt_forces(belts, commit, ws)
+    return call
+
+
+def _muscles_into(t, parent, muscles, commit, ws, Q):  # pragma: no cover - compiled by its overload
+    """Add the muscle moments (:func:`_muscle_torques`); nothing for a case without muscles."""
+    raise NotImplementedError
+
+
+@overload(_muscles_into, jit_options={"cache": True})
+def _muscles_into_impl(t, parent, muscles, commit, ws, Q):
+    """Compiled per muscle type: :class:`NoMuscles` compiles no muscle code."""
+    if getattr(muscles, "instance_class", None) is NoMuscles:
+        def none(t, parent, muscles, commit, ws, Q):
+            return None
+        return none
+
+    def call(t, parent, muscles, commit, ws, Q):
+        _muscle_torques(t, parent, muscles, commit, ws, Q)
+    return call
+
+
 @njit(cache=True, inline="always")
 def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_contact, muscles, belts):
     """Fill ws.M, ws.Q (without joint damping) and ws.D (diagonal joint damping) at
@@ -1073,7 +1129,7 @@ def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_c
         # it through this inlined function would compile it once per literal (Numba
         # specialises calls on literal arguments), 3 times in all for what is a runtime branch
         contact_forces(contacts, mem, bool(commit), ws)
-    _belt_forces(belts, commit, ws)  # no-op without a belt
+    _belts_into(belts, bool(commit), ws)  # bool(): one compiled version (see above)
     # backward pass: subtree force (with inertial bias), moment about world origin,
     # composite mass, first moment, second moment
     for b in range(nb):
@@ -1156,8 +1212,7 @@ def assemble(t, q, v, a_sled, g, tree, joints, contacts, mem, commit, ws, with_c
             if a == 0:
                 break
             a = parent[a]
-    if muscles.p.shape[0] > 0:
-        _muscle_torques(t, parent, muscles, commit, ws, Q)
+    _muscles_into(t, parent, muscles, bool(commit), ws, Q)  # bool(): one compiled version
     if tree.root_fixed:
         # fixed root: lock the 3 root DOFs (no coupling to the hinges, identity mass rows)
         for i in range(3):
