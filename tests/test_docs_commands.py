@@ -144,6 +144,8 @@ BLOCKS: dict[tuple[str, str], Smoke] = {
         Smoke(not_run="writes the screenshots into the repository; the test itself runs in the default suite"),
     ("docs/workbench.md", "python benchmarks/workbench_latency.py            # 40 slider moves; --smoke: 5"):
         Smoke(not_run="every benchmark runs with --smoke in test_benchmark_smoke_runs"),
+    ("docs/validation.md", "bmh validate --model bmh50f --env frontiers2021_hr10 --targets frontiers2021_female_hr10 --suite paper --no-sensitivity --out female10/"):
+        Smoke(verdict=("bmh validate",)),  # two validation runs of ~4 s each; exit 1 is the verdict (misses)
     ("docs/validation.md", "bmh validate --out validation/report                 # BMH 50th male, JARI rigid seat"):
         Smoke(append=(("bmh validate", "--suite paper --trajectories 2 --executor serial"),), verdict=("bmh validate",),
               slow=True),

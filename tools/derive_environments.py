@@ -3,6 +3,11 @@
 - ``generic_seat_belted.toml`` from ``generic_seat.toml``: the generic seat with the 3-point belt
   of :data:`BELT` (bmh.laws "seat belt", docs/model.md "Seat belt"); everything else is the
   generic seat's, so a comparison of the two isolates the belt.
+- ``frontiers2021_hr10.toml``, ``frontiers2021_hr15.toml`` from ``generic_seat_belted.toml``: the
+  belted female volunteer sled tests of Frontiers 2021 (docs/validation.md "Female volunteers"):
+  their pulse (6.8 km/h, 2.1 g mean) and head restraint (~10 / ~15 cm from the head); the
+  laboratory seat itself is not described in what could be read, so the belted generic seat
+  stands in for it (an estimate).
 
 ``python tools/derive_environments.py`` prints what would change; ``--write`` writes the files.
 Rerun after a change of generic_seat.toml (tests/test_derived_models.py checks the files are in
@@ -71,9 +76,45 @@ def belted_text() -> str:
     return head + text.replace(marker, "\n" + BELT + marker, 1)
 
 
+#: the female volunteer tests: (file stem, head-restraint distance [mm], the test's label)
+FRONTIERS2021 = (("frontiers2021_hr10", 100.0, "HR ~10 cm"), ("frontiers2021_hr15", 150.0, "HR ~15 cm"))
+_F21 = "Front. Bioeng. Biotechnol. 2021, doi 10.3389/fbioe.2021.684003 (abstract)"
+
+
+def _replace_line(text: str, key: str, new: str) -> str:
+    """The one line ``key = { ... }`` of ``text`` replaced by ``new``."""
+    lines = [ln for ln in text.splitlines() if ln.startswith(f"{key} = ")]
+    assert len(lines) == 1, f"expected one {key} line"
+    return text.replace(lines[0], new, 1)
+
+
+def frontiers_text(stem: str, hr_mm: float, label: str) -> str:
+    """A female volunteer test (:data:`FRONTIERS2021`): generic_seat_belted with the test's pulse
+    and head-restraint distance."""
+    text = belted_text()
+    head = (f"# The belted female volunteer sled test of Frontiers 2021, {label} ({_F21}), derived from\n"
+            "# generic_seat_belted by tools/derive_environments.py (do not edit by hand). The pulse and the\n"
+            "# head-restraint distance are the test's; the simplified laboratory seat is not described in\n"
+            "# what could be read, so the belted generic seat stands in for it (an estimate).\n\n")
+    text = text.replace('name = "generic_seat_belted"\n', f'name = "{stem}"\n', 1)
+    desc = re.search(r'^description = "(.*)"$', text, flags=re.M)
+    assert desc is not None
+    text = text.replace(desc.group(0), f'description = "female volunteer sled test (Frontiers 2021, {label}): 6.8 km/h, '
+                                       '2.1 g mean; the belted generic seat standing in for the laboratory seat"', 1)
+    text = _replace_line(text, "backset", f'backset = {{ value = {hr_mm}, unit = "mm", source = "SRC: head restraint at '
+                         f'{label} ({_F21}); taken as the backset (estimate: the abstract does not say how the distance '
+                         'was measured)" }')
+    text = _replace_line(text, "delta_v", f'delta_v = {{ value = 6.8, unit = "km/h", source = "SRC: dV 6.8 km/h ({_F21})" }}')
+    text = _replace_line(text, "mean", f'mean = {{ value = 2.1, unit = "g", source = "SRC: mean sled acceleration 2.1 g ({_F21})" }}')
+    text = _replace_line(text, "peak", 'peak = { value = 4.2, unit = "g", source = "estimate: a triangle of the '
+                         'published mean (peak = 2 x mean; the pulse shape is not in the abstract)" }')
+    return head + text
+
+
 def derived() -> tuple[tuple[str, str], ...]:
     """(file name, text) of every derived environment file."""
-    return (("generic_seat_belted.toml", belted_text()),)
+    return (("generic_seat_belted.toml", belted_text()),
+            *((f"{stem}.toml", frontiers_text(stem, hr, label)) for stem, hr, label in FRONTIERS2021))
 
 
 def main() -> None:

@@ -34,6 +34,8 @@ BUILTIN_TARGETS = {
     "himmetoglu2009_bmh": "targets/himmetoglu2009_bmh.toml",
     "representative_volunteer": "targets/representative_volunteer.toml",
     "himmetoglu2009_physio": "targets/himmetoglu2009_physio.toml",
+    "frontiers2021_female_hr10": "targets/frontiers2021_female_hr10.toml",
+    "frontiers2021_female_hr15": "targets/frontiers2021_female_hr15.toml",
     "himmetoglu2009_paper": "targets/himmetoglu2009_paper.toml",
 }
 
