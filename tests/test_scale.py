@@ -63,7 +63,7 @@ def test_every_scaled_parameter_says_how(member):
     ref, new = _params(load_model("bmh50m")), _params(load_model(f"bmh{member}"))
     assert set(ref) == set(new)
     unscaled = ("rom", "arc", "damping_t1", "damping_t2", "damping_t3", "damping_t4", "unloading_ratio",
-                "friction", "friction_velocity")
+                "friction", "friction_velocity", "limit_rate_lower", "limit_rate_upper", "normal_angle")
     for path, p in new.items():
         key = path.rsplit(".", 1)[1]
         if key in unscaled or (path.startswith("contact_laws") and key == "damping"):

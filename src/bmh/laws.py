@@ -101,6 +101,64 @@ def joint_potential(e, k, lo, hi, kend, khard):
 
 
 @njit(cache=True)
+def progressive_limit_torque(e, k, lo, hi, mlo, blo, mhi, bhi):
+    r"""Static resisting torque [N m] of the progressive limb law: a linear mid-range term and
+    two exponential limit terms of the Anderson & Pandy form (a double exponential; see
+    References), shifted so that the torque is zero in the initial posture:
+
+    .. math::
+        \tau(e) = k e + M_{hi}\left(e^{B_{hi}(e - hi)} - e^{-B_{hi} hi}\right)
+                 - M_{lo}\left(e^{B_{lo}(lo - e)} - e^{B_{lo} lo}\right)
+
+    The upper term reaches its reference moment M_hi (plus the constant) at e = hi and grows
+    by the factor e for every 1/B_hi rad beyond; the lower term likewise below lo. There is
+    no wall: the stop stiffens smoothly (the stiffness k + M_hi B_hi e^{B_hi(e - hi)} ...),
+    so a limb swinging into its limit is slowed over several degrees instead of a fraction
+    of one. The torque acting on the child is ``-tau``; damping is the joint's c(t).
+
+    Parameters
+    ----------
+    e : float
+        Deflection from the initial posture [rad] (+ = child rearward, SAE).
+    k : float
+        Mid-range stiffness [N m/rad].
+    lo, hi : float
+        Deflections where the lower / upper limit term equals its reference moment [rad]
+        (lo < 0 < hi): the joint's range of motion.
+    mlo, mhi : float
+        Reference moments of the lower / upper limit term [N m] (>= 0).
+    blo, bhi : float
+        Rates of the lower / upper limit term [1/rad] (> 0).
+
+    References
+    ----------
+    Anderson F.C., Pandy M.G. (1999), Comput. Methods Biomech. Biomed. Eng. 2(3):201-231
+    (passive limit moments tau = k1 exp(k2 (q - theta2)) + k3 exp(k4 (q - theta1)));
+    docs/references.md.
+    """
+    t = k * e
+    if mhi > 0.0:
+        t += mhi * (np.exp(bhi * (e - hi)) - np.exp(-bhi * hi))
+    if mlo > 0.0:
+        t -= mlo * (np.exp(blo * (lo - e)) - np.exp(blo * lo))
+    return t
+
+
+@njit(cache=True)
+def progressive_limit_potential(e, k, lo, hi, mlo, blo, mhi, bhi):
+    """Potential energy [J] of :func:`progressive_limit_torque` at deflection e [rad] (its
+    integral from 0; same parameters and units)."""
+    u = 0.5 * k * e * e
+    if mhi > 0.0:
+        c = np.exp(-bhi * hi)
+        u += mhi * ((np.exp(bhi * (e - hi)) - c) / bhi - c * e)
+    if mlo > 0.0:
+        c = np.exp(blo * lo)
+        u += mlo * ((np.exp(blo * (lo - e)) - c) / blo + c * e)
+    return u
+
+
+@njit(cache=True)
 def damping_coefficient(t, ca, cb, cc, t1, t2, t3, t4):
     """Time-varying damping coefficient c(t) [N m s/rad] of a joint.
 
@@ -153,6 +211,11 @@ JOINT_BMH = 0  # code of the BMH joint law in the compiled core
 JOINT_RECLINER = 1  # code of the recliner law
 JOINT_RECLINER_CURVE = 2  # code of the measured moment-rotation recliner law
 JOINT_AHR = 3  # code of the active head restraint's hinge (prescribed deployment, bmh.core.dynamics)
+JOINT_PROGRESSIVE = 4  # code of the progressive (double-exponential) limb law
+#: progressive limb law (code JOINT_PROGRESSIVE): linear stiffness in JL_K, the angles where the
+#: limit terms reach their reference moments in JL_LO / JL_HI (its ``rom``), and its own columns:
+#: the reference moment [N m] and the rate [1/rad] of the lower and of the upper limit term
+PL_MLO, PL_BLO, PL_MHI, PL_BHI = JL_X0, JL_X0 + 1, JL_X0 + 2, JL_X0 + 3
 # recliner columns of a joint-law row (the damping columns JL_CA.. and JL_QREF are shared)
 RL_K, RL_MY, RL_K2 = JL_K, JL_LO, JL_HI
 # measured-curve recliner: numbers of points of its loading and unloading tables
@@ -311,6 +374,9 @@ def joint_torque(code, e, p, i, ep):
         return recliner_moment(e, ep, p[i, RL_K], p[i, RL_MY], p[i, RL_K2])
     if code == JOINT_RECLINER_CURVE:
         return recliner_curve_moment(e, ep, p[i])
+    if code == JOINT_PROGRESSIVE:
+        return progressive_limit_torque(e, p[i, JL_K], p[i, JL_LO], p[i, JL_HI], p[i, PL_MLO], p[i, PL_BLO],
+                                        p[i, PL_MHI], p[i, PL_BHI])
     return 0.0
 
 
@@ -331,6 +397,9 @@ def joint_energy(code, e, p, i, ep):
         return joint_potential(e, p[i, JL_K], p[i, JL_LO], p[i, JL_HI], p[i, JL_KEND], p[i, JL_KHARD])
     if code == JOINT_RECLINER:
         return recliner_potential(e, ep, p[i, RL_K])
+    if code == JOINT_PROGRESSIVE:
+        return progressive_limit_potential(e, p[i, JL_K], p[i, JL_LO], p[i, JL_HI], p[i, PL_MLO], p[i, PL_BLO],
+                                           p[i, PL_MHI], p[i, PL_BHI])
     return 0.0
 
 
@@ -703,7 +772,7 @@ JOINT_FN_SIG = types.float64(types.float64, types.float64[:], types.float64)
 #: plug-in slots (a fixed number, so that registering a law recompiles nothing but the law)
 N_JOINT_SLOTS = 8
 #: codes below this are the built-in laws, dispatched without a function pointer
-N_BUILTIN_JOINT = 4
+N_BUILTIN_JOINT = 5
 
 
 @njit(JOINT_FN_SIG, cache=True)
@@ -818,6 +887,8 @@ class LawEntry:
     potential: Any
     schema: dict[str, tuple[str, str, str]] = field(default_factory=dict)
     description: str = ""
+    #: a built-in joint law's own parameters held in the columns JL_X0.. (in this order)
+    columns: tuple[str, ...] = ()
 
 
 JOINT_LAWS: dict[str, LawEntry] = {
@@ -839,6 +910,21 @@ JOINT_LAWS: dict[str, LawEntry] = {
         "linear in the ROM, end stop beyond it; damping c(t) (seed paper §3.2-3.3)",
     ),
 }
+JOINT_LAWS["progressive_limit"] = LawEntry(
+    "progressive_limit", JOINT_PROGRESSIVE, progressive_limit_torque, progressive_limit_potential,
+    {
+        "stiffness": ("rot_stiffness", "scalar", ">=0"),
+        "rom": ("angle", "vec2", "range"),
+        "limit_moment_lower": ("torque", "scalar", ">=0"),
+        "limit_rate_lower": ("inv_angle", "scalar", ">0"),
+        "limit_moment_upper": ("torque", "scalar", ">=0"),
+        "limit_rate_upper": ("inv_angle", "scalar", ">0"),
+        **{k: v for k, v in JOINT_LAWS["bmh_joint"].schema.items() if k.startswith("damping_")},
+    },
+    "progressive limb limits: linear mid-range, double-exponential limit moments of the Anderson & Pandy "
+    "form (reference moment at each end of the rom, exponential rate beyond), no wall; damping c(t)",
+    ("limit_moment_lower", "limit_rate_lower", "limit_moment_upper", "limit_rate_upper"),
+)
 DEFAULT_JOINT_LAW = "bmh_joint"
 #: the joint-damping keys every joint law has (the paper's time-varying damping, columns JL_CA..)
 JOINT_DAMPING_SCHEMA = {k: v for k, v in JOINT_LAWS[DEFAULT_JOINT_LAW].schema.items() if k.startswith("damping_")}
@@ -891,6 +977,12 @@ def unregister_joint_law(name: str) -> None:
     _PLUGIN_FNS["torque"][slot] = _PLUGIN_FNS["energy"][slot] = _no_torque
     _PLUGIN_FNS["memory"][slot] = _same_memory
     del JOINT_LAWS[name]
+
+
+def law_columns(law: str) -> tuple[str, ...]:
+    """The parameter keys a joint law keeps in the columns JL_X0.. of its row, in order: a
+    plug-in law's own keys (:func:`plugin_columns`) or a built-in law's ``columns``."""
+    return plugin_columns(law) or JOINT_LAWS[law].columns
 
 
 def plugin_columns(law: str) -> tuple[str, ...]:

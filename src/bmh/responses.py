@@ -375,8 +375,7 @@ def summarize(ds: xr.Dataset | Any, raw: RawResult) -> dict:
         j = int(np.argmax(np.abs(y)))
         torso[f"TS{i}"] = float(y[j])
     d = ds["joint_deflection_deg"].values
-    lo = ds["joint_rom_lower_deg"].values
-    hi = ds["joint_rom_upper_deg"].values
+    lo, hi = _stop_limits_deg(cm, ds["joint_rom_lower_deg"].values, ds["joint_rom_upper_deg"].values)
     exc = np.maximum(np.maximum(d - hi, lo - d), 0.0).max(axis=0)
     jmax = int(np.argmax(exc))
     first = end_stop_first_reached_s(t, d, lo, hi)
@@ -392,7 +391,9 @@ def summarize(ds: xr.Dataset | Any, raw: RawResult) -> dict:
                                "interval a joint spends beyond a limit (intervals less than "
                                f"{END_STOP_MERGE_S * 1e3:g} ms apart count as one), with its largest excursion "
                                "and the end-stop moment there (the moment beyond the in-range stiffness; null "
-                               "for a law without the BMH stop); limb = a joint off the pelvis-to-head chain"}
+                               "for a law without an end stop); limb = a joint off the pelvis-to-head chain; for "
+                               "a joint with the progressive limb law (no wall) its end stop is where a limit "
+                               f"term's moment reaches {PROGRESSIVE_STOP_MOMENT_NM:g} N m"}
     pm = pulse_metrics(np.asarray(cm.env.pulse.time_s), np.interp(np.asarray(cm.env.pulse.time_s), np.arange(cm.tab_a.size) * cm.tab_dt, cm.tab_a))
     return {
         "model": {"name": cm.model.name, "total_mass_kg": round(float(cm.mass[:cm.nocc or cm.mass.size].sum()), 6)},
@@ -526,15 +527,65 @@ def limb_joints(model) -> set[str]:
     return {j.name for j in model.joints if j.name not in axial}
 
 
-def _end_stop_laws(cm, njoints: int) -> list[tuple[float, float] | None]:
-    """(end-stop stiffness [N m/rad], hardening [N m/rad^2]) of each occupant joint whose law
-    is the BMH joint law (:func:`bmh.laws.joint_static_torque`), None for another law."""
-    from bmh.laws import JOINT_BMH
+StopLaw = tuple[float, float] | Callable[[str, float], float]
 
-    out: list[tuple[float, float] | None] = []
+#: the progressive limb law (:func:`bmh.laws.progressive_limit_torque`) has no wall: its limit
+#: terms grow smoothly from its rom on. Its "end stop" for the end-stop events is where a limit
+#: term's moment reaches this [N m]. Why 10 N m (estimate): below it the limit moment is no more
+#: than the joint's own in-range spring moment at the range ends (stiffness x range: elbow ~6,
+#: shoulder ~14, knee ~13, hip ~18-50 N m in bmh50m) -- not a stop a limb could strike.
+PROGRESSIVE_STOP_MOMENT_NM = 10.0
+
+
+def progressive_stop_angles(row) -> tuple[float, float]:
+    """(lower, upper) deflections [rad] at which the limit terms of a progressive-law joint row
+    (columns bmh.laws.JL_LO/JL_HI, PL_*) reach :data:`PROGRESSIVE_STOP_MOMENT_NM`: its rom
+    bound moved out by ln(M_stop / M_ref) / rate (not moved in when the reference moment is
+    above M_stop); +-inf on a side without a limit term."""
+    from bmh.laws import PL_BHI, PL_BLO, PL_MHI, PL_MLO
+
+    lo, hi = float(row[dyn.JL_LO]), float(row[dyn.JL_HI])
+    m = PROGRESSIVE_STOP_MOMENT_NM
+    lo_s = lo - max(0.0, math.log(m / row[PL_MLO]) / row[PL_BLO]) if row[PL_MLO] > 0.0 else -math.inf
+    hi_s = hi + max(0.0, math.log(m / row[PL_MHI]) / row[PL_BHI]) if row[PL_MHI] > 0.0 else math.inf
+    return lo_s, hi_s
+
+
+def _stop_limits_deg(cm, lo_deg: np.ndarray, hi_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The end-stop angles [deg] of the occupant joints: the rom, but for a progressive-law
+    joint its :func:`progressive_stop_angles`."""
+    from bmh.laws import JOINT_PROGRESSIVE
+
+    lo, hi = np.array(lo_deg, dtype=float), np.array(hi_deg, dtype=float)
+    for k in range(lo.size):
+        if int(cm.joints.code[k + 1]) == JOINT_PROGRESSIVE:
+            a, b = progressive_stop_angles(cm.jl[k + 1])
+            lo[k], hi[k] = math.degrees(a), math.degrees(b)
+    return lo, hi
+
+
+def _end_stop_laws(cm, njoints: int) -> list[StopLaw | None]:
+    """The end-stop law of each occupant joint: (end-stop stiffness [N m/rad], hardening
+    [N m/rad^2]) for the BMH joint law (:func:`bmh.laws.joint_static_torque`); for the
+    progressive limb law a function (side, excursion x [rad] beyond the rom) -> the moment of
+    that side's limit term there [N m] (:func:`bmh.laws.progressive_limit_torque` less its
+    linear part); None for another law."""
+    from bmh.laws import JOINT_BMH, JOINT_PROGRESSIVE, PL_BHI, PL_BLO, PL_MHI, PL_MLO
+
+    out: list[StopLaw | None] = []
     for i in range(1, njoints + 1):
-        if int(cm.joints.code[i]) == JOINT_BMH:
+        code = int(cm.joints.code[i])
+        if code == JOINT_BMH:
             out.append((float(cm.jl[i, dyn.JL_KEND]), float(cm.jl[i, dyn.JL_KHARD])))
+        elif code == JOINT_PROGRESSIVE:
+            row = [float(v) for v in cm.jl[i]]
+            lo_s, hi_s = progressive_stop_angles(row)
+
+            def limit(side: str, x: float, r: list[float] = row, lo_s: float = lo_s, hi_s: float = hi_s) -> float:
+                if side == "extension":
+                    return r[PL_MHI] * (math.exp(r[PL_BHI] * (hi_s + x - r[dyn.JL_HI])) - math.exp(-r[PL_BHI] * r[dyn.JL_HI]))
+                return r[PL_MLO] * (math.exp(r[PL_BLO] * (r[dyn.JL_LO] - lo_s + x)) - math.exp(r[PL_BLO] * r[dyn.JL_LO]))
+            out.append(limit)
         else:
             out.append(None)
     return out
@@ -542,13 +593,14 @@ def _end_stop_laws(cm, njoints: int) -> list[tuple[float, float] | None]:
 
 def end_stop_engagements(t: np.ndarray, deflection: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                          names: list[str], limbs: set[str],
-                         stop_laws: list[tuple[float, float] | None] | None = None) -> list[dict[str, Any]]:
+                         stop_laws: list[StopLaw | None] | None = None) -> list[dict[str, Any]]:
     """Every interval a joint spends beyond its ROM (``deflection`` [deg], samples x joints, at
     ``t`` [s]; limits ``lower`` / ``upper`` [deg]), as events sorted by start: ``joint``,
     ``side`` (extension above ``upper``, flexion below ``lower``), ``limb`` (in ``limbs``),
     ``start_s`` / ``end_s`` (first and last sample beyond), ``peak_excursion_deg`` and its
     time ``t_peak_s``, ``peak_end_stop_moment_nm``: ``k_end x + k_hard x^2`` at the largest
-    excursion x [rad] (``stop_laws[k] = (k_end, k_hard)``; None without). Intervals less
+    excursion x [rad] (``stop_laws[k] = (k_end, k_hard)``, or a function (side, x) -> moment
+    for a law whose stop is not of that form; None without). Intervals less
     than :data:`END_STOP_MERGE_S` apart are one engagement."""
     t = np.asarray(t, dtype=float)
     out: list[dict[str, Any]] = []
@@ -570,11 +622,16 @@ def end_stop_engagements(t: np.ndarray, deflection: np.ndarray, lower: np.ndarra
                 ip = i0 + int(np.argmax(x[i0:i1 + 1]))
                 xr_ = math.radians(float(x[ip]))
                 law = stop_laws[k] if stop_laws is not None else None
+                if law is None:
+                    moment = None
+                elif callable(law):
+                    moment = float(law(side, xr_))
+                else:
+                    moment = float(law[0] * xr_ + law[1] * xr_ * xr_)
                 out.append({"joint": name, "side": side, "limb": name in limbs,
                             "start_s": float(t[i0]), "end_s": float(t[i1]),
                             "peak_excursion_deg": float(x[ip]), "t_peak_s": float(t[ip]),
-                            "peak_end_stop_moment_nm": (None if law is None else
-                                                        float(law[0] * xr_ + law[1] * xr_ * xr_))})
+                            "peak_end_stop_moment_nm": moment})
     out.sort(key=lambda e: (e["start_s"], e["joint"], e["side"]))
     return out
 

@@ -30,6 +30,7 @@ UNITS: dict[str, dict[str, float]] = {
     "rot_stiffness": {"N*m/rad": 1.0, "N*m/deg": 1.0 / DEG},
     "rot_stiffness2": {"N*m/rad^2": 1.0},
     "rot_damping": {"N*m*s/rad": 1.0},
+    "inv_angle": {"1/rad": 1.0, "1/deg": 1.0 / DEG},  # an exponential rate per angle
     "pressure": {"Pa": 1.0, "kPa": 1e3},
     "pressure_per_length": {"Pa/m": 1.0, "kPa/mm": 1e6, "kPa/m": 1e3},
     "pressure_per_length2": {"Pa/m^2": 1.0, "kPa/mm^2": 1e9},
@@ -52,6 +53,7 @@ SI_UNIT: dict[str, str] = {
     "rot_stiffness": "N*m/rad",
     "rot_stiffness2": "N*m/rad^2",
     "rot_damping": "N*m*s/rad",
+    "inv_angle": "1/rad",
     "pressure": "Pa",
     "pressure_per_length": "Pa/m",
     "pressure_per_length2": "Pa/m^2",

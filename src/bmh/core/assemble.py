@@ -51,9 +51,10 @@ from bmh.laws import (
     contact_plugin_columns,
     contact_plugins,
     joint_plugins,
+    law_columns,
     plugin_columns,
 )
-from bmh.model.spec import EnvironmentSpec, ModelSpec
+from bmh.model.spec import OCCUPANT_PLANE_PREFIX, EnvironmentSpec, ModelSpec
 from bmh.units import G0
 
 PULSE_TABLE_DT = 1e-5  # [s] resolution of the pulse table used inside the core
@@ -213,7 +214,7 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
         jl[i, dyn.JL_T1:dyn.JL_T4 + 1] = np.asarray(j.damping_times, dtype=float) + onset
         jl[i, dyn.JL_QREF] = posture.get(j.name, 0.0)
         law_params = dict(j.params)
-        for k, key in enumerate(plugin_columns(j.law)):  # a registered law's own parameters
+        for k, key in enumerate(law_columns(j.law)):  # a law's own parameters (plug-in or built-in)
             jl[i, JL_X0 + k] = law_params[key]
     jpos = np.zeros((nb, 2))
     for i in range(1, nocc):
@@ -263,7 +264,16 @@ def build(model: ModelSpec, env: EnvironmentSpec, *, pulse_scale: float = 1.0) -
     law_names = [lw.name for lw in model.laws] + [f.name for f in env.foams]
     foam_row = {f.name: len(model.laws) + i for i, f in enumerate(env.foams)}
     # planes: the environment's, then the head restraint's faces (placed by equilibrate)
-    planes = list(env.planes)
+    planes = [_with_the_cushion(env, p) for p in env.planes]
+    # the occupant's own planes an environment pair names (occupant.NAME: the model's [contact_planes])
+    own_planes = {p.name: p for p in model.planes}
+    for i, (sname, pname) in enumerate(env.pairs):
+        if pname.startswith(OCCUPANT_PLANE_PREFIX) and pname not in {p.name for p in planes}:
+            if pname not in own_planes:
+                raise ModelDefinitionError(
+                    f"contacts.pairs[{i}]: plane {pname!r} is not a plane of the occupant model {model.name!r} "
+                    f"(its contact_planes: {sorted(own_planes) or 'none'})")
+            planes.append(own_planes[pname])
     plane_names = [p.name for p in planes]
     plane_roles = [p.role for p in planes]
     pl_body = [-1 if p.body is None else names.index(p.body) for p in planes]
@@ -841,6 +851,25 @@ def _active_preloads(cm: CoreModel, b: int) -> None:
             f"head_restraint.active.trigger_load: {ah.trigger_load:.4g} N, at most the occupant's static normal "
             f"force on the seat back at rest ({static:.4g} N); expected a trigger load above it (the "
             "restraint would fire before the impact)")
+
+
+def _with_the_cushion(env: EnvironmentSpec, plane: Any) -> Any:
+    """A face of role ``cushion_front`` (the front of the cushion the calves meet) is part of the
+    cushion: at a cushion angle other than the one the seat file is set up at
+    (``[seating].cushion_angle``) it turns with the cushion face, about that face's point, by the
+    difference. Any other plane is returned as it is."""
+    if plane.role != "cushion_front" or env.seating is None or env.seating.cushion_angle is None:
+        return plane
+    pan = next((p for p in env.planes if p.role == "seat_pan"), None)
+    if pan is None:
+        return plane
+    d = (pan.normal_angle - 0.5 * np.pi) - env.seating.cushion_angle
+    if d == 0.0:
+        return plane
+    c, s_ = np.cos(d), np.sin(d)
+    rx, rh = plane.point[0] - pan.point[0], plane.point[1] - pan.point[1]
+    point = (pan.point[0] + c * rx - s_ * rh, pan.point[1] + s_ * rx + c * rh)
+    return replace(plane, point=point, normal_angle=plane.normal_angle + d)
 
 
 def _copy_mem(m: dyn.Memory) -> dyn.Memory:

@@ -93,6 +93,11 @@ from bmh.laws import (
     series_pressure_general,
 )
 
+# Numba caches this module's compiled functions by this file's stamp only: the built-in joint
+# laws' dispatch (bmh.laws.joint_torque, N_BUILTIN_JOINT) is compiled into them, so a change of
+# the built-in joint laws must also change this file (the codes 0-4 since the progressive_limit
+# law, code 4), or an old cache keeps the old dispatch.
+
 __all__ = [
     "CL_C", "CL_DS", "CL_KH", "CL_KL", "CL_KQ", "CL_MU", "CL_UO", "CL_UR", "CL_V0",
     "JL_CA", "JL_CB", "JL_CC", "JL_HI", "JL_K", "JL_KEND", "JL_KHARD", "JL_LO", "JL_QREF",

@@ -26,6 +26,7 @@ from bmh.model.quantities import (
     _xz_to_xh,
 )
 from bmh.model.spec import (
+    OCCUPANT_PLANE_PREFIX,
     PART_ROLES,
     EnvBodySpec,
     EnvironmentSpec,
@@ -234,8 +235,9 @@ def _parse_contact_pairs(contacts: Mapping[str, Any], plane_names: set[str],
         if not (isinstance(pair, Sequence) and not isinstance(pair, str) and len(pair) == 2
                 and all(isinstance(x, str) for x in pair)):
             raise _err(f"contacts.pairs[{i}]", f"{pair!r}, expected [surface, plane]")
-        if pair[1] not in plane_names:
-            raise _err(f"contacts.pairs[{i}]", f"plane {pair[1]!r}, expected one of {sorted(plane_names)}")
+        if pair[1] not in plane_names and not pair[1].startswith(OCCUPANT_PLANE_PREFIX):
+            raise _err(f"contacts.pairs[{i}]", f"plane {pair[1]!r}, expected one of {sorted(plane_names)} or a "
+                       f"plane of the occupant model, {OCCUPANT_PLANE_PREFIX}NAME (its [contact_planes])")
         if hr is not None and pair[1] == hr.name:
             raise _err(f"contacts.pairs[{i}]", f"{pair!r}: the head restraint's pairs are set by head_restraint.surfaces")
         pairs.append((pair[0], pair[1]))

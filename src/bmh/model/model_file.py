@@ -10,7 +10,7 @@ from typing import Any
 from bmh.laws import (
     DEFAULT_JOINT_LAW,
     JOINT_LAWS,
-    plugin_columns,
+    law_columns,
 )
 from bmh.model.quantities import (
     BODY_SCHEMA,
@@ -29,12 +29,14 @@ from bmh.model.spec import (
     DEFAULT_BODY_ROLE,
     DEFAULT_LANDMARK_ROLE,
     LANDMARK_ROLES,
+    OCCUPANT_PLANE_PREFIX,
     REQUIRED_LANDMARK_ROLES,
     BodySpec,
     ContourSpec,
     JointSpec,
     ModelSpec,
     Parameter,
+    PlaneSpec,
     PointSpec,
     SurfaceSpec,
 )
@@ -47,7 +49,7 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
     points, contact laws and surfaces, contact contours (their chords become surfaces)."""
     params: list[Parameter] = []
     allowed_top = {"meta", "bodies", "neck_defaults", "joints", "points", "contact_surfaces", "contact_laws",
-                   "contact_contours"}
+                   "contact_contours", "contact_planes"}
     for k in raw:
         if k not in allowed_top:
             raise _err(k, f"unknown table, expected one of {sorted(allowed_top)}")
@@ -65,10 +67,36 @@ def parse_model(raw: Mapping[str, Any], src: str = "<dict>") -> ModelSpec:
     points = _parse_points(raw, bodies, params)
     laws, surfaces = _parse_surfaces(raw, bodies, params, src)
     contours = _parse_contours(raw, bodies, {law.name for law in laws}, surfaces, params)
+    planes = _parse_planes(raw, bodies, params)
     body_tuple = tuple(bodies[b] for b in order)
     joint_tuple = tuple(joints_by_child[b] for b in order[1:])
     return ModelSpec(name, root, body_tuple, joint_tuple, tuple(points), tuple(surfaces), tuple(laws), tuple(params), src,
-                     tuple(contours))
+                     tuple(contours), tuple(planes))
+
+
+def _parse_planes(raw: Mapping[str, Any], bodies: Mapping[str, BodySpec], params: list[Parameter]) -> list[PlaneSpec]:
+    """[contact_planes]: bounded rigid faces on the occupant's own bodies (point and extent in
+    the model's reference coordinates, outward normal angle from +x, + = toward up), which an
+    environment pairs with an occupant surface as ``occupant.NAME``."""
+    planes = []
+    for pname, pl in raw.get("contact_planes", {}).items():
+        p = f"contact_planes.{pname}"
+        if not isinstance(pl, Mapping):
+            raise _err(p, f"{pl!r}, expected a table")
+        _check_keys(pl, p, {"body", "point", "normal_angle", "extent"}, {"body", "point", "normal_angle", "extent"})
+        body = _str(pl, "body", p)
+        if body not in bodies:
+            raise _err(f"{p}.body", f"{body!r}, expected one of the bodies {sorted(bodies)}")
+        pt = _xz_to_xh(_quantity(pl, "point", p, ("length", "vec2", "any"), params))
+        ang = _quantity(pl, "normal_angle", p, ("angle", "scalar", "any"), params)
+        if not -math.pi < ang <= math.pi:
+            raise _err(f"{p}.normal_angle.value", f"{pl['normal_angle'].get('value')!r}, expected an angle in "
+                       "(-180, 180] deg (from +x: 0 = facing forward, 90 = facing up)")
+        ext = _quantity(pl, "extent", p, ("length", "vec2", "any"), params)
+        if not ext[0] < ext[1]:
+            raise _err(f"{p}.extent.value", f"{list(pl['extent']['value'])}, expected [lower, upper] with lower < upper")
+        planes.append(PlaneSpec(f"{OCCUPANT_PLANE_PREFIX}{pname}", pt, ang, ext, "", body, True, None))
+    return planes
 
 
 def _parse_bodies(raw: Mapping[str, Any], params: list[Parameter]) -> dict[str, BodySpec]:
@@ -166,7 +194,11 @@ def _parse_joints(raw: Mapping[str, Any], bodies: Mapping[str, BodySpec], root: 
                 f"{[round(t * 1e3, 6) for t in times]} ms, expected t1 <= t2 <= t3 <= t4",
             )
         damping = (law["damping_a"], law["damping_b"], law["damping_c"])
-        own = plugin_columns(lawname)
+        own = law_columns(lawname)
+        if own and "stiffness" in law:  # a built-in law with own columns (progressive_limit)
+            joints_by_child[child] = JointSpec(jname, parent, child, centre, law["stiffness"], law["rom"], 0.0, 0.0,
+                                               damping, times, neck, lawname, tuple((k, float(law[k])) for k in own))
+            continue
         if own:  # a registered law: its own parameters; no end stop unless it has a rom
             rom = law.get("rom", (-math.inf, math.inf))
             joints_by_child[child] = JointSpec(jname, parent, child, centre, 0.0, rom, 0.0, 0.0, damping, times,

@@ -313,7 +313,7 @@ DIMENSIONS: dict[str, tuple[int, int, int]] = {
     "acceleration": (0, 1, -2), "torque": (1, 2, -2), "rot_stiffness": (1, 2, -2),
     "rot_stiffness2": (1, 2, -2), "rot_damping": (1, 2, -1), "pressure": (1, -1, -2),
     "pressure_per_length": (1, -2, -2), "pressure_per_length2": (1, -3, -2),
-    "pressure_damping": (1, -2, -1),
+    "pressure_damping": (1, -2, -1), "inv_angle": (0, 0, 0),
 }
 
 
@@ -368,6 +368,8 @@ HIII_05F_STATURE_M = 1.501
 #: Keys that no law scales, and why (written into docs/scaling.md as well).
 UNSCALED_KEYS = {
     "rom": "angles are dimensionless: ranges of motion kept (issue 13 scope, Mertz scaling)",
+    "limit_rate_lower": "a rate per angle is dimensionless: kept with the rom (the same limit curve in angle)",
+    "limit_rate_upper": "a rate per angle is dimensionless: kept with the rom (the same limit curve in angle)",
     "damping_t1": "muscle activation times kept: reflex/EMG latencies have no sourced size law",
     "damping_t2": "muscle activation times kept", "damping_t3": "muscle activation times kept",
     "damping_t4": "muscle activation times kept",
@@ -803,6 +805,14 @@ def _scale_points_and_surfaces(doc: Any, sc: _Scaling) -> None:
         for k in ("top", "bottom"):
             sc.move(s[k], body, f"contact_surfaces.{sname}.{k}")
         sc.breadth(s["breadth"], body)
+    for pname, pl in doc.get("contact_planes", {}).items():
+        # a face on an occupant body: its point moves with the body, its extent (lengths along
+        # the face) scales with the body's length scale; the normal keeps its angle (the maps
+        # of the bodies a plane sits on -- the thighs -- do not turn them)
+        body = str(pl["body"])
+        sc.move(pl["point"], body, f"contact_planes.{pname}.point")
+        lg = sc.length_scale(body)
+        _set(pl["extent"], lg, f"x the body's length scale ({lg:.5g})", sc.src_name)
 
 
 def _scale_contours(doc: Any, sc: _Scaling) -> None:
@@ -859,7 +869,7 @@ def _scale_joint_law(j: Any, lam: float, rtext: str, src_name: str) -> None:
             _set(j[k], scale_joint_stiffness(1.0, lam), f"stiffness ~ lambda^3 ({rtext})", src_name)
         elif dim == "rot_damping":
             _set(j[k], scale_joint_damping(1.0, lam), f"damping ~ lambda^3 lambda_t, lambda_t = lambda ({rtext})", src_name)
-        elif dim not in ("angle", "time", "1"):  # another law's parameter: Mertz dimensions
+        elif dim not in ("angle", "time", "1", "inv_angle"):  # another law's parameter: Mertz dimensions
             f = dimensional_factor(dim, lam, lam**3, lam)
             _set(j[k], f, f"Mertz dimensional scaling (lambda_E = 1, lambda_t = lambda; {rtext}: x {f:.5g})", src_name)
 
@@ -948,6 +958,9 @@ def similarity_scale_document(raw: dict[str, Any], lam_l: float, lam_m: float, l
     for c in out.get("contact_contours", {}).values():
         for k in ("centre", "radius", "breadth"):
             apply(c[k], "length")
+    for pl in out.get("contact_planes", {}).values():
+        for k in ("point", "extent"):
+            apply(pl[k], "length")
     for law in out["contact_laws"].values():
         dims = _law_dimensions(law, "contact")
         for k, q in law.items():

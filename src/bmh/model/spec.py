@@ -77,7 +77,9 @@ BODY_ROLES = ("ts1", "ts2", "ts3", "ts4", "ts5")
 #: roles a body gets when its table has no ``role`` key (the shipped body names)
 DEFAULT_BODY_ROLE = {r: r for r in BODY_ROLES}
 #: roles of environment parts (planes, surfaces, bodies)
-PART_ROLES = ("seat_back", "seat_pan", "head_restraint", "floor")
+#: an environment's contact pair names a plane of the occupant model as ``occupant.NAME``
+OCCUPANT_PLANE_PREFIX = "occupant."
+PART_ROLES = ("seat_back", "seat_pan", "head_restraint", "floor", "cushion_front")
 
 
 @dataclass(frozen=True, slots=True)
@@ -161,6 +163,10 @@ class ModelSpec:
     parameters: tuple[Parameter, ...]
     source_path: str
     contours: tuple[ContourSpec, ...] = ()
+    #: contact planes on the occupant's own bodies ([contact_planes]: e.g. the top of the thighs
+    #: the hands rest on), used by an environment that pairs a surface with one
+    #: (``[contacts] pairs = [["hand", "occupant.thigh_top"]]``: :data:`OCCUPANT_PLANE_PREFIX`)
+    planes: tuple[PlaneSpec, ...] = ()
 
     @property
     def total_mass(self) -> float:
