@@ -59,7 +59,11 @@ def test_removing_the_head_restraint_scores_lower(variants):
         assert b["criteria"]["t_hrc_start"]["value"] is None
         assert b["points"] <= a["points"]
         assert b["neck_score_pct"] <= a["neck_score_pct"]
-        assert b["criteria"]["NIC"]["value"] > 1.2 * a["criteria"]["NIC"]["value"]
+        # higher without the head restraint; no margin: at a 100 mm backset the head reaches the
+        # pad (T-HRC 94 ms at Rear-Mid on the 1950 N m recliner of issue 21) after the NIC peak
+        # (~90 ms), so the pad cannot lower that peak -- the 1.2x margin held on the 900 N m
+        # back (NIC 26.1 vs 34.9), not by a property of the seat
+        assert b["criteria"]["NIC"]["value"] > a["criteria"]["NIC"]["value"]
     # on the band scores before capping the seat loses against the same seat with a close
     # head restraint (at 100 mm every scoring criterion of the human model may already be red)
     assert without["pulses"]["mid"]["neck_score_pct"] < variants["backset_20"]["pulses"]["mid"]["neck_score_pct"]

@@ -88,11 +88,12 @@ def recliner_tables(b: dict) -> tuple[list[tuple[float, float]], list[tuple[floa
     def m(e: float) -> float:
         return k * e if e <= ey else my + k2 * (e - ey)
 
-    lx = [0.0, ey / 3, 2 * ey / 3, ey, 12.0, 16.0, 20.0, 25.0, RECLINER_MAX_DEG]
+    # the elastic branch in thirds, then the post-yield points beyond the yield rotation
+    lx = [0.0, ey / 3, 2 * ey / 3, ey, *[e for e in (12.0, 16.0, 20.0, 25.0) if e > ey], RECLINER_MAX_DEG]
     loading = [(e, m(e)) for e in lx]
     mmax = m(RECLINER_MAX_DEG)
     eset = RECLINER_MAX_DEG - mmax / k
-    ux = [eset, 20.0, 24.0, 28.0, RECLINER_MAX_DEG]
+    ux = [eset, *[e for e in (20.0, 24.0, 28.0) if e > eset], RECLINER_MAX_DEG]
     unloading = [(e, mmax - k * (RECLINER_MAX_DEG - e)) for e in ux]
     unloading[0] = (eset, 0.0)
     return loading, unloading

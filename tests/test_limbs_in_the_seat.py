@@ -1,0 +1,135 @@
+"""Issue 20 item 2 and issue 21 item 3 in the shipped cases: the JARI calibration case barely
+moves with the progressive limb laws, the generic seat's recliner class, its cushion front
+and the hands resting on the thighs."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bmh.case import Case, CaseSpec
+from bmh.core import assemble
+from bmh.run import simulate
+
+MODELS = Path(__file__).resolve().parent.parent / "src" / "bmh" / "data" / "models"
+LIMBS = ("shoulder", "elbow", "hip", "knee")
+
+
+def _block(text: str, header: str) -> str:
+    i = text.index(header)
+    j = text.index("\n[", i + len(header))
+    return text[i:j]
+
+
+@pytest.fixture(scope="module")
+def bmh_law_limbs(tmp_path_factory) -> Path:
+    """bmh50m with its four limb joints on the BMH law as they were before issue 20 (the blocks
+    of bmh50m_paper, which keeps them: the paper's model is not changed by this issue)."""
+    text = (MODELS / "bmh50m.toml").read_text()
+    paper = (MODELS / "bmh50m_paper.toml").read_text()
+    for j in LIMBS:
+        old = _block(paper, f"[joints.{j}]")
+        assert 'law = "progressive_limit"' not in old and "end_stiffness" in old
+        text = text.replace(_block(text, f"[joints.{j}]"), old)
+    p = tmp_path_factory.mktemp("limbs") / "bmh50m_bmh_limbs.toml"
+    p.write_text(text)
+    return p
+
+
+def test_jari_table4_quantities_move_less_than_the_tolerance(bmh_law_limbs):
+    """The case the shipped calibration is fitted to: with the progressive limb laws its
+    Table 4 quantities (largest TS1-TS5 rotations, head retraction time, pelvis separation)
+    move by less than 0.05 deg / 0.5 ms against the same occupant with the old limb laws
+    (issue 20 brief; measured 0.012 deg and 0 ms)."""
+    new = simulate("bmh50m", "jari").summary
+    old = simulate(bmh_law_limbs, "jari").summary
+    for seg in ("TS1", "TS2", "TS3", "TS4", "TS5"):
+        assert abs(new["torso_max_rotation_deg"][seg] - old["torso_max_rotation_deg"][seg]) < 0.05, seg
+    for ev in ("max_head_retraction_s", "pelvis_seatback_separation_s"):
+        assert abs(new["events"][ev] - old["events"][ev]) < 0.5e-3, ev
+    # the comparison is not void: JARI's limbs stay inside their ranges (no stop engaged) and
+    # the runs do differ (the hip's flexion term acts, weakly, over its whole range)
+    assert new["end_stops"]["n_limb_engagements"] == old["end_stops"]["n_limb_engagements"] == 0
+    assert new["torso_max_rotation_deg"]["TS1"] != old["torso_max_rotation_deg"]["TS1"]
+
+
+def _env(name: str) -> dict:
+    return tomllib.loads(resources.files("bmh.data").joinpath(f"environments/{name}.toml").read_text())
+
+
+def test_generic_recliner_lies_between_the_stiff_benchmark_and_high_retention():
+    """A current production seat (issue 21): strength between Viano's 1990s stiff benchmark and
+    1997 high-retention classes, elastic slope from the mean of their rotations per load on
+    their 220 mm lever: 220 N m/kN / 1.6 deg/kN = 137.5 N m/deg."""
+    back = {n: _env(n)["seat"]["bodies"]["seat_back"] for n in
+            ("generic_seat", "seat_stiff_benchmark", "seat_high_retention_1997")}
+    g = back["generic_seat"]
+    assert back["seat_stiff_benchmark"]["yield_moment"]["value"] < g["yield_moment"]["value"] \
+        < back["seat_high_retention_1997"]["yield_moment"]["value"]
+    assert g["yield_moment"]["value"] == pytest.approx(0.5 * (1700.0 + 2200.0))
+    assert g["stiffness"]["value"] == pytest.approx(220.0 / 1.6, abs=0.05)
+    assert g["stiffness"]["unit"] == "N*m/deg"
+    # 15 % of the critical damping with I = 2 kg m^2, as the classes
+    k = g["stiffness"]["value"] * 180.0 / math.pi
+    assert g["damping"]["value"] == pytest.approx(0.15 * 2.0 * math.sqrt(k * 2.0), abs=0.05)
+
+
+@pytest.fixture(scope="module")
+def generic():
+    return Case(CaseSpec("bmh50m", "generic_seat"))
+
+
+def _planes(cm) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    return {n: (cm.contacts.pl_pt[i], cm.contacts.pl_n[i]) for i, n in enumerate(cm.plane_names)}
+
+
+def test_the_cushion_front_turns_with_the_cushion(generic):
+    """At another cushion angle the cushion front keeps its place on the cushion: the same
+    distance from the cushion's point and the same angle to the cushion's normal."""
+    base = _planes(generic.base)
+    turned, _, _ = generic.core_model({"seat.surfaces.cushion.normal_angle": 110.0})  # cushion 20 deg front-up
+    moved = _planes(turned)
+    for pl in (base, moved):
+        assert set(pl) >= {"cushion", "cushion_front"}
+    d_base = np.linalg.norm(base["cushion_front"][0] - base["cushion"][0])
+    d_moved = np.linalg.norm(moved["cushion_front"][0] - moved["cushion"][0])
+    assert d_moved == pytest.approx(d_base, rel=1e-12)
+    assert float(np.dot(moved["cushion_front"][1], moved["cushion"][1])) == pytest.approx(
+        float(np.dot(base["cushion_front"][1], base["cushion"][1])), abs=1e-12)
+    # and it did turn: by 13 deg (110 - 97), as the cushion
+    c = float(np.dot(moved["cushion_front"][1], base["cushion_front"][1]))
+    assert math.degrees(math.acos(min(1.0, c))) == pytest.approx(13.0, abs=1e-9)
+
+
+def test_hands_rest_on_the_thighs_calves_clear_of_the_cushion_front(generic):
+    """At the set-up adjustment the palms lie on the thigh plane (no load: the posture put them
+    there), the calves 40-60 mm in front of the cushion front (no load); the JARI seat, as
+    tested, pairs neither."""
+    cm = generic.base
+    w = assemble.generalized_forces(cm, cm.q0, np.zeros(cm.ndof), mem=assemble._copy_mem(cm.mem0))
+    pairs = [p for p in cm.pair_names]
+    assert ("hand", "occupant.thigh_top") in pairs and ("calf", "cushion_front") in pairs
+    for k, (s, _p) in enumerate(pairs):
+        if s in ("hand", "calf"):
+            assert w["cn"][k] == pytest.approx(0.0, abs=1e-9), s
+    jari = Case(CaseSpec("bmh50m", "jari")).base
+    assert not {s for s, _ in jari.pair_names} & {"hand", "calf"}
+
+
+def test_rear_high_the_calves_meet_the_cushion_front_not_the_knee_stop():
+    """Euro NCAP Rear-High, 20 mm backset: the lower legs, which swung back until the knee hit
+    its flexion stop at ~234 ms (1.8 kN m) before issue 20, are now caught by the cushion front:
+    the calf pair carries load and the knee never reaches its stop (its limit term stays below
+    the 10 N m that marks an engagement)."""
+    pulse = resources.files("bmh.data").joinpath("pulses/euroncap_high.csv")
+    r = simulate("bmh50m", "generic_seat", pulse=str(pulse), overrides={"head_restraint.backset": 20.0})
+    raw = r.raw
+    calf = [k for k, (s, p) in enumerate(raw.cm.pair_names) if s == "calf"]
+    assert raw.cn[:, calf].sum(axis=1).max() > 100.0
+    knee = [e for e in r.summary["end_stops"]["engagements"] if e["joint"] == "knee"]
+    assert knee == []
