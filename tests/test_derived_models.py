@@ -13,7 +13,8 @@ def test_derived_models_are_up_to_date():
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     for name, text in (("head_neck.toml", mod.head_neck_text()),
-                       ("bmh50m_physio_first_estimate.toml", mod.physio_text())):
+                       ("bmh50m_physio_first_estimate.toml", mod.physio_text()),
+                       ("bmh50m_soft_limbs.toml", mod.soft_limbs_text())):
         assert (mod.MODELS / name).read_text() == text, (
             f"{name} is not what tools/derive_models.py derives from the current model files: "
             "run `python tools/derive_models.py --write`")

@@ -14,22 +14,6 @@ from bmh.errors import ModelDefinitionError
 from bmh.model import load_model
 from bmh.run import simulate
 
-#: the elbow's own law keys in bmh50m (the progressive limb law, issue 20): a test that puts the
-#: elbow on another law removes them
-ELBOW_LAW_KEYS = ("law", "stiffness", "rom", "limit_moment_lower", "limit_rate_lower", "limit_moment_upper",
-                  "limit_rate_upper")
-
-
-def _on_bmh_law(elbow, k, rom_deg):
-    """The elbow on the BMH joint law: stiffness k [N m/rad], ROM rom_deg, a stiff end stop."""
-    for key in ELBOW_LAW_KEYS:
-        elbow.pop(key, None)
-    src = "user: test"
-    elbow["stiffness"] = {"value": k, "unit": "N*m/rad", "source": src}
-    elbow["rom"] = {"value": list(rom_deg), "unit": "deg", "source": src}
-    elbow["end_stiffness"] = {"value": 5000.0, "unit": "N*m/rad", "source": src}
-    elbow["end_hardening"] = {"value": 3.0e5, "unit": "N*m/rad^2", "source": src}
-
 
 def _elbow_model(tmp_path, name, edit):
     doc = tomlkit.parse(resources.files("bmh.data").joinpath("models/bmh50m.toml").read_text(encoding="utf-8"))
@@ -60,13 +44,14 @@ def test_a_registered_joint_law_runs_end_to_end(tmp_path, linear_spring):
     k = 5.0
 
     def plug(elbow):
-        for key in ELBOW_LAW_KEYS:
-            elbow.pop(key, None)
+        for key in ("stiffness", "rom", "end_stiffness", "end_hardening"):
+            del elbow[key]
         elbow["law"] = "test_linear_spring"
         elbow["spring"] = {"value": k, "unit": "N*m/rad", "source": "user: test"}
 
     def wide(elbow):
-        _on_bmh_law(elbow, k, (-170.0, 170.0))
+        elbow["stiffness"]["value"] = k
+        elbow["rom"]["value"] = [-170.0, 170.0]
 
     a = simulate(_elbow_model(tmp_path, "plugin", plug), "jari")
     b = simulate(_elbow_model(tmp_path, "wide", wide), "jari")
@@ -121,8 +106,8 @@ def test_registry_refusals(linear_spring, tmp_path):
         laws.register_joint_law("test_bad", {"damping_a": ("rot_damping", "scalar", ">=0")}, lambda e, x, m: 0.0)
 
     def missing(elbow):
-        for key in ELBOW_LAW_KEYS:
-            elbow.pop(key, None)
+        for key in ("stiffness", "rom", "end_stiffness", "end_hardening"):
+            del elbow[key]
         elbow["law"] = "test_linear_spring"
 
     with pytest.raises(ModelDefinitionError, match=r"joints\.elbow\.spring"):

@@ -7,7 +7,6 @@ from __future__ import annotations
 import math
 import tomllib
 from importlib import resources
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,38 +15,14 @@ from bmh.case import Case, CaseSpec
 from bmh.core import assemble
 from bmh.run import simulate
 
-MODELS = Path(__file__).resolve().parent.parent / "src" / "bmh" / "data" / "models"
-LIMBS = ("shoulder", "elbow", "hip", "knee")
 
-
-def _block(text: str, header: str) -> str:
-    i = text.index(header)
-    j = text.index("\n[", i + len(header))
-    return text[i:j]
-
-
-@pytest.fixture(scope="module")
-def bmh_law_limbs(tmp_path_factory) -> Path:
-    """bmh50m with its four limb joints on the BMH law as they were before issue 20 (the blocks
-    of bmh50m_paper, which keeps them: the paper's model is not changed by this issue)."""
-    text = (MODELS / "bmh50m.toml").read_text()
-    paper = (MODELS / "bmh50m_paper.toml").read_text()
-    for j in LIMBS:
-        old = _block(paper, f"[joints.{j}]")
-        assert 'law = "progressive_limit"' not in old and "end_stiffness" in old
-        text = text.replace(_block(text, f"[joints.{j}]"), old)
-    p = tmp_path_factory.mktemp("limbs") / "bmh50m_bmh_limbs.toml"
-    p.write_text(text)
-    return p
-
-
-def test_jari_table4_quantities_move_less_than_the_tolerance(bmh_law_limbs):
-    """The case the shipped calibration is fitted to: with the progressive limb laws its
-    Table 4 quantities (largest TS1-TS5 rotations, head retraction time, pelvis separation)
-    move by less than 0.05 deg / 0.5 ms against the same occupant with the old limb laws
-    (issue 20 brief; measured 0.012 deg and 0 ms)."""
-    new = simulate("bmh50m", "jari").summary
-    old = simulate(bmh_law_limbs, "jari").summary
+def test_jari_table4_quantities_move_less_than_the_tolerance():
+    """The case the shipped calibration is fitted to: with the progressive limb laws
+    (bmh50m_soft_limbs) its Table 4 quantities (largest TS1-TS5 rotations, head retraction
+    time, pelvis separation) move by less than 0.05 deg / 0.5 ms against bmh50m (issue 20
+    brief; measured 0.012 deg and 0 ms)."""
+    new = simulate("bmh50m_soft_limbs", "jari").summary
+    old = simulate("bmh50m", "jari").summary
     for seg in ("TS1", "TS2", "TS3", "TS4", "TS5"):
         assert abs(new["torso_max_rotation_deg"][seg] - old["torso_max_rotation_deg"][seg]) < 0.05, seg
     for ev in ("max_head_retraction_s", "pelvis_seatback_separation_s"):

@@ -1,6 +1,6 @@
 """The progressive limb law (bmh.laws.progressive_limit_torque, registry entry
 "progressive_limit"): hand-computed torques, its potential, the registry entry and the loader's
-refusals, the dispatcher, and the limb joints of the shipped occupants that use it."""
+refusals, the dispatcher, and the occupant that uses it (bmh50m_soft_limbs)."""
 
 from __future__ import annotations
 
@@ -97,8 +97,9 @@ def test_dispatcher_reads_the_row():
 
 
 def _elbow_file(tmp_path, **changes) -> Path:
-    """bmh50m with its elbow's progressive-law keys changed (key -> TOML value text, or None to drop)."""
-    text = (MODELS / "bmh50m.toml").read_text()
+    """bmh50m_soft_limbs with its elbow's progressive-law keys changed (key -> TOML value text, or
+    None to drop)."""
+    text = (MODELS / "bmh50m_soft_limbs.toml").read_text()
     head, rest = text.split("[joints.elbow]", 1)
     block, tail = rest.split("\n[", 1)
     lines = block.split("\n")
@@ -130,30 +131,28 @@ def test_rates_per_degree_are_converted(tmp_path):
     assert dict(m.joint("elbow").params)["limit_rate_lower"] == pytest.approx(0.5 * 180.0 / math.pi)
 
 
-@pytest.mark.parametrize("model", ["bmh50m", "bmh05f", "bmh50f", "bmh95m"])
-def test_the_family_limbs_use_the_progressive_law(model):
-    """Every occupant of the family has the same law on the same limb joints; the rates and
-    the rom (angles) are the reference occupant's, the moments scale as the joint stiffness."""
-    ref, m = load_model("bmh50m"), load_model(model)
-    for j in LIMBS:
-        a, b = ref.joint(j), m.joint(j)
-        assert b.law == a.law == "progressive_limit", (model, j)
-        pa, pb = dict(a.params), dict(b.params)
-        for side in ("lower", "upper"):
-            assert pb[f"limit_rate_{side}"] == pytest.approx(pa[f"limit_rate_{side}"], rel=1e-6)
-            # moment / stiffness: the same ratio as the reference (both scale as lambda^3)
-            assert pb[f"limit_moment_{side}"] / b.stiffness == pytest.approx(pa[f"limit_moment_{side}"] / a.stiffness,
-                                                                             rel=1e-4)
-        assert b.rom == pytest.approx(a.rom)
-    for j in ref.joints:  # the axial joints keep the BMH law
-        if j.name not in LIMBS:
-            assert m.joint(j.name).law == "bmh_joint"
+def test_soft_limbs_is_bmh50m_but_for_its_limb_laws():
+    """bmh50m_soft_limbs: the progressive law on the four limb joints with bmh50m's mid-range
+    stiffness and damping; every other joint, body and surface as bmh50m. The default occupant
+    and the family keep the BMH law on the limbs (docs/model.md, "Limb laws": the 35 km/h
+    calibration targets)."""
+    ref, m = load_model("bmh50m"), load_model("bmh50m_soft_limbs")
+    for j in ref.joints:
+        b = m.joint(j.name)
+        if j.name in LIMBS:
+            assert (j.law, b.law) == ("bmh_joint", "progressive_limit"), j.name
+            assert b.stiffness == j.stiffness and b.damping == j.damping and b.damping_times == j.damping_times
+        else:
+            assert b == j, j.name
+    assert m.bodies == ref.bodies and m.surfaces == ref.surfaces and m.planes == ref.planes
+    for fam in ("bmh05f", "bmh50f", "bmh95m"):
+        assert {load_model(fam).joint(j).law for j in LIMBS} == {"bmh_joint"}, fam
 
 
 def test_hip_and_knee_coefficients_are_the_sourced_ones():
     """Anderson & Pandy 1999 limit terms (docs/references.md) mapped to the deflection from the
     posture by hand: hip flexion 65 deg, knee angle -62 deg (the file's reasoning)."""
-    m = load_model("bmh50m")
+    m = load_model("bmh50m_soft_limbs")
     hip, knee = dict(m.joint("hip").params), dict(m.joint("knee").params)
     assert (hip["limit_moment_upper"], hip["limit_rate_upper"]) == (2.44, 5.05)
     assert (hip["limit_moment_lower"], hip["limit_rate_lower"]) == (1.51, 21.88)

@@ -11,7 +11,13 @@
   damping onsets bounded by the EMG onsets and the active plateau never below the passive
   level.
 
-``python tools/derive_models.py`` prints what would change; ``--write`` writes both files.
+- ``bmh50m_soft_limbs.toml`` from ``bmh50m.toml``: the same occupant with shoulder, elbow, hip
+  and knee on the progressive limb law (``progressive_limit``, issue 20 item 2; hip and knee
+  with the Anderson & Pandy 1999 coefficients, shoulder and elbow with stated stand-ins), every
+  other line unchanged. Not the default occupant: with it two of the calibration targets of
+  bmh50m miss at 35 km/h (docs/model.md, "Limb laws").
+
+``python tools/derive_models.py`` prints what would change; ``--write`` writes the files.
 Rerun after a change of bmh50m.toml / bmh50m_first_estimate.toml (tests/test_components.py
 checks that head_neck.toml carries bmh50m's values).
 """
@@ -182,11 +188,92 @@ def physio_text() -> str:
     return "\n".join(hdr + out) + "\n"
 
 
+
+# the limb joints' law lines of bmh50m_soft_limbs (replacing law, rom, end_stiffness and
+# end_hardening of the BMH law; stiffness and damping stay bmh50m's)
+_AP = "Anderson & Pandy 1999 (docs/references.md)"
+SOFT_LIMB_LAWS: dict[str, list[str]] = {
+ "shoulder": [
+  'law = "progressive_limit"',
+  'rom = { value = [-80.0, 110.0], unit = "deg", source = "estimate: anatomical shoulder range (~60 deg extension, ~160 deg flexion from neutral) measured from the ~20 deg flexed driving posture of the arm: 60 + 20 = 80 deg of extension from the posture; the flexion side kept at the earlier 110 deg; here the deflections where the limit terms reach their reference moments" }',
+  f'limit_moment_lower = {{ value = 1.51, unit = "N*m", source = "estimate: stand-in, the hip-extension limit term of {_AP}, k3 = 1.51 N m (the capsule of the other ball-and-socket joint; no sourced shoulder coefficients were found: Engin 1984 / Robbins 1983 values missing)" }}',
+  f'limit_rate_lower = {{ value = 21.88, unit = "1/rad", source = "estimate: stand-in, the hip-extension rate of {_AP}, k4 = -21.88 /rad (see limit_moment_lower): x 10 per 6 deg beyond the range" }}',
+  'limit_moment_upper = { value = 1.51, unit = "N*m", source = "estimate: as limit_moment_lower (same capsule stand-in on the flexion side; the arm does not reach it in a rear impact)" }',
+  'limit_rate_upper = { value = 21.88, unit = "1/rad", source = "estimate: as limit_rate_lower" }',
+ ],
+ "elbow": [
+  'law = "progressive_limit"',
+  f'rom = {{ value = [-72.4, 80.0], unit = "deg", source = "estimate: from the ~65 deg flexed posture: full extension plus 7.4 deg (the 0.13 rad beyond straight at which {_AP} put the knee-extension limit term, taken for the elbow) / 145 deg flexion; deflections where the limit terms reach their reference moments" }}',
+  f'limit_moment_lower = {{ value = 6.09, unit = "N*m", source = "estimate: stand-in, the knee-extension limit term of {_AP}, k1 = 6.09 N m (the ligament/bony lock of the other hinge at full extension; Hayes & Hatze 1977 elbow values missing)" }}',
+  f'limit_rate_lower = {{ value = 33.94, unit = "1/rad", source = "estimate: stand-in, the knee-extension rate of {_AP}, k2 = 33.94 /rad (see limit_moment_lower)" }}',
+  f'limit_moment_upper = {{ value = 11.03, unit = "N*m", source = "estimate: stand-in, the knee-flexion limit term of {_AP}, k3 = 11.03 N m (soft-tissue apposition at deep flexion, forearm on upper arm as calf on thigh)" }}',
+  f'limit_rate_upper = {{ value = 11.33, unit = "1/rad", source = "estimate: stand-in, the knee-flexion rate of {_AP}, k4 = -11.33 /rad" }}',
+ ],
+ "hip": [
+  'law = "progressive_limit"',
+  f'rom = {{ value = [-105.0, 38.7], unit = "deg", source = "DERIVED: the hip limit angles of {_AP} (extension theta1 = -0.6981 rad = -40 deg, flexion theta2 = 1.81 rad = 103.7 deg; + = flexion, as this joint) less the posture\'s hip flexion, estimate: 65 deg (the posture\'s 77 deg between thigh and torso line -- thigh 12 deg above horizontal, torso line 25 deg behind vertical -- less ~12 deg of lumbar flexion / rearward pelvic tilt in a car seat)" }}',
+  f'limit_moment_lower = {{ value = 1.51, unit = "N*m", source = "SRC: hip-extension limit term of {_AP}, k3 = 1.51 N m" }}',
+  f'limit_rate_lower = {{ value = 21.88, unit = "1/rad", source = "SRC: {_AP}, k4 = -21.88 /rad (the sign is the side)" }}',
+  f'limit_moment_upper = {{ value = 2.44, unit = "N*m", source = "SRC: hip-flexion limit term of {_AP}, k1 = -2.44 N m (the sign is the side)" }}',
+  f'limit_rate_upper = {{ value = 5.05, unit = "1/rad", source = "SRC: {_AP}, k2 = 5.05 /rad" }}',
+ ],
+ "knee": [
+  'law = "progressive_limit"',
+  f'rom = {{ value = [-75.5, 69.5], unit = "deg", source = "DERIVED: the knee limit angles of {_AP} (flexion theta1 = -2.4 rad = -137.5 deg, extension theta2 = 0.13 rad = 7.4 deg; + = extension, as this joint) less the posture\'s knee angle, -62 deg (DERIVED: thigh 12 deg above horizontal, shank 40 deg from vertical)" }}',
+  f'limit_moment_lower = {{ value = 11.03, unit = "N*m", source = "SRC: knee-flexion limit term of {_AP}, k3 = 11.03 N m" }}',
+  f'limit_rate_lower = {{ value = 11.33, unit = "1/rad", source = "SRC: {_AP}, k4 = -11.33 /rad (the sign is the side)" }}',
+  f'limit_moment_upper = {{ value = 6.09, unit = "N*m", source = "SRC: knee-extension limit term of {_AP}, k1 = -6.09 N m (the sign is the side)" }}',
+  f'limit_rate_upper = {{ value = 33.94, unit = "1/rad", source = "SRC: {_AP}, k2 = 33.94 /rad" }}',
+ ],
+}
+
+
+def soft_limbs_text() -> str:
+    lines = (MODELS / "bmh50m.toml").read_text().split("\n")
+    out = ["# bmh50m_soft_limbs: bmh50m with the progressive limb laws (issue 20 item 2), derived by",
+           "# tools/derive_models.py (do not edit by hand: rerun it after a change of bmh50m.toml).",
+           "# Shoulder, elbow, hip and knee on the progressive_limit law (docs/model.md, 'Limb laws');",
+           "# every other line is bmh50m's. Not the default occupant: at 35 km/h (the calibration",
+           "# targets' high-severity run) its soft limits let the knee, shoulder and elbow pass 26, 11.5",
+           "# and 8.9 deg beyond the angles where their limit moments reach 10 N m, and T1 reaches",
+           "# 464 m/s^2 (limit 421 + 20): two targets bmh50m is calibrated to would miss.", ""]
+    cur = None
+    for ln in lines:
+        m = re.match(r"^\[joints\.(\w+)\]", ln)
+        if m:
+            cur = m.group(1) if m.group(1) in SOFT_LIMB_LAWS else None
+            out.append(ln)
+            continue
+        if ln.startswith("["):
+            cur = None
+        if ln.startswith('name = "bmh50m"'):
+            out.append('name = "bmh50m_soft_limbs"')
+            continue
+        if ln.startswith("description = ") and out and out[-1].startswith("name = "):
+            out.append('description = "bmh50m with the progressive limb laws of issue 20 (progressive_limit on '
+                       'shoulder, elbow, hip, knee)"')
+            continue
+        if cur is not None:
+            key = ln.split("=")[0].strip()
+            if key == "centre":
+                out.append(ln)
+                out.append(SOFT_LIMB_LAWS[cur][0])
+                continue
+            if key == "stiffness":
+                out.append(ln)
+                out.extend(SOFT_LIMB_LAWS[cur][1:])
+                continue
+            if key in ("rom", "end_stiffness", "end_hardening", "law"):
+                continue
+        out.append(ln)
+    return "\n".join(out)
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--write", action="store_true", help="write the files")
     args = ap.parse_args()
-    for name, text in (("head_neck.toml", head_neck_text()), ("bmh50m_physio_first_estimate.toml", physio_text())):
+    for name, text in (("head_neck.toml", head_neck_text()), ("bmh50m_physio_first_estimate.toml", physio_text()),
+                       ("bmh50m_soft_limbs.toml", soft_limbs_text())):
         path = MODELS / name
         old = path.read_text() if path.exists() else ""
         print(f"{name}: {'unchanged' if old == text else 'changes'}")

@@ -295,8 +295,11 @@ def compute_responses(raw: RawResult, *, drawing: bool = True,
     no = cm.nocc or cm.parent.size  # occupant joints only (not the seat's hinges)
     defl = np.degrees(raw.q[:, 3:no + 2] - cm.jl[1:no, dyn.JL_QREF])
     data_vars["joint_deflection_deg"] = xr.Variable(("time_s", "joint"), defl, {"units": "deg", "long_name": "joint angle from the initial posture (+ = child rearward)"})
-    data_vars["joint_rom_lower_deg"] = xr.Variable(("joint",), np.degrees(cm.jl[1:no, dyn.JL_LO]), {"units": "deg", "long_name": "lower ROM limit (flexion side)"})
-    data_vars["joint_rom_upper_deg"] = xr.Variable(("joint",), np.degrees(cm.jl[1:no, dyn.JL_HI]), {"units": "deg", "long_name": "upper ROM limit (extension side)"})
+    # the end-stop angles the events use: the ROM limits, for a progressive-law limb joint the
+    # deflections where its limit terms reach PROGRESSIVE_STOP_MOMENT_NM (it has no wall)
+    stop_lo, stop_hi = _stop_limits_deg(cm, np.degrees(cm.jl[1:no, dyn.JL_LO]), np.degrees(cm.jl[1:no, dyn.JL_HI]))
+    data_vars["joint_rom_lower_deg"] = xr.Variable(("joint",), stop_lo, {"units": "deg", "long_name": "lower ROM limit (flexion side); progressive limb law: where its lower limit term reaches 10 N m"})
+    data_vars["joint_rom_upper_deg"] = xr.Variable(("joint",), stop_hi, {"units": "deg", "long_name": "upper ROM limit (extension side); progressive limb law: where its upper limit term reaches 10 N m"})
     data_vars["node_x_m"] = xr.Variable(("time_s", "node"), pos[:, :, 0], {"units": "m", "long_name": "node x, sled frame"})
     data_vars["node_z_m"] = xr.Variable(("time_s", "node"), -pos[:, :, 1], {"units": "m", "long_name": "node z (down), sled frame"})
     attrs: dict[str, object] = {
@@ -375,7 +378,8 @@ def summarize(ds: xr.Dataset | Any, raw: RawResult) -> dict:
         j = int(np.argmax(np.abs(y)))
         torso[f"TS{i}"] = float(y[j])
     d = ds["joint_deflection_deg"].values
-    lo, hi = _stop_limits_deg(cm, ds["joint_rom_lower_deg"].values, ds["joint_rom_upper_deg"].values)
+    lo = ds["joint_rom_lower_deg"].values  # the end-stop angles (see the dataset above)
+    hi = ds["joint_rom_upper_deg"].values
     exc = np.maximum(np.maximum(d - hi, lo - d), 0.0).max(axis=0)
     jmax = int(np.argmax(exc))
     first = end_stop_first_reached_s(t, d, lo, hi)
