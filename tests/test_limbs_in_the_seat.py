@@ -7,12 +7,14 @@ from __future__ import annotations
 import math
 import tomllib
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from bmh.case import Case, CaseSpec
 from bmh.core import assemble
+from bmh.errors import ModelDefinitionError
 from bmh.run import simulate
 
 
@@ -54,6 +56,32 @@ def test_generic_recliner_lies_between_the_stiff_benchmark_and_high_retention():
     assert g["damping"]["value"] == pytest.approx(0.15 * 2.0 * math.sqrt(k * 2.0), abs=0.05)
 
 
+#: a cushion front for the generic seat (role cushion_front: the face the calves meet) and the
+#: hands on the thighs. Not in the shipped seat: the family's shorter thighs put their calves
+#: into the face at the seated start, and the seating turns the thighs into the resting palms
+#: at steep cushions (docs/model.md, "Hands, calves and feet"); the capability is tested on
+#: this variant.
+CUSHION_FRONT = """[seat.surfaces.cushion_front]
+role = "cushion_front"
+body = "sled"
+point = { value = [401.6, 51.2], unit = "mm", source = "user: the generic cushion's front edge" }
+normal_angle = { value = 0.0, unit = "deg", source = "user: vertical, facing forward" }
+extent = { value = [-180.0, 0.0], unit = "mm", source = "user: 180 mm down from the edge" }
+foam = "cushion_foam"
+"""
+
+
+@pytest.fixture(scope="module")
+def with_front(tmp_path_factory) -> Path:
+    text = resources.files("bmh.data").joinpath("environments/generic_seat.toml").read_text()
+    text = text.replace("[seat.planes.floor]", CUSHION_FRONT + "[seat.planes.floor]", 1)
+    text = text.replace('["foot", "floor"],', '["foot", "floor"], ["calf", "cushion_front"], ["hand", "occupant.thigh_top"],', 1)
+    assert text.count("cushion_front") == 3
+    p = tmp_path_factory.mktemp("front") / "generic_seat_front.toml"
+    p.write_text(text)
+    return p
+
+
 @pytest.fixture(scope="module")
 def generic():
     return Case(CaseSpec("bmh50m", "generic_seat"))
@@ -63,11 +91,12 @@ def _planes(cm) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return {n: (cm.contacts.pl_pt[i], cm.contacts.pl_n[i]) for i, n in enumerate(cm.plane_names)}
 
 
-def test_the_cushion_front_turns_with_the_cushion(generic):
+def test_the_cushion_front_turns_with_the_cushion(with_front):
     """At another cushion angle the cushion front keeps its place on the cushion: the same
     distance from the cushion's point and the same angle to the cushion's normal."""
-    base = _planes(generic.base)
-    turned, _, _ = generic.core_model({"seat.surfaces.cushion.normal_angle": 110.0})  # cushion 20 deg front-up
+    case = Case(CaseSpec("bmh50m", str(with_front)))
+    base = _planes(case.base)
+    turned, _, _ = case.core_model({"seat.surfaces.cushion.normal_angle": 110.0})  # cushion 20 deg front-up
     moved = _planes(turned)
     for pl in (base, moved):
         assert set(pl) >= {"cushion", "cushion_front"}
@@ -81,30 +110,44 @@ def test_the_cushion_front_turns_with_the_cushion(generic):
     assert math.degrees(math.acos(min(1.0, c))) == pytest.approx(13.0, abs=1e-9)
 
 
-def test_hands_rest_on_the_thighs_calves_clear_of_the_cushion_front(generic):
-    """At the set-up adjustment the palms lie on the thigh plane (no load: the posture put them
-    there), the calves 40-60 mm in front of the cushion front (no load); the JARI seat, as
-    tested, pairs neither."""
-    cm = generic.base
+def _setup_loads(cm) -> dict[str, float]:
     w = assemble.generalized_forces(cm, cm.q0, np.zeros(cm.ndof), mem=assemble._copy_mem(cm.mem0))
-    pairs = [p for p in cm.pair_names]
-    assert ("hand", "occupant.thigh_top") in pairs and ("calf", "cushion_front") in pairs
-    for k, (s, _p) in enumerate(pairs):
-        if s in ("hand", "calf"):
-            assert w["cn"][k] == pytest.approx(0.0, abs=1e-9), s
-    jari = Case(CaseSpec("bmh50m", "jari")).base
-    assert not {s for s, _ in jari.pair_names} & {"hand", "calf"}
+    out: dict[str, float] = {}
+    for k, (s, _p) in enumerate(cm.pair_names):
+        out[s] = out.get(s, 0.0) + float(w["cn"][k])
+    return out
 
 
-def test_rear_high_the_calves_meet_the_cushion_front_not_the_knee_stop():
-    """Euro NCAP Rear-High, 20 mm backset: the lower legs, which swung back until the knee hit
-    its flexion stop at ~234 ms (1.8 kN m) before issue 20, are now caught by the cushion front:
-    the calf pair carries load and the knee never reaches its stop (its limit term stays below
-    the 10 N m that marks an engagement)."""
-    pulse = resources.files("bmh.data").joinpath("pulses/euroncap_high.csv")
-    r = simulate("bmh50m", "generic_seat", pulse=str(pulse), overrides={"head_restraint.backset": 20.0})
-    raw = r.raw
-    calf = [k for k, (s, p) in enumerate(raw.cm.pair_names) if s == "calf"]
-    assert raw.cn[:, calf].sum(axis=1).max() > 100.0
-    knee = [e for e in r.summary["end_stops"]["engagements"] if e["joint"] == "knee"]
-    assert knee == []
+def test_hands_rest_on_the_thighs_calves_clear_of_the_cushion_front(generic, with_front):
+    """At the set-up adjustment the palms lie on the thigh plane (no load: the posture put them
+    there) and the calves stand 40-60 mm in front of the cushion front (no load); the shipped
+    generic seat and the JARI seat pair neither."""
+    front = Case(CaseSpec("bmh50m", str(with_front))).base
+    assert {("hand", "occupant.thigh_top"), ("calf", "cushion_front")} <= set(front.pair_names)
+    loads = _setup_loads(front)
+    assert loads["hand"] == pytest.approx(0.0, abs=1e-9) and loads["calf"] == pytest.approx(0.0, abs=1e-9)
+    for cm in (generic.base, Case(CaseSpec("bmh50m", "jari")).base):
+        assert not {s for s, _ in cm.pair_names} & {"hand", "calf"}
+
+
+def test_an_occupant_plane_the_model_lacks_is_refused(tmp_path):
+    text = resources.files("bmh.data").joinpath("environments/generic_seat.toml").read_text()
+    text = text.replace('["foot", "floor"],', '["foot", "floor"], ["hand", "occupant.no_such_plane"],', 1)
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    with pytest.raises(ModelDefinitionError, match=r"occupant\.no_such_plane.*thigh_top"):
+        simulate("bmh50m", p)
+
+
+def test_rear_high_the_calves_meet_the_cushion_front_not_the_knee_stop(with_front):
+    """Euro NCAP Rear-High, 20 mm backset: in the generic seat the lower legs swing back until
+    the knee reaches its flexion stop (~2 kN m); with a cushion front the calves are caught by
+    it: the calf pair carries load and the knee never reaches its stop."""
+    pulse = str(resources.files("bmh.data").joinpath("pulses/euroncap_high.csv"))
+    ov = {"head_restraint.backset": 20.0}
+    bare = simulate("bmh50m", "generic_seat", pulse=pulse, overrides=ov).summary
+    r = simulate("bmh50m", str(with_front), pulse=pulse, overrides=ov)
+    calf = [k for k, (s, p) in enumerate(r.raw.cm.pair_names) if s == "calf"]
+    assert r.raw.cn[:, calf].sum(axis=1).max() > 100.0
+    assert [e for e in r.summary["end_stops"]["engagements"] if e["joint"] == "knee"] == []
+    assert [e for e in bare["end_stops"]["engagements"] if e["joint"] == "knee"] != []

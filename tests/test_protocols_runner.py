@@ -374,18 +374,15 @@ def test_a_registered_protocol_runs_end_to_end(tmp_path, euroncap_run):
 def test_generic_seat_names_the_peaks_a_limb_stop_sets(generic_seat_run):
     """Issue 20 item 3: a criterion peak within 5 ms of a limb end-stop engagement is flagged in
     score.json and report.html. The shipped generic seat at Rear-High is the known case: the
-    lower-neck loads peak ~5 ms after the forearm whips onto the elbow's extension limit
-    (~210 ms). Until the calves met the cushion front (issue 20 item 2) the knee's flexion stop
-    did the same (~234 ms); it is no longer reached."""
+    lower-neck loads peak 1-3 ms after the elbow and the knee reach their stops (~235-237 ms)."""
     s = json.loads((generic_seat_run / "score.json").read_text())
     arts = s["pulses"]["high"]["end_stop_artefacts"]
     by = {a["criterion"]: a for a in arts}
     for crit in ("lower_neck_fx_abs", "lower_neck_my_ext"):  # the capping peaks of the issue
-        # after the engagement starts (its consequence); the window is checked below
-        assert crit in by and by[crit]["joint"] == "elbow" and by[crit]["dt_ms"] >= 0.0, arts
+        assert crit in by and by[crit]["joint"] in ("elbow", "knee") and 0.0 <= by[crit]["dt_ms"] <= 5.0, arts
     summ = json.loads((generic_seat_run / "high" / "summary.json").read_text())
     limb = {e["joint"] for e in summ["end_stops"]["engagements"] if e["limb"]}
-    assert "elbow" in limb and "knee" not in limb
+    assert {"elbow", "knee"} <= limb
     # each flagged peak is really near a limb engagement of that run (5 ms before its start
     # to 5 ms after its largest excursion)
     for a in arts:

@@ -21,7 +21,7 @@ from bmh import responses as resp
 from bmh.core import assemble
 from bmh.core import dynamics as dyn
 from bmh.errors import BmhError
-from bmh.laws import JOINT_PROGRESSIVE, PL_MHI, PL_MLO, RL_K, RL_MY
+from bmh.laws import RL_K, RL_MY
 from bmh.model import load_case
 from bmh.model.load import check_case, parse_environment, parse_model
 from bmh.run import run_case, simulate
@@ -338,9 +338,6 @@ def test_nested_seat_bodies_match_mujoco():
     cm.jl[:, dyn.JL_TONE] = 0.0
     cm.jl[:, dyn.JL_LO] = np.where(cm.joints.code == 0, -100.0, cm.jl[:, dyn.JL_LO])
     cm.jl[:, dyn.JL_HI] = np.where(cm.joints.code == 0, 100.0, cm.jl[:, dyn.JL_HI])
-    # the progressive limb law (issue 20): its linear part only (the MJCF spring is k e)
-    prog = cm.joints.code == JOINT_PROGRESSIVE
-    cm.jl[prog, PL_MLO] = cm.jl[prog, PL_MHI] = 0.0
     cm.jl[1:, dyn.JL_CA] = cm.jl[1:, dyn.JL_CB] = cm.jl[1:, dyn.JL_CC] = 0.0
     cm.jl[cm.nocc:, RL_MY] = 1e9
     cm.tab_a[:] = 0.0

@@ -217,14 +217,7 @@ def test_the_curve_seat_runs_the_euroncap_protocol_and_scores_as_the_law_seat(pr
     assert curves["environment"] == "generic_seat_curves"
     for key in ("mid", "high"):
         a, b = law["pulses"][key], curves["pulses"][key]
-        # the same points -- unless a criterion lies within the comparison's tolerance of its
-        # capping limit: the values agree to that tolerance but a cap is a step (on the 1950 N m
-        # recliner of issue 21 the Rear-Mid lower-neck Fx is 356 N on the law seat, 367 N on the
-        # curve seat, against the 360 N cap)
-        near_cap = [n for n, c in a["criteria"].items() if c.get("capping_limit") and c["value"] is not None
-                    and abs(c["value"] - c["capping_limit"]) <= TOLERANCE * c["capping_limit"]]
-        if not near_cap:
-            assert a["points"] == b["points"] and a["neck_score_pct"] == b["neck_score_pct"], key
+        assert a["points"] == b["points"] and a["neck_score_pct"] == b["neck_score_pct"], key
         assert set(a["criteria"]) == set(b["criteria"])
         for name in a["criteria"]:
             va, vb = a["criteria"][name]["value"], b["criteria"][name]["value"]
