@@ -50,11 +50,14 @@ BUILTIN_MODELS = {"bmh50m": "models/bmh50m.toml", "bmh50m_first_estimate": "mode
                   "bmh50m_physio_first_estimate": "models/bmh50m_physio_first_estimate.toml",
                   "bmh50m_paper": "models/bmh50m_paper.toml", "bmh50m_active": "models/bmh50m_active.toml",
                   "head_neck": "models/head_neck.toml",
-                  "bmh05f": "models/bmh05f.toml", "bmh50f": "models/bmh50f.toml", "bmh95m": "models/bmh95m.toml"}
+                  "bmh05f": "models/bmh05f.toml", "bmh50f": "models/bmh50f.toml", "bmh95m": "models/bmh95m.toml",
+                  # bmh50m with the progressive limb laws of issue 20 (tools/derive_models.py)
+                  "bmh50m_soft_limbs": "models/bmh50m_soft_limbs.toml"}
 BUILTIN_ENVIRONMENTS = {"jari": "environments/jari_rigid_seat.toml",
                         "jari_first_estimate": "environments/jari_rigid_seat_first_estimate.toml",
                         "generic_seat": "environments/generic_seat.toml",
                         "generic_seat_belted": "environments/generic_seat_belted.toml",
+                        "seat_current_production": "environments/seat_current_production.toml",
                         "frontiers2021_hr10": "environments/frontiers2021_hr10.toml",
                         "frontiers2021_hr15": "environments/frontiers2021_hr15.toml",
                         "generic_seat_curves": "environments/generic_seat_curves.toml",
