@@ -116,6 +116,8 @@ BLOCKS: dict[tuple[str, str], Smoke] = {
     ("docs/study.md", "import bmh.study"): Smoke(),
     ("docs/study.md", "# on the scheduler machine"):
         Smoke(append=(("dask worker", _DASK_WORKER),), background=("dask scheduler", "dask worker"), slow=True),
+    ("docs/model.md", "bmh calibrate himmetoglu2009_physio --model bmh50m_active_physio_first_estimate --out cal_active/"):
+        Smoke(append=(("bmh calibrate", _CAL),), slow=True),
     ("docs/calibration.md", "bmh calibrate himmetoglu2009_physio --out calibrated/     # both cores (local processes)"):
         Smoke(append=(("bmh calibrate", _CAL), ("bmh run", _RUN)), slow=True),
     ("docs/calibration.md", "bmh ensemble cal/s1 cal/s2 cal/s3 --out ens/                  # all CPUs (local processes)"):

@@ -71,15 +71,24 @@ foam = "cushion_foam"
 """
 
 
-@pytest.fixture(scope="module")
-def with_front(tmp_path_factory) -> Path:
-    text = resources.files("bmh.data").joinpath("environments/generic_seat.toml").read_text()
+def _front_variant(tmp_path_factory, seat: str) -> Path:
+    text = resources.files("bmh.data").joinpath(f"environments/{seat}.toml").read_text()
     text = text.replace("[seat.planes.floor]", CUSHION_FRONT + "[seat.planes.floor]", 1)
     text = text.replace('["foot", "floor"],', '["foot", "floor"], ["calf", "cushion_front"], ["hand", "occupant.thigh_top"],', 1)
     assert text.count("cushion_front") == 3
-    p = tmp_path_factory.mktemp("front") / "generic_seat_front.toml"
+    p = tmp_path_factory.mktemp("front") / f"{seat}_front.toml"
     p.write_text(text)
     return p
+
+
+@pytest.fixture(scope="module")
+def with_front(tmp_path_factory) -> Path:
+    return _front_variant(tmp_path_factory, "generic_seat")
+
+
+@pytest.fixture(scope="module")
+def current_with_front(tmp_path_factory) -> Path:
+    return _front_variant(tmp_path_factory, "seat_current_production")
 
 
 @pytest.fixture(scope="module")
@@ -139,14 +148,16 @@ def test_an_occupant_plane_the_model_lacks_is_refused(tmp_path):
         simulate("bmh50m", p)
 
 
-def test_rear_high_the_calves_meet_the_cushion_front_not_the_knee_stop(with_front):
-    """Euro NCAP Rear-High, 20 mm backset: in the generic seat the lower legs swing back until
-    the knee reaches its flexion stop (~2 kN m); with a cushion front the calves are caught by
-    it: the calf pair carries load and the knee never reaches its stop."""
+def test_rear_high_the_calves_meet_the_cushion_front_not_the_knee_stop(current_with_front):
+    """Euro NCAP Rear-High, 20 mm backset, on the current production seat (1950 N m): the lower
+    legs swing back until the knee reaches its flexion stop (~2 kN m); with a cushion front the
+    calves are caught by it: the calf pair carries load and the knee never reaches its stop.
+    (On the generic seat's 900 N m back the knee still reaches its extension stop at 187 ms with
+    the cushion front: the legs swing forward in that seat's rebound.)"""
     pulse = str(resources.files("bmh.data").joinpath("pulses/euroncap_high.csv"))
     ov = {"head_restraint.backset": 20.0}
-    bare = simulate("bmh50m", "generic_seat", pulse=pulse, overrides=ov).summary
-    r = simulate("bmh50m", str(with_front), pulse=pulse, overrides=ov)
+    bare = simulate("bmh50m", "seat_current_production", pulse=pulse, overrides=ov).summary
+    r = simulate("bmh50m", str(current_with_front), pulse=pulse, overrides=ov)
     calf = [k for k, (s, p) in enumerate(r.raw.cm.pair_names) if s == "calf"]
     assert r.raw.cn[:, calf].sum(axis=1).max() > 100.0
     assert [e for e in r.summary["end_stops"]["engagements"] if e["joint"] == "knee"] == []

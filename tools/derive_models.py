@@ -229,6 +229,19 @@ force_velocity_curvature = { value = 0.25, unit = "1", source = "estimate: as th
 """
 
 
+def active_physio_text() -> str:
+    """bmh50m_active_physio_first_estimate.toml: the start of the shipped calibration
+    (bmh50m_physio_first_estimate.toml) with :data:`MUSCLES` appended -- the start of a calibration
+    with the muscles on (docs/model.md "Active muscles")."""
+    text = physio_text()
+    name_line = 'name = "bmh50m_physio_first_estimate"\n'
+    assert text.count(name_line) == 1, "bmh50m_physio_first_estimate: expected one [meta] name line"
+    text = text.replace(name_line, 'name = "bmh50m_active_physio_first_estimate"\n', 1)
+    head = ("# bmh50m_physio_first_estimate with the reflex muscles of bmh50m_active, derived by\n"
+            "# tools/derive_models.py (do not edit by hand): the start of a calibration with the muscles on.\n\n")
+    return head + text.rstrip("\n") + "\n\n" + MUSCLES
+
+
 def active_text() -> str:
     """bmh50m_active.toml: bmh50m.toml with its name and description changed and :data:`MUSCLES` appended."""
     text = (MODELS / "bmh50m.toml").read_text()
@@ -329,7 +342,8 @@ def soft_limbs_text() -> str:
 def derived() -> tuple[tuple[str, str], ...]:
     """(file name, text) of every derived model file."""
     return (("head_neck.toml", head_neck_text()), ("bmh50m_physio_first_estimate.toml", physio_text()),
-            ("bmh50m_active.toml", active_text()), ("bmh50m_soft_limbs.toml", soft_limbs_text()))
+            ("bmh50m_active.toml", active_text()), ("bmh50m_soft_limbs.toml", soft_limbs_text()),
+            ("bmh50m_active_physio_first_estimate.toml", active_physio_text()))
 
 
 def main() -> None:

@@ -49,6 +49,7 @@ __all__ = [
 BUILTIN_MODELS = {"bmh50m": "models/bmh50m.toml", "bmh50m_first_estimate": "models/bmh50m_first_estimate.toml",
                   "bmh50m_physio_first_estimate": "models/bmh50m_physio_first_estimate.toml",
                   "bmh50m_paper": "models/bmh50m_paper.toml", "bmh50m_active": "models/bmh50m_active.toml",
+                  "bmh50m_active_physio_first_estimate": "models/bmh50m_active_physio_first_estimate.toml",
                   "head_neck": "models/head_neck.toml",
                   "bmh05f": "models/bmh05f.toml", "bmh50f": "models/bmh50f.toml", "bmh95m": "models/bmh95m.toml",
                   # bmh50m with the progressive limb laws of issue 20 (tools/derive_models.py)
