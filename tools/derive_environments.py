@@ -16,8 +16,8 @@ step).
 
 from __future__ import annotations
 
-import argparse
 import re
+import sys
 from pathlib import Path
 
 ENVIRONMENTS = Path(__file__).resolve().parent.parent / "src" / "bmh" / "data" / "environments"
@@ -118,15 +118,10 @@ def derived() -> tuple[tuple[str, str], ...]:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--write", action="store_true", help="write the files")
-    args = ap.parse_args()
-    for name, text in derived():
-        path = ENVIRONMENTS / name
-        old = path.read_text() if path.exists() else ""
-        print(f"{name}: {'unchanged' if old == text else 'changes'}")
-        if args.write and old != text:
-            path.write_text(text)
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from derive_models import write_or_report  # the same command line as the model derivations
+
+    write_or_report(derived(), ENVIRONMENTS, __doc__.splitlines()[0])
 
 
 if __name__ == "__main__":

@@ -346,16 +346,22 @@ def derived() -> tuple[tuple[str, str], ...]:
             ("bmh50m_active_physio_first_estimate.toml", active_physio_text()))
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def write_or_report(files: tuple[tuple[str, str], ...], folder: Path, description: str) -> None:
+    """The command line of a derivation tool: print which of ``files`` (name, text) differ from
+    those in ``folder``; ``--write`` writes those."""
+    ap = argparse.ArgumentParser(description=description)
     ap.add_argument("--write", action="store_true", help="write the files")
     args = ap.parse_args()
-    for name, text in derived():
-        path = MODELS / name
+    for name, text in files:
+        path = folder / name
         old = path.read_text() if path.exists() else ""
         print(f"{name}: {'unchanged' if old == text else 'changes'}")
         if args.write and old != text:
             path.write_text(text)
+
+
+def main() -> None:
+    write_or_report(derived(), MODELS, __doc__.splitlines()[0])
 
 
 if __name__ == "__main__":
