@@ -166,5 +166,12 @@ def test_an_occupant_without_belt_landmarks_is_refused_at_load(tmp_path):
         check_case(load_model(path), load_environment("generic_seat_belted"))
 
 
+def test_an_anchor_on_the_landmark_is_refused_at_load(tmp_path):
+    # the lap anchor put on the pelvis point (60, -40) mm: no direction to pull in
+    path = _env_with(tmp_path, lambda b: b["segments"]["lap"]["anchor"].__setitem__("value", [60.0, -40.0]))
+    with pytest.raises(ModelDefinitionError, match=r"belt\.segments\.lap: the webbing from anchor to belt_lap is 0 mm"):
+        check_case(load_model("bmh50m"), load_environment(path))
+
+
 def test_unbelted_cases_have_no_belt():
     assert assemble.build(load_model("bmh50m"), load_environment("jari")).belt_p.shape == (0, laws.N_BP)

@@ -17,6 +17,8 @@ re-exported here.
 
 from __future__ import annotations
 
+import math
+
 import tomllib
 from collections.abc import Mapping
 from importlib import resources
@@ -178,6 +180,11 @@ def load_case(
     return mspec, espec
 
 
+#: shortest straight part of a belt's webbing path [m] (estimate: a part shorter than this has no
+#: meaningful direction; real anchorages are tens of centimetres from the body)
+BELT_MIN_PART_M = 0.01
+
+
 def check_case(model: ModelSpec, env: EnvironmentSpec) -> None:
     """Cross-checks between occupant and environment (names that must exist)."""
     snames = {s.name for s in model.surfaces}
@@ -204,3 +211,17 @@ def check_case(model: ModelSpec, env: EnvironmentSpec) -> None:
                 raise _err(f"belt.segments.{seg.name}.{key}",
                            f"{role!r}: occupant model {model.name!r} has no point with this role, expected a "
                            f"[points.NAME] with role = {role!r} (where the belt lies on the occupant)")
+        # each straight part of the webbing path, in the reference posture (seat bodies at their
+        # design position): a part of (nearly) zero length has no direction to pull in
+        path = [("anchor", seg.anchor), (seg.landmark, model.landmark(seg.landmark).at)]
+        if seg.landmark2 is not None:
+            path.append((seg.landmark2, model.landmark(seg.landmark2).at))
+        if seg.buckle is not None:
+            path.append(("buckle", seg.buckle))
+        for (na, a), (nb, b) in zip(path[:-1], path[1:]):
+            gap = math.hypot(b[0] - a[0], b[1] - a[1])
+            if gap < BELT_MIN_PART_M:
+                raise _err(f"belt.segments.{seg.name}",
+                           f"the webbing from {na} to {nb} is {gap * 1e3:.3g} mm long in the reference posture, "
+                           f"expected at least {BELT_MIN_PART_M * 1e3:g} mm (an anchor on the occupant's landmark: "
+                           "a unit or sign slip in its position?)")
