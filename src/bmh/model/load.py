@@ -17,8 +17,8 @@ re-exported here.
 
 from __future__ import annotations
 
+import itertools
 import math
-
 import tomllib
 from collections.abc import Mapping
 from importlib import resources
@@ -218,7 +218,7 @@ def check_case(model: ModelSpec, env: EnvironmentSpec) -> None:
             path.append((seg.landmark2, model.landmark(seg.landmark2).at))
         if seg.buckle is not None:
             path.append(("buckle", seg.buckle))
-        for (na, a), (nb, b) in zip(path[:-1], path[1:]):
+        for (na, a), (nb, b) in itertools.pairwise(path):
             gap = math.hypot(b[0] - a[0], b[1] - a[1])
             if gap < BELT_MIN_PART_M:
                 raise _err(f"belt.segments.{seg.name}",
